@@ -1,0 +1,65 @@
+"""reftraj: smooth, fast, collision-free joint trajectories for robot arms.
+
+A planner (RRT + shortcutting) gives a reference path; a reinforcement-learning agent learns,
+inside a kinematic simulator built on Pinocchio and Coal, a velocity policy that follows and
+then improves on it. Baselines run through the same simulator and metrics.
+
+The names a user needs are exported here; see ``docs/`` for tutorials.
+"""
+
+from reftraj.collision import CollisionChecker, Distance
+from reftraj.errors import (
+    CheckpointError,
+    CollisionModelError,
+    CommandError,
+    ConfigError,
+    IKError,
+    PlanningError,
+    ReftrajError,
+    RobotError,
+    SceneError,
+    TaskError,
+    UnknownNameError,
+)
+from reftraj.limits import Limits
+from reftraj.robot import Robot, available_robots
+from reftraj.scene import Box, Capsule, Cylinder, Mesh, Obstacle, Pose, Scene, Sphere
+from reftraj.sim import DEFAULT_DT, KinematicSim, StepInfo
+from reftraj.tasks import Task, available_tasks, make_task, register_task, velocity_time_bound
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "DEFAULT_DT",
+    "Box",
+    "Capsule",
+    "CheckpointError",
+    "CollisionChecker",
+    "CollisionModelError",
+    "CommandError",
+    "ConfigError",
+    "Cylinder",
+    "Distance",
+    "IKError",
+    "KinematicSim",
+    "Limits",
+    "Mesh",
+    "Obstacle",
+    "PlanningError",
+    "Pose",
+    "ReftrajError",
+    "Robot",
+    "RobotError",
+    "Scene",
+    "SceneError",
+    "Sphere",
+    "StepInfo",
+    "Task",
+    "TaskError",
+    "UnknownNameError",
+    "available_robots",
+    "available_tasks",
+    "make_task",
+    "register_task",
+    "velocity_time_bound",
+]

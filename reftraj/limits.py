@@ -1,0 +1,212 @@
+"""Per-joint kinematic limits: position, velocity, acceleration and jerk.
+
+URDF carries position and velocity limits only; acceleration and jerk limits come from the
+robot's limits file (``limits.toml`` beside the URDF) or from the user. All values are in SI
+units of the joint (radians for revolute joints, metres for prismatic ones).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from reftraj.errors import ConfigError, RobotError
+
+__all__ = ["Limits", "as_vector"]
+
+FloatArray = NDArray[np.float64]
+
+
+def as_vector(value: ArrayLike, n: int, name: str, *, finite: bool = True) -> FloatArray:
+    """Convert ``value`` to a float64 vector of shape ``(n,)`` or raise a clear ConfigError.
+
+    Args:
+        value: anything array-like.
+        n: expected length.
+        name: the argument's name, used in the error message.
+        finite: also reject NaN and infinite entries.
+
+    Returns:
+        A new float64 array of shape ``(n,)``.
+    """
+    try:
+        arr = np.array(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(
+            f"{name} must be numeric, got {value!r}", input=name, value=value
+        ) from exc
+    if arr.ndim == 0 and n == 1:
+        arr = arr.reshape(1)
+    if arr.shape != (n,):
+        raise ConfigError(
+            f"{name} must have shape ({n},), got shape {arr.shape}", input=name, value=value
+        )
+    if finite and not np.all(np.isfinite(arr)):
+        raise ConfigError(f"{name} must be finite, got {arr.tolist()}", input=name, value=value)
+    return arr
+
+
+def _positive(arr: FloatArray, name: str, names: Sequence[str]) -> None:
+    bad = np.flatnonzero(~(arr > 0.0))
+    if bad.size:
+        i = int(bad[0])
+        raise ConfigError(
+            f"{name} limit of joint {names[i]!r} must be > 0, got {arr[i]}",
+            input=name,
+            value=arr[i],
+        )
+
+
+@dataclass(frozen=True, eq=False)
+class Limits:
+    """Kinematic limits of a robot's joints, one entry per joint (shape ``(n,)`` each).
+
+    Attributes:
+        names: joint names, length n.
+        lower: lower position limits [rad or m].
+        upper: upper position limits [rad or m], each > lower.
+        velocity: maximum speed [rad/s or m/s], > 0.
+        acceleration: maximum acceleration magnitude [rad/s^2 or m/s^2], > 0.
+        jerk: maximum jerk magnitude [rad/s^3 or m/s^3], > 0.
+    """
+
+    names: tuple[str, ...]
+    lower: FloatArray
+    upper: FloatArray
+    velocity: FloatArray
+    acceleration: FloatArray
+    jerk: FloatArray
+    _frozen: bool = field(default=True, repr=False)
+
+    def __post_init__(self) -> None:
+        n = len(self.names)
+        if n == 0:
+            raise ConfigError("Limits need at least one joint", input="names", value=self.names)
+        for attr in ("lower", "upper", "velocity", "acceleration", "jerk"):
+            arr = as_vector(getattr(self, attr), n, attr)
+            arr.setflags(write=False)
+            object.__setattr__(self, attr, arr)
+        object.__setattr__(self, "names", tuple(self.names))
+        bad = np.flatnonzero(~(self.upper > self.lower))
+        if bad.size:
+            i = int(bad[0])
+            raise ConfigError(
+                f"joint {self.names[i]!r}: upper position limit {self.upper[i]} must exceed "
+                f"lower limit {self.lower[i]}",
+                input="upper",
+                value=self.upper[i],
+            )
+        for attr in ("velocity", "acceleration", "jerk"):
+            _positive(getattr(self, attr), attr, self.names)
+
+    @property
+    def n(self) -> int:
+        """Number of joints."""
+        return len(self.names)
+
+    @property
+    def range(self) -> FloatArray:
+        """``upper - lower``, shape (n,)."""
+        return self.upper - self.lower
+
+    def within(self, q: ArrayLike, tol: float = 0.0) -> bool:
+        """Whether every joint of ``q`` (shape (n,)) lies in ``[lower - tol, upper + tol]``."""
+        qa = np.asarray(q, dtype=np.float64)
+        return bool(np.all(qa >= self.lower - tol) and np.all(qa <= self.upper + tol))
+
+    def violations(self, q: ArrayLike, tol: float = 0.0) -> list[str]:
+        """Human-readable list of the position limits ``q`` violates (empty when none)."""
+        qa = as_vector(q, self.n, "q")
+        out = []
+        for i, name in enumerate(self.names):
+            if qa[i] < self.lower[i] - tol:
+                out.append(f"{name}={qa[i]:.4f} < lower {self.lower[i]:.4f}")
+            elif qa[i] > self.upper[i] + tol:
+                out.append(f"{name}={qa[i]:.4f} > upper {self.upper[i]:.4f}")
+        return out
+
+    def with_values(self, **values: ArrayLike | float) -> Limits:
+        """A copy with some arrays replaced; a scalar applies to every joint.
+
+        Example: ``limits.with_values(acceleration=20.0)``.
+        """
+        kwargs: dict[str, Any] = {}
+        for key, val in values.items():
+            if key not in ("lower", "upper", "velocity", "acceleration", "jerk"):
+                raise ConfigError(f"unknown limit {key!r}", input=key, value=val)
+            arr = np.asarray(val, dtype=np.float64)
+            kwargs[key] = np.full(self.n, float(arr)) if arr.ndim == 0 else arr
+        return replace(self, **kwargs)
+
+    def scaled(self, velocity: float = 1.0, acceleration: float = 1.0, jerk: float = 1.0) -> Limits:
+        """A copy with velocity, acceleration and jerk limits multiplied by the given factors."""
+        for name, f in (("velocity", velocity), ("acceleration", acceleration), ("jerk", jerk)):
+            if not (math.isfinite(f) and f > 0):
+                raise ConfigError(f"{name} scale must be a finite number > 0, got {f}", input=name)
+        return replace(
+            self,
+            velocity=self.velocity * velocity,
+            acceleration=self.acceleration * acceleration,
+            jerk=self.jerk * jerk,
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain-python representation (lists), e.g. for TOML or JSON."""
+        return {
+            "names": list(self.names),
+            "lower": self.lower.tolist(),
+            "upper": self.upper.tolist(),
+            "velocity": self.velocity.tolist(),
+            "acceleration": self.acceleration.tolist(),
+            "jerk": self.jerk.tolist(),
+        }
+
+    @staticmethod
+    def read_overrides(path: str | Path) -> dict[str, dict[str, float]]:
+        """Read a limits file: a TOML table per joint with any of the five keys.
+
+        The file looks like::
+
+            [joints.J1]
+            acceleration = 15.0   # rad/s^2
+            jerk = 300.0          # rad/s^3
+
+        Values are in radians (or metres) and seconds unless a key ends in ``_deg``, in which
+        case it is in degrees (``velocity_deg = 420``).
+
+        Returns:
+            joint name -> {limit name -> value in SI units}.
+        """
+        from reftraj._io import read_toml
+
+        p = Path(path)
+        data = read_toml(p, what="limits file")
+        joints = data.get("joints")
+        if not isinstance(joints, dict):
+            raise RobotError(
+                f"limits file {p} needs a [joints.<name>] table per joint", input=str(p)
+            )
+        allowed = {"lower", "upper", "velocity", "acceleration", "jerk"}
+        out: dict[str, dict[str, float]] = {}
+        for jname, table in joints.items():
+            if not isinstance(table, dict):
+                raise RobotError(f"limits file {p}: [joints.{jname}] must be a table", input=str(p))
+            entry: dict[str, float] = {}
+            for key, val in table.items():
+                base, deg = (key[:-4], True) if key.endswith("_deg") else (key, False)
+                if base not in allowed or not isinstance(val, int | float) or isinstance(val, bool):
+                    raise RobotError(
+                        f"limits file {p}: joints.{jname}.{key} = {val!r} is not a known numeric "
+                        f"limit (expected one of {sorted(allowed)}, optionally with _deg)",
+                        input=str(p),
+                        value=val,
+                    )
+                entry[base] = math.radians(val) if deg else float(val)
+            out[str(jname)] = entry
+        return out

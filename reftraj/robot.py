@@ -1,0 +1,538 @@
+"""Robot: a Pinocchio kinematic model, its collision geometry and its joint limits.
+
+A :class:`Robot` is built from a URDF (plus an optional SRDF that disables self-collision
+pairs, and an optional limits file for acceleration and jerk). Load the bundled MELFA RV-4FRL
+or an arm of ``example-robot-data`` by name with :meth:`Robot.load`, or your own files with
+:meth:`Robot.from_urdf`.
+
+Only joints with one position coordinate per velocity (``nq == nv``: revolute with limits,
+prismatic) are supported. Continuous joints are refused unless the caller gives them finite
+limits (``continuous_limits=``), which turns them into limited revolute joints.
+"""
+
+from __future__ import annotations
+
+import importlib.metadata
+import math
+import tempfile
+import xml.etree.ElementTree as ET
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import coal
+import numpy as np
+import pinocchio as pin
+from numpy.typing import ArrayLike, NDArray
+
+from reftraj._io import read_toml
+from reftraj.errors import ConfigError, RobotError, UnknownNameError
+from reftraj.limits import Limits, as_vector
+
+__all__ = ["DEFAULT_ACCEL_TIME", "DEFAULT_JERK_TIME", "Robot", "available_robots"]
+
+FloatArray = NDArray[np.float64]
+
+#: Without a limits file, acceleration limit = velocity limit / DEFAULT_ACCEL_TIME [s]
+#: (full speed reached in 0.2 s) ...
+DEFAULT_ACCEL_TIME = 0.2
+#: ... and jerk limit = acceleration limit / DEFAULT_JERK_TIME [s].
+DEFAULT_JERK_TIME = 0.05
+
+
+def _robots_dir() -> Path:
+    here = Path(__file__).resolve().parent
+    for cand in (here / "_robots", here.parent / "robots"):
+        if cand.is_dir():
+            return cand
+    raise RobotError("bundled robot folder not found (reftraj installation is broken)")
+
+
+def _erd_share() -> Path:
+    try:
+        dist = importlib.metadata.distribution("example-robot-data")
+    except importlib.metadata.PackageNotFoundError as exc:  # pragma: no cover
+        raise RobotError("example-robot-data is not installed") from exc
+    return Path(str(dist.locate_file("cmeel.prefix/share")))
+
+
+@dataclass(frozen=True)
+class _Spec:
+    urdf: str
+    srdf: str | None
+    tcp_frame: str
+    locked: tuple[tuple[str, float], ...] = ()
+    source: str = "erd"  # "erd" (example-robot-data) or "bundled"
+
+
+_ERD = "example-robot-data/robots"
+_REGISTRY: dict[str, _Spec] = {
+    "melfa_rv4frl": _Spec("melfa_rv4frl/robot.toml", None, "tcp", source="bundled"),
+    "ur3": _Spec(
+        f"{_ERD}/ur_description/urdf/ur3_robot.urdf",
+        f"{_ERD}/ur_description/srdf/ur5.srdf",
+        "tool0",
+    ),
+    "ur5": _Spec(
+        f"{_ERD}/ur_description/urdf/ur5_robot.urdf",
+        f"{_ERD}/ur_description/srdf/ur5.srdf",
+        "tool0",
+    ),
+    "ur10": _Spec(
+        f"{_ERD}/ur_description/urdf/ur10_robot.urdf",
+        f"{_ERD}/ur_description/srdf/ur5.srdf",
+        "tool0",
+    ),
+    "panda": _Spec(
+        f"{_ERD}/panda_description/urdf/panda.urdf",
+        f"{_ERD}/panda_description/srdf/panda.srdf",
+        "panda_hand_tcp",
+        locked=(("panda_finger_joint1", 0.035), ("panda_finger_joint2", 0.035)),
+    ),
+}
+_ALIASES = {"rv4frl": "melfa_rv4frl", "rv-4frl": "melfa_rv4frl", "melfa": "melfa_rv4frl"}
+
+
+def available_robots() -> tuple[str, ...]:
+    """Names accepted by :meth:`Robot.load` (aliases not included)."""
+    return tuple(sorted(_REGISTRY))
+
+
+def _read_xml(path: Path, what: str) -> ET.Element:
+    if not path.is_file():
+        raise RobotError(f"{what} {path} does not exist", input=str(path))
+    try:
+        root = ET.parse(path).getroot()
+    except ET.ParseError as exc:
+        raise RobotError(f"{what} {path} is not well-formed XML: {exc}", input=str(path)) from exc
+    if root.tag != "robot":
+        raise RobotError(
+            f"{what} {path}: root element is <{root.tag}>, expected <robot>", input=str(path)
+        )
+    return root
+
+
+def _capsulize(geom_model: pin.GeometryModel) -> None:
+    """Replace every collision cylinder by a capsule of the same radius and segment length."""
+    for obj in geom_model.geometryObjects:
+        g = obj.geometry
+        if isinstance(g, coal.Cylinder):
+            obj.geometry = coal.Capsule(g.radius, 2.0 * g.halfLength)
+
+
+def _convexify(geom_model: pin.GeometryModel) -> None:
+    """Replace raw collision meshes by their convex hulls (~100x faster distance queries)."""
+    for obj in geom_model.geometryObjects:
+        g = obj.geometry
+        if isinstance(g, coal.BVHModelBase):
+            g.buildConvexHull(True, "Qt")
+            obj.geometry = g.convex
+
+
+class Robot:
+    """A robot arm: kinematic model, collision geometry and joint limits.
+
+    Use :meth:`load` or :meth:`from_urdf` rather than the constructor.
+
+    Attributes:
+        name: robot name.
+        model: the Pinocchio model (nq == nv joints only).
+        collision_model: Pinocchio geometry model of the collision shapes, with the self-collision
+            pairs that remain after the SRDF's ``disable_collisions`` are removed.
+        visual_model: Pinocchio geometry model of the visual shapes (for viewers).
+        limits: joint limits (positions from the URDF, velocities from the URDF, acceleration and
+            jerk from the limits file or the documented defaults).
+        tcp_frame: name of the tool centre point frame used by default for Cartesian queries.
+        disabled_pairs: the link pairs the SRDF disabled, as sorted name tuples.
+    """
+
+    def __init__(
+        self,
+        name: str,
+        model: pin.Model,
+        collision_model: pin.GeometryModel,
+        visual_model: pin.GeometryModel,
+        limits: Limits,
+        tcp_frame: str,
+        disabled_pairs: frozenset[tuple[str, str]] = frozenset(),
+        source: Mapping[str, str] | None = None,
+    ) -> None:
+        self.name = name
+        self.model = model
+        self.collision_model = collision_model
+        self.visual_model = visual_model
+        self.limits = limits
+        if not model.existFrame(tcp_frame):
+            raise RobotError(
+                f"robot {name!r}: tcp frame {tcp_frame!r} not in the model; frames are "
+                f"{[f.name for f in model.frames]}",
+                input="tcp_frame",
+                value=tcp_frame,
+            )
+        self.tcp_frame = tcp_frame
+        self.disabled_pairs = disabled_pairs
+        self.source = dict(source or {})
+        self._data = model.createData()
+        self._frame_ids: dict[str, int] = {}
+
+    # ------------------------------------------------------------------ loading
+    @classmethod
+    def load(cls, name: str) -> Robot:
+        """Load a robot by name: ``melfa_rv4frl`` (bundled) or ``ur3``, ``ur5``, ``ur10``,
+        ``panda`` from example-robot-data.
+
+        Raises:
+            UnknownNameError: for any other name; the message lists the valid ones.
+        """
+        key = _ALIASES.get(name.lower(), name.lower()) if isinstance(name, str) else name
+        spec = _REGISTRY.get(key)
+        if spec is None:
+            raise UnknownNameError("robot", str(name), list(_REGISTRY), input="name")
+        if spec.source == "bundled":
+            return cls.from_description(_robots_dir() / spec.urdf)
+        share = _erd_share()
+        robot = cls.from_urdf(
+            share / spec.urdf,
+            srdf=share / spec.srdf if spec.srdf else None,
+            package_dirs=[share],
+            tcp_frame=spec.tcp_frame,
+            locked_joints=dict(spec.locked),
+            name=key,
+        )
+        return robot
+
+    @classmethod
+    def from_description(cls, path: str | Path) -> Robot:
+        """Load a robot from a ``robot.toml`` description file.
+
+        The file names the URDF, SRDF and limits files (relative to itself) and options::
+
+            name = "melfa_rv4frl"
+            urdf = "rv4frl.urdf"
+            srdf = "rv4frl.srdf"          # optional
+            limits = "limits.toml"        # optional
+            tcp_frame = "tcp"
+            cylinders_as_capsules = true  # optional, default false
+        """
+        p = Path(path)
+        data = read_toml(p, what="robot description", error=RobotError)
+        if "urdf" not in data:
+            raise RobotError(f"robot description {p} needs a 'urdf' entry", input=str(p))
+
+        def rel(key: str) -> Path | None:
+            return p.parent / data[key] if key in data else None
+
+        return cls.from_urdf(
+            rel("urdf"),  # type: ignore[arg-type]
+            srdf=rel("srdf"),
+            limits=rel("limits"),
+            tcp_frame=data.get("tcp_frame"),
+            cylinders_as_capsules=bool(data.get("cylinders_as_capsules", False)),
+            name=data.get("name"),
+        )
+
+    @classmethod
+    def from_urdf(
+        cls,
+        urdf: str | Path,
+        srdf: str | Path | None = None,
+        limits: str | Path | Limits | None = None,
+        *,
+        package_dirs: list[str | Path] | None = None,
+        tcp_frame: str | None = None,
+        name: str | None = None,
+        locked_joints: Mapping[str, float] | None = None,
+        continuous_limits: tuple[float, float] | None = None,
+        cylinders_as_capsules: bool = False,
+        convex_meshes: bool = True,
+    ) -> Robot:
+        """Build a robot from the user's own files.
+
+        Args:
+            urdf: path of the URDF file.
+            srdf: optional SRDF; its ``disable_collisions`` entries remove self-collision pairs.
+            limits: a limits TOML file (see :meth:`Limits.read_overrides`) or a :class:`Limits`;
+                joints it leaves out get acceleration = velocity / DEFAULT_ACCEL_TIME and jerk =
+                acceleration / DEFAULT_JERK_TIME.
+            package_dirs: folders in which ``package://`` mesh paths are resolved.
+            tcp_frame: frame for Cartesian queries; default: the last frame of the model.
+            name: robot name; default: the URDF's robot name.
+            locked_joints: joints to fix at a position [rad or m] (e.g. gripper fingers).
+            continuous_limits: (lower, upper) [rad] given to continuous joints, which are
+                otherwise refused (their nq = 2 != nv = 1 representation is not supported).
+            cylinders_as_capsules: treat collision cylinders as capsules (URDF has no capsule).
+            convex_meshes: replace collision meshes by their convex hulls (much faster).
+
+        Raises:
+            RobotError: missing or malformed URDF/SRDF/limits file, unsupported joints.
+        """
+        urdf_path = Path(urdf)
+        root = _read_xml(urdf_path, "URDF")
+        continuous = [
+            j.get("name", "?") for j in root.iter("joint") if j.get("type") == "continuous"
+        ]
+        load_path = urdf_path
+        tmp: tempfile.TemporaryDirectory[str] | None = None
+        if continuous:
+            if continuous_limits is None:
+                raise RobotError(
+                    f"URDF {urdf_path}: continuous joints {continuous} are not supported "
+                    "(Pinocchio represents them with nq=2 != nv=1); pass continuous_limits=(lower, upper) to "
+                    "treat them as limited revolute joints",
+                    input=str(urdf_path),
+                    value=continuous,
+                )
+            lo, hi = (float(v) for v in continuous_limits)
+            if not (math.isfinite(lo) and math.isfinite(hi) and hi > lo):
+                raise RobotError(
+                    f"continuous_limits must be finite with upper > lower, got {continuous_limits}",
+                    input="continuous_limits",
+                    value=continuous_limits,
+                )
+            for j in root.iter("joint"):
+                if j.get("type") == "continuous":
+                    j.set("type", "revolute")
+                    lim = j.find("limit")
+                    if lim is None:
+                        lim = ET.SubElement(j, "limit", effort="0", velocity="1")
+                    lim.set("lower", repr(lo))
+                    lim.set("upper", repr(hi))
+            tmp = tempfile.TemporaryDirectory()
+            load_path = Path(tmp.name) / urdf_path.name
+            ET.ElementTree(root).write(load_path)
+        dirs = [str(d) for d in (package_dirs or [])] + [str(urdf_path.parent)]
+        try:
+            model, collision_model, visual_model = pin.buildModelsFromUrdf(
+                str(load_path), package_dirs=dirs
+            )
+        except (ValueError, RuntimeError) as exc:
+            raise RobotError(
+                f"URDF {urdf_path} could not be loaded: {exc}", input=str(urdf_path)
+            ) from exc
+        finally:
+            if tmp is not None:
+                tmp.cleanup()
+        if locked_joints:
+            model, collision_model, visual_model = cls._lock(
+                model, collision_model, visual_model, dict(locked_joints)
+            )
+        bad = [
+            model.names[j]
+            for j in range(1, model.njoints)
+            if model.joints[j].nq != model.joints[j].nv
+        ]
+        if bad:  # e.g. free-flyer or spherical joints
+            raise RobotError(
+                f"URDF {urdf_path}: joints {bad} have nq != nv; only revolute and prismatic joints "
+                "are supported",
+                input=str(urdf_path),
+                value=bad,
+            )
+        if model.nq == 0:
+            raise RobotError(f"URDF {urdf_path} has no movable joint", input=str(urdf_path))
+        if cylinders_as_capsules:
+            _capsulize(collision_model)
+        if convex_meshes:
+            _convexify(collision_model)
+        collision_model.addAllCollisionPairs()
+        disabled: frozenset[tuple[str, str]] = frozenset()
+        if srdf is not None:
+            disabled = cls._apply_srdf(Path(srdf), model, collision_model)
+        joint_names = tuple(model.names[1:])
+        lim = cls._make_limits(model, joint_names, limits)
+        if tcp_frame is None:
+            tcp_frame = model.frames[model.nframes - 1].name
+        return cls(
+            name or root.get("name", urdf_path.stem),
+            model,
+            collision_model,
+            visual_model,
+            lim,
+            tcp_frame,
+            disabled,
+            source={"urdf": str(urdf_path), "srdf": str(srdf) if srdf else ""},
+        )
+
+    @staticmethod
+    def _lock(
+        model: pin.Model, cm: pin.GeometryModel, vm: pin.GeometryModel, locked: dict[str, float]
+    ) -> tuple[pin.Model, pin.GeometryModel, pin.GeometryModel]:
+        q = pin.neutral(model)
+        ids = []
+        for jname, val in locked.items():
+            if not model.existJointName(jname):
+                raise RobotError(
+                    f"locked joint {jname!r} is not in the model; joints are "
+                    f"{list(model.names[1:])}",
+                    input="locked_joints",
+                    value=jname,
+                )
+            jid = model.getJointId(jname)
+            q[model.idx_qs[jid]] = float(val)
+            ids.append(jid)
+        geoms = [cm, vm]
+        reduced, (rcm, rvm) = pin.buildReducedModel(model, geoms, ids, q)
+        return reduced, rcm, rvm
+
+    @staticmethod
+    def _apply_srdf(
+        path: Path, model: pin.Model, cm: pin.GeometryModel
+    ) -> frozenset[tuple[str, str]]:
+        root = _read_xml(path, "SRDF")
+        pairs = set()
+        for el in root.iter("disable_collisions"):
+            a, b = el.get("link1"), el.get("link2")
+            if not a or not b:
+                raise RobotError(
+                    f"SRDF {path}: <disable_collisions> needs link1 and link2 attributes, got "
+                    f"{el.attrib}",
+                    input=str(path),
+                )
+            pairs.add((min(a, b), max(a, b)))
+        try:
+            pin.removeCollisionPairs(model, cm, str(path), False)
+        except (ValueError, RuntimeError) as exc:  # pragma: no cover - parsed above already
+            raise RobotError(f"SRDF {path} could not be applied: {exc}", input=str(path)) from exc
+        return frozenset(pairs)
+
+    @staticmethod
+    def _make_limits(
+        model: pin.Model, names: tuple[str, ...], limits: str | Path | Limits | None
+    ) -> Limits:
+        if isinstance(limits, Limits):
+            if limits.names != names:
+                raise RobotError(
+                    f"limits are for joints {list(limits.names)}, the model has {list(names)}",
+                    input="limits",
+                )
+            return limits
+        lower = np.array(model.lowerPositionLimit, dtype=float)
+        upper = np.array(model.upperPositionLimit, dtype=float)
+        vel = np.array(model.velocityLimit, dtype=float)
+        overrides = Limits.read_overrides(limits) if limits is not None else {}
+        unknown = sorted(set(overrides) - set(names))
+        if unknown:
+            raise RobotError(
+                f"limits file {limits} names joints {unknown} that the model lacks; joints are "
+                f"{list(names)}",
+                input=str(limits),
+                value=unknown,
+            )
+        arrays: dict[str, FloatArray] = {"lower": lower, "upper": upper, "velocity": vel}
+        acc = np.full(len(names), np.nan)
+        jerk = np.full(len(names), np.nan)
+        arrays["acceleration"], arrays["jerk"] = acc, jerk
+        for i, jn in enumerate(names):
+            for key, val in overrides.get(jn, {}).items():
+                arrays[key][i] = val
+        for i, jn in enumerate(names):
+            if not (np.isfinite(lower[i]) and np.isfinite(upper[i]) and abs(upper[i]) < 1e10):
+                raise RobotError(f"joint {jn!r} has no finite position limits", input=jn)
+            if not vel[i] > 0:
+                raise RobotError(
+                    f"joint {jn!r} has velocity limit {vel[i]}; give a positive one in the URDF or "
+                    "the limits file",
+                    input=jn,
+                    value=vel[i],
+                )
+        nan_acc = np.isnan(acc)
+        acc[nan_acc] = vel[nan_acc] / DEFAULT_ACCEL_TIME
+        nan_jerk = np.isnan(jerk)
+        jerk[nan_jerk] = acc[nan_jerk] / DEFAULT_JERK_TIME
+        try:
+            return Limits(names, lower, upper, vel, acc, jerk)
+        except ConfigError as exc:
+            raise RobotError(f"invalid limits: {exc}", input="limits") from exc
+
+    # ------------------------------------------------------------------ queries
+    @property
+    def nq(self) -> int:
+        """Number of joint coordinates (== number of joints, == nv)."""
+        return int(self.model.nq)
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        """Names of the movable joints, in configuration order."""
+        return self.limits.names
+
+    def check_q(self, q: ArrayLike, name: str = "q") -> FloatArray:
+        """Validate a configuration: shape (nq,), finite. Returns it as a float64 array.
+
+        Raises:
+            ConfigError: naming ``name``, on a wrong shape or a NaN/inf entry.
+        """
+        return as_vector(q, self.nq, name)
+
+    def frame_id(self, frame: str) -> int:
+        """Index of a frame of the model (cached); unknown names list the valid ones."""
+        fid = self._frame_ids.get(frame)
+        if fid is None:
+            if not self.model.existFrame(frame):
+                raise UnknownNameError("frame", frame, [f.name for f in self.model.frames])
+            fid = int(self.model.getFrameId(frame))
+            self._frame_ids[frame] = fid
+        return fid
+
+    def frame_pose(self, q: ArrayLike, frame: str | None = None) -> pin.SE3:
+        """Pose of ``frame`` (default: the tcp frame) in the world for configuration ``q``.
+
+        Args:
+            q: joint positions [rad or m], shape (nq,).
+            frame: frame name.
+
+        Returns:
+            A copy of the frame placement (rotation (3, 3), translation (3,) [m]).
+        """
+        qa = self.check_q(q)
+        fid = self.frame_id(frame or self.tcp_frame)
+        pin.forwardKinematics(self.model, self._data, qa)
+        return pin.updateFramePlacement(self.model, self._data, fid).copy()
+
+    def frame_position(self, q: ArrayLike, frame: str | None = None) -> FloatArray:
+        """Position [m], shape (3,), of ``frame`` (default: tcp) for configuration ``q``."""
+        return np.array(self.frame_pose(q, frame).translation)
+
+    def frame_positions(self, qs: ArrayLike, frame: str | None = None) -> FloatArray:
+        """Positions [m], shape (N, 3), of ``frame`` for configurations ``qs`` of shape (N, nq)."""
+        arr = np.asarray(qs, dtype=np.float64)
+        if arr.ndim != 2 or arr.shape[1] != self.nq:
+            raise ConfigError(f"qs must have shape (N, {self.nq}), got {arr.shape}", input="qs")
+        fid = self.frame_id(frame or self.tcp_frame)
+        out = np.empty((arr.shape[0], 3))
+        for i, q in enumerate(arr):
+            pin.forwardKinematics(self.model, self._data, q)
+            out[i] = pin.updateFramePlacement(self.model, self._data, fid).translation
+        return out
+
+    def random_configuration(self, rng: np.random.Generator) -> FloatArray:
+        """A configuration drawn uniformly inside the position limits, shape (nq,).
+
+        Args:
+            rng: the random generator (the only source of randomness).
+        """
+        return rng.uniform(self.limits.lower, self.limits.upper)
+
+    def random_configurations(self, rng: np.random.Generator, n: int) -> FloatArray:
+        """``n`` configurations drawn uniformly inside the position limits, shape (n, nq)."""
+        if n < 0:
+            raise ConfigError(f"n must be >= 0, got {n}", input="n", value=n)
+        return rng.uniform(self.limits.lower, self.limits.upper, size=(n, self.nq))
+
+    def from_degrees(self, values: ArrayLike, name: str = "angles") -> FloatArray:
+        """Convert a configuration typed in degrees (revolute joints) to radians, shape (nq,)."""
+        return np.radians(as_vector(values, self.nq, name))
+
+    def __repr__(self) -> str:
+        return f"Robot({self.name!r}, nq={self.nq}, joints={list(self.joint_names)})"
+
+    def describe(self) -> dict[str, Any]:
+        """A summary: name, joints, limits, collision geometry and pairs."""
+        return {
+            "name": self.name,
+            "joints": list(self.joint_names),
+            "limits": self.limits.to_dict(),
+            "tcp_frame": self.tcp_frame,
+            "collision_geometries": [g.name for g in self.collision_model.geometryObjects],
+            "self_collision_pairs": len(self.collision_model.collisionPairs),
+        }

@@ -1,0 +1,170 @@
+"""Task: a robot, a scene, a start and a goal configuration, validated on creation."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from reftraj.collision import CollisionChecker
+from reftraj.errors import ConfigError, TaskError
+from reftraj.limits import as_vector
+
+if TYPE_CHECKING:
+    from reftraj.robot import Robot
+    from reftraj.scene import Scene
+
+__all__ = ["DEFAULT_GOAL_RADIUS", "Task", "velocity_time_bound"]
+
+FloatArray = NDArray[np.float64]
+
+#: The paper's final goal radius [rad], on the Euclidean joint-space distance to the goal.
+DEFAULT_GOAL_RADIUS = 0.26
+
+
+def velocity_time_bound(q0: ArrayLike, q1: ArrayLike, velocity: ArrayLike) -> float:
+    """Shortest time [s] to move from q0 to q1 with joint speeds bounded by ``velocity`` alone
+    (accelerations ignored): ``max_i |q1_i - q0_i| / v_i``."""
+    a, b, v = (np.asarray(x, dtype=float) for x in (q0, q1, velocity))
+    return float(np.max(np.abs(b - a) / v))
+
+
+@dataclass(eq=False)
+class Task:
+    """A reaching task. Angles are radians inside (task definitions in degrees use
+    :meth:`from_degrees`).
+
+    Args:
+        name: task name.
+        robot: the robot.
+        scene: the obstacles.
+        start: start joint positions [rad], shape (nq,).
+        goal: goal joint positions [rad], shape (nq,).
+        goal_radius: reached when ||q - goal||_2 <= goal_radius [rad], > 0.
+        margin: collision margin [m] of the task's checker, >= 0.
+        description: one line for listings.
+
+    Raises:
+        TaskError: start or goal of the wrong shape, non-finite, outside the position limits or in
+            collision; the message says which and why.
+    """
+
+    name: str
+    robot: Robot
+    scene: Scene
+    start: FloatArray
+    goal: FloatArray
+    goal_radius: float = DEFAULT_GOAL_RADIUS
+    margin: float = 0.0
+    description: str = ""
+    _checker: CollisionChecker | None = field(default=None, init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        n = self.robot.nq
+        for attr in ("start", "goal"):
+            try:
+                arr = as_vector(getattr(self, attr), n, attr)
+            except ConfigError as exc:
+                raise TaskError(f"task {self.name!r}: {exc}", input=attr, value=exc.value) from None
+            arr.setflags(write=False)
+            setattr(self, attr, arr)
+        if not (np.isfinite(self.goal_radius) and self.goal_radius > 0):
+            raise TaskError(
+                f"task {self.name!r}: goal_radius must be > 0 [rad], got {self.goal_radius}",
+                input="goal_radius",
+                value=self.goal_radius,
+            )
+        if not (np.isfinite(self.margin) and self.margin >= 0):
+            raise TaskError(
+                f"task {self.name!r}: margin must be >= 0 [m], got {self.margin}",
+                input="margin",
+                value=self.margin,
+            )
+        checker = self.checker
+        for attr in ("start", "goal"):
+            q = getattr(self, attr)
+            bad = self.robot.limits.violations(q)
+            if bad:
+                raise TaskError(
+                    f"task {self.name!r}: {attr} is outside the joint limits: {'; '.join(bad)}",
+                    input=attr,
+                    value=np.degrees(q).round(3).tolist(),
+                )
+            pairs = checker.colliding_pairs(q)
+            if pairs:
+                listing = ", ".join(f"{a} <-> {b}" for a, b in pairs[:5])
+                raise TaskError(
+                    f"task {self.name!r}: {attr} is in collision ({listing})",
+                    input=attr,
+                    value=np.degrees(q).round(3).tolist(),
+                )
+
+    @classmethod
+    def from_degrees(
+        cls,
+        name: str,
+        robot: Robot,
+        scene: Scene,
+        start_deg: ArrayLike,
+        goal_deg: ArrayLike,
+        **kwargs: Any,
+    ) -> Task:
+        """Build a task from start and goal angles typed in degrees."""
+        try:
+            start = np.radians(as_vector(start_deg, robot.nq, "start_deg"))
+            goal = np.radians(as_vector(goal_deg, robot.nq, "goal_deg"))
+        except ConfigError as exc:
+            raise TaskError(f"task {name!r}: {exc}", input=exc.input, value=exc.value) from None
+        return cls(name, robot, scene, start, goal, **kwargs)
+
+    @property
+    def checker(self) -> CollisionChecker:
+        """The collision checker of this task (built once, with the task's margin)."""
+        if self._checker is None or self._checker.stale:
+            self._checker = CollisionChecker(self.robot, self.scene, margin=self.margin)
+        return self._checker
+
+    def with_goal(self, goal: ArrayLike, name: str | None = None) -> Task:
+        """The same task with another goal [rad] (validated); shares robot and scene."""
+        t = Task(
+            name or self.name,
+            self.robot,
+            self.scene,
+            self.start,
+            np.asarray(goal, dtype=float),
+            self.goal_radius,
+            self.margin,
+            self.description,
+        )
+        return t
+
+    def reached(self, q: ArrayLike) -> bool:
+        """Whether ``q`` [rad] is within the goal radius of the goal."""
+        return bool(np.linalg.norm(np.asarray(q, dtype=float) - self.goal) <= self.goal_radius)
+
+    def time_bound(self) -> float:
+        """Velocity-only lower bound [s] on the time from start to goal (straight line)."""
+        return velocity_time_bound(self.start, self.goal, self.robot.limits.velocity)
+
+    def summary(self) -> dict[str, Any]:
+        """Validity, clearance [m] of start and goal, and the velocity-only time bound [s]."""
+        c = self.checker
+        out: dict[str, Any] = {
+            "name": self.name,
+            "robot": self.robot.name,
+            "obstacles": len(self.scene),
+        }
+        for attr in ("start", "goal"):
+            q = getattr(self, attr)
+            d = c.distance(q)
+            out[f"{attr}_valid"] = c.is_valid(q)
+            out[f"{attr}_clearance"] = d.distance
+            out[f"{attr}_closest"] = d.pair
+        out["line_free"] = c.segment_free(self.start, self.goal)
+        out["time_bound"] = self.time_bound()
+        return out
+
+    def __repr__(self) -> str:
+        return f"Task({self.name!r}, robot={self.robot.name!r}, obstacles={len(self.scene)})"

@@ -1,0 +1,5 @@
+"""Time-parameterized trajectories."""
+
+from reftraj.timing.trajectory import Trajectory
+
+__all__ = ["Trajectory"]
