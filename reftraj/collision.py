@@ -22,7 +22,7 @@ new checker (``checker.stale`` tells).
 from __future__ import annotations
 
 import os
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -189,9 +189,16 @@ class CollisionChecker:
         self._dist_geom_data = self._new_geom_data()
 
     def _new_geom_data(self) -> pin.GeometryData:
+        """Geometry data with the pair margins set and placements computed (at the middle of
+        the joint ranges): a broad phase built on uninitialised placements can fail."""
         gd = pin.GeometryData(self.geom_model)
         for req, m in zip(gd.collisionRequests, self._margins, strict=True):
             req.security_margin = m
+        lim = self.robot.limits
+        q_mid = 0.5 * (lim.lower + lim.upper)
+        pin.updateGeometryPlacements(
+            self.robot.model, self.robot.model.createData(), self.geom_model, gd, q_mid
+        )
         return gd
 
     def _check_fixed_base(
@@ -241,6 +248,21 @@ class CollisionChecker:
         """:meth:`in_collision` without input validation, for callers that validated ``q``
         (float64, shape (nq,), finite) themselves, e.g. the simulator's step."""
         return bool(pin.computeCollisions(self.robot.model, self.data, self._manager, q, True))
+
+    def collision_function(self) -> Callable[[FloatArray], bool]:
+        """A fast callable ``f(q) -> bool`` equivalent to :meth:`collides_unchecked` (no input
+        validation, no attribute lookups), for hot loops such as the simulator's step."""
+        compute, model, data, manager = (
+            pin.computeCollisions,
+            self.robot.model,
+            self.data,
+            self._manager,
+        )
+
+        def collides(q: FloatArray) -> bool:
+            return compute(model, data, manager, q, True)  # type: ignore[no-any-return]
+
+        return collides
 
     def is_valid(self, q: ArrayLike) -> bool:
         """Inside the position limits and collision-free."""

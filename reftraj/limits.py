@@ -186,7 +186,7 @@ class Limits:
         from reftraj._io import read_toml
 
         p = Path(path)
-        data = read_toml(p, what="limits file")
+        data = read_toml(p, what="limits file", error=RobotError)
         joints = data.get("joints")
         if not isinstance(joints, dict):
             raise RobotError(

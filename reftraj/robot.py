@@ -278,8 +278,8 @@ class Robot:
             if continuous_limits is None:
                 raise RobotError(
                     f"URDF {urdf_path}: continuous joints {continuous} are not supported "
-                    "(Pinocchio represents them with nq=2 != nv=1); pass continuous_limits=(lower, upper) to "
-                    "treat them as limited revolute joints",
+                    "(Pinocchio represents them with nq=2 != nv=1); pass "
+                    "continuous_limits=(lower, upper) to treat them as limited revolute joints",
                     input=str(urdf_path),
                     value=continuous,
                 )

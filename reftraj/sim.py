@@ -105,21 +105,37 @@ class KinematicSim:
         lim = robot.limits
         n = robot.nq
         self._n = n
+        self._shape = (n,)
+        self._inv_dt = 1.0 / self.dt
+        self._block = on_collision == "block"
         self._lower = lim.lower
         self._upper = lim.upper
         self._vmax = lim.velocity
         self._vmin = -lim.velocity
         self._q = np.zeros(n)
         self._qd = np.zeros(n)
-        self._q_next = np.zeros(n)
-        self._cmd = np.zeros(n)
-        self._qd_new = np.zeros(n)
         self._acc = np.zeros(n)
         self._clipped = np.zeros(n, dtype=bool)
         self._limit = np.zeros(n, dtype=bool)
         self._tmp = np.zeros(n, dtype=bool)
-        self._collides = checker.collides_unchecked if checker is not None else None
+        self._collides = checker.collision_function() if checker is not None else None
         self._info = StepInfo(False, False, self._limit, self._clipped, self._acc)
+        # (q, q_next, qd_next, qd, limits..., masks..., acceleration, info), rotated every step
+        self._bufs = (
+            self._q,
+            np.zeros(n),
+            np.zeros(n),
+            self._qd,
+            self._vmax,
+            self._vmin,
+            self._lower,
+            self._upper,
+            self._clipped,
+            self._limit,
+            self._tmp,
+            self._acc,
+            self._info,
+        )
         self.t = 0.0
         self.steps = 0
         self.reset(np.clip(np.zeros(n), lim.lower, lim.upper))
@@ -187,52 +203,47 @@ class KinematicSim:
             CommandError: the command has the wrong shape or a NaN/infinite entry; the state
                 is left untouched.
         """
-        cmd = self._cmd
-        try:
-            cmd[:] = command
-        except (ValueError, TypeError):
-            raise CommandError(
-                f"command must have shape ({self._n},), got shape {np.shape(command)}",
-                input="command",
-                value=command,
-            ) from None
-        if np.shape(command) != (self._n,):
+        cmd = command if type(command) is np.ndarray else np.asarray(command, dtype=np.float64)
+        if cmd.shape != self._shape:
             raise CommandError(
                 f"command must have shape ({self._n},), got shape {np.shape(command)}",
                 input="command",
                 value=command,
             )
-        if not np.isfinite(cmd).all():
+        q, qn, qd_new, qd_old, vmax, vmin, lower, upper, clipped, lim, tmp, acc, info = self._bufs
+        np.minimum(cmd, vmax, out=qd_new)
+        np.maximum(qd_new, vmin, out=qd_new)
+        # clipped: entries changed by the clip; NaN != NaN and inf gets clipped, so a
+        # non-finite command always shows up here and is checked only then
+        np.not_equal(cmd, qd_new, out=clipped)
+        if np.count_nonzero(clipped) and not np.isfinite(cmd).all():
             raise CommandError(
                 f"command must be finite, got {cmd.tolist()}", input="command", value=cmd.tolist()
             )
-        q, qn, qd_new, dt = self._q, self._q_next, self._qd_new, self.dt
-        np.clip(cmd, self._vmin, self._vmax, out=qd_new)
-        np.not_equal(cmd, qd_new, out=self._clipped)
-        # q_next = clamp(q + qd * dt)
-        np.multiply(qd_new, dt, out=qn)
+        np.multiply(qd_new, self.dt, out=qn)  # q_next = clamp(q + qd * dt)
         qn += q
-        np.less(qn, self._lower, out=self._limit)
-        np.greater(qn, self._upper, out=self._tmp)
-        self._limit |= self._tmp
-        info = self._info
-        info.limit_hit = bool(self._limit.any())
-        if info.limit_hit:
-            np.clip(qn, self._lower, self._upper, out=qn)
+        np.less(qn, lower, out=lim)
+        np.greater(qn, upper, out=tmp)
+        hit = bool(np.count_nonzero(lim) or np.count_nonzero(tmp))
+        info.limit_hit = hit
+        if hit:
+            np.logical_or(lim, tmp, out=lim)
+            np.minimum(qn, upper, out=qn)
+            np.maximum(qn, lower, out=qn)
             np.subtract(qn, q, out=qd_new)
-            qd_new /= dt
+            qd_new *= self._inv_dt
         collision = self._collides(qn) if self._collides is not None else False
         info.collision = collision
-        info.blocked = collision and self.on_collision == "block"
+        info.blocked = collision and self._block
         if info.blocked:
             qd_new[:] = 0.0
             qn[:] = q
-        # acceleration = (qd_new - qd) / dt
-        np.subtract(qd_new, self._qd, out=self._acc)
-        self._acc /= dt
-        self._q, self._q_next = qn, q
-        self._qd, self._qd_new = qd_new, self._qd
-        self.t += dt
+        np.subtract(qd_new, qd_old, out=acc)  # acceleration = (qd_new - qd) / dt
+        acc *= self._inv_dt
+        # the new state becomes current; the old buffers take the next step's results
+        self._q, self._qd = qn, qd_new
+        self._bufs = (qn, q, qd_old, qd_new, *self._bufs[4:])
+        self.t += self.dt
         self.steps += 1
         return info
 
