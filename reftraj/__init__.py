@@ -21,11 +21,22 @@ from reftraj.errors import (
     TaskError,
     UnknownNameError,
 )
+from reftraj.ik import IKConfig, IKResult, IKSolver
 from reftraj.limits import Limits
 from reftraj.robot import Robot, available_robots
 from reftraj.scene import Box, Capsule, Cylinder, Mesh, Obstacle, Pose, Scene, Sphere
 from reftraj.sim import DEFAULT_DT, KinematicSim, StepInfo
-from reftraj.tasks import Task, available_tasks, make_task, register_task, velocity_time_bound
+from reftraj.tasks import (
+    GoalRegion,
+    GoalSet,
+    Task,
+    available_tasks,
+    make_task,
+    register_task,
+    sample_goals,
+    velocity_time_bound,
+)
+from reftraj.timing import TimingConfig, TimingResult, Trajectory, time_parameterize
 
 __version__ = "0.1.0"
 
@@ -40,7 +51,12 @@ __all__ = [
     "ConfigError",
     "Cylinder",
     "Distance",
+    "GoalRegion",
+    "GoalSet",
+    "IKConfig",
     "IKError",
+    "IKResult",
+    "IKSolver",
     "KinematicSim",
     "Limits",
     "Mesh",
@@ -56,10 +72,15 @@ __all__ = [
     "StepInfo",
     "Task",
     "TaskError",
+    "TimingConfig",
+    "TimingResult",
+    "Trajectory",
     "UnknownNameError",
     "available_robots",
     "available_tasks",
     "make_task",
     "register_task",
+    "sample_goals",
+    "time_parameterize",
     "velocity_time_bound",
 ]

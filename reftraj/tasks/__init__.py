@@ -1,6 +1,7 @@
 """Tasks: robot + scene + start + goal, the paper's environments and a registry."""
 
 from reftraj.tasks.bookshelf import BOOKSHELF_GOALS_DEG, BOOKSHELF_START_DEG, bookshelf_scene
+from reftraj.tasks.goals import GoalRegion, GoalSample, GoalSet, sample_goals
 from reftraj.tasks.open_computer import (
     OPEN_COMPUTER_GOAL_DEG,
     OPEN_COMPUTER_START_DEG,
@@ -15,11 +16,15 @@ __all__ = [
     "DEFAULT_GOAL_RADIUS",
     "OPEN_COMPUTER_GOAL_DEG",
     "OPEN_COMPUTER_START_DEG",
+    "GoalRegion",
+    "GoalSample",
+    "GoalSet",
     "Task",
     "available_tasks",
     "bookshelf_scene",
     "make_task",
     "open_computer_scene",
     "register_task",
+    "sample_goals",
     "velocity_time_bound",
 ]

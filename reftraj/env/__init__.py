@@ -1,0 +1,24 @@
+"""The learning environment: ReachEnv, its reward and curriculum, and Gymnasium registration."""
+
+from reftraj.env.curriculum import Curriculum, CurriculumConfig
+from reftraj.env.reach import EnvConfig, ReachEnv
+from reftraj.env.registration import ENV_IDS, make_env, make_goal_env, make_reach_env, register_envs
+from reftraj.env.reward import PathProgress, RewardTerms, RewardWeights, reward_terms
+
+register_envs()
+
+__all__ = [
+    "ENV_IDS",
+    "Curriculum",
+    "CurriculumConfig",
+    "EnvConfig",
+    "PathProgress",
+    "ReachEnv",
+    "RewardTerms",
+    "RewardWeights",
+    "make_env",
+    "make_goal_env",
+    "make_reach_env",
+    "register_envs",
+    "reward_terms",
+]

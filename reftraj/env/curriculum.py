@@ -1,0 +1,130 @@
+"""The paper's curriculum (appendix A): shrink the goal region, then phase in the collision penalty.
+
+Let t_goal be the number of goals reached so far in training:
+
+* 0 <= t_goal < 100: collisions are not penalised (w3 = 0) and the goal radius falls linearly
+  from 0.52 rad to 0.26 rad;
+* 100 <= t_goal < 200: the collision penalty w3 grows linearly from 0 to -10;
+* t_goal >= 200: goal radius 0.26 rad, w3 = -10.
+
+The state (t_goal) is saved and restored with checkpoints (:meth:`Curriculum.state_dict`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+from reftraj.errors import CheckpointError, ConfigError
+
+__all__ = ["Curriculum", "CurriculumConfig"]
+
+
+@dataclass(frozen=True)
+class CurriculumConfig:
+    """Schedule of the goal radius and the collision penalty.
+
+    Attributes:
+        enabled: False = the final values from the start (the "no curriculum" ablation).
+        radius_start: goal radius at t_goal = 0 [rad].
+        radius_end: goal radius from ``radius_goals`` on [rad].
+        radius_goals: goals over which the radius shrinks (and collisions are free).
+        penalty_final: collision penalty w3 reached at ``penalty_end_goals`` (<= 0).
+        penalty_end_goals: goal count at which the penalty is fully applied (> radius_goals).
+    """
+
+    enabled: bool = True
+    radius_start: float = 0.52
+    radius_end: float = 0.26
+    radius_goals: int = 100
+    penalty_final: float = -10.0
+    penalty_end_goals: int = 200
+
+    def __post_init__(self) -> None:
+        for name in ("radius_start", "radius_end"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise ConfigError(f"{name} must be > 0 [rad], got {v}", input=name, value=v)
+        if self.radius_goals < 0:
+            raise ConfigError(
+                f"radius_goals must be >= 0, got {self.radius_goals}", input="radius_goals"
+            )
+        if self.penalty_end_goals <= self.radius_goals:
+            raise ConfigError(
+                f"penalty_end_goals ({self.penalty_end_goals}) must exceed radius_goals "
+                f"({self.radius_goals})",
+                input="penalty_end_goals",
+            )
+        if not (math.isfinite(self.penalty_final) and self.penalty_final <= 0):
+            raise ConfigError(
+                f"penalty_final must be <= 0, got {self.penalty_final}", input="penalty_final"
+            )
+
+
+class Curriculum:
+    """Curriculum state: the number of goals reached, and the values that follow from it.
+
+    Args:
+        config: the schedule (default: the paper's).
+    """
+
+    def __init__(self, config: CurriculumConfig | None = None) -> None:
+        self.config = config or CurriculumConfig()
+        self.goals_reached = 0
+
+    def record_goal(self) -> None:
+        """Count one more goal reached."""
+        self.goals_reached += 1
+
+    def goal_radius(self, goals: int | None = None) -> float:
+        """Goal radius [rad] after ``goals`` goals (default: the current count)."""
+        c, t = self.config, self.goals_reached if goals is None else goals
+        if not c.enabled or t >= c.radius_goals:
+            return c.radius_end
+        return c.radius_start + (c.radius_end - c.radius_start) * t / c.radius_goals
+
+    def collision_penalty(self, goals: int | None = None) -> float:
+        """Collision weight w3 (<= 0) after ``goals`` goals (default: the current count)."""
+        c, t = self.config, self.goals_reached if goals is None else goals
+        if not c.enabled or t >= c.penalty_end_goals:
+            return c.penalty_final
+        if t < c.radius_goals:
+            return 0.0
+        frac = (t - c.radius_goals) / (c.penalty_end_goals - c.radius_goals)
+        return c.penalty_final * frac
+
+    @property
+    def collisions_checked(self) -> bool:
+        """False in the first phase, where collisions are neither penalised nor block success."""
+        return self.collision_penalty() != 0.0
+
+    @property
+    def finished(self) -> bool:
+        """True once the final radius and penalty apply."""
+        c = self.config
+        return not c.enabled or self.goals_reached >= c.penalty_end_goals
+
+    def state_dict(self) -> dict[str, Any]:
+        """What a checkpoint stores."""
+        return {"goals_reached": self.goals_reached}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restore :meth:`state_dict` output."""
+        try:
+            value = int(state["goals_reached"])
+        except (KeyError, TypeError, ValueError) as exc:
+            raise CheckpointError(
+                f"curriculum state is malformed: {state!r}", input="curriculum"
+            ) from exc
+        if value < 0:
+            raise CheckpointError(
+                f"curriculum goals_reached must be >= 0, got {value}", input="curriculum"
+            )
+        self.goals_reached = value
+
+    def __repr__(self) -> str:
+        return (
+            f"Curriculum(goals_reached={self.goals_reached}, radius={self.goal_radius():.3f}, "
+            f"w3={self.collision_penalty():.2f})"
+        )

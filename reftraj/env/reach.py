@@ -1,0 +1,389 @@
+"""ReachEnv: the paper's reaching environment as a Gymnasium environment.
+
+State: joint angles and velocities (R^12 for six joints), normalised by the limits to [-1, 1],
+plus the goal (normalised like the angles) when goal-conditioned. Action: [-1, 1]^nq, scaled to
+the joint velocity limits and held for dt = 3.5 ms in the :class:`~reftraj.sim.KinematicSim`.
+An episode ends (terminated) when ||q - goal|| <= the goal radius, or is truncated after
+``max_steps`` (300) steps. Collisions do not end an episode: they are penalised (once the
+curriculum says so) and recorded.
+
+Resets start from the task's start at rest, or, with probability ``p_reset`` (0.3), from a
+point of the reference path drawn uniformly (among its subdivision points outside the goal
+region). The reference can be replaced while training (:meth:`ReachEnv.set_reference`).
+
+Goal conditioning: give ``goals`` = [(goal, reference), ...]; each reset draws one uniformly
+(or ``options={"goal_index": k}``) and the observation carries it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from reftraj.env.curriculum import Curriculum, CurriculumConfig
+from reftraj.env.reward import PathProgress, RewardWeights, reward_terms
+from reftraj.errors import CommandError, ConfigError
+from reftraj.limits import as_vector
+from reftraj.planning.path import Path
+from reftraj.sim import DEFAULT_DT, KinematicSim
+from reftraj.tasks.task import Task
+
+__all__ = ["EnvConfig", "ReachEnv"]
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """Settings of :class:`ReachEnv` (defaults: the paper's).
+
+    Attributes:
+        max_steps: episode length limit (truncation), > 0.
+        p_reset: probability of starting from a point of the reference, in [0, 1].
+        dt: control period [s].
+        reward: reward weights.
+        curriculum: goal radius and collision penalty schedule.
+        training: True = the curriculum advances when goals are reached; False = the final
+            radius and penalty apply (evaluation).
+        goal_conditioned: append the goal to the observation.
+        start_tolerance: a reference must start this close to the start [rad].
+        end_tolerance: a reference must end this close to its goal [rad] (the goal is then
+            appended to it); default: the curriculum's largest goal radius.
+    """
+
+    max_steps: int = 300
+    p_reset: float = 0.3
+    dt: float = DEFAULT_DT
+    reward: RewardWeights = field(default_factory=RewardWeights)
+    curriculum: CurriculumConfig = field(default_factory=CurriculumConfig)
+    training: bool = True
+    goal_conditioned: bool = False
+    start_tolerance: float = 1e-3
+    end_tolerance: float | None = None
+
+    def __post_init__(self) -> None:
+        if int(self.max_steps) != self.max_steps or self.max_steps < 1:
+            raise ConfigError(
+                f"max_steps must be an integer >= 1, got {self.max_steps}", input="max_steps"
+            )
+        if not (0.0 <= self.p_reset <= 1.0):
+            raise ConfigError(f"p_reset must be in [0, 1], got {self.p_reset}", input="p_reset")
+        if not (math.isfinite(self.dt) and self.dt > 0):
+            raise ConfigError(f"dt must be > 0 [s], got {self.dt}", input="dt")
+        for name in ("start_tolerance", "end_tolerance"):
+            v = getattr(self, name)
+            if v is not None and not (math.isfinite(v) and v >= 0):
+                raise ConfigError(f"{name} must be >= 0 [rad], got {v}", input=name)
+
+    @property
+    def reference_end_tolerance(self) -> float:
+        if self.end_tolerance is not None:
+            return self.end_tolerance
+        return max(self.curriculum.radius_start, self.curriculum.radius_end)
+
+
+class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
+    """Reach a goal configuration of a :class:`Task` quickly, smoothly and without collision.
+
+    Args:
+        task: robot, scene, start and goal.
+        reference: reference path from start to goal (e.g. RRT + shortcut); required unless
+            ``goals`` is given.
+        config: settings.
+        goals: for goal-conditioned training, (goal [rad] (nq,), reference Path) pairs.
+    """
+
+    metadata = {"render_modes": []}  # noqa: RUF012 - gymnasium's class attribute
+
+    def __init__(
+        self,
+        task: Task,
+        reference: Path | None = None,
+        config: EnvConfig | None = None,
+        goals: Sequence[tuple[ArrayLike, Path]] | None = None,
+    ) -> None:
+        super().__init__()
+        self.task = task
+        self.config = cfg = config or EnvConfig()
+        robot = task.robot
+        self.robot = robot
+        n = robot.nq
+        self._n = n
+        lim = robot.limits
+        self._vmax = lim.velocity.copy()
+        self._q_mid = 0.5 * (lim.upper + lim.lower)
+        self._q_half = 0.5 * (lim.upper - lim.lower)
+        self.sim = KinematicSim(robot, task.checker, dt=cfg.dt)
+        self.curriculum = Curriculum(cfg.curriculum)
+        if goals is None:
+            if reference is None:
+                raise ConfigError("ReachEnv needs a reference path (or goals)", input="reference")
+            goals = [(task.goal, reference)]
+        elif reference is not None:
+            raise ConfigError("give either reference or goals, not both", input="goals")
+        if len(goals) == 0:
+            raise ConfigError("goals is empty", input="goals")
+        self.goals: list[FloatArray] = []
+        self._progress: list[PathProgress] = []
+        max_step = float(np.linalg.norm(self._vmax)) * cfg.dt
+        self._max_step = max_step
+        for k, (goal, ref) in enumerate(goals):
+            g = as_vector(goal, n, f"goals[{k}] goal")
+            self.goals.append(g)
+            self._progress.append(self._make_progress(ref, g, f"goals[{k}] reference"))
+        obs_dim = 2 * n + (n if cfg.goal_conditioned else 0)
+        self.observation_space = gym.spaces.Box(-1.0, 1.0, shape=(obs_dim,), dtype=np.float32)
+        self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(n,), dtype=np.float32)
+        self._cmd = np.zeros(n)
+        self._diff = np.zeros(n)
+        self._inv_half = 1.0 / self._q_half
+        self._inv_vmax = 1.0 / self._vmax
+        self._obs = np.zeros(obs_dim, dtype=np.float32)
+        self._traj = np.zeros((cfg.max_steps + 1, n))
+        self._goal_index = 0
+        self._q_prev = np.zeros(n)
+        self._nni = 0
+        self._steps = 0
+        self._episode_collision = False
+        self._episode_return = 0.0
+        self._start_from_reference = False
+
+    # ------------------------------------------------------------------ references
+    def _make_progress(self, reference: Path, goal: FloatArray, name: str) -> PathProgress:
+        if not isinstance(reference, Path):
+            raise ConfigError(
+                f"{name} must be a reftraj Path, got {type(reference).__name__}", input=name
+            )
+        if reference.nq != self._n:
+            raise ConfigError(f"{name} has {reference.nq} joints, the robot {self._n}", input=name)
+        cfg = self.config
+        d0 = float(np.linalg.norm(reference.start - self.task.start))
+        if d0 > cfg.start_tolerance:
+            raise ConfigError(
+                f"{name} starts {d0:.4f} rad from the task start (tolerance {cfg.start_tolerance})",
+                input=name,
+                value=d0,
+            )
+        d1 = float(np.linalg.norm(reference.end - goal))
+        if d1 > cfg.reference_end_tolerance:
+            raise ConfigError(
+                f"{name} ends {d1:.4f} rad from its goal (tolerance {cfg.reference_end_tolerance})",
+                input=name,
+                value=d1,
+            )
+        if d1 > 0.0:
+            reference = Path(np.vstack([reference.waypoints, goal]))
+        return PathProgress(reference, cfg.reward.path_step, self._max_step)
+
+    def reference(self, goal_index: int = 0) -> Path:
+        """The current reference path of a goal (ending exactly at the goal)."""
+        return self._progress[goal_index].reference
+
+    def set_reference(self, path: Path, goal_index: int = 0) -> None:
+        """Replace the reference of a goal (self-imitation updates it while training).
+
+        Raises:
+            ConfigError: the path does not start at the task start or end near the goal.
+        """
+        self._progress[goal_index] = self._make_progress(path, self.goals[goal_index], "reference")
+
+    # ------------------------------------------------------------------ gymnasium API
+    @property
+    def goal(self) -> FloatArray:
+        """The goal of the current episode [rad], shape (nq,)."""
+        return self.goals[self._goal_index]
+
+    @property
+    def goal_radius(self) -> float:
+        """The goal radius now in force [rad]."""
+        if self.config.training:
+            return self.curriculum.goal_radius()
+        return self.curriculum.config.radius_end
+
+    @property
+    def collision_weight(self) -> float:
+        """The collision weight w3 now in force."""
+        if self.config.training:
+            return self.curriculum.collision_penalty()
+        return (
+            self.curriculum.config.penalty_final
+            if self.curriculum.config.enabled
+            else self.config.reward.w3
+        )
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[NDArray[np.float32], dict[str, Any]]:
+        """Start an episode.
+
+        Options:
+            goal_index: which goal of the goal set (default: drawn uniformly).
+            start: an explicit start configuration [rad] (no reset to the reference).
+            from_reference: force (True) or forbid (False) a start on the reference.
+        """
+        super().reset(seed=seed)
+        options = dict(options or {})
+        rng = self.np_random
+        # draw in a fixed order so the same seed gives the same episode whatever the options
+        k_draw = int(rng.integers(len(self.goals)))
+        u_reset = float(rng.random())
+        u_point = float(rng.random())
+        k = int(options.get("goal_index", k_draw))
+        if not 0 <= k < len(self.goals):
+            raise ConfigError(
+                f"goal_index must be in [0, {len(self.goals)}), got {k}", input="goal_index"
+            )
+        self._goal_index = k
+        prog = self._progress[k]
+        from_ref = bool(options.get("from_reference", u_reset < self.config.p_reset))
+        if "start" in options:
+            start = as_vector(options["start"], self._n, "options['start']")
+            from_ref = False
+        elif from_ref:
+            start = self._reference_point(prog, u_point)
+        else:
+            start = self.task.start
+        self.sim.reset(start)
+        self._start_from_reference = from_ref
+        q = self.sim.q
+        self._q_prev[:] = q
+        self._nni = prog.nearest(q)
+        self._steps = 0
+        self._traj[0] = q
+        self._episode_collision = self.sim.in_collision()
+        self._episode_return = 0.0
+        return self._observe(), {"from_reference": from_ref, "goal_index": k}
+
+    def _reference_point(self, prog: PathProgress, u: float) -> FloatArray:
+        pts = prog.points
+        far = np.linalg.norm(pts - self.goals[self._goal_index], axis=1) > self.goal_radius
+        candidates = np.flatnonzero(far)
+        if candidates.size == 0:
+            return self.task.start
+        return pts[candidates[min(int(u * candidates.size), candidates.size - 1)]].copy()
+
+    def _observe(self) -> NDArray[np.float32]:
+        n, obs, diff = self._n, self._obs, self._diff
+        np.subtract(self.sim.q, self._q_mid, out=diff)
+        np.multiply(diff, self._inv_half, out=obs[:n])
+        np.multiply(self.sim.qd, self._inv_vmax, out=obs[n : 2 * n])
+        if self.config.goal_conditioned:
+            obs[2 * n :] = (self.goal - self._q_mid) * self._inv_half
+        # positions and speeds are inside their limits, so obs is in [-1, 1] up to rounding
+        np.minimum(obs, 1.0, out=obs)
+        np.maximum(obs, -1.0, out=obs)
+        return obs.copy()
+
+    def step(
+        self, action: ArrayLike
+    ) -> tuple[NDArray[np.float32], float, bool, bool, dict[str, Any]]:
+        """Apply a normalised velocity action for one period.
+
+        Args:
+            action: shape (nq,), in [-1, 1] (values outside are clipped).
+
+        Raises:
+            CommandError: wrong shape or NaN/inf entries (the state is left as it was).
+        """
+        a = np.asarray(action, dtype=np.float64)
+        if a.shape != (self._n,) or not math.isfinite(float(a.dot(a))):
+            if a.shape != (self._n,):
+                raise CommandError(
+                    f"action must have shape ({self._n},), got {a.shape}",
+                    input="action",
+                    value=action,
+                )
+            raise CommandError(
+                f"action must be finite, got {a.tolist()}", input="action", value=action
+            )
+        cmd = self._cmd
+        np.minimum(a, 1.0, out=cmd)
+        np.maximum(cmd, -1.0, out=cmd)
+        cmd *= self._vmax
+        info_sim = self.sim.step(cmd)
+        q = self.sim.q
+        cfg = self.config
+        goal = self.goal
+        diff = self._diff
+        np.subtract(q, goal, out=diff)
+        d_goal = math.sqrt(diff.dot(diff))
+        reached = d_goal <= self.goal_radius
+        prog = self._progress[self._goal_index]
+        if cfg.reward.uses_reference:
+            d_path, nni = prog.step_distance(self._q_prev, q)
+        else:
+            d_path, nni = 0.0, self._nni
+        progress = nni - self._nni
+        self._nni = nni
+        self._q_prev[:] = q
+        collision = info_sim.collision
+        self._episode_collision |= collision
+        terms = reward_terms(
+            cfg.reward,
+            goal_distance=d_goal,
+            reached=reached,
+            collision=collision,
+            limit_hit=info_sim.limit_hit,
+            acceleration_norm=math.sqrt(info_sim.acceleration.dot(info_sim.acceleration)),
+            path_distance=d_path,
+            progress=progress,
+            collision_weight=self.collision_weight,
+        )
+        reward = terms.total
+        self._steps += 1
+        self._traj[self._steps] = q
+        self._episode_return += reward
+        terminated = reached
+        truncated = not terminated and self._steps >= cfg.max_steps
+        if reached and cfg.training:
+            self.curriculum.record_goal()
+        info: dict[str, Any] = terms.as_dict()
+        info.update(
+            collision=collision,
+            limit_hit=info_sim.limit_hit,
+            goal_distance=d_goal,
+            path_distance=d_path,
+            progress=progress,
+            reached=reached,
+            is_success=reached and not self._episode_collision,
+            episode_collision=self._episode_collision,
+        )
+        return self._observe(), reward, terminated, truncated, info
+
+    # ------------------------------------------------------------------ episode record
+    @property
+    def episode_steps(self) -> int:
+        """Steps taken in the current episode."""
+        return self._steps
+
+    @property
+    def episode_collision(self) -> bool:
+        """Whether the current episode has collided so far."""
+        return self._episode_collision
+
+    @property
+    def episode_return(self) -> float:
+        """Undiscounted return of the current episode so far."""
+        return self._episode_return
+
+    @property
+    def started_from_reference(self) -> bool:
+        """Whether the current episode started on the reference (not at the task start)."""
+        return self._start_from_reference
+
+    def episode_path(self) -> Path:
+        """The joint positions visited this episode (start included) as a Path."""
+        pts = self._traj[: self._steps + 1]
+        if len(pts) < 2:
+            raise ConfigError("the episode has no step yet", input="episode")
+        return Path(pts.copy())
+
+    def normalize_q(self, q: ArrayLike) -> FloatArray:
+        """Joint positions [rad] -> the observation's [-1, 1] scale."""
+        return (np.asarray(q, dtype=float) - self._q_mid) / self._q_half

@@ -1,0 +1,97 @@
+"""Gymnasium registration of the paper's environments.
+
+After ``import reftraj``, ``gymnasium.make(id)`` works for:
+
+* ``reftraj/BookShelf-1-v0`` .. ``reftraj/BookShelf-6-v0`` and ``reftraj/OpenComputer-v0``:
+  the task with an RRT-Connect + shortcut reference planned with ``reference_seed``;
+* ``reftraj/BookShelfGoals-v0``: goal-conditioned BookShelf task 2, goals sampled by inverse
+  kinematics in a W x H mm rectangle in the task-2 cube (default 100 x 100 mm, 10 goals), each
+  with its own reference.
+
+Keyword arguments of ``gymnasium.make`` reach :func:`make_reach_env`
+(e.g. ``config=EnvConfig(...)``,
+``reference_seed=3``). ``gymnasium.make_vec(id, num_envs=4)`` vectorizes them.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from reftraj.env.reach import EnvConfig, ReachEnv
+from reftraj.errors import UnknownNameError
+from reftraj.tasks import make_task
+
+__all__ = ["ENV_IDS", "make_env", "make_goal_env", "make_reach_env", "register_envs"]
+
+ENV_IDS: dict[str, str] = {f"reftraj/BookShelf-{k}-v0": f"bookshelf-{k}" for k in range(1, 7)}
+ENV_IDS["reftraj/OpenComputer-v0"] = "open-computer"
+GOAL_ENV_ID = "reftraj/BookShelfGoals-v0"
+
+
+def make_reach_env(
+    task: str, config: EnvConfig | None = None, reference_seed: int = 0, **kwargs: Any
+) -> ReachEnv:
+    """A :class:`ReachEnv` for a registered task, its reference planned by RRT-Connect +
+    shortcutting with ``reference_seed``. ``kwargs`` go to :class:`EnvConfig` when ``config``
+    is None."""
+    from reftraj.planning.reference import plan_reference
+
+    t = make_task(task)
+    ref = plan_reference(t, np.random.default_rng(reference_seed))
+    cfg = config or EnvConfig(**kwargs)
+    return ReachEnv(t, ref.path, cfg)
+
+
+def make_goal_env(
+    task: str = "bookshelf-2",
+    width_mm: float = 100.0,
+    height_mm: float = 100.0,
+    n_goals: int = 10,
+    goal_seed: int = 0,
+    reference_seed: int = 0,
+    config: EnvConfig | None = None,
+) -> ReachEnv:
+    """Goal-conditioned env: ``n_goals`` IK goals in a W x H mm rectangle around the task's goal
+    (see :mod:`reftraj.tasks.goals`), each with its own planned reference."""
+    from dataclasses import replace
+
+    from reftraj.planning.reference import plan_reference
+    from reftraj.tasks.goals import GoalRegion, sample_goals
+
+    base = make_task(task)
+    goal_set = sample_goals(
+        base, n_goals, np.random.default_rng(goal_seed), GoalRegion(width_mm, height_mm)
+    )
+    rng = np.random.default_rng(reference_seed)
+    goals = [(t.goal, plan_reference(t, rng).path) for t in goal_set.tasks()]
+    cfg = config or EnvConfig(goal_conditioned=True)
+    if not cfg.goal_conditioned:
+        cfg = replace(cfg, goal_conditioned=True)
+    return ReachEnv(base, config=cfg, goals=goals)
+
+
+def register_envs() -> None:
+    """Register every reftraj environment id with Gymnasium (idempotent)."""
+    for env_id, task in ENV_IDS.items():
+        if env_id not in gym.registry:
+            gym.register(
+                env_id,
+                entry_point="reftraj.env.registration:make_reach_env",
+                kwargs={"task": task},
+                max_episode_steps=None,
+                disable_env_checker=False,
+            )
+    if GOAL_ENV_ID not in gym.registry:
+        gym.register(GOAL_ENV_ID, entry_point="reftraj.env.registration:make_goal_env")
+
+
+def make_env(env_id: str, **kwargs: Any) -> gym.Env[Any, Any]:
+    """``gymnasium.make`` for reftraj ids, with an error listing the valid ids on a typo."""
+    register_envs()
+    valid = [*ENV_IDS, GOAL_ENV_ID]
+    if env_id not in valid:
+        raise UnknownNameError("environment id", env_id, valid, input="env_id")
+    return gym.make(env_id, **kwargs)

@@ -1,0 +1,189 @@
+"""The paper's reward r = f + h (Sec. VI-A, Eq. 6-7).
+
+f = w1 d_goal + w2 I_goal + w3 I_collision + w4 I_anglelimit + w5 ||qdd|| + w6
+h = w7 d_path + w8 n_progress
+
+* d_goal = ||q_t - q_goal||_2 [rad];
+* I_goal, I_collision, I_anglelimit: the step reached the goal radius, collided, hit a joint
+  position limit;
+* ||qdd||: norm of the joint acceleration the step implied [rad/s^2];
+* d_path: the reference is divided at regular intervals (points p'_j every ``path_step`` rad)
+  and so is the agent's step from q_{t-1} to q_t; d_path = max over the step's points of
+  D(theta) = min_j ||theta - p'_j|| [rad];
+* n_progress = NNI(q_t) - NNI(q_{t-1}), NNI = index of the nearest p'_j.
+
+The paper gives no weights. :class:`RewardWeights` holds ours. The defaults are set from the
+scales of the problem: per-step rewards O(0.1-1) for TD3 with gamma = 0.9, a goal bonus that
+dominates an episode, and an acceleration weight that makes a velocity jump of a full speed
+limit in one step (~2000 rad/s^2) cost about as much as a collision while a smooth motion
+(~50 rad/s^2) costs little. w3 is the curriculum's business (it overrides the value here while
+it runs). The training benchmarks record which weights were used for each result.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, NamedTuple
+
+import numpy as np
+from numpy.typing import NDArray
+
+from reftraj.errors import ConfigError
+
+if TYPE_CHECKING:
+    from reftraj.planning.path import Path
+
+__all__ = ["PathProgress", "RewardTerms", "RewardWeights", "reward_terms"]
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class RewardWeights:
+    """Weights of the reward terms (signs included) and the path subdivision.
+
+    Attributes:
+        w1: per rad of distance to the goal (<= 0).
+        w2: bonus for reaching the goal (>= 0).
+        w3: collision penalty (<= 0); the curriculum overrides it while it runs.
+        w4: joint-limit penalty (<= 0).
+        w5: per rad/s^2 of acceleration norm (<= 0).
+        w6: constant per step (<= 0): rewards reaching the goal in fewer steps.
+        w7: per rad of distance to the reference path (<= 0); 0 = no reference.
+        w8: per reference point of progress (>= 0); 0 = no reference.
+        path_step: subdivision interval of the reference and of the agent's step [rad].
+    """
+
+    w1: float = -0.5
+    w2: float = 10.0
+    w3: float = -10.0
+    w4: float = -1.0
+    w5: float = -5e-4
+    w6: float = -0.1
+    w7: float = -2.0
+    w8: float = 0.05
+    path_step: float = 0.02
+
+    def __post_init__(self) -> None:
+        signs = {"w1": -1, "w2": 1, "w3": -1, "w4": -1, "w5": -1, "w6": -1, "w7": -1, "w8": 1}
+        for name, sign in signs.items():
+            v = getattr(self, name)
+            if not math.isfinite(v) or v * sign < 0:
+                want = ">= 0" if sign > 0 else "<= 0"
+                raise ConfigError(
+                    f"reward weight {name} must be finite and {want}, got {v}", input=name, value=v
+                )
+        if not (math.isfinite(self.path_step) and self.path_step > 0):
+            raise ConfigError(
+                f"path_step must be > 0 [rad], got {self.path_step}", input="path_step"
+            )
+
+    @property
+    def uses_reference(self) -> bool:
+        """Whether the reference-path terms are on (w7 or w8 non-zero)."""
+        return self.w7 != 0.0 or self.w8 != 0.0
+
+
+class RewardTerms(NamedTuple):
+    """The weighted terms of one step's reward (their sum is the reward)."""
+
+    goal_distance: float
+    goal: float
+    collision: float
+    angle_limit: float
+    acceleration: float
+    step: float
+    path_distance: float
+    progress: float
+
+    @property
+    def total(self) -> float:
+        """The reward: the sum of the terms."""
+        return math.fsum(self)
+
+    def as_dict(self) -> dict[str, float]:
+        """``{"r_goal_distance": ..., "r_goal": ..., ...}`` for logging (the env's info)."""
+        return dict(zip(INFO_KEYS, self, strict=True))
+
+
+#: Keys of the reward terms in the env's ``info``, in :class:`RewardTerms` order.
+INFO_KEYS = tuple(f"r_{name}" for name in RewardTerms._fields)
+
+
+class PathProgress:
+    """Distances to and progress along a reference path divided at regular intervals.
+
+    Args:
+        reference: the reference path.
+        step: subdivision interval [rad] (Euclidean joint space).
+        max_step_length: the longest joint-space step the agent can make [rad]; its steps are
+            divided into a fixed number of points so that they are at most ``step`` apart.
+    """
+
+    def __init__(self, reference: Path, step: float, max_step_length: float) -> None:
+        self.reference = reference
+        self.points = reference.resample(step).waypoints  # p'_j, shape (N', nq)
+        self._sq = np.einsum("ij,ij->i", self.points, self.points)
+        k = max(1, math.ceil(max_step_length / step))
+        self._s = (np.arange(k + 1) / k)[:, None]  # fractions 0..1 along a step, (k+1, 1)
+        self._buf = np.empty((k + 1, self.points.shape[1]))
+        self._delta = np.empty(self.points.shape[1])
+        self._m2pt = np.ascontiguousarray(-2.0 * self.points.T)
+        self._d2 = np.empty((k + 1, self.points.shape[0]))
+
+    @property
+    def n_points(self) -> int:
+        return int(self.points.shape[0])
+
+    def nearest(self, q: FloatArray) -> int:
+        """NNI(q): index of the nearest subdivision point."""
+        d2 = self._sq - 2.0 * (self.points @ q)
+        return int(np.argmin(d2))
+
+    def step_distance(self, q_prev: FloatArray, q: FloatArray) -> tuple[float, int]:
+        """(d_path, NNI(q)) for the agent's step q_prev -> q.
+
+        d_path is the largest, over the step's subdivision points, of the distance to the
+        nearest reference point.
+        """
+        pts, d2, delta = self._buf, self._d2, self._delta
+        np.subtract(q, q_prev, out=delta)
+        np.multiply(self._s, delta, out=pts)
+        pts += q_prev
+        np.matmul(pts, self._m2pt, out=d2)  # -2 pts . p_j
+        d2 += self._sq  # + |p_j|^2  (+ |pts|^2 below, constant per row)
+        mins = d2.min(axis=1)
+        mins += np.einsum("ij,ij->i", pts, pts)
+        nni = int(d2[-1].argmin())
+        return math.sqrt(max(float(mins.max()), 0.0)), nni
+
+
+def reward_terms(
+    weights: RewardWeights,
+    *,
+    goal_distance: float,
+    reached: bool,
+    collision: bool,
+    limit_hit: bool,
+    acceleration_norm: float,
+    path_distance: float,
+    progress: int,
+    collision_weight: float | None = None,
+) -> RewardTerms:
+    """Weighted reward terms of one step (pure function; the env computes the inputs).
+
+    Args:
+        collision_weight: w3 to use instead of ``weights.w3`` (the curriculum's value).
+    """
+    w3 = weights.w3 if collision_weight is None else collision_weight
+    return RewardTerms(
+        goal_distance=weights.w1 * goal_distance,
+        goal=weights.w2 if reached else 0.0,
+        collision=w3 if collision else 0.0,
+        angle_limit=weights.w4 if limit_hit else 0.0,
+        acceleration=weights.w5 * acceleration_norm,
+        step=weights.w6,
+        path_distance=weights.w7 * path_distance,
+        progress=weights.w8 * progress,
+    )
