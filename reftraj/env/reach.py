@@ -27,7 +27,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from reftraj.env.curriculum import Curriculum, CurriculumConfig
-from reftraj.env.reward import PathProgress, RewardWeights, reward_terms
+from reftraj.env.reward import INFO_KEYS, PathProgress, RewardWeights, reward_terms
 from reftraj.errors import CommandError, ConfigError
 from reftraj.limits import as_vector
 from reftraj.planning.path import Path
@@ -153,6 +153,9 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self._episode_collision = False
         self._episode_return = 0.0
         self._start_from_reference = False
+        self._weights = cfg.reward
+        self._uses_reference = cfg.reward.uses_reference
+        self._refresh_schedule()
 
     # ------------------------------------------------------------------ references
     def _make_progress(self, reference: Path, goal: FloatArray, name: str) -> PathProgress:
@@ -202,20 +205,23 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     @property
     def goal_radius(self) -> float:
         """The goal radius now in force [rad]."""
-        if self.config.training:
-            return self.curriculum.goal_radius()
-        return self.curriculum.config.radius_end
+        return self._radius
 
     @property
     def collision_weight(self) -> float:
         """The collision weight w3 now in force."""
-        if self.config.training:
-            return self.curriculum.collision_penalty()
-        return (
-            self.curriculum.config.penalty_final
-            if self.curriculum.config.enabled
-            else self.config.reward.w3
-        )
+        return self._w3
+
+    def _refresh_schedule(self) -> None:
+        """Cache the curriculum's goal radius and collision weight (they change only when a
+        goal is reached, or when the curriculum state is loaded)."""
+        cur = self.curriculum
+        if self.config.training and cur.config.enabled:
+            self._radius, self._w3 = cur.goal_radius(), cur.collision_penalty()
+        elif cur.config.enabled:
+            self._radius, self._w3 = cur.config.radius_end, cur.config.penalty_final
+        else:  # no curriculum: the final radius, the reward config's w3
+            self._radius, self._w3 = cur.config.radius_end, self.config.reward.w3
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
@@ -228,6 +234,7 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             from_reference: force (True) or forbid (False) a start on the reference.
         """
         super().reset(seed=seed)
+        self._refresh_schedule()  # the curriculum may have been loaded from a checkpoint
         options = dict(options or {})
         rng = self.np_random
         # draw in a fixed order so the same seed gives the same episode whatever the options
@@ -308,15 +315,12 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         cmd *= self._vmax
         info_sim = self.sim.step(cmd)
         q = self.sim.q
-        cfg = self.config
-        goal = self.goal
         diff = self._diff
-        np.subtract(q, goal, out=diff)
+        np.subtract(q, self.goals[self._goal_index], out=diff)
         d_goal = math.sqrt(diff.dot(diff))
-        reached = d_goal <= self.goal_radius
-        prog = self._progress[self._goal_index]
-        if cfg.reward.uses_reference:
-            d_path, nni = prog.step_distance(self._q_prev, q)
+        reached = d_goal <= self._radius
+        if self._uses_reference:
+            d_path, nni = self._progress[self._goal_index].step_distance(self._q_prev, q)
         else:
             d_path, nni = 0.0, self._nni
         progress = nni - self._nni
@@ -324,36 +328,36 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self._q_prev[:] = q
         collision = info_sim.collision
         self._episode_collision |= collision
+        acc = info_sim.acceleration
         terms = reward_terms(
-            cfg.reward,
+            self._weights,
             goal_distance=d_goal,
             reached=reached,
             collision=collision,
             limit_hit=info_sim.limit_hit,
-            acceleration_norm=math.sqrt(info_sim.acceleration.dot(info_sim.acceleration)),
+            acceleration_norm=math.sqrt(acc.dot(acc)),
             path_distance=d_path,
             progress=progress,
-            collision_weight=self.collision_weight,
+            collision_weight=self._w3,
         )
         reward = terms.total
         self._steps += 1
         self._traj[self._steps] = q
         self._episode_return += reward
         terminated = reached
-        truncated = not terminated and self._steps >= cfg.max_steps
-        if reached and cfg.training:
+        truncated = not terminated and self._steps >= self.config.max_steps
+        if reached and self.config.training:
             self.curriculum.record_goal()
-        info: dict[str, Any] = terms.as_dict()
-        info.update(
-            collision=collision,
-            limit_hit=info_sim.limit_hit,
-            goal_distance=d_goal,
-            path_distance=d_path,
-            progress=progress,
-            reached=reached,
-            is_success=reached and not self._episode_collision,
-            episode_collision=self._episode_collision,
-        )
+            self._refresh_schedule()
+        info: dict[str, Any] = dict(zip(INFO_KEYS, terms, strict=True))
+        info["collision"] = collision
+        info["limit_hit"] = info_sim.limit_hit
+        info["goal_distance"] = d_goal
+        info["path_distance"] = d_path
+        info["progress"] = progress
+        info["reached"] = reached
+        info["is_success"] = reached and not self._episode_collision
+        info["episode_collision"] = self._episode_collision
         return self._observe(), reward, terminated, truncated, info
 
     # ------------------------------------------------------------------ episode record

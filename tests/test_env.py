@@ -1,0 +1,343 @@
+"""ReachEnv, its reward terms, curriculum and Gymnasium registration."""
+
+from __future__ import annotations
+
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import reftraj  # noqa: F401  (registers the environments)
+from reftraj import CheckpointError, CommandError, ConfigError, UnknownNameError, make_task
+from reftraj.env import (
+    Curriculum,
+    CurriculumConfig,
+    EnvConfig,
+    PathProgress,
+    ReachEnv,
+    RewardWeights,
+    make_env,
+    reward_terms,
+)
+from reftraj.planning.path import Path
+
+# ----------------------------------------------------------------------------- fixtures
+
+
+@pytest.fixture(scope="module")
+def task():
+    return make_task("bookshelf-1")  # its straight start-goal line is collision-free
+
+
+@pytest.fixture(scope="module")
+def line(task):
+    return Path(np.array([task.start, task.goal]))
+
+
+def _env(task, line, **kw):
+    return ReachEnv(task, line, EnvConfig(**kw))
+
+
+# ----------------------------------------------------------------------------- reward terms
+
+
+def test_reward_terms_weighting_by_hand():
+    w = RewardWeights(w1=-1.0, w2=5.0, w3=-3.0, w4=-2.0, w5=-0.01, w6=-0.5, w7=-4.0, w8=0.25)
+    t = reward_terms(
+        w,
+        goal_distance=0.8,
+        reached=True,
+        collision=True,
+        limit_hit=False,
+        acceleration_norm=100.0,
+        path_distance=0.1,
+        progress=3,
+    )
+    assert t.goal_distance == pytest.approx(-0.8)
+    assert t.goal == 5.0 and t.collision == -3.0 and t.angle_limit == 0.0
+    assert t.acceleration == pytest.approx(-1.0) and t.step == -0.5
+    assert t.path_distance == pytest.approx(-0.4) and t.progress == pytest.approx(0.75)
+    assert t.total == pytest.approx(-0.8 + 5 - 3 - 1 - 0.5 - 0.4 + 0.75)
+    # the curriculum's weight replaces w3
+    t0 = reward_terms(
+        w,
+        goal_distance=0,
+        reached=False,
+        collision=True,
+        limit_hit=True,
+        acceleration_norm=0,
+        path_distance=0,
+        progress=0,
+        collision_weight=0.0,
+    )
+    assert t0.collision == 0.0 and t0.angle_limit == -2.0
+    assert set(t.as_dict()) == {
+        "r_goal_distance",
+        "r_goal",
+        "r_collision",
+        "r_angle_limit",
+        "r_acceleration",
+        "r_step",
+        "r_path_distance",
+        "r_progress",
+    }
+
+
+@pytest.mark.parametrize(
+    "name,value",
+    [("w1", 1.0), ("w2", -1.0), ("w3", 0.5), ("w8", -0.1), ("w5", math.nan), ("path_step", 0.0)],
+)
+def test_reward_weight_signs_validated(name, value):
+    with pytest.raises(ConfigError, match=name):
+        RewardWeights(**{name: value})
+
+
+def test_path_progress_by_hand():
+    """2-joint reference along x from (0,0) to (1,0), divided every 0.25 rad."""
+    ref = Path(np.array([[0.0, 0.0], [1.0, 0.0]]))
+    pp = PathProgress(ref, step=0.25, max_step_length=0.2)
+    np.testing.assert_allclose(pp.points[:, 0], [0, 0.25, 0.5, 0.75, 1.0])
+    assert pp.nearest(np.array([0.3, 0.5])) == 1
+    # a step from (0.5, 0.1) to (0.6, 0.3): farthest point (0.6, 0.3) is 0.3/0.15 from p'_2/p'_3
+    d, nni = pp.step_distance(np.array([0.5, 0.1]), np.array([0.6, 0.3]))
+    expect = max(
+        min(math.hypot(x - p, y) for p in (0, 0.25, 0.5, 0.75, 1.0))
+        for x, y in zip(np.linspace(0.5, 0.6, 11), np.linspace(0.1, 0.3, 11), strict=True)
+    )
+    assert d == pytest.approx(expect, abs=1e-12)
+    assert nni == 2  # (0.6, 0.3): 0.316 to p'_2 (0.5), 0.335 to p'_3 (0.75)
+
+
+def test_env_reward_matches_terms(task, line):
+    env = _env(task, line, p_reset=0.0)
+    env.reset(seed=0)
+    q0 = env.sim.q.copy()
+    a = np.full(6, 0.3, dtype=np.float32)
+    _, r, _, _, info = env.step(a)
+    q1 = env.sim.q.copy()
+    w = env.config.reward
+    d_goal = np.linalg.norm(q1 - task.goal)
+    acc = np.linalg.norm((q1 - q0) / env.config.dt / env.config.dt)
+    pts = env.reference().resample(w.path_step).waypoints
+    seg = q0 + np.linspace(0, 1, 200)[:, None] * (q1 - q0)
+    d_path = max(np.min(np.linalg.norm(pts - p, axis=1)) for p in seg)
+    assert info["r_goal_distance"] == pytest.approx(w.w1 * d_goal)
+    assert info["r_acceleration"] == pytest.approx(w.w5 * acc, rel=1e-9)
+    assert info["path_distance"] == pytest.approx(d_path, abs=2e-3)  # env divides the step coarser
+    assert info["r_collision"] == 0.0 and info["r_goal"] == 0.0 and info["r_step"] == w.w6
+    assert r == pytest.approx(sum(v for k, v in info.items() if k.startswith("r_")))
+
+
+# ----------------------------------------------------------------------------- curriculum
+
+
+@pytest.mark.parametrize(
+    "goals,radius,penalty",
+    [
+        (0, 0.52, 0.0),
+        (50, 0.39, 0.0),
+        (100, 0.26, 0.0),
+        (150, 0.26, -5.0),
+        (200, 0.26, -10.0),
+        (300, 0.26, -10.0),
+    ],
+)
+def test_curriculum_schedule(goals, radius, penalty):
+    c = Curriculum()
+    for _ in range(goals):
+        c.record_goal()
+    assert c.goal_radius() == pytest.approx(radius)
+    assert c.collision_penalty() == pytest.approx(penalty)
+    assert c.finished == (goals >= 200)
+
+
+def test_curriculum_disabled_and_state():
+    c = Curriculum(CurriculumConfig(enabled=False))
+    assert c.goal_radius() == 0.26 and c.collision_penalty() == -10.0
+    c2 = Curriculum()
+    c2.load_state_dict({"goals_reached": 120})
+    assert c2.collision_penalty() == pytest.approx(-2.0)
+    assert c2.state_dict() == {"goals_reached": 120}
+    with pytest.raises(CheckpointError):
+        c2.load_state_dict({"goals": 3})
+    with pytest.raises(ConfigError):
+        CurriculumConfig(radius_goals=100, penalty_end_goals=50)
+
+
+def test_env_advances_curriculum_on_goal(task, line):
+    env = _env(task, line, p_reset=0.0)
+    env.reset(seed=0)
+    # start right next to the goal: the first step reaches it
+    env.reset(options={"start": task.goal + 0.01})
+    _, _r, term, trunc, info = env.step(np.zeros(6, dtype=np.float32))
+    assert term and not trunc and info["reached"] and info["r_goal"] == env.config.reward.w2
+    assert env.curriculum.goals_reached == 1
+    ev = _env(task, line, training=False)
+    ev.reset(options={"start": task.goal + 0.01})
+    ev.step(np.zeros(6, dtype=np.float32))
+    assert ev.curriculum.goals_reached == 0 and ev.goal_radius == 0.26
+
+
+# ----------------------------------------------------------------------------- resets
+
+
+def test_reset_to_reference_frequency(task, line):
+    env = _env(task, line, p_reset=0.3)
+    n = 2000
+    hits = 0
+    for k in range(n):
+        _, info = env.reset(seed=k)
+        hits += info["from_reference"]
+        if info["from_reference"]:
+            assert env.reference().distance(env.sim.q) < 1e-9
+            assert np.linalg.norm(env.sim.q - task.goal) > env.goal_radius
+        else:
+            np.testing.assert_array_equal(env.sim.q, task.start)
+    # binomial(2000, 0.3): sd ~ 0.0102; 4 sd
+    assert abs(hits / n - 0.3) < 0.041
+
+
+def test_same_seed_same_episode(task, line):
+    def run(seed):
+        env = _env(task, line)
+        obs, _ = env.reset(seed=seed)
+        rng = np.random.default_rng(seed)
+        out = [obs]
+        for _ in range(50):
+            obs, r, *_ = env.step(rng.uniform(-1, 1, 6).astype(np.float32))
+            out.append(np.append(obs, r))
+        return np.concatenate(out)
+
+    np.testing.assert_array_equal(run(3), run(3))
+    assert not np.array_equal(run(3), run(4))
+
+
+def test_truncation_at_300_steps(task, line):
+    env = _env(task, line, p_reset=0.0)
+    env.reset(seed=0)
+    for k in range(1, 301):
+        _, _, term, trunc, _ = env.step(np.zeros(6, dtype=np.float32))
+        assert not term
+        assert trunc == (k == 300)
+    assert env.episode_steps == 300 and len(env.episode_path()) == 301
+
+
+def test_observation_normalised(task, line):
+    env = _env(task, line)
+    obs, _ = env.reset(seed=0, options={"from_reference": False})
+    np.testing.assert_allclose(obs[:6], env.normalize_q(task.start), atol=1e-6)
+    obs, *_ = env.step(np.ones(6, dtype=np.float32))
+    np.testing.assert_allclose(obs[6:], 1.0, atol=1e-6)  # full speed on every joint
+    assert env.observation_space.contains(obs)
+
+
+def test_collision_reported_not_terminal(task, line):
+    """The straight line of bookshelf-2 crosses a shelf: the episode goes on, marked."""
+    t2 = make_task("bookshelf-2")
+    env = ReachEnv(t2, Path(np.array([t2.start, t2.goal])), EnvConfig(p_reset=0.0))
+    env.curriculum.load_state_dict({"goals_reached": 250})
+    env.reset(seed=0)
+    a = (t2.goal - t2.start) / t2.robot.limits.velocity  # along the straight line
+    a /= np.abs(a).max()
+    a = (a * 0.3).astype(np.float32)
+    collided = False
+    for _ in range(300):
+        _, _, term, trunc, info = env.step(a)
+        if info["collision"]:
+            collided = True
+            assert info["r_collision"] == -10.0
+        if term or trunc:
+            break
+    assert collided and env.episode_collision
+    assert not info["is_success"]
+
+
+def test_set_reference_and_goal_conditioning(task, line):
+    env = _env(task, line)
+    env.reset(seed=0)
+    for _ in range(30):
+        env.step(np.full(6, 0.1, dtype=np.float32))
+    with pytest.raises(ConfigError, match="ends"):
+        env.set_reference(env.episode_path())  # nowhere near the goal
+    mid = 0.5 * (task.start + task.goal)
+    env.set_reference(Path(np.array([task.start, mid, task.goal - 0.1])))
+    np.testing.assert_array_equal(env.reference().end, task.goal)  # goal appended
+    g2 = task.goal + 0.05
+    genv = ReachEnv(
+        task,
+        config=EnvConfig(goal_conditioned=True),
+        goals=[(task.goal, line), (g2, Path(np.array([task.start, g2])))],
+    )
+    assert genv.observation_space.shape == (18,)
+    seen = set()
+    for s in range(20):
+        obs, info = genv.reset(seed=s)
+        seen.add(info["goal_index"])
+        np.testing.assert_allclose(obs[12:], genv.normalize_q(genv.goal), atol=1e-6)
+    assert seen == {0, 1}
+    obs, info = genv.reset(seed=0, options={"goal_index": 1})
+    np.testing.assert_array_equal(genv.goal, g2)
+
+
+# ----------------------------------------------------------------------------- bad input
+
+
+def test_bad_inputs(task, line):
+    env = _env(task, line)
+    env.reset(seed=0)
+    q, _qd = env.sim.state()
+    for bad in (np.zeros(5), np.array([np.nan, 0, 0, 0, 0, 0]), np.full(6, np.inf)):
+        with pytest.raises(CommandError, match="action"):
+            env.step(bad)
+    np.testing.assert_array_equal(env.sim.q, q)
+    assert env.episode_steps == 0
+    off = Path(np.array([task.start + 0.2, task.goal]))
+    with pytest.raises(ConfigError, match="starts"):
+        ReachEnv(task, off)
+    with pytest.raises(ConfigError, match="ends"):
+        ReachEnv(task, Path(np.array([task.start, task.start + 0.1])))
+    with pytest.raises(ConfigError, match="reference"):
+        ReachEnv(task)
+    with pytest.raises(ConfigError, match="p_reset"):
+        EnvConfig(p_reset=1.5)
+    with pytest.raises(ConfigError, match="max_steps"):
+        EnvConfig(max_steps=0)
+    with pytest.raises(UnknownNameError, match="BookShelf-1-v0"):
+        make_env("reftraj/BookShelf-9-v0")
+    with pytest.raises(ConfigError, match="goal_index"):
+        env.reset(options={"goal_index": 3})
+
+
+# ----------------------------------------------------------------------------- gymnasium
+
+
+def test_check_env(task, line):
+    check_env(_env(task, line), skip_render_check=True)
+
+
+def test_gymnasium_make_and_vector():
+    env = gym.make("reftraj/BookShelf-1-v0")
+    obs, _ = env.reset(seed=0)
+    assert obs.shape == (12,)
+    check_env(env.unwrapped, skip_render_check=True)
+    venv = gym.make_vec("reftraj/BookShelf-1-v0", num_envs=2, vectorization_mode="sync")
+    obs, _ = venv.reset(seed=0)
+    assert obs.shape == (2, 12)
+    obs, r, term, _trunc, _info = venv.step(np.zeros((2, 6), dtype=np.float32))
+    assert r.shape == (2,) and term.shape == (2,)
+    venv.close()
+
+
+def test_every_registered_id_makes():
+    for env_id in ["reftraj/OpenComputer-v0", *[f"reftraj/BookShelf-{k}-v0" for k in (2, 6)]]:
+        env = gym.make(env_id)
+        env.reset(seed=0)
+        env.step(env.action_space.sample())
+
+
+def test_goal_env():
+    env = gym.make("reftraj/BookShelfGoals-v0", n_goals=3)
+    obs, _info = env.reset(seed=1)
+    assert obs.shape == (18,) and len(env.unwrapped.goals) == 3
