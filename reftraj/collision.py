@@ -194,6 +194,9 @@ class CollisionChecker:
         gd = pin.GeometryData(self.geom_model)
         for req, m in zip(gd.collisionRequests, self._margins, strict=True):
             req.security_margin = m
+            # Coal 3.0's GJK-only path (Pinocchio's default enable_contact=False) misses some
+            # deep capsule-box penetrations (tests/test_collision.py); GJK+EPA does not.
+            req.enable_contact = True
         lim = self.robot.limits
         q_mid = 0.5 * (lim.lower + lim.upper)
         pin.updateGeometryPlacements(
@@ -230,9 +233,12 @@ class CollisionChecker:
 
     # ------------------------------------------------------------------ single queries
     def _q(self, q: ArrayLike, name: str = "q") -> FloatArray:
-        arr = np.asarray(q, dtype=np.float64)
-        if arr.shape != (self._nq,) or not np.isfinite(arr).all():
+        try:
+            arr = np.asarray(q, dtype=np.float64)
+        except (TypeError, ValueError):
             return as_vector(q, self._nq, name)  # raises the precise error
+        if arr.shape != (self._nq,) or not np.isfinite(arr).all():
+            return as_vector(q, self._nq, name)
         return arr
 
     def in_collision(self, q: ArrayLike) -> bool:

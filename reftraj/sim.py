@@ -203,7 +203,17 @@ class KinematicSim:
             CommandError: the command has the wrong shape or a NaN/infinite entry; the state
                 is left untouched.
         """
-        cmd = command if type(command) is np.ndarray else np.asarray(command, dtype=np.float64)
+        if type(command) is np.ndarray:
+            cmd = command
+        else:
+            try:
+                cmd = np.asarray(command, dtype=np.float64)
+            except (TypeError, ValueError):
+                raise CommandError(
+                    f"command must be numeric, shape ({self._n},), got {command!r}",
+                    input="command",
+                    value=command,
+                ) from None
         if cmd.shape != self._shape:
             raise CommandError(
                 f"command must have shape ({self._n},), got shape {np.shape(command)}",

@@ -203,6 +203,11 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         return self.goals[self._goal_index]
 
     @property
+    def goal_index(self) -> int:
+        """Index of the current episode's goal in :attr:`goals`."""
+        return self._goal_index
+
+    @property
     def goal_radius(self) -> float:
         """The goal radius now in force [rad]."""
         return self._radius

@@ -82,7 +82,10 @@ class Trajectory:
                 starting and ending at rest velocity 0 for the first sample.
         """
         q0a = np.asarray(q0, dtype=np.float64)
-        qda = np.asarray(qd, dtype=np.float64).reshape(-1, q0a.shape[0])
+        qda = np.asarray(qd, dtype=np.float64)
+        if q0a.ndim != 1 or qda.ndim != 2 or qda.shape[1] != q0a.shape[0]:
+            msg = f"q0 must have shape (nq,) and qd (K, nq), got {q0a.shape} and {qda.shape}"
+            raise ConfigError(msg, input="qd")
         q = np.concatenate([q0a[None], q0a + np.cumsum(qda * dt, axis=0)])
         return cls.from_positions(q, dt)
 
