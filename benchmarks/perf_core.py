@@ -6,6 +6,8 @@ Run: ``python benchmarks/perf_core.py`` (add ``--quick`` for a short run). Print
   ``pinocchio.computeCollisions`` on the same models and margins (target ratio <= 1.5), for
   collision-free task configurations and for uniformly random ones;
 * ``KinematicSim.step`` against the collision check it contains (target: <= check + 5 us);
+* ``ReachEnv.step`` (collision check and reward included) against ``in_collision`` alone
+  (target: <= check + 15 us, about 25 us, >= 40k steps/s per core), median over 100k steps;
 * batch collision throughput on 1 and 2 threads (target >= 200,000 configurations/s on 2),
   against the plain ``GeometryPool`` batch call;
 * inverse kinematics time per target on BookShelf task 2 (target <= 20 ms).
@@ -97,6 +99,42 @@ def bench_sim(n: int) -> dict[str, float]:
     return interleaved_us({"step": step, "check": check, "step_no_checker": step_no_checker}, n=n)
 
 
+def bench_env(n: int) -> dict[str, float]:
+    """ReachEnv.step (sim step + collision check + reward with the reference terms + info)
+    against the collision check alone, median over ``n`` steps of random actions."""
+    from reftraj.env import EnvConfig, ReachEnv
+    from reftraj.planning.reference import plan_reference
+
+    task = make_task("bookshelf-2")
+    ref = plan_reference(task, np.random.default_rng(0))
+    env = ReachEnv(task, ref.path, EnvConfig())
+    env.reset(seed=0)
+    rng = np.random.default_rng(4)
+    m = 4096
+    acts = rng.uniform(-0.3, 0.3, size=(m, task.robot.nq)).astype(np.float32)
+    visited = []
+    for a in acts[:512]:
+        _, _, te, tr, _ = env.step(a)
+        visited.append(env.sim.q.copy())
+        if te or tr:
+            env.reset()
+    env.reset(seed=0)
+    checker = task.checker
+    state = {"k": 0, "j": 0}
+
+    def step() -> None:
+        k = state["k"] = (state["k"] + 1) % m
+        _, _, te, tr, _ = env.step(acts[k])
+        if te or tr:
+            env.reset()
+
+    def check() -> bool:
+        j = state["j"] = (state["j"] + 1) % 512
+        return checker.in_collision(visited[j])
+
+    return interleaved_us({"env_step": step, "in_collision": check}, n=n // 7, repeats=7)
+
+
 def bench_batch(n_configs: int) -> dict[str, float]:
     task = make_task("bookshelf-2")
     robot = task.robot
@@ -169,6 +207,13 @@ def main(argv: list[str] | None = None) -> int:
         f"  step {s['step']:6.2f}   its collision check {s['check']:6.2f}   "
         f"overhead {s['step'] - s['check']:5.2f}  (target <= 5)   step without checker "
         f"{s['step_no_checker']:5.2f}"
+    )
+    e = bench_env(14000 if args.quick else 100000)
+    print("ReachEnv.step per call [us] (sim + collision + reward + info):")
+    print(
+        f"  env.step {e['env_step']:6.2f}   in_collision {e['in_collision']:6.2f}   overhead "
+        f"{e['env_step'] - e['in_collision']:5.2f}  (target <= 15)   "
+        f"{1e6 / e['env_step']:,.0f} steps/s per core"
     )
     b = bench_batch(20000 if args.quick else 100000)
     print(

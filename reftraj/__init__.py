@@ -7,7 +7,9 @@ then improves on it. Baselines run through the same simulator and metrics.
 The names a user needs are exported here; see ``docs/`` for tutorials.
 """
 
+from reftraj import env as env  # registers the Gymnasium environments
 from reftraj.collision import CollisionChecker, Distance
+from reftraj.control import Controller, PIDConfig, PIDTracker, TrajectoryPlayer
 from reftraj.errors import (
     CheckpointError,
     CollisionModelError,
@@ -23,7 +25,10 @@ from reftraj.errors import (
 )
 from reftraj.ik import IKConfig, IKResult, IKSolver
 from reftraj.limits import Limits
+from reftraj.metrics import Metrics, metrics
+from reftraj.planning import Path
 from reftraj.robot import Robot, available_robots
+from reftraj.rollout import Rollout, rollout
 from reftraj.scene import Box, Capsule, Cylinder, Mesh, Obstacle, Pose, Scene, Sphere
 from reftraj.sim import DEFAULT_DT, KinematicSim, StepInfo
 from reftraj.tasks import (
@@ -49,6 +54,7 @@ __all__ = [
     "CollisionModelError",
     "CommandError",
     "ConfigError",
+    "Controller",
     "Cylinder",
     "Distance",
     "GoalRegion",
@@ -60,12 +66,17 @@ __all__ = [
     "KinematicSim",
     "Limits",
     "Mesh",
+    "Metrics",
     "Obstacle",
+    "PIDConfig",
+    "PIDTracker",
+    "Path",
     "PlanningError",
     "Pose",
     "ReftrajError",
     "Robot",
     "RobotError",
+    "Rollout",
     "Scene",
     "SceneError",
     "Sphere",
@@ -75,11 +86,15 @@ __all__ = [
     "TimingConfig",
     "TimingResult",
     "Trajectory",
+    "TrajectoryPlayer",
     "UnknownNameError",
     "available_robots",
     "available_tasks",
+    "env",
     "make_task",
+    "metrics",
     "register_task",
+    "rollout",
     "sample_goals",
     "time_parameterize",
     "velocity_time_bound",

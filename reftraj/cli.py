@@ -1,6 +1,8 @@
 """The ``reftraj`` command.
 
 Subcommands:
+    run     plan, train the paper's TD3 variant, evaluate it against the baselines and write a
+            report folder (``reftraj run bookshelf-1``).
     tasks   list every registered task: robot, validity of start and goal, their clearance
             and the velocity-only time bound.
 """
@@ -58,15 +60,84 @@ def _cmd_tasks(args: argparse.Namespace) -> int:
     return status
 
 
+def _cmd_run(args: argparse.Namespace) -> int:
+    from reftraj.errors import ReftrajError
+    from reftraj.run import DEFAULT_BUDGET, run_task
+
+    out = args.out or f"runs/{args.task}-seed{args.seed}"
+    if args.budget is None:
+        args.budget = DEFAULT_BUDGET
+    try:
+        rep = run_task(
+            args.task,
+            out,
+            budget=args.budget,
+            seed=args.seed,
+            resume=args.resume,
+            variant_name=args.variant,
+            progress=not args.no_progress,
+            max_wall_time=args.max_time,
+        )
+    except ReftrajError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    if rep.interrupted:
+        print(
+            f"interrupted at step {rep.train.steps}; a checkpoint is in {out}/train. Resume with: "
+            f"reftraj run {args.task} --out {out} --seed {args.seed} --budget {args.budget} "
+            "--resume",
+            file=sys.stderr,
+        )
+        return 130
+    print(rep.markdown)
+    print(f"report written to {out}/report.md")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``reftraj`` command."""
     parser = argparse.ArgumentParser(prog="reftraj", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
+    r = sub.add_parser("run", help="plan, train, evaluate against the baselines, write a report")
+    r.add_argument("task", help="registered task name, e.g. bookshelf-1 (see `reftraj tasks`)")
+    r.add_argument(
+        "--budget",
+        type=_positive_int,
+        default=None,
+        help="training env steps (default: reftraj.run.DEFAULT_BUDGET, ~10 min on 2 cores)",
+    )
+    r.add_argument("--seed", type=int, default=0, help="the one seed of the run (default 0)")
+    r.add_argument("--out", help="report folder (default runs/<task>-seed<seed>)")
+    r.add_argument("--resume", action="store_true", help="continue an interrupted run in --out")
+    r.add_argument(
+        "--variant",
+        default="full",
+        help="which of the paper's configurations to train: full (default), no-reference, "
+        "reference, no-curriculum, no-self-imitation, plain-td3",
+    )
+    r.add_argument(
+        "--max-time",
+        type=float,
+        default=None,
+        help="stop training after this many seconds, then evaluate",
+    )
+    r.add_argument("--no-progress", action="store_true", help="no progress bar")
+    r.set_defaults(func=_cmd_run)
     p = sub.add_parser("tasks", help="list the registered tasks and check them")
     p.add_argument("names", nargs="*", help="task names (default: all)")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.set_defaults(func=_cmd_tasks)
     return parser
+
+
+def _positive_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {v}")
+    return v
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -7,18 +7,25 @@ start to the goal (both exact). Two algorithms:
 * ``"rrt_connect"`` (Kuffner & LaValle 2000, the default): one tree from the start, one from the
   goal; each iteration extends one tree one step towards a random sample, then the other tree
   greedily connects (repeated steps) towards the new node; the trees swap roles every iteration.
-* ``"rrt"`` (LaValle 1998): one tree from the start; the sample is the goal with probability
-  ``goal_bias``; the plan is found when an extension reaches the goal.
+* ``"rrt"`` (LaValle 1998): one tree, grown from the goal by default (``root``; the goals of the
+  BookShelf tasks sit in narrow pockets that a tree grown from the start rarely enters); the
+  sample is the other end with probability ``goal_bias``; the plan is found when an extension
+  reaches the other end. The path is returned start -> goal either way.
 
 Before growing trees both algorithms check the straight segment start -> goal; when it is free,
 that segment is the path (it is also what shortcutting would make of any path).
 
-Edges are checked exactly as :meth:`CollisionChecker.path_free` checks a path: the points of
-:func:`~reftraj.collision.interpolate_segment` at the edge-checking resolution, in path order
-(start -> goal), so a returned path always passes ``checker.path_free(path, resolution)``. An
-edge's points go to the checker as one batch (``any_in_collision``, C++ threads, stopping at the
-first collision), ordered ends first then midpoints of ever finer halves, so blocked edges are
-rejected early.
+Collision checking. A returned path always passes ``checker.path_free(path, resolution)``: its
+edges are checked exactly as ``path_free`` checks them, the points of
+:func:`~reftraj.collision.interpolate_segment` at ``resolution``, in path order (start -> goal).
+Each new node is checked on its own first (most blocked extensions end in collision), then the
+rest of the edge goes to the checker as one batch (``any_in_collision``: C++ threads, stopping
+at the first collision), ordered coarse to fine so that a blocked edge is found early.
+With ``lazy_resolution`` (the default) the trees grow with edges checked at that coarser
+resolution; when the trees meet, the edges of the path found are checked at ``resolution`` and
+the subtree below the first edge that fails is pruned, and the search goes on (lazy collision
+checking, as in Bohlin & Kavraki's Lazy PRM). Most tree edges never end up in a path, so this
+halves the checking time on the BookShelf tasks.
 
 Randomness comes only from the ``rng`` argument: the same seed gives the same path, byte for
 byte. The time budget only aborts a search; it never changes a search that finishes within it.
@@ -43,13 +50,16 @@ from reftraj.planning.path import Path
 if TYPE_CHECKING:
     from reftraj.collision import CollisionChecker
 
-__all__ = ["ALGORITHMS", "PlanResult", "RRTConfig", "SegmentChecker", "plan"]
+__all__ = ["ALGORITHMS", "ROOTS", "PlanResult", "RRTConfig", "SegmentChecker", "plan"]
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
 
 #: The planner names :class:`RRTConfig` accepts.
 ALGORITHMS = ("rrt", "rrt_connect")
+
+#: The ends plain RRT can grow its tree from (:attr:`RRTConfig.root`).
+ROOTS = ("goal", "start")
 
 # Random samples are drawn in blocks of this many (fewer Generator calls; the stream, hence the
 # result, depends only on the seed).
@@ -80,31 +90,42 @@ def config_from_dict(cls: type, data: Mapping[str, Any], what: str) -> Any:
 
 @dataclass(frozen=True)
 class RRTConfig:
-    """Settings of :func:`plan`.
+    """Settings of :func:`plan`. The defaults were chosen by measurement on the seven paper tasks
+    (BookShelf 1-6, OpenComputer; see ``benchmarks/ompl_compare.py`` and the planning tests).
 
     Attributes:
         algorithm: ``"rrt_connect"`` (default) or ``"rrt"``.
         step_size: longest extension per step [rad], Euclidean joint-space norm, > 0. Default
-            0.5, chosen by measurement on the BookShelf and OpenComputer tasks (0.3 .. 1.0 all
-            succeed; 0.5 gave the lowest median RRT-Connect + shortcut time).
-        goal_bias: probability in [0, 1) of sampling the goal (plain RRT only; RRT-Connect's
-            greedy connect plays that role). Default 0.1.
-        resolution: edge-checking resolution [rad] (largest Euclidean step between checked
-            configurations), > 0; None (default) uses the checker's ``resolution``.
-        max_iterations: iteration budget, > 0 (one iteration = one sample). Default 20000.
-        max_time: wall-clock budget [s], > 0. Default 5.0. Checked once per iteration.
-        try_direct: check the straight start -> goal segment first and return it when free
-            (default True).
+            1.0: on the BookShelf tasks 0.3 needs ~3x the time of 1.0 (more, shorter edges), and
+            1.5-3.0 are no faster than 1.0 but give longer paths after shortcutting.
+        goal_bias: probability in [0, 1) of sampling the other end instead of a random
+            configuration (plain RRT only; RRT-Connect's greedy connect plays that role).
+            Default 0.1.
+        resolution: edge-checking resolution [rad] of the returned path (largest Euclidean step
+            between checked configurations), > 0; None (default) uses the checker's
+            ``resolution``.
+        lazy_resolution: coarser resolution [rad] the trees grow with, > 0, the path found being
+            verified at ``resolution`` (see the module notes); None, or a value not above
+            ``resolution``, checks every edge at ``resolution``. Default 0.04 (4x the
+            checker's default 0.01; 0.02-0.06 measured alike).
+        max_iterations: iteration budget, > 0 (one iteration = one random sample). Default 20000.
+        max_time: wall-clock budget [s], > 0, checked once per iteration. Default 5.0.
+        try_direct: check the straight start -> goal segment first and return it when free.
+            Default True.
+        root: the end plain RRT grows its tree from, ``"goal"`` (default) or ``"start"``. Over
+            8 seeds, grown from the start, plain RRT failed 3-7 of the 8 on BookShelf 3-6 and
+            OpenComputer within 2 s; grown from the goal it solved all. RRT-Connect grows both.
     """
 
     algorithm: str = "rrt_connect"
     step_size: float = 1.0
     goal_bias: float = 0.1
     resolution: float | None = None
+    lazy_resolution: float | None = 0.04
     max_iterations: int = 20000
     max_time: float = 5.0
     try_direct: bool = True
-    lazy_resolution: float | None = 0.04
+    root: str = "goal"
 
     def __post_init__(self) -> None:
         if self.algorithm not in ALGORITHMS:
@@ -113,21 +134,23 @@ class RRTConfig:
                 input="algorithm",
                 value=self.algorithm,
             )
-        _check_positive("step_size", self.step_size)
-        if (
-            isinstance(self.goal_bias, bool)
-            or not isinstance(self.goal_bias, (int, float))
-            or not (0.0 <= self.goal_bias < 1.0)
-        ):
+        if self.root not in ROOTS:
             raise ConfigError(
-                f"goal_bias must be a probability in [0, 1), got {self.goal_bias!r}",
-                input="goal_bias",
-                value=self.goal_bias,
+                f"root must be one of {', '.join(ROOTS)}, got {self.root!r}",
+                input="root",
+                value=self.root,
             )
-        if self.resolution is not None:
-            _check_positive("resolution", self.resolution)
-        if self.lazy_resolution is not None:
-            _check_positive("lazy_resolution", self.lazy_resolution)
+        _check_positive("step_size", self.step_size)
+        gb = self.goal_bias
+        if isinstance(gb, bool) or not isinstance(gb, (int, float)) or not (0.0 <= gb < 1.0):
+            raise ConfigError(
+                f"goal_bias must be a probability in [0, 1), got {gb!r}",
+                input="goal_bias",
+                value=gb,
+            )
+        for name in ("resolution", "lazy_resolution"):
+            if getattr(self, name) is not None:
+                _check_positive(name, getattr(self, name))
         _check_positive("max_iterations", self.max_iterations, integer=True)
         _check_positive("max_time", self.max_time)
         if not isinstance(self.try_direct, bool):
@@ -284,10 +307,12 @@ class _Tree:
         """Remove node ``k`` and its descendants (children always come after their parent)."""
         dead = np.zeros(self.n, dtype=bool)
         dead[k] = True
-        parent = self.parent
-        for j in range(k + 1, self.n):
-            if dead[parent[j]]:
-                dead[j] = True
+        parent = self.parent[k + 1 : self.n]
+        while True:  # one pass per tree level below k
+            before = int(np.count_nonzero(dead))
+            dead[k + 1 :] |= dead[parent]
+            if int(np.count_nonzero(dead)) == before:
+                break
         self.q[: self.n][dead] = np.inf
 
 
@@ -304,6 +329,7 @@ class _Search:
         resolution: float,
     ) -> None:
         self.cfg = cfg
+        self.start = start
         self.goal = goal
         self.rng = rng
         self.lower = checker.robot.limits.lower
@@ -314,8 +340,12 @@ class _Search:
         self.lazy = lazy
         self.start_tree = _Tree(start)
         self.goal_tree = _Tree(goal)
-        self.best_goal_dist = float(np.linalg.norm(goal - start))
-        self.best_gap = self.best_goal_dist
+        line = float(np.linalg.norm(goal - start))
+        # closest approach [rad] of the start tree to the goal, the goal tree to the start, and
+        # of the two trees (at a failed connect), for the budget-exhausted message
+        self.best_to_goal = line
+        self.best_to_start = line
+        self.best_gap = line
         self.pruned = 0
         self._samples = np.empty((0, start.shape[0]))
         self._coins = np.empty(0)
@@ -341,27 +371,41 @@ class _Search:
             return target.copy(), True
         return q_from + (self.cfg.step_size / dist) * d, False
 
-    def _edge_free(self, tree: _Tree, q_parent: FloatArray, q_child: FloatArray) -> bool:
-        """Check a new edge (at the search resolution) in path order: start-tree edges run
-        parent -> child, goal-tree edges child -> parent. The parent is a node (free)."""
+    def _edge_free(
+        self, tree: _Tree, q_parent: FloatArray, q_child: FloatArray, fine: bool
+    ) -> bool:
+        """Check a new edge in path order: start-tree edges run parent -> child, goal-tree edges
+        child -> parent. The parent is a node (free)."""
+        seg = self.fine if fine else self.search
         if tree is self.start_tree:
-            return self.search.free(q_parent, q_child, q0_free=True)
-        return self.search.free(q_child, q_parent, q1_free=True)
+            return seg.free(q_parent, q_child, q0_free=True)
+        return seg.free(q_child, q_parent, q1_free=True)
 
-    def extend(self, tree: _Tree, target: FloatArray, near: int) -> tuple[int, bool]:
+    def extend(
+        self, tree: _Tree, target: FloatArray, near: int, fine_if_reached: bool = False
+    ) -> tuple[int, bool]:
         """One step of ``tree`` from node ``near`` towards ``target``.
+
+        Args:
+            fine_if_reached: check the edge at the fine resolution when it reaches ``target``
+                (plain RRT's goal edge: a lazy goal edge that fails verification would be
+                proposed again and again, the goal being a fixed target).
 
         Returns:
             (index of the new node or -1 when blocked, whether the new node is the target).
         """
         q_near = tree.q[near]
         q_new, reached = self.steer(q_near, target)
-        if not self._edge_free(tree, q_near, q_new):
+        fine = not self.lazy or (reached and fine_if_reached)
+        if not self._edge_free(tree, q_near, q_new, fine):
             return -1, False
-        k = tree.add(q_new, near, verified=not self.lazy)
+        k = tree.add(q_new, near, verified=fine)
         if tree is self.start_tree:
             g = q_new - self.goal
-            self.best_goal_dist = min(self.best_goal_dist, math.sqrt(float(g.dot(g))))
+            self.best_to_goal = min(self.best_to_goal, math.sqrt(float(g.dot(g))))
+        else:
+            g = q_new - self.start
+            self.best_to_start = min(self.best_to_start, math.sqrt(float(g.dot(g))))
         return k, reached
 
     def connect(self, tree: _Tree, target: FloatArray) -> int:
@@ -476,25 +520,32 @@ def plan(
     found, iterations = run(search, t0)
     elapsed = time.perf_counter() - t0
     if found is None:
-        what = (
-            f"time budget max_time={cfg.max_time} s"
-            if iterations < cfg.max_iterations
-            else f"iteration budget max_iterations={cfg.max_iterations}"
-        )
-        gap = (
-            f"; closest approach between the two trees {search.best_gap:.4f} rad"
-            if cfg.algorithm == "rrt_connect"
-            else ""
-        )
-        raise PlanningError(
-            f"{cfg.algorithm} found no path: {what} exhausted after {iterations} iterations "
-            f"({elapsed:.3f} s, {search.nodes} nodes); best distance to the goal reached "
-            f"{search.best_goal_dist:.4f} rad (start to goal {np.linalg.norm(q_goal - q_start):.4f} "
-            f"rad){gap}",
-            input="config",
-            value=search.best_goal_dist,
-        )
+        raise _budget_error(search, cfg, iterations, elapsed)
     return PlanResult(search.path(*found), iterations, elapsed, search.nodes)
+
+
+def _budget_error(s: _Search, cfg: RRTConfig, iterations: int, elapsed: float) -> PlanningError:
+    what = (
+        f"iteration budget max_iterations={cfg.max_iterations}"
+        if iterations >= cfg.max_iterations
+        else f"time budget max_time={cfg.max_time} s"
+    )
+    line = float(np.linalg.norm(s.goal - s.start))
+    if cfg.algorithm == "rrt" and cfg.root == "goal":
+        best = s.best_to_start
+        reach = f"best distance reached: {best:.4f} rad from the goal tree to the start"
+    else:
+        best = s.best_to_goal
+        reach = f"best distance to the goal reached: {best:.4f} rad (start tree)"
+    if cfg.algorithm == "rrt_connect":
+        reach += f"; closest approach of the two trees {s.best_gap:.4f} rad"
+    return PlanningError(
+        f"{cfg.algorithm} found no path: {what} exhausted after {iterations} iterations "
+        f"({elapsed:.3f} s, {s.nodes} nodes, {s.pruned} subtrees pruned by lazy checking); "
+        f"{reach}; the straight line start -> goal is {line:.4f} rad long",
+        input="config",
+        value=best,
+    )
 
 
 def _out_of_time(t0: float, cfg: RRTConfig) -> bool:
@@ -519,13 +570,18 @@ def _run_connect(s: _Search, t0: float) -> tuple[tuple[int, int] | None, int]:
 
 
 def _run_rrt(s: _Search, t0: float) -> tuple[tuple[int, int] | None, int]:
-    tree = s.start_tree
+    from_goal = s.cfg.root == "goal"
+    tree = s.goal_tree if from_goal else s.start_tree
+    other_end = s.start if from_goal else s.goal
     for it in range(1, s.cfg.max_iterations + 1):
         q_rand, coin = s.sample()
-        target = s.goal if coin < s.cfg.goal_bias else q_rand
-        k_new, reached = s.extend(tree, target, tree.nearest(target))
-        if k_new >= 0 and reached and target is s.goal and s.verify(k_new, 0):
-            return (k_new, 0), it
+        biased = coin < s.cfg.goal_bias
+        target = other_end if biased else q_rand
+        k_new, reached = s.extend(tree, target, tree.nearest(target), fine_if_reached=biased)
+        if k_new >= 0 and reached and biased:
+            pair = (0, k_new) if from_goal else (k_new, 0)
+            if s.verify(*pair):
+                return pair, it
         if _out_of_time(t0, s.cfg):
             return None, it
     return None, s.cfg.max_iterations

@@ -16,9 +16,12 @@ surviving vertices never changes), so it is never checked twice; when every pair
 the path is a local optimum and the loop stops before the iteration budget.
 
 The output is collision-free at the resolution: the new segments are checked when made, and the
-input segments that survive are checked at the end (one batch); a surviving input segment that
-collides is an error. It is never longer than the input (triangle inequality; a shortcut is kept
-only when it does not lengthen the path, up to 1e-12 rad of rounding) and keeps the input's first and last waypoints exactly.
+input segments that survive are checked at the end, as one batch (skipped when the caller
+guarantees a free input with ``input_free=True``, as
+:func:`~reftraj.planning.reference.plan_reference` does for a planner's output checked at the same
+resolution); a surviving input segment that collides is an error. The output is never longer
+than the input (triangle inequality; a shortcut is kept only when it does not lengthen the path,
+up to 1e-12 rad of rounding) and keeps the input's first and last waypoints exactly.
 """
 
 from __future__ import annotations
@@ -204,10 +207,7 @@ def _draw_pair(ids: list[int], pairs: _Pairs, rng: np.random.Generator) -> tuple
         if j - i >= 2 and not pairs.tried(ids[i], ids[j]):
             return i, j
     untried = [
-        (i, j)
-        for i in range(n - 2)
-        for j in range(i + 2, n)
-        if not pairs.tried(ids[i], ids[j])
+        (i, j) for i in range(n - 2) for j in range(i + 2, n) if not pairs.tried(ids[i], ids[j])
     ]
     return untried[int(rng.integers(len(untried)))]
 

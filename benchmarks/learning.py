@@ -1,0 +1,142 @@
+"""Learning benchmark: does the full TD3 variant learn the task, within the budget?
+
+Run: ``python benchmarks/learning.py [--tasks bookshelf-1] [--seeds 0 1 2 3 4]
+[--budget 300000] [--max-time 600] [--variant full] [--jobs 2] [--out benchmarks/results]``.
+
+For every task and seed: plan the reference with that seed, train (``reftraj.learners.train``),
+then evaluate the greedy policy with the curriculum finished (goal radius 0.26 rad, collision
+penalty -10) through ``rollout`` and ``metrics``, beside the tuned PID (within the acceleration
+limits) on the same reference. Prints a row per run and writes ``learning_<task>.md`` and
+``.jsonl`` (rows are appended as runs finish, so a long run reports as it goes).
+
+The issue's target: on BookShelf task 1, 5 of 5 seeds reach the goal without collision, within
+<= 300k env steps and <= 10 minutes each, faster than RRT+shortcut+PID and with a lower maximum
+acceleration.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path as FsPath
+from typing import Any
+
+
+def run_one(
+    task_name: str, seed: int, budget: int, max_time: float | None, variant_name: str
+) -> dict[str, Any]:
+    import numpy as np
+    import torch
+
+    torch.set_num_threads(1)
+    from reftraj.bench.methods import evaluate, run_baseline
+    from reftraj.learners.train import TrainConfig, make_env_for_task, train, variant
+    from reftraj.planning.reference import plan_reference
+    from reftraj.tasks import make_task
+
+    task = make_task(task_name)
+    ref = plan_reference(task, np.random.default_rng(seed))
+    cfg = variant(
+        variant_name,
+        TrainConfig(total_steps=budget, seed=seed, max_wall_time=max_time, eval_every=10_000),
+    )
+    env = make_env_for_task(task, ref.path, cfg)
+    t0 = time.perf_counter()
+    res = train(env, cfg)
+    wall = time.perf_counter() - t0
+    rl = evaluate(res.learner.policy(), task, "rl", reference=ref.path)
+    pid = run_baseline("rrt-pid", task, ref.path)
+    first = next(
+        (e["step"] for e in res.evaluations if e["eval_success"] == 1.0 and e["step"] > 0), None
+    )
+    m, p = rl.metrics, pid.metrics
+    return {
+        "task": task_name,
+        "seed": seed,
+        "variant": variant_name,
+        "steps": res.steps,
+        "wall_time": wall,
+        "steps_per_s": res.steps / wall,
+        "curriculum_goals": res.env.curriculum.goals_reached,
+        "curriculum_finished": res.env.curriculum.finished,
+        "success": m.success,
+        "time_to_goal": m.time_to_goal,
+        "max_acceleration": m.max_acceleration,
+        "rms_acceleration": m.rms_acceleration,
+        "pid_time_to_goal": p.time_to_goal,
+        "pid_max_acceleration": p.max_acceleration,
+        "faster_than_pid": bool(
+            m.success
+            and m.time_to_goal is not None
+            and p.time_to_goal is not None
+            and m.time_to_goal < p.time_to_goal
+        ),
+        "smoother_than_pid": bool(m.success and m.max_acceleration < p.max_acceleration),
+        "first_greedy_success_step": first,
+        "evaluations": res.evaluations,
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--tasks", nargs="*", default=["bookshelf-1"])
+    ap.add_argument("--seeds", nargs="*", type=int, default=[0, 1, 2, 3, 4])
+    ap.add_argument("--budget", type=int, default=300_000)
+    ap.add_argument("--max-time", type=float, default=600.0)
+    ap.add_argument("--variant", default="full")
+    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--out", default=str(FsPath(__file__).resolve().parent / "results"))
+    args = ap.parse_args(argv)
+    out = FsPath(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    jobs = [(t, s) for t in args.tasks for s in args.seeds]
+    rows: list[dict[str, Any]] = []
+    with ProcessPoolExecutor(max_workers=args.jobs) as pool:
+        futs = {
+            pool.submit(run_one, t, s, args.budget, args.max_time, args.variant): (t, s)
+            for t, s in jobs
+        }
+        for fut in futs:
+            row = fut.result()
+            rows.append(row)
+            with (out / f"learning_{row['task']}_{args.variant}.jsonl").open("a") as fh:
+                fh.write(json.dumps(row) + "\n")
+            print(
+                f"{row['task']} seed {row['seed']}: success {row['success']}, time to goal "
+                f"{row['time_to_goal']} s (PID {row['pid_time_to_goal']}), max acc "
+                f"{row['max_acceleration']:.0f} (PID {row['pid_max_acceleration']:.0f}), "
+                f"{row['steps']} steps in {row['wall_time']:.0f} s, curriculum "
+                f"{row['curriculum_goals']} goals",
+                flush=True,
+            )
+    for task in args.tasks:
+        rs = [r for r in rows if r["task"] == task]
+        lines = [
+            f"# Learning: {task}, variant {args.variant}, budget {args.budget} steps / {args.max_time} s",
+            "",
+            "| seed | success | time to goal [s] | PID [s] | max acc | PID max acc | steps | wall [s] | steps/s | curriculum goals |",
+            "|---|---|---|---|---|---|---|---|---|---|",
+        ]
+        for r in rs:
+            lines.append(
+                f"| {r['seed']} | {r['success']} | {r['time_to_goal']} | {r['pid_time_to_goal']} | "
+                f"{r['max_acceleration']:.0f} | {r['pid_max_acceleration']:.0f} | {r['steps']} | "
+                f"{r['wall_time']:.0f} | {r['steps_per_s']:.0f} | {r['curriculum_goals']} |"
+            )
+        ok = sum(r["success"] for r in rs)
+        fast = sum(r["faster_than_pid"] and r["smoother_than_pid"] for r in rs)
+        lines += [
+            "",
+            f"{ok}/{len(rs)} seeds succeed; {fast}/{len(rs)} are faster and smoother than the PID.",
+        ]
+        text = "\n".join(lines) + "\n"
+        (out / f"learning_{task}_{args.variant}.md").write_text(text)
+        print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

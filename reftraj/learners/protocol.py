@@ -1,0 +1,195 @@
+"""What a learner implements to plug into reftraj's training loop, and the registry of learners.
+
+A learner sees observations and actions as the :class:`~reftraj.env.ReachEnv` defines them
+(normalised to [-1, 1]) and produces a :class:`Policy`, which is a
+:class:`~reftraj.control.Controller`: a trained policy runs through the same ``rollout`` and
+``metrics`` as the baselines.
+
+Writing a new learner needs no change outside its own module: implement :class:`Learner` and
+call :func:`register_learner` (see ``docs/tutorials`` for a random-search learner).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
+
+import numpy as np
+from numpy.typing import NDArray
+
+from reftraj.errors import UnknownNameError
+
+if TYPE_CHECKING:
+    from reftraj.env.reach import ReachEnv
+    from reftraj.tasks.task import Task
+
+__all__ = [
+    "Episode",
+    "Learner",
+    "Policy",
+    "available_learners",
+    "make_learner",
+    "register_learner",
+]
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class Episode:
+    """One finished episode, as the training loop hands it to the learner.
+
+    Attributes:
+        observations: shape (T + 1, obs_dim), float32, the last one after the last action.
+        actions: shape (T, act_dim), float32, in [-1, 1].
+        rewards: shape (T,).
+        terminated: whether the episode ended by reaching the goal (not truncated).
+        reached: reached the goal (same as terminated for ReachEnv).
+        collided: some step collided.
+        from_start: the episode started at the task's start (not reset to the reference).
+        goal_index: which goal of a goal set.
+    """
+
+    observations: NDArray[np.float32]
+    actions: NDArray[np.float32]
+    rewards: FloatArray
+    terminated: bool
+    reached: bool
+    collided: bool
+    from_start: bool = True
+    goal_index: int = 0
+
+    @property
+    def length(self) -> int:
+        return int(self.actions.shape[0])
+
+    @property
+    def episode_return(self) -> float:
+        return float(np.sum(self.rewards))
+
+    @property
+    def clean_success(self) -> bool:
+        """Reached the goal without any collision."""
+        return self.reached and not self.collided
+
+
+@runtime_checkable
+class Learner(Protocol):
+    """The protocol of an off-policy learner driven by :func:`reftraj.learners.train.train`."""
+
+    def act(self, observation: NDArray[np.float32], explore: bool) -> NDArray[np.float32]:
+        """Action in [-1, 1]^act_dim for one observation; ``explore`` adds exploration."""
+        ...
+
+    def observe(
+        self,
+        observation: NDArray[np.float32],
+        action: NDArray[np.float32],
+        reward: float,
+        next_observation: NDArray[np.float32],
+        terminated: bool,
+    ) -> None:
+        """Store one transition (``terminated`` = no bootstrapping from next_observation)."""
+        ...
+
+    def end_episode(self, episode: Episode) -> None:
+        """Called once per finished episode (e.g. to update a top-K buffer)."""
+        ...
+
+    def update(self, n_steps: int) -> dict[str, float]:
+        """Run ``n_steps`` gradient steps (or whatever 'update' means); returns mean losses."""
+        ...
+
+    def policy(self) -> Policy:
+        """The current greedy policy."""
+        ...
+
+    def state_dict(self) -> dict[str, Any]:
+        """Everything needed to resume exactly: weights, optimisers, buffers, generators."""
+        ...
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restore :meth:`state_dict` output."""
+        ...
+
+
+class Policy:
+    """A greedy policy as a :class:`~reftraj.control.Controller` of joint velocities.
+
+    Wraps a function from the env's observation to its action; ``act(q, qd)`` builds the
+    observation exactly as :class:`~reftraj.env.ReachEnv` does (same normalisation, the task's
+    goal when goal-conditioned) and scales the action to the velocity limits.
+
+    Args:
+        act_fn: observation (obs_dim,) float32 -> action (act_dim,) in [-1, 1].
+        goal_conditioned: append the goal to the observation.
+        name: label for reports.
+    """
+
+    def __init__(
+        self,
+        act_fn: Callable[[NDArray[np.float32]], NDArray[np.float32]],
+        goal_conditioned: bool = False,
+        name: str = "policy",
+    ) -> None:
+        self.act_fn = act_fn
+        self.goal_conditioned = goal_conditioned
+        self.name = name
+        self._mid: FloatArray | None = None
+        self._inv_half: FloatArray | None = None
+        self._inv_v: FloatArray | None = None
+        self._vmax: FloatArray | None = None
+        self._goal_obs: FloatArray | None = None
+
+    def reset(self, task: Task) -> None:
+        """Prepare for an episode of ``task`` (its limits and goal)."""
+        lim = task.robot.limits
+        self._mid = 0.5 * (lim.upper + lim.lower)
+        self._inv_half = 2.0 / (lim.upper - lim.lower)
+        self._vmax = lim.velocity.copy()
+        self._inv_v = 1.0 / lim.velocity
+        self._goal_obs = (task.goal - self._mid) * self._inv_half
+
+    def observation(self, q: FloatArray, qd: FloatArray) -> NDArray[np.float32]:
+        """The env's observation for state (q [rad], qd [rad/s])."""
+        if self._mid is None:
+            raise RuntimeError("Policy.reset(task) must be called before act()")
+        parts = [(q - self._mid) * self._inv_half, qd * self._inv_v]
+        if self.goal_conditioned:
+            parts.append(self._goal_obs)  # type: ignore[arg-type]
+        return np.clip(np.concatenate(parts), -1.0, 1.0).astype(np.float32)
+
+    def act(self, q: FloatArray, qd: FloatArray) -> FloatArray:
+        """Joint-velocity command [rad/s], shape (nq,)."""
+        a = np.asarray(self.act_fn(self.observation(q, qd)), dtype=np.float64)
+        return np.clip(a, -1.0, 1.0) * self._vmax  # type: ignore[operator]
+
+
+_LEARNERS: dict[str, Callable[..., Learner]] = {}
+
+
+def register_learner(
+    name: str, factory: Callable[..., Learner], *, overwrite: bool = False
+) -> None:
+    """Register a learner factory ``factory(env: ReachEnv, seed: int, **kwargs) -> Learner``."""
+    if name in _LEARNERS and not overwrite:
+        raise ValueError(f"learner {name!r} is already registered")
+    _LEARNERS[name] = factory
+
+
+def available_learners() -> tuple[str, ...]:
+    """Registered learner names."""
+    return tuple(sorted(_LEARNERS))
+
+
+def make_learner(name: str, env: ReachEnv, seed: int = 0, **kwargs: Any) -> Learner:
+    """Build a registered learner for ``env``.
+
+    Raises:
+        UnknownNameError: unknown name; the message lists the registered ones.
+    """
+    factory = _LEARNERS.get(name)
+    if factory is None:
+        raise UnknownNameError("learner", name, list(_LEARNERS), input="name")
+    return factory(env, seed, **kwargs)

@@ -1,0 +1,859 @@
+"""The paper's learner: TD3 with prioritized replay and Q-filtered self-imitation.
+
+TD3 (Fujimoto et al. 2018) keeps an actor ``pi`` and twin critics ``Q1, Q2`` with target copies
+``pi', Q1', Q2'``. One gradient step on a minibatch ``(s, a, r, s', d)`` from the replay buffer:
+
+1. target: ``a' = clip(pi'(s') + clip(N(0, policy_noise), -noise_clip, noise_clip), -1, 1)``,
+   ``y = r + gamma * (1 - d) * min(Q1'(s', a'), Q2'(s', a'))``;
+2. critics: minimise ``mean(w * (Q1(s, a) - y)^2) + mean(w * (Q2(s, a) - y)^2)`` with the
+   importance-sampling weights ``w`` of prioritized replay (all ones for uniform replay), then
+   write ``max(|Q1 - y|, |Q2 - y|)`` back as the transitions' new TD errors (priorities);
+3. every ``policy_delay`` steps, the actor (with the just-updated critic):
+   ``L_actor = -mean(Q1(s, pi(s))) + lambda_BC * L_BC`` where, on a batch ``(s_i, a_i)`` from
+   the top-K buffer of the best clean episodes (once it is ready),
+   ``L_BC = mean_i [Q1(s_i, a_i) > Q1(s_i, pi(s_i))] * ||pi(s_i) - a_i||^2`` (the Q-filter of
+   Nair et al. 2018: imitate a stored action only where the critic rates it above the actor's;
+   the mean counts filtered-out samples as zero); then the targets move by Polyak averaging,
+   ``theta' <- (1 - tau) theta' + tau theta``.
+
+The defaults are the paper's (appendix): 128-64 ReLU networks, Adam with learning rate 1e-3
+for both, gamma 0.9, target decay 0.995 (tau = 0.005), minibatch 100, a prioritized buffer of
+1e5 transitions with alpha 0.6 and beta 0.4, top-K with K = 5 (K = 2 per goal and a 20% fill
+for goal-conditioned training).
+
+Speed: the update runs on hand-written forward and backward passes of the flat-parameter
+networks (:mod:`reftraj.learners.networks`) with preallocated buffers and a fused Adam, so a
+gradient step is a few dozen tensor operations; small-array bookkeeping (target discounts, IS
+weights, noise) is done in NumPy, which is cheaper per call. ``compile=True`` additionally
+hands the tensor work of a step to ``torch.compile``. ``benchmarks/perf_learner.py`` measures
+both against a plain autograd implementation of the same math.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import threading
+from collections.abc import Callable, Iterator, Mapping
+from contextlib import contextmanager
+from dataclasses import asdict, dataclass, fields, replace
+from typing import Any
+
+import numpy as np
+import torch
+from numpy.typing import NDArray
+from torch import Tensor
+
+from reftraj.errors import CheckpointError, ConfigError
+from reftraj.learners.networks import Actor, ActorPass, FlatAdam, Q1Pass, TwinCritic, TwinPass
+from reftraj.learners.protocol import Episode, Policy, available_learners, register_learner
+from reftraj.learners.replay import GoalTopK, PrioritizedReplay, TopKEpisodes, UniformReplay
+
+__all__ = ["TD3", "TD3Config"]
+
+F32 = NDArray[np.float32]
+_STATE_VERSION = 1
+_THREAD_LOCK = threading.Lock()
+
+
+@dataclass(frozen=True)
+class TD3Config:
+    """Hyperparameters of :class:`TD3` (defaults: the paper's appendix where it gives them).
+
+    Attributes:
+        hidden: hidden layer widths of actor and critics (paper: 128, 64).
+        actor_lr: Adam learning rate of the actor (paper: 1e-3).
+        critic_lr: Adam learning rate of the critics (paper: 1e-3).
+        adam_eps: Adam's denominator offset (TensorFlow's default 1e-8; the paper used TF's
+            defaults besides the learning rate).
+        gamma: discount factor in [0, 1] (paper: 0.9).
+        tau: Polyak step of the target networks in (0, 1] (paper: decay 0.995, tau 0.005).
+        batch_size: minibatch size of the critic and actor updates (paper: 100), also the
+            size of the top-K batch of the behaviour-cloning loss.
+        policy_noise: std of the Gaussian target-policy smoothing noise, in action units
+            (actions are in [-1, 1]; TD3's 0.2).
+        noise_clip: the smoothing noise is clipped to +-noise_clip (TD3's 0.5).
+        policy_delay: actor and target updates every this many critic updates (TD3's 2).
+        exploration_noise: std of the Gaussian noise added to the actor's action when
+            exploring (the sum is clipped to [-1, 1]; TD3's 0.1).
+        start_steps: the first ``start_steps`` env steps act uniformly at random in [-1, 1]
+            (filling the buffer before the actor means anything); 0 disables.
+        buffer_size: replay capacity in transitions (paper: 1e5).
+        prioritized: prioritized replay (paper) instead of uniform replay.
+        per_alpha: priority exponent (paper: 0.6).
+        per_beta: importance-sampling exponent (paper: 0.4, fixed).
+        per_eps: added to |TD| before the exponent (1e-6).
+        self_imitation: add the behaviour-cloning loss on the top-K episodes (paper).
+        bc_weight: lambda_BC, the weight of L_BC against -Q1 in the actor loss. The paper does
+            not give its value; 1.0 makes a unit squared action error (actions in [-1, 1])
+            weigh like a unit of Q, and with gamma = 0.9 the Q values stay of the order of ten
+            rewards, so neither term drowns the other.
+        q_filter: apply L_BC only where Q1 rates the stored action above the actor's
+            (Nair et al. 2018); False imitates every sample.
+        top_k: episodes kept by the top-K buffer (paper: 5); self-imitation starts once it
+            holds ``top_k`` episodes.
+        goal_top_k: episodes kept per goal when ``n_goals`` > 1 (paper: 2).
+        goal_min_fill: fraction of the ``n_goals * goal_top_k`` slots that must hold episodes
+            before self-imitation starts (paper: 0.2).
+        n_goals: number of training goals; > 1 uses a per-goal top-K buffer
+            (:class:`~reftraj.learners.replay.GoalTopK`). ``TD3.from_env`` sets it from the env.
+        updates_per_step: gradient steps per env step: ``update(n)`` runs
+            ``updates_per_step * n`` steps (the fractional part carries over).
+        device: torch device of the networks and the update ("cpu", "cuda", ...).
+        compile: hand each step's tensor work to ``torch.compile`` (a C++ compiler is needed;
+            the first update compiles for several seconds).
+        num_threads: torch intra-op threads during :meth:`TD3.update` (restored after); None
+            leaves torch's setting. Batch-100 matmuls are fastest on 1 thread, and on a shared
+            2-core machine more threads only contend.
+    """
+
+    hidden: tuple[int, ...] = (128, 64)
+    actor_lr: float = 1e-3
+    critic_lr: float = 1e-3
+    adam_eps: float = 1e-8
+    gamma: float = 0.9
+    tau: float = 0.005
+    batch_size: int = 100
+    policy_noise: float = 0.2
+    noise_clip: float = 0.5
+    policy_delay: int = 2
+    exploration_noise: float = 0.1
+    start_steps: int = 1000
+    buffer_size: int = 100_000
+    prioritized: bool = True
+    per_alpha: float = 0.6
+    per_beta: float = 0.4
+    per_eps: float = 1e-6
+    self_imitation: bool = True
+    bc_weight: float = 1.0
+    q_filter: bool = True
+    top_k: int = 5
+    goal_top_k: int = 2
+    goal_min_fill: float = 0.2
+    n_goals: int = 1
+    updates_per_step: float = 1.0
+    device: str = "cpu"
+    compile: bool = False
+    num_threads: int | None = 1
+
+    def __post_init__(self) -> None:
+        try:
+            hidden = tuple(int(h) for h in self.hidden)
+        except (TypeError, ValueError):
+            raise ConfigError(
+                f"hidden must be a sequence of layer widths, got {self.hidden!r}", input="hidden"
+            ) from None
+        if not hidden or any(h < 1 for h in hidden):
+            raise ConfigError(f"hidden widths must be >= 1, got {self.hidden!r}", input="hidden")
+        object.__setattr__(self, "hidden", hidden)
+
+        def num(name: str, lo: float, hi: float, lo_open: bool, hi_open: bool = False) -> None:
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+                raise ConfigError(f"{name} must be a finite number, got {v!r}", input=name)
+            bad = (v <= lo if lo_open else v < lo) or (v >= hi if hi_open else v > hi)
+            if bad:
+                lb, rb = "(" if lo_open else "[", ")" if hi_open else "]"
+                raise ConfigError(f"{name} must be in {lb}{lo}, {hi}{rb}, got {v}", input=name)
+
+        inf = math.inf
+        for name in ("actor_lr", "critic_lr", "adam_eps"):
+            num(name, 0.0, inf, True, True)
+        num("gamma", 0.0, 1.0, False)
+        num("tau", 0.0, 1.0, True)
+        for name in ("policy_noise", "noise_clip", "exploration_noise", "bc_weight"):
+            num(name, 0.0, inf, False, True)
+        num("per_alpha", 0.0, inf, False, True)
+        num("per_beta", 0.0, 1.0, False)
+        num("per_eps", 0.0, inf, True, True)
+        num("goal_min_fill", 0.0, 1.0, True)
+        num("updates_per_step", 0.0, inf, False, True)
+
+        def count(name: str, lo: int) -> None:
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < lo:
+                raise ConfigError(f"{name} must be an integer >= {lo}, got {v!r}", input=name)
+
+        for name in ("batch_size", "policy_delay", "buffer_size", "top_k", "goal_top_k"):
+            count(name, 1)
+        count("n_goals", 1)
+        count("start_steps", 0)
+        if self.num_threads is not None:
+            count("num_threads", 1)
+        for name in ("prioritized", "self_imitation", "q_filter", "compile"):
+            if not isinstance(getattr(self, name), bool):
+                raise ConfigError(
+                    f"{name} must be True or False, got {getattr(self, name)!r}", input=name
+                )
+        try:
+            torch.device(self.device)
+        except (RuntimeError, TypeError) as exc:
+            raise ConfigError(
+                f"device must be a torch device string, got {self.device!r}", input="device"
+            ) from exc
+
+    @classmethod
+    def from_dict(cls, values: Mapping[str, Any]) -> TD3Config:
+        """Build from a mapping (e.g. a TOML table); unknown keys are refused by name."""
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise ConfigError(
+                f"unknown TD3Config keys {unknown}; valid keys are {sorted(known)}",
+                input=unknown[0],
+            )
+        return cls(**dict(values))
+
+    def to_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        d["hidden"] = list(self.hidden)
+        return d
+
+
+@contextmanager
+def _torch_threads(n: int | None) -> Iterator[None]:
+    if n is None or n == torch.get_num_threads():
+        yield
+        return
+    with _THREAD_LOCK:
+        previous = torch.get_num_threads()
+        torch.set_num_threads(n)
+        try:
+            yield
+        finally:
+            torch.set_num_threads(previous)
+
+
+def _np_mlp(flat: F32, sizes: tuple[int, ...]) -> Callable[[F32], F32]:
+    """NumPy forward of an :class:`Actor` layout on ``flat`` (shared, not copied)."""
+    layers = []
+    off = 0
+    for i, o in itertools.pairwise(sizes):
+        layers.append((flat[off : off + i * o].reshape(i, o), flat[off + i * o : off + i * o + o]))
+        off += i * o + o
+    last = len(layers) - 1
+
+    def act(obs: F32) -> F32:
+        h = obs
+        for k, (w, b) in enumerate(layers):
+            h = h @ w
+            h += b
+            if k < last:
+                np.maximum(h, 0.0, out=h)
+        return np.tanh(h, out=h)
+
+    return act
+
+
+class _Staging:
+    """Host arrays of one step's inputs and their torch views on the learner's device.
+
+    On the CPU the torch tensors share memory with the NumPy arrays (no copies); elsewhere
+    :meth:`push` copies the host arrays over.
+    """
+
+    def __init__(self, device: torch.device, shapes: dict[str, tuple[int, ...]]) -> None:
+        self.cpu = device.type == "cpu"
+        self.np: dict[str, F32] = {}
+        self.t: dict[str, Tensor] = {}
+        for k, s in shapes.items():
+            host = torch.zeros(s, dtype=torch.float32)
+            self.np[k] = host.numpy()
+            self.t[k] = host if self.cpu else host.to(device)
+        self._host = {k: torch.from_numpy(v) for k, v in self.np.items()}
+
+    def push(self, *names: str) -> None:
+        if not self.cpu:
+            for k in names:
+                self.t[k].copy_(self._host[k], non_blocking=False)
+
+
+class TD3:
+    """TD3 with prioritized replay and Q-filtered behaviour cloning on the top-K episodes.
+
+    Implements :class:`~reftraj.learners.protocol.Learner`. Observations and actions are the
+    env's normalised ones (actions in [-1, 1]).
+
+    Args:
+        obs_dim: observation size.
+        act_dim: action size.
+        config: hyperparameters (default :class:`TD3Config`).
+        seed: seeds a ``torch.Generator`` (network initialisation) and NumPy generators
+            (exploration, target noise, replay, top-K sampling); the global generators are
+            never touched. Same seed, same config, same calls: same weights.
+        goal_conditioned: the observation ends with the goal (passed on to :meth:`policy`).
+
+    Attributes:
+        actor: the :class:`~reftraj.learners.networks.Actor`.
+        critic: the :class:`~reftraj.learners.networks.TwinCritic`.
+        replay: the transition buffer (prioritized or uniform).
+        top_k: the buffer of the best episodes (None without self-imitation).
+        env_steps: transitions observed so far; grad_steps: gradient steps done so far.
+
+    Raises:
+        ConfigError: a dimension is not a positive integer.
+    """
+
+    def __init__(
+        self,
+        obs_dim: int,
+        act_dim: int,
+        config: TD3Config | None = None,
+        seed: int = 0,
+        *,
+        goal_conditioned: bool = False,
+    ) -> None:
+        for name, v in (("obs_dim", obs_dim), ("act_dim", act_dim)):
+            if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < 1:
+                raise ConfigError(f"{name} must be a positive integer, got {v!r}", input=name)
+        if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+            raise ConfigError(f"seed must be a non-negative integer, got {seed!r}", input="seed")
+        cfg = config if config is not None else TD3Config()
+        if not isinstance(cfg, TD3Config):
+            raise ConfigError(
+                f"config must be a TD3Config, got {type(cfg).__name__}", input="config"
+            )
+        self.config = cfg
+        self.obs_dim, self.act_dim = int(obs_dim), int(act_dim)
+        self.goal_conditioned = bool(goal_conditioned)
+        self.seed = int(seed)
+        self.device = torch.device(cfg.device)
+        dev = self.device
+
+        seqs = np.random.SeedSequence(self.seed).spawn(3)
+        self._rng = np.random.Generator(np.random.PCG64(seqs[0]))  # exploration, target noise
+        self._replay_rng = np.random.Generator(np.random.PCG64(seqs[1]))
+        self._topk_rng = np.random.Generator(np.random.PCG64(seqs[2]))
+        self._gen = torch.Generator(device="cpu").manual_seed(self.seed)  # initialisation
+
+        o, a = self.obs_dim, self.act_dim
+        self.actor = Actor(o, a, cfg.hidden, generator=self._gen).to(dev)
+        self.critic = TwinCritic(o, a, cfg.hidden, generator=self._gen).to(dev)
+        self._actor_p = self.actor.flat.detach()
+        self._critic_p = self.critic.flat.detach()
+        self._actor_t = self._actor_p.clone()
+        self._critic_t = self._critic_p.clone()
+        mode = "tensor" if cfg.compile else "fused"
+        self.actor_opt = FlatAdam(self._actor_p, cfg.actor_lr, eps=cfg.adam_eps, mode=mode)
+        self.critic_opt = FlatAdam(self._critic_p, cfg.critic_lr, eps=cfg.adam_eps, mode=mode)
+
+        self.replay = self._new_replay(self._replay_rng)
+        self.top_k = self._new_top_k(self._topk_rng)
+        self.env_steps = 0
+        self.grad_steps = 0
+        self._update_credit = 0.0
+
+        # the actor for act(): NumPy views of the parameters (a copy refreshed after each
+        # update when the networks live on another device)
+        sizes = self.actor.layout.sizes
+        self._actor_np = self._actor_p.numpy() if dev.type == "cpu" else self._actor_p.cpu().numpy()
+        self._act_np = _np_mlp(self._actor_np, sizes)
+        self._build_step()
+
+    # ------------------------------------------------------------------ construction helpers
+    @classmethod
+    def from_env(cls, env: Any, config: TD3Config | None = None, seed: int = 0) -> TD3:
+        """A learner for ``env`` (a :class:`~reftraj.env.ReachEnv`, possibly gymnasium-wrapped):
+        dimensions from its spaces, ``n_goals`` from ``len(env.goals)``, goal conditioning from
+        its config."""
+        base = getattr(env, "unwrapped", env)
+        try:
+            obs_dim = int(env.observation_space.shape[0])
+            act_dim = int(env.action_space.shape[0])
+        except (AttributeError, TypeError, IndexError) as exc:
+            raise ConfigError(
+                "env must have Box observation_space and action_space", input="env"
+            ) from exc
+        cfg = config if config is not None else TD3Config()
+        goals = getattr(base, "goals", None)
+        if goals is not None and len(goals) != cfg.n_goals:
+            cfg = replace(cfg, n_goals=len(goals))
+        env_cfg = getattr(base, "config", None)
+        goal_conditioned = bool(getattr(env_cfg, "goal_conditioned", False))
+        return cls(obs_dim, act_dim, cfg, seed, goal_conditioned=goal_conditioned)
+
+    def _new_replay(self, rng: np.random.Generator) -> UniformReplay:
+        c = self.config
+        if c.prioritized:
+            return PrioritizedReplay(
+                c.buffer_size, self.obs_dim, self.act_dim, rng, c.per_alpha, c.per_beta, c.per_eps
+            )
+        return UniformReplay(c.buffer_size, self.obs_dim, self.act_dim, rng)
+
+    def _new_top_k(self, rng: np.random.Generator) -> TopKEpisodes | GoalTopK | None:
+        c = self.config
+        if not c.self_imitation:
+            return None
+        if c.n_goals > 1:
+            return GoalTopK(
+                c.n_goals, c.goal_top_k, self.obs_dim, self.act_dim, rng, c.goal_min_fill
+            )
+        return TopKEpisodes(c.top_k, self.obs_dim, self.act_dim, rng)
+
+    def _build_step(self) -> None:
+        """Preallocate every buffer of the update and bind the layer views."""
+        c, o, a, dev = self.config, self.obs_dim, self.act_dim, self.device
+        b = c.batch_size
+        din = o + a
+        self._pa = self.actor.layout.views(self._actor_p)
+        self._pa_t = self.actor.layout.views(self._actor_t)
+        self._ga = self.actor.layout.views(self.actor_opt.grad)
+        self._pc = self.critic.layout.views(self._critic_p)
+        self._pc_t = self.critic.layout.views(self._critic_t)
+        self._gc = self.critic.layout.views(self.critic_opt.grad)
+        # critic step inputs: x = [s | a], xn = [s' | a'(filled by the target actor)]
+        self._st = _Staging(
+            dev,
+            {
+                "x": (b, din),
+                "xn": (b, din),
+                "r": (b, 1),
+                "disc": (b, 1),
+                "w2": (b, 1),
+                "noise": (b, a),
+                # actor step: rows [s; s_bc; s_bc] | [pi(s); pi(s_bc); a_bc]
+                "xa": (b + 2 * b, din),
+            },
+        )
+        t = self._st.t
+        x, xn, xa = t["x"], t["xn"], t["xa"]
+        # critic step: target actor on s' writes a' into xn; target and online twin critics
+        self._p_target_actor = ActorPass(self._pa_t, xn[:, :o], xn[:, o:])
+        self._p_target_critic = TwinPass(self._pc_t, xn)
+        self._p_critic = TwinPass(self._pc, x, self._gc)
+        # actor step: pi on [s] or [s; s_bc] writes into xa's action columns; Q1 on the rows
+        self._p_actor = ActorPass(self._pa, xa[:b, :o], xa[:b, o:], self._ga)
+        self._p_actor_bc = ActorPass(self._pa, xa[: 2 * b, :o], xa[: 2 * b, o:], self._ga)
+        self._p_q1 = Q1Pass(self._pc, xa[:b], o, b)
+        self._p_q1_bc = Q1Pass(self._pc, xa[: 3 * b], o, b)
+
+        def zeros(*shape: int, dtype: torch.dtype = torch.float32) -> Tensor:
+            return torch.zeros(shape, device=dev, dtype=dtype)
+
+        self._minq = zeros(b, 1)
+        self._y = zeros(b, 1)
+        self._td = zeros(2, b, 1)
+        self._dq = zeros(2, b, 1)
+        self._ga_out = zeros(2 * b, a)  # dL/dpi for [s; s_bc]
+        self._mask = zeros(b, 1, dtype=torch.bool)
+        self._diff = zeros(b, a)
+        self._crow = zeros(2)  # critic stats of one step: 2 * critic loss, sum of Q1
+        self._arow = zeros(3)  # actor stats: sum Q1(s, pi(s)), sum of masked BC, n passing
+        self._a_bc = xa[2 * b :, o:]
+        self._critic_fn = self._critic_math
+        self._actor_fn = self._actor_math
+        self._compiled = c.compile
+        if c.compile:
+            self._critic_fn = torch.compile(self._critic_math, fullgraph=True, dynamic=False)
+            self._actor_fn = torch.compile(self._actor_math, fullgraph=True, dynamic=False)
+
+    # ------------------------------------------------------------------ acting
+    def act(self, observation: F32, explore: bool) -> F32:
+        """Action in [-1, 1]^act_dim for one observation (obs_dim,), float32.
+
+        With ``explore``: uniform random during the first ``start_steps`` env steps, then the
+        actor's action plus Gaussian noise (std ``exploration_noise``), clipped to [-1, 1].
+
+        Raises:
+            ConfigError: the observation has the wrong shape or is not finite.
+        """
+        obs = np.asarray(observation, dtype=np.float32)
+        if obs.shape != (self.obs_dim,):
+            raise ConfigError(
+                f"observation must have shape ({self.obs_dim},), got {obs.shape}",
+                input="observation",
+            )
+        if explore and self.env_steps < self.config.start_steps:
+            return self._rng.uniform(-1.0, 1.0, self.act_dim).astype(np.float32)
+        if not np.isfinite(obs).all():
+            raise ConfigError("observation must be finite", input="observation")
+        out = self._act_np(obs)
+        if explore and self.config.exploration_noise > 0:
+            out += self.config.exploration_noise * self._rng.standard_normal(
+                self.act_dim, dtype=np.float32
+            )
+            np.clip(out, -1.0, 1.0, out=out)
+        return out
+
+    def observe(
+        self,
+        observation: F32,
+        action: F32,
+        reward: float,
+        next_observation: F32,
+        terminated: bool,
+    ) -> None:
+        """Store one transition (``terminated``: no bootstrapping from next_observation)."""
+        self.replay.add(observation, action, reward, next_observation, bool(terminated))
+        self.env_steps += 1
+
+    def end_episode(self, episode: Episode) -> None:
+        """Offer the finished episode to the top-K buffer (when self-imitating)."""
+        if self.top_k is not None:
+            self.top_k.offer(episode)
+
+    def policy(self) -> Policy:
+        """The current greedy actor as a :class:`~reftraj.learners.protocol.Policy` (a snapshot:
+        later training does not change it)."""
+        act = _np_mlp(self._actor_p.detach().cpu().numpy().copy(), self.actor.layout.sizes)
+        return Policy(act, goal_conditioned=self.goal_conditioned, name="td3")
+
+    # ------------------------------------------------------------------ updating
+    @property
+    def self_imitating(self) -> bool:
+        """Whether the behaviour-cloning loss is active (the top-K buffer is ready)."""
+        return self.top_k is not None and self.top_k.ready
+
+    def update(self, n_steps: int) -> dict[str, float]:
+        """Run ``updates_per_step * n_steps`` gradient steps (fraction carried over).
+
+        Args:
+            n_steps: env steps since the last update (the training loop passes the length of
+                the finished episode).
+
+        Returns:
+            Means over the steps: ``critic_loss``, ``q_mean`` (mean Q1 of the minibatches),
+            and over the actor steps ``actor_loss`` (including lambda_BC * L_BC), ``bc_loss``
+            (L_BC, 0 while self-imitation is off) and ``q_filter_fraction`` (top-K samples
+            passing the Q-filter). NaN where no step of that kind ran. Empty while the replay
+            buffer holds fewer than ``batch_size`` transitions (nothing is done then).
+
+        Raises:
+            ConfigError: ``n_steps`` is not a non-negative integer.
+        """
+        if isinstance(n_steps, bool) or not isinstance(n_steps, int | np.integer) or n_steps < 0:
+            raise ConfigError(
+                f"n_steps must be a non-negative integer, got {n_steps!r}", input="n_steps"
+            )
+        c = self.config
+        if len(self.replay) < c.batch_size:
+            return {}
+        total = self._update_credit + c.updates_per_step * int(n_steps)
+        n = math.floor(total + 1e-9)
+        self._update_credit = max(0.0, total - n)
+        if n == 0:
+            return {}
+        crit = torch.zeros((n, 2), device=self.device)
+        n_act = sum(
+            1
+            for k in range(self.grad_steps + 1, self.grad_steps + n + 1)
+            if k % c.policy_delay == 0
+        )
+        acts = torch.zeros((max(n_act, 1), 3), device=self.device)
+        bc_steps = 0
+        j = 0
+        with _torch_threads(c.num_threads):
+            for i in range(n):
+                actor_step, bc = self._step(crit[i])
+                if actor_step:
+                    acts[j].copy_(self._arow)
+                    j += 1
+                    bc_steps += int(bc)
+        if self.device.type != "cpu":
+            self._actor_np[:] = self._actor_p.cpu().numpy()
+        cs = crit.sum(0).tolist()
+        b = c.batch_size
+        out = {"critic_loss": 0.5 * cs[0] / n, "q_mean": cs[1] / (n * b)}
+        if j:
+            s = acts[:j].sum(0).tolist()
+            bc_loss = s[1] / b / j
+            out["actor_loss"] = -s[0] / b / j + c.bc_weight * bc_loss
+            out["bc_loss"] = bc_loss
+            out["q_filter_fraction"] = s[2] / b / j
+        else:
+            out["actor_loss"] = out["bc_loss"] = out["q_filter_fraction"] = math.nan
+        return out
+
+    def _step(self, crow: Tensor) -> tuple[bool, bool]:
+        """One gradient step; critic stats go to ``crow``. Returns (actor updated, with BC)."""
+        c = self.config
+        st = self._st
+        nx, t = st.np, st.t
+        o = self.obs_dim
+        batch = self.replay.sample(c.batch_size)
+        x, xn = nx["x"], nx["xn"]
+        x[:, :o] = batch.obs
+        x[:, o:] = batch.actions
+        xn[:, :o] = batch.next_obs
+        nx["r"][:, 0] = batch.rewards
+        disc = nx["disc"][:, 0]
+        np.subtract(1.0, batch.dones, out=disc)
+        disc *= c.gamma
+        np.multiply(batch.weights, 2.0 / c.batch_size, out=nx["w2"][:, 0])
+        noise = nx["noise"]
+        self._rng.standard_normal(dtype=np.float32, out=noise)
+        noise *= c.policy_noise
+        np.clip(noise, -c.noise_clip, c.noise_clip, out=noise)
+        st.push("x", "xn", "r", "disc", "w2", "noise")
+
+        if self._compiled:
+            self._critic_fn(t["r"], t["disc"], t["w2"], t["noise"], self._crow)
+            crow.copy_(self._crow)
+        else:
+            self._critic_fn(t["r"], t["disc"], t["w2"], t["noise"], crow)
+        if isinstance(self.replay, PrioritizedReplay):
+            td = self._td.numpy() if self.device.type == "cpu" else self._td.cpu().numpy()
+            prio = np.abs(td[:, :, 0]).max(axis=0)
+            self.replay.update_priorities(batch.indices, prio)
+
+        self.grad_steps += 1
+        if self.grad_steps % c.policy_delay:
+            return False, False
+        bc = self.self_imitating
+        b = c.batch_size
+        xa = nx["xa"]
+        xa[:b, :o] = batch.obs
+        if bc:
+            assert self.top_k is not None
+            s_bc, a_bc = self.top_k.sample(b)
+            xa[b : 2 * b, :o] = s_bc
+            xa[2 * b :, :o] = s_bc
+            xa[2 * b :, o:] = a_bc
+        st.push("xa")
+        self._actor_fn(self._a_bc, self._arow, bc)
+        return True, bc
+
+    def _critic_math(self, r: Tensor, disc: Tensor, w2: Tensor, noise: Tensor, row: Tensor) -> None:
+        """The critic update on the staged inputs (all tensor work; compiled when asked)."""
+        xn_act = self._p_target_actor.forward()
+        xn_act.add_(noise).clamp_(-1.0, 1.0)
+        qn = self._p_target_critic.forward()
+        torch.amin(qn, 0, out=self._minq)
+        torch.addcmul(r, disc, self._minq, out=self._y)
+        q = self._p_critic.forward()
+        td, dq = self._td, self._dq
+        torch.sub(q, self._y, out=td)
+        torch.mul(td, w2, out=dq)
+        torch.dot(dq.view(-1), td.view(-1), out=row[0])
+        torch.sum(q[0], dim=(0, 1), out=row[1])
+        self._p_critic.backward(dq)
+        self.critic_opt.step()
+
+    def _actor_math(self, a_bc: Tensor, row: Tensor, bc: bool) -> None:
+        """The actor and target updates on the staged inputs (compiled when asked)."""
+        c = self.config
+        b = c.batch_size
+        actor, q1p = (self._p_actor_bc, self._p_q1_bc) if bc else (self._p_actor, self._p_q1)
+        pi = actor.forward()
+        q1 = q1p.forward()
+        grad_pi = self._ga_out[: 2 * b if bc else b]
+        q1p.action_grad(-1.0 / b, grad_pi[:b])
+        torch.sum(q1[:b], dim=(0, 1), out=row[0])
+        if bc:
+            mask, diff, g_bc = self._mask, self._diff, grad_pi[b:]
+            torch.sub(pi[b:], a_bc, out=diff)
+            if c.q_filter:
+                torch.gt(q1[2 * b :], q1[b : 2 * b], out=mask)
+                torch.mul(diff, mask, out=g_bc)
+                torch.sum(mask, dim=(0, 1), dtype=torch.float32, out=row[2])
+            else:
+                g_bc.copy_(diff)
+                row[2].fill_(float(b))
+            torch.dot(g_bc.view(-1), diff.view(-1), out=row[1])
+            g_bc.mul_(2.0 * c.bc_weight / b)
+        else:
+            row[1:].zero_()
+        actor.backward(grad_pi)
+        self.actor_opt.step()
+        self._actor_t.lerp_(self._actor_p, c.tau)
+        self._critic_t.lerp_(self._critic_p, c.tau)
+
+    # ------------------------------------------------------------------ checkpoints
+    def state_dict(self) -> dict[str, Any]:
+        """Everything needed to continue bit-identically: online and target weights, Adam
+        states, replay and top-K buffers, every generator's state and the step counters."""
+        return {
+            "version": _STATE_VERSION,
+            "obs_dim": self.obs_dim,
+            "act_dim": self.act_dim,
+            "config": self.config.to_dict(),
+            "actor": self._actor_p.cpu().clone(),
+            "critic": self._critic_p.cpu().clone(),
+            "actor_target": self._actor_t.cpu().clone(),
+            "critic_target": self._critic_t.cpu().clone(),
+            "actor_opt": self.actor_opt.state_dict(),
+            "critic_opt": self.critic_opt.state_dict(),
+            "replay": self.replay.state_dict(),
+            "top_k": None if self.top_k is None else self.top_k.state_dict(),
+            "rng": {
+                "numpy": self._rng.bit_generator.state,
+                "replay": self._replay_rng.bit_generator.state,
+                "top_k": self._topk_rng.bit_generator.state,
+                "torch": self._gen.get_state(),
+            },
+            "counters": {
+                "env_steps": self.env_steps,
+                "grad_steps": self.grad_steps,
+                "update_credit": self._update_credit,
+            },
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restore :meth:`state_dict` output. Everything is validated before anything changes.
+
+        Raises:
+            CheckpointError: a key is missing or malformed (wrong shape, dtype, type); the
+                message names it and the learner is left as it was.
+        """
+
+        def get(d: Any, key: str, where: str = "") -> Any:
+            name = f"{where}{key}"
+            if not isinstance(d, Mapping):
+                raise CheckpointError(
+                    f"TD3 checkpoint {where.rstrip('.') or 'state'} must be a dict, got "
+                    f"{type(d).__name__}",
+                    input=where.rstrip(".") or "state",
+                )
+            if key not in d:
+                raise CheckpointError(f"TD3 checkpoint is missing key {name!r}", input=name)
+            return d[key]
+
+        def tensor(d: Any, key: str, like: Tensor, where: str = "") -> Tensor:
+            v = get(d, key, where)
+            name = f"{where}{key}"
+            if not isinstance(v, Tensor):
+                raise CheckpointError(
+                    f"TD3 checkpoint key {name!r} must be a tensor, got {type(v).__name__}",
+                    input=name,
+                )
+            if tuple(v.shape) != tuple(like.shape) or v.dtype != like.dtype:
+                raise CheckpointError(
+                    f"TD3 checkpoint key {name!r} has shape {tuple(v.shape)} and dtype "
+                    f"{v.dtype}, expected {tuple(like.shape)} and {like.dtype}",
+                    input=name,
+                )
+            if v.dtype.is_floating_point and not bool(torch.isfinite(v).all()):
+                raise CheckpointError(f"TD3 checkpoint key {name!r} is not finite", input=name)
+            return v
+
+        def integer(d: Any, key: str, where: str) -> int:
+            v = get(d, key, where)
+            if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < 0:
+                raise CheckpointError(
+                    f"TD3 checkpoint key {where}{key!r} must be an integer >= 0, got {v!r}",
+                    input=f"{where}{key}",
+                )
+            return int(v)
+
+        version = get(state, "version")
+        if version != _STATE_VERSION:
+            raise CheckpointError(
+                f"TD3 checkpoint has version {version!r}, this reftraj reads {_STATE_VERSION}",
+                input="version",
+            )
+        for key, mine in (("obs_dim", self.obs_dim), ("act_dim", self.act_dim)):
+            if get(state, key) != mine:
+                raise CheckpointError(
+                    f"TD3 checkpoint key {key!r} is {state[key]!r}, this learner has {mine}",
+                    input=key,
+                )
+        weights = {
+            k: tensor(state, k, like)
+            for k, like in (
+                ("actor", self._actor_p),
+                ("critic", self._critic_p),
+                ("actor_target", self._actor_t),
+                ("critic_target", self._critic_t),
+            )
+        }
+        opts = {}
+        for key, opt in (("actor_opt", self.actor_opt), ("critic_opt", self.critic_opt)):
+            d = get(state, key)
+            opts[key] = {
+                "exp_avg": tensor(d, "exp_avg", opt.exp_avg, f"{key}."),
+                "exp_avg_sq": tensor(d, "exp_avg_sq", opt.exp_avg_sq, f"{key}."),
+                "step": tensor(d, "step", opt.step_t, f"{key}."),
+            }
+        counters = get(state, "counters")
+        env_steps = integer(counters, "env_steps", "counters.")
+        grad_steps = integer(counters, "grad_steps", "counters.")
+        credit = get(counters, "update_credit", "counters.")
+        if isinstance(credit, bool) or not isinstance(credit, int | float) or not 0 <= credit < 1:
+            raise CheckpointError(
+                f"TD3 checkpoint key 'counters.update_credit' must be in [0, 1), got {credit!r}",
+                input="counters.update_credit",
+            )
+        rng_state = get(state, "rng")
+        gens = {}
+        for key in ("numpy", "replay", "top_k"):
+            g = np.random.Generator(np.random.PCG64())
+            try:
+                g.bit_generator.state = get(rng_state, key, "rng.")
+            except (TypeError, ValueError, KeyError) as exc:
+                raise CheckpointError(
+                    f"TD3 checkpoint key 'rng.{key}' is not a PCG64 state: {exc}",
+                    input=f"rng.{key}",
+                ) from exc
+            gens[key] = g
+        torch_state = get(rng_state, "torch", "rng.")
+        probe = torch.Generator()
+        try:
+            probe.set_state(torch_state)
+        except (TypeError, RuntimeError, ValueError) as exc:
+            raise CheckpointError(
+                f"TD3 checkpoint key 'rng.torch' is not a torch generator state: {exc}",
+                input="rng.torch",
+            ) from exc
+        # buffers: load into fresh ones (their own validation), swapped in only at the end
+        replay = self._new_replay(gens["replay"])
+        top_k = self._new_top_k(gens["top_k"])
+        for key, buf in (("replay", replay), ("top_k", top_k)):
+            sub = get(state, key)
+            if buf is None:
+                if sub is not None:
+                    raise CheckpointError(
+                        f"TD3 checkpoint key {key!r} holds a buffer, but this learner has "
+                        "self_imitation=False",
+                        input=key,
+                    )
+                continue
+            if sub is None:
+                raise CheckpointError(
+                    f"TD3 checkpoint key {key!r} is empty, but this learner needs a "
+                    f"{type(buf).__name__}",
+                    input=key,
+                )
+            try:
+                buf.load_state_dict(sub)
+            except CheckpointError as exc:
+                raise CheckpointError(
+                    f"TD3 checkpoint key {key!r}: {exc}", input=f"{key}.{exc.input}"
+                ) from exc
+            except (KeyError, TypeError, ValueError, AttributeError) as exc:
+                raise CheckpointError(
+                    f"TD3 checkpoint key {key!r} is malformed: {exc}", input=key
+                ) from exc
+
+        # commit (nothing below can fail on a validated state)
+        with torch.no_grad():
+            self._actor_p.copy_(weights["actor"])
+            self._critic_p.copy_(weights["critic"])
+            self._actor_t.copy_(weights["actor_target"])
+            self._critic_t.copy_(weights["critic_target"])
+        self.actor_opt.load_state_dict(opts["actor_opt"])
+        self.critic_opt.load_state_dict(opts["critic_opt"])
+        self._rng.bit_generator.state = gens["numpy"].bit_generator.state
+        self._replay_rng, self._topk_rng = gens["replay"], gens["top_k"]
+        self.replay, self.top_k = replay, top_k
+        self._gen.set_state(torch_state)
+        self.env_steps, self.grad_steps = env_steps, grad_steps
+        self._update_credit = float(credit)
+        if self.device.type != "cpu":
+            self._actor_np[:] = self._actor_p.cpu().numpy()
+
+
+def _factory(env: Any, seed: int, **kwargs: Any) -> TD3:
+    """``make_learner("td3", env, seed, config=TD3Config(...))`` or with config keywords."""
+    config = kwargs.pop("config", None)
+    if config is not None and kwargs:
+        raise ConfigError(
+            f"give either config or TD3Config keywords, not both (got {sorted(kwargs)})",
+            input="config",
+        )
+    if config is None:
+        config = TD3Config.from_dict(kwargs)
+    return TD3.from_env(env, config=config, seed=seed)
+
+
+if "td3" not in available_learners():
+    register_learner("td3", _factory)
