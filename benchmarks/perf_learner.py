@@ -41,6 +41,8 @@ from torch import Tensor, nn
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
+import itertools
+
 from reftraj.learners.protocol import Episode
 from reftraj.learners.replay import Batch, PrioritizedReplay, TopKEpisodes, UniformReplay
 from reftraj.learners.td3 import TD3, TD3Config
@@ -54,7 +56,7 @@ class _Critic(nn.Module):
         super().__init__()
         sizes = (o + a, *hidden)
         layers: list[nn.Module] = []
-        for i, j in zip(sizes[:-1], sizes[1:], strict=True):
+        for i, j in itertools.pairwise(sizes):
             layers += [nn.Linear(i, j), nn.ReLU()]
         self.net = nn.Sequential(*layers, nn.Linear(sizes[-1], 1))
 
@@ -70,7 +72,7 @@ class NaiveTD3:
         self.cfg = cfg
         sizes = (OBS, *cfg.hidden)
         layers: list[nn.Module] = []
-        for i, j in zip(sizes[:-1], sizes[1:], strict=True):
+        for i, j in itertools.pairwise(sizes):
             layers += [nn.Linear(i, j), nn.ReLU()]
         self.actor = nn.Sequential(*layers, nn.Linear(sizes[-1], ACT), nn.Tanh())
         self.q1, self.q2 = _Critic(OBS, ACT, cfg.hidden), _Critic(OBS, ACT, cfg.hidden)
@@ -115,7 +117,11 @@ class NaiveTD3:
             actor_loss.backward()
             self.a_opt.step()
             with torch.no_grad():
-                for net, tgt in ((self.actor, self.actor_t), (self.q1, self.q1_t), (self.q2, self.q2_t)):
+                for net, tgt in (
+                    (self.actor, self.actor_t),
+                    (self.q1, self.q1_t),
+                    (self.q2, self.q2_t),
+                ):
                     for p, tp in zip(net.parameters(), tgt.parameters(), strict=True):
                         tp.mul_(1.0 - c.tau).add_(p, alpha=c.tau)
         return prio
@@ -159,7 +165,14 @@ def _fill(replay: UniformReplay, top_k: TopKEpisodes | None, rng: np.random.Gene
         for k in range(top_k.k):
             t = 250
             top_k.offer(
-                Episode(obs[k * t : k * t + t + 1], act[k * t : k * t + t], rew[:t] + k, True, True, False)
+                Episode(
+                    obs[k * t : k * t + t + 1],
+                    act[k * t : k * t + t],
+                    rew[:t] + k,
+                    True,
+                    True,
+                    False,
+                )
             )
 
 
@@ -186,7 +199,9 @@ def _naive(cfg: TD3Config, fixed: bool, seed: int = 0) -> Any:
         if cfg.prioritized
         else UniformReplay(cfg.buffer_size, OBS, ACT, np.random.default_rng(1))
     )
-    top_k = TopKEpisodes(cfg.top_k, OBS, ACT, np.random.default_rng(2)) if cfg.self_imitation else None
+    top_k = (
+        TopKEpisodes(cfg.top_k, OBS, ACT, np.random.default_rng(2)) if cfg.self_imitation else None
+    )
     _fill(replay, top_k, rng)
     net = NaiveTD3(cfg, seed)
     b = cfg.batch_size

@@ -39,6 +39,13 @@ __all__ = [
     "Q1Pass",
     "TwinCritic",
     "TwinPass",
+    "actor_backward_fn",
+    "actor_forward_fn",
+    "flat_grad",
+    "q1_action_grad_fn",
+    "q1_forward_fn",
+    "twin_backward_fn",
+    "twin_forward_fn",
 ]
 
 Layers = list[tuple[Tensor, Tensor]]
@@ -279,6 +286,7 @@ class TwinPass:
 
     Attributes:
         q: both critics' outputs of the last :meth:`forward`, shape (2, rows, 1).
+        q1: the first critic's outputs (a view of ``q``), shape (rows, 1).
     """
 
     def __init__(self, layers: Layers, x: Tensor, grads: Layers | None = None) -> None:
@@ -286,6 +294,7 @@ class TwinPass:
         self.x = x
         self.hidden = [torch.empty(2, rows, w.shape[2], device=dev) for w, _ in layers[:-1]]
         self.q = torch.empty(2, rows, 1, device=dev)
+        self.q1 = self.q[0]
         xe = x.expand(2, *x.shape)
         ins = [xe, *self.hidden]
         outs = [*self.hidden, self.q]
@@ -337,6 +346,7 @@ class Q1Pass:
 
     Attributes:
         q: critic 1's outputs of the last :meth:`forward`, shape (rows, 1).
+        q_head: its first ``grad_rows`` rows (a view).
     """
 
     def __init__(self, layers: Layers, x: Tensor, obs_dim: int, grad_rows: int) -> None:
@@ -349,6 +359,7 @@ class Q1Pass:
         self.x = x
         self.hidden = [torch.empty(rows, w.shape[1], device=dev) for w, _ in single[:-1]]
         self.q = torch.empty(rows, 1, device=dev)
+        self.q_head = self.q[:grad_rows]
         ins = [x, *self.hidden]
         outs = [*self.hidden, self.q]
         self._fw = [(b, ins[k], w, outs[k]) for k, (w, b) in enumerate(single)]
@@ -378,6 +389,83 @@ class Q1Pass:
             torch.mm(d, wt, out=buf)
             d = _threshold_backward(buf, hk, 0.0)
         return torch.addmm(out, d, self._w_act_t, beta=0.0, alpha=scale, out=out)
+
+
+# --------------------------------------------------------------------------------------------
+# The same hand-written passes as pure functions (no out=, no buffers): what torch.compile
+# traces. Gradients come back as a list in the layout's order (W0, b0, W1, b1, ...).
+
+
+def actor_forward_fn(layers: Layers, x: Tensor) -> tuple[list[Tensor], Tensor]:
+    """``(hidden activations, tanh(MLP(x)))`` of an :class:`Actor`, functionally."""
+    hs: list[Tensor] = []
+    h = x
+    for w, b in layers[:-1]:
+        h = torch.relu(torch.addmm(b, h, w))
+        hs.append(h)
+    w, b = layers[-1]
+    return hs, torch.tanh(torch.addmm(b, h, w))
+
+
+def actor_backward_fn(
+    layers: Layers, x: Tensor, hs: list[Tensor], y: Tensor, grad_y: Tensor
+) -> list[Tensor]:
+    """Parameter gradients of an :class:`Actor` given dLoss/dy, functionally."""
+    d = grad_y * (1.0 - y * y)
+    ins = [x, *hs]
+    out: list[Tensor] = []
+    for k in range(len(layers) - 1, -1, -1):
+        out[:0] = [ins[k].t() @ d, d.sum(0)]
+        if k:
+            d = (d @ layers[k][0].t()) * (hs[k - 1] > 0)
+    return out
+
+
+def twin_forward_fn(layers: Layers, x: Tensor) -> tuple[list[Tensor], Tensor]:
+    """``(hidden activations, q (2, rows, 1))`` of a :class:`TwinCritic`, functionally."""
+    hs: list[Tensor] = []
+    h = x.expand(2, *x.shape)
+    for w, b in layers[:-1]:
+        h = torch.relu(torch.baddbmm(b, h, w))
+        hs.append(h)
+    w, b = layers[-1]
+    return hs, torch.baddbmm(b, h, w)
+
+
+def twin_backward_fn(layers: Layers, x: Tensor, hs: list[Tensor], grad_q: Tensor) -> list[Tensor]:
+    """Parameter gradients of both critics given dLoss/dq (2, rows, 1), functionally."""
+    d = grad_q
+    ins = [x.expand(2, *x.shape), *hs]
+    out: list[Tensor] = []
+    for k in range(len(layers) - 1, -1, -1):
+        out[:0] = [ins[k].transpose(1, 2) @ d, d.sum(1, keepdim=True)]
+        if k:
+            d = (d @ layers[k][0].transpose(1, 2)) * (hs[k - 1] > 0)
+    return out
+
+
+def q1_forward_fn(layers: Layers, x: Tensor) -> tuple[list[Tensor], Tensor]:
+    """``(hidden activations, Q1 (rows, 1))`` of a :class:`TwinCritic`'s first critic."""
+    hs: list[Tensor] = []
+    h = x
+    for w, b in layers[:-1]:
+        h = torch.relu(torch.addmm(b[0, 0], h, w[0]))
+        hs.append(h)
+    w, b = layers[-1]
+    return hs, torch.addmm(b[0, 0], h, w[0])
+
+
+def q1_action_grad_fn(layers: Layers, hs: list[Tensor], rows: int, obs_dim: int) -> Tensor:
+    """``dQ1/dact`` (rows, act_dim) for the first ``rows`` inputs of :func:`q1_forward_fn`."""
+    d = layers[-1][0][0].t() * (hs[-1][:rows] > 0)
+    for k in range(len(layers) - 2, 0, -1):
+        d = (d @ layers[k][0][0].t()) * (hs[k - 1][:rows] > 0)
+    return d @ layers[0][0][0][obs_dim:].t()
+
+
+def flat_grad(pieces: list[Tensor]) -> Tensor:
+    """Concatenate per-layer gradients into the flat layout."""
+    return torch.cat([p.reshape(-1) for p in pieces])
 
 
 class FlatAdam:
@@ -460,28 +548,29 @@ class FlatAdam:
             maximize=False,
         )
 
-    def step(self) -> None:
-        """One Adam step with the gradient in :attr:`grad`."""
+    def step(self, grad: Tensor | None = None) -> None:
+        """One Adam step with ``grad`` (default: the buffer :attr:`grad`)."""
         b1, b2 = self.betas
-        g, m, v, d = self.grad, self.exp_avg, self.exp_avg_sq, self._denom
+        g = self.grad if grad is None else grad
+        m, v = self.exp_avg, self.exp_avg_sq
         self.step_t.add_(1.0)
-        self._t += 1
         if self.mode == "fused":
             self._fused_call(self.param, g, m, v, self.step_t)
             return
         m.lerp_(g, 1.0 - b1)
         v.mul_(b2).addcmul_(g, g, value=1.0 - b2)
-        torch.sqrt(v, out=d)
         if self.mode == "ops":
-            t = self._t
-            bc1, bc2 = 1.0 - b1**t, 1.0 - b2**t
+            self._t += 1
+            bc1, bc2 = 1.0 - b1**self._t, 1.0 - b2**self._t
+            d = self._denom
+            torch.sqrt(v, out=d)
             d.div_(math.sqrt(bc2)).add_(self.eps)
             self.param.addcdiv_(m, d, value=-self.lr / bc1)
-        else:
+        else:  # traceable: no Python state changes, bias corrections from the step tensor
             bc1 = 1.0 - torch.pow(b1, self.step_t)
             bc2 = 1.0 - torch.pow(b2, self.step_t)
-            d.div_(torch.sqrt(bc2)).add_(self.eps)
-            self.param.sub_(m / d * (self.lr / bc1))
+            denom = v.sqrt() / bc2.sqrt() + self.eps
+            self.param.sub_(m / denom * (self.lr / bc1))
 
     def state_dict(self) -> dict[str, Tensor]:
         """Copies of the moments and the step count (on the CPU)."""

@@ -45,7 +45,21 @@ from numpy.typing import NDArray
 from torch import Tensor
 
 from reftraj.errors import CheckpointError, ConfigError
-from reftraj.learners.networks import Actor, ActorPass, FlatAdam, Q1Pass, TwinCritic, TwinPass
+from reftraj.learners.networks import (
+    Actor,
+    ActorPass,
+    FlatAdam,
+    Q1Pass,
+    TwinCritic,
+    TwinPass,
+    actor_backward_fn,
+    actor_forward_fn,
+    flat_grad,
+    q1_action_grad_fn,
+    q1_forward_fn,
+    twin_backward_fn,
+    twin_forward_fn,
+)
 from reftraj.learners.protocol import Episode, Policy, available_learners, register_learner
 from reftraj.learners.replay import GoalTopK, PrioritizedReplay, TopKEpisodes, UniformReplay
 
@@ -437,15 +451,25 @@ class TD3:
         self._ga_out = zeros(2 * b, a)  # dL/dpi for [s; s_bc]
         self._mask = zeros(b, 1, dtype=torch.bool)
         self._diff = zeros(b, a)
-        self._crow = zeros(2)  # critic stats of one step: 2 * critic loss, sum of Q1
-        self._arow = zeros(3)  # actor stats: sum Q1(s, pi(s)), sum of masked BC, n passing
+        # per-step statistics (written by the step) and their sums over an update() call:
+        # critic: 2 * critic loss, sum of Q1; actor: sum Q1(s, pi(s)), masked BC sum, n passing
+        self._crow_t, self._cacc = zeros(2), zeros(2)
+        self._arow_t, self._aacc = zeros(3), zeros(3)
         self._a_bc = xa[2 * b :, o:]
-        self._critic_fn = self._critic_math
-        self._actor_fn = self._actor_math
-        self._compiled = c.compile
+        self._ga_out_b = self._ga_out[:b]
+        self._ga_out_bc = self._ga_out
+        self._ga_out_tail = self._ga_out[b:]
+        self._td_flat, self._dq_flat = self._td.view(-1), self._dq.view(-1)
+        self._g_bc_flat, self._diff_flat = self._ga_out_tail.view(-1), self._diff.view(-1)
+        self._crow = [self._crow_t[0], self._crow_t[1]]
+        self._arow = [self._arow_t[0], self._arow_t[1], self._arow_t[2]]
+        self._aacc0 = self._aacc[0]
+        self._critic_fn: Callable[..., Tensor] = self._critic_math
+        self._actor_fn: Callable[..., None] = self._actor_math
         if c.compile:
-            self._critic_fn = torch.compile(self._critic_math, fullgraph=True, dynamic=False)
-            self._actor_fn = torch.compile(self._actor_math, fullgraph=True, dynamic=False)
+            opts = {"fullgraph": True, "dynamic": False}
+            self._critic_fn = torch.compile(self._critic_traced, **opts)  # type: ignore[assignment]
+            self._actor_fn = torch.compile(self._actor_traced, **opts)  # type: ignore[assignment]
 
     # ------------------------------------------------------------------ acting
     def act(self, observation: F32, explore: bool) -> F32:
@@ -533,39 +557,29 @@ class TD3:
         self._update_credit = max(0.0, total - n)
         if n == 0:
             return {}
-        crit = torch.zeros((n, 2), device=self.device)
-        n_act = sum(
-            1
-            for k in range(self.grad_steps + 1, self.grad_steps + n + 1)
-            if k % c.policy_delay == 0
-        )
-        acts = torch.zeros((max(n_act, 1), 3), device=self.device)
-        bc_steps = 0
-        j = 0
+        self._cacc.zero_()
+        self._aacc.zero_()
+        n_actor = 0
         with _torch_threads(c.num_threads):
-            for i in range(n):
-                actor_step, bc = self._step(crit[i])
-                if actor_step:
-                    acts[j].copy_(self._arow)
-                    j += 1
-                    bc_steps += int(bc)
+            for _ in range(n):
+                n_actor += self._step()
         if self.device.type != "cpu":
             self._actor_np[:] = self._actor_p.cpu().numpy()
-        cs = crit.sum(0).tolist()
+        cs = self._cacc.tolist()
         b = c.batch_size
         out = {"critic_loss": 0.5 * cs[0] / n, "q_mean": cs[1] / (n * b)}
-        if j:
-            s = acts[:j].sum(0).tolist()
-            bc_loss = s[1] / b / j
-            out["actor_loss"] = -s[0] / b / j + c.bc_weight * bc_loss
+        if n_actor:
+            s = self._aacc.tolist()
+            bc_loss = s[1] / b / n_actor
+            out["actor_loss"] = -s[0] / b / n_actor + c.bc_weight * bc_loss
             out["bc_loss"] = bc_loss
-            out["q_filter_fraction"] = s[2] / b / j
+            out["q_filter_fraction"] = s[2] / b / n_actor
         else:
             out["actor_loss"] = out["bc_loss"] = out["q_filter_fraction"] = math.nan
         return out
 
-    def _step(self, crow: Tensor) -> tuple[bool, bool]:
-        """One gradient step; critic stats go to ``crow``. Returns (actor updated, with BC)."""
+    def _step(self) -> bool:
+        """One gradient step (and the delayed actor step); returns whether the actor moved."""
         c = self.config
         st = self._st
         nx, t = st.np, st.t
@@ -585,36 +599,32 @@ class TD3:
         noise *= c.policy_noise
         np.clip(noise, -c.noise_clip, c.noise_clip, out=noise)
         st.push("x", "xn", "r", "disc", "w2", "noise")
-
-        if self._compiled:
-            self._critic_fn(t["r"], t["disc"], t["w2"], t["noise"], self._crow)
-            crow.copy_(self._crow)
-        else:
-            self._critic_fn(t["r"], t["disc"], t["w2"], t["noise"], crow)
+        td = self._critic_fn(t["x"], t["xn"], t["r"], t["disc"], t["w2"], t["noise"])
         if isinstance(self.replay, PrioritizedReplay):
-            td = self._td.numpy() if self.device.type == "cpu" else self._td.cpu().numpy()
-            prio = np.abs(td[:, :, 0]).max(axis=0)
-            self.replay.update_priorities(batch.indices, prio)
+            td_np = td.numpy() if self.device.type == "cpu" else td.cpu().numpy()
+            self.replay.update_priorities(batch.indices, np.abs(td_np[:, :, 0]).max(axis=0))  # type: ignore[attr-defined]
 
         self.grad_steps += 1
         if self.grad_steps % c.policy_delay:
-            return False, False
+            return False
         bc = self.self_imitating
         b = c.batch_size
         xa = nx["xa"]
         xa[:b, :o] = batch.obs
         if bc:
-            assert self.top_k is not None
-            s_bc, a_bc = self.top_k.sample(b)
+            s_bc, a_bc = self.top_k.sample(b)  # type: ignore[union-attr]
             xa[b : 2 * b, :o] = s_bc
             xa[2 * b :, :o] = s_bc
             xa[2 * b :, o:] = a_bc
         st.push("xa")
-        self._actor_fn(self._a_bc, self._arow, bc)
-        return True, bc
+        self._actor_fn(t["xa"], bc)
+        return True
 
-    def _critic_math(self, r: Tensor, disc: Tensor, w2: Tensor, noise: Tensor, row: Tensor) -> None:
-        """The critic update on the staged inputs (all tensor work; compiled when asked)."""
+    # -- the tensor work, eager: hand-written passes on preallocated buffers
+    def _critic_math(
+        self, x: Tensor, xn: Tensor, r: Tensor, disc: Tensor, w2: Tensor, noise: Tensor
+    ) -> Tensor:
+        """The critic update on the staged inputs; returns the TD errors (2, B, 1)."""
         xn_act = self._p_target_actor.forward()
         xn_act.add_(noise).clamp_(-1.0, 1.0)
         qn = self._p_target_critic.forward()
@@ -624,24 +634,28 @@ class TD3:
         td, dq = self._td, self._dq
         torch.sub(q, self._y, out=td)
         torch.mul(td, w2, out=dq)
-        torch.dot(dq.view(-1), td.view(-1), out=row[0])
-        torch.sum(q[0], dim=(0, 1), out=row[1])
+        row = self._crow
+        torch.dot(self._dq_flat, self._td_flat, out=row[0])
+        torch.sum(self._p_critic.q1, dim=(0, 1), out=row[1])
+        self._cacc.add_(self._crow_t)
         self._p_critic.backward(dq)
         self.critic_opt.step()
+        return td
 
-    def _actor_math(self, a_bc: Tensor, row: Tensor, bc: bool) -> None:
-        """The actor and target updates on the staged inputs (compiled when asked)."""
+    def _actor_math(self, xa: Tensor, bc: bool) -> None:
+        """The actor and target updates on the staged inputs."""
         c = self.config
         b = c.batch_size
         actor, q1p = (self._p_actor_bc, self._p_q1_bc) if bc else (self._p_actor, self._p_q1)
         pi = actor.forward()
         q1 = q1p.forward()
-        grad_pi = self._ga_out[: 2 * b if bc else b]
-        q1p.action_grad(-1.0 / b, grad_pi[:b])
-        torch.sum(q1[:b], dim=(0, 1), out=row[0])
+        grad_pi = self._ga_out_bc if bc else self._ga_out_b
+        q1p.action_grad(-1.0 / b, self._ga_out_b)
+        row = self._arow
+        torch.sum(q1p.q_head, dim=(0, 1), out=row[0])
         if bc:
-            mask, diff, g_bc = self._mask, self._diff, grad_pi[b:]
-            torch.sub(pi[b:], a_bc, out=diff)
+            mask, diff, g_bc = self._mask, self._diff, self._ga_out_tail
+            torch.sub(pi[b:], self._a_bc, out=diff)
             if c.q_filter:
                 torch.gt(q1[2 * b :], q1[b : 2 * b], out=mask)
                 torch.mul(diff, mask, out=g_bc)
@@ -649,12 +663,61 @@ class TD3:
             else:
                 g_bc.copy_(diff)
                 row[2].fill_(float(b))
-            torch.dot(g_bc.view(-1), diff.view(-1), out=row[1])
+            torch.dot(self._g_bc_flat, self._diff_flat, out=row[1])
             g_bc.mul_(2.0 * c.bc_weight / b)
+            self._aacc.add_(self._arow_t)
         else:
-            row[1:].zero_()
+            self._aacc0.add_(row[0])
         actor.backward(grad_pi)
         self.actor_opt.step()
+        self._actor_t.lerp_(self._actor_p, c.tau)
+        self._critic_t.lerp_(self._critic_p, c.tau)
+
+    # -- the tensor work, functional: what torch.compile traces (same arithmetic)
+    def _critic_traced(
+        self, x: Tensor, xn: Tensor, r: Tensor, disc: Tensor, w2: Tensor, noise: Tensor
+    ) -> Tensor:
+        o = self.obs_dim
+        la = self.actor.layout
+        lc = self.critic.layout
+        s2 = xn[:, :o]
+        _, a2 = actor_forward_fn(la.views(self._actor_t), s2)
+        a2 = (a2 + noise).clamp(-1.0, 1.0)
+        _, qn = twin_forward_fn(lc.views(self._critic_t), torch.cat([s2, a2], 1))
+        y = r + disc * qn.amin(0)
+        layers = lc.views(self._critic_p)
+        hs, q = twin_forward_fn(layers, x)
+        td = q - y
+        dq = td * w2
+        self._cacc.add_(torch.stack([(dq * td).sum(), q[0].sum()]))
+        self.critic_opt.step(flat_grad(twin_backward_fn(layers, x, hs, dq)))
+        return td
+
+    def _actor_traced(self, xa: Tensor, bc: bool) -> None:
+        c = self.config
+        o, b = self.obs_dim, c.batch_size
+        rows = 2 * b if bc else b
+        la = self.actor.layout
+        layers_a = la.views(self._actor_p)
+        layers_c = self.critic.layout.views(self._critic_p)
+        s = xa[:rows, :o]
+        hs, pi = actor_forward_fn(layers_a, s)
+        xq = torch.cat([s, pi], 1)
+        if bc:
+            xq = torch.cat([xq, xa[2 * b :]], 0)
+        hq, q1 = q1_forward_fn(layers_c, xq)
+        grad_pi = q1_action_grad_fn(layers_c, hq, b, o) * (-1.0 / b)
+        if bc:
+            diff = pi[b:] - xa[2 * b :, o:]
+            mask = q1[2 * b :] > q1[b : 2 * b] if c.q_filter else torch.ones_like(diff[:, :1]) > 0
+            masked = diff * mask
+            stats = torch.stack([q1[:b].sum(), (masked * diff).sum(), mask.sum().float()])
+            grad_pi = torch.cat([grad_pi, masked * (2.0 * c.bc_weight / b)], 0)
+        else:
+            zero = torch.zeros((), device=xa.device)
+            stats = torch.stack([q1[:b].sum(), zero, zero])
+        self._aacc.add_(stats)
+        self.actor_opt.step(flat_grad(actor_backward_fn(layers_a, s, hs, pi, grad_pi)))
         self._actor_t.lerp_(self._actor_p, c.tau)
         self._critic_t.lerp_(self._critic_p, c.tau)
 

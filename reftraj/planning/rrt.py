@@ -183,7 +183,7 @@ class PlanResult:
     nodes: int
 
 
-@lru_cache(maxsize=2048)
+@lru_cache(maxsize=1024)
 def _check_order(n_points: int, skip_first: bool, skip_last: bool) -> IntArray:
     """Indices of a segment's ``n_points`` points in checking order, known-free ends left out:
     the far end, the near end, then the interior coarse to fine (dyadic: index i comes at the
@@ -335,9 +335,9 @@ class _Search:
         self.lower = checker.robot.limits.lower
         self.span = checker.robot.limits.upper - self.lower
         self.fine = SegmentChecker(checker, resolution)
-        lazy = cfg.lazy_resolution is not None and cfg.lazy_resolution > resolution
-        self.search = SegmentChecker(checker, cfg.lazy_resolution) if lazy else self.fine
-        self.lazy = lazy
+        coarse = cfg.lazy_resolution
+        self.lazy = coarse is not None and coarse > resolution
+        self.search = SegmentChecker(checker, coarse) if coarse and self.lazy else self.fine
         self.start_tree = _Tree(start)
         self.goal_tree = _Tree(goal)
         line = float(np.linalg.norm(goal - start))
@@ -423,8 +423,9 @@ class _Search:
             near = k
 
     def verify(self, k_start: int, k_goal: int) -> bool:
-        """Lazy mode: check the unverified edges of the found path at the fine resolution, in
-        path order; prune the subtree below the first edge that collides and return False."""
+        """Lazy mode: check the unverified edges of the found path at the fine resolution (each
+        verified edge is remembered); on the first that collides, prune the subtree below it and
+        return False."""
         for tree, k_end in ((self.start_tree, k_start), (self.goal_tree, k_goal)):
             for k in tree.branch(k_end)[:-1]:
                 if tree.verified[k]:
@@ -454,10 +455,7 @@ class _Search:
 
 def _validate_endpoint(checker: CollisionChecker, q: ArrayLike, name: str) -> FloatArray:
     robot = checker.robot
-    try:
-        qa = as_vector(q, robot.nq, name)
-    except ConfigError as exc:
-        raise PlanningError(f"{name} is invalid: {exc}", input=name, value=exc.value) from None
+    qa = as_vector(q, robot.nq, name)  # ConfigError naming the input on a bad shape or NaN
     bad = robot.limits.violations(qa)
     if bad:
         raise PlanningError(
@@ -493,11 +491,12 @@ def plan(
         The path (start and goal exact, collision-free at the resolution) and search statistics.
 
     Raises:
-        PlanningError: start or goal malformed, outside the joint limits or in collision (the
-            message names which and why), or the budget (iterations or time) ran out (the
-            message gives the best distance [rad] to the goal the start tree reached; ``value``
-            holds it).
-        ConfigError: ``config`` or ``rng`` of the wrong type.
+        PlanningError: start or goal outside the joint limits or in collision (the message names
+            which and why; ``input`` is ``"start"`` or ``"goal"``), or the budget (iterations or
+            time) ran out (the message gives the best distance [rad] a tree reached to the other
+            end; ``value`` holds it).
+        ConfigError: start or goal of the wrong shape or not finite; ``config`` or ``rng`` of
+            the wrong type.
     """
     cfg = RRTConfig() if config is None else config
     if not isinstance(cfg, RRTConfig):
