@@ -9,6 +9,7 @@ grows its trees with lazy, coarser edge checks (see ``reftraj.planning.rrt``).
 Usage (from the repository root)::
 
     python benchmarks/ompl_compare.py [--seeds 20] [--time-limit 5] [--threads N] [--no-ompl]
+                                      [--refine N] [--tasks bookshelf-1,...]
 
 Prints, per task, median and 95th percentile of our planning, shortcut and total times, the
 path lengths before and after shortcutting, OMPL's planning time and path length, and the ratio
@@ -137,8 +138,16 @@ def _stats(values: list[float]) -> tuple[float, float]:
     return float(np.median(arr)), float(np.percentile(arr, 95))
 
 
-def _bench_task(task: Task, checker: CollisionChecker, seeds: int, time_limit: float, ompl: bool):
+def _bench_task(
+    task: Task,
+    checker: CollisionChecker,
+    seeds: int,
+    time_limit: float,
+    ompl: bool,
+    refine: int = 0,
+) -> tuple[dict[str, list[float]], int, int]:
     rrt_cfg = RRTConfig(max_time=time_limit)
+    sc_cfg = ShortcutConfig(refine=refine)
     row: dict[str, list[float]] = {
         k: []
         for k in ("plan", "short", "total", "len0", "len1", "n0", "n1", "ompl", "osolve", "olen")
@@ -153,7 +162,7 @@ def _bench_task(task: Task, checker: CollisionChecker, seeds: int, time_limit: f
             fails += 1
             continue
         t0 = time.perf_counter()
-        short = shortcut(res.path, checker, rng, ShortcutConfig(), input_free=True)
+        short = shortcut(res.path, checker, rng, sc_cfg, input_free=True)
         t_short = time.perf_counter() - t0
         assert checker.path_free(short)
         row["plan"].append(res.planning_time)
@@ -184,6 +193,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--time-limit", type=float, default=5.0, help="[s] per plan")
     parser.add_argument("--threads", type=int, default=None, help="checker threads")
     parser.add_argument("--no-ompl", action="store_true")
+    parser.add_argument("--refine", type=int, default=0, help="ShortcutConfig.refine")
     parser.add_argument("--tasks", default=",".join(TASKS))
     args = parser.parse_args(argv)
     ompl = not args.no_ompl
@@ -208,7 +218,9 @@ def main(argv: list[str] | None = None) -> None:
                 task.robot, task.scene, margin=task.margin, n_threads=args.threads
             )
         )
-        row, fails, ofails = _bench_task(task, checker, args.seeds, args.time_limit, ompl)
+        row, fails, ofails = _bench_task(
+            task, checker, args.seeds, args.time_limit, ompl, args.refine
+        )
         p_med, p95 = _stats(row["plan"])
         t_med, t95 = _stats(row["total"])
         s_med, _ = _stats(row["short"])

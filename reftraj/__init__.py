@@ -10,6 +10,7 @@ The names a user needs are exported here; see ``docs/`` for tutorials.
 from reftraj import env as env  # registers the Gymnasium environments
 from reftraj.collision import CollisionChecker, Distance
 from reftraj.control import Controller, PIDConfig, PIDTracker, TrajectoryPlayer
+from reftraj.env import CurriculumConfig, EnvConfig, ReachEnv, RewardWeights
 from reftraj.errors import (
     CheckpointError,
     CollisionModelError,
@@ -55,8 +56,10 @@ __all__ = [
     "CommandError",
     "ConfigError",
     "Controller",
+    "CurriculumConfig",
     "Cylinder",
     "Distance",
+    "EnvConfig",
     "GoalRegion",
     "GoalSet",
     "IKConfig",
@@ -73,7 +76,9 @@ __all__ = [
     "Path",
     "PlanningError",
     "Pose",
+    "ReachEnv",
     "ReftrajError",
+    "RewardWeights",
     "Robot",
     "RobotError",
     "Rollout",

@@ -266,7 +266,7 @@ class CollisionChecker:
         )
 
         def collides(q: FloatArray) -> bool:
-            return compute(model, data, manager, q, True)  # type: ignore[no-any-return]
+            return bool(compute(model, data, manager, q, True))
 
         return collides
 

@@ -293,11 +293,11 @@ class Robot:
             for j in root.iter("joint"):
                 if j.get("type") == "continuous":
                     j.set("type", "revolute")
-                    lim = j.find("limit")
-                    if lim is None:
-                        lim = ET.SubElement(j, "limit", effort="0", velocity="1")
-                    lim.set("lower", repr(lo))
-                    lim.set("upper", repr(hi))
+                    el = j.find("limit")
+                    if el is None:
+                        el = ET.SubElement(j, "limit", effort="0", velocity="1")
+                    el.set("lower", repr(lo))
+                    el.set("upper", repr(hi))
             tmp = tempfile.TemporaryDirectory()
             load_path = Path(tmp.name) / urdf_path.name
             ET.ElementTree(root).write(load_path)
@@ -344,7 +344,7 @@ class Robot:
         if tcp_frame is None:
             tcp_frame = model.frames[model.nframes - 1].name
         return cls(
-            name or root.get("name", urdf_path.stem),
+            name or str(root.get("name", urdf_path.stem)),
             model,
             collision_model,
             visual_model,

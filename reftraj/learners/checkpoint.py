@@ -94,4 +94,5 @@ def load_checkpoint(path: str | Path, kind: str) -> dict[str, Any]:
     state = payload.get("state")
     if not isinstance(state, dict):
         raise CheckpointError(f"checkpoint {p} has no state", input=str(p))
-    return from_storable(state)  # type: ignore[no-any-return]
+    restored: dict[str, Any] = from_storable(state)
+    return restored

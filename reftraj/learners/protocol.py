@@ -155,9 +155,10 @@ class Policy:
         """The env's observation for state (q [rad], qd [rad/s])."""
         if self._mid is None:
             raise RuntimeError("Policy.reset(task) must be called before act()")
+        assert self._inv_half is not None and self._inv_v is not None and self._goal_obs is not None
         parts = [(q - self._mid) * self._inv_half, qd * self._inv_v]
         if self.goal_conditioned:
-            parts.append(self._goal_obs)  # type: ignore[arg-type]
+            parts.append(self._goal_obs)
         return np.clip(np.concatenate(parts), -1.0, 1.0).astype(np.float32)
 
     def act(self, q: FloatArray, qd: FloatArray) -> FloatArray:

@@ -48,6 +48,7 @@ from reftraj.errors import CheckpointError, ConfigError
 from reftraj.learners.networks import (
     Actor,
     ActorPass,
+    Arena,
     FlatAdam,
     Q1Pass,
     TwinCritic,
@@ -429,17 +430,14 @@ class TD3:
                 "xa": (b + 2 * b, din),
             },
         )
-        t = self._st.t
-        x, xn, xa = t["x"], t["xn"], t["xa"]
-        # critic step: target actor on s' writes a' into xn; target and online twin critics
-        self._p_target_actor = ActorPass(self._pa_t, xn[:, :o], xn[:, o:])
-        self._p_target_critic = TwinPass(self._pc_t, xn)
-        self._p_critic = TwinPass(self._pc, x, self._gc)
-        # actor step: pi on [s] or [s; s_bc] writes into xa's action columns; Q1 on the rows
-        self._p_actor = ActorPass(self._pa, xa[:b, :o], xa[:b, o:], self._ga)
-        self._p_actor_bc = ActorPass(self._pa, xa[: 2 * b, :o], xa[: 2 * b, o:], self._ga)
-        self._p_q1 = Q1Pass(self._pc, xa[:b], o, b)
-        self._p_q1_bc = Q1Pass(self._pc, xa[: 3 * b], o, b)
+        # Two arenas hold every activation: passes never alive at the same time share one
+        # (X: the online critic's activations, then the actor's; Y: everything short-lived).
+        ax, ay = Arena(None), Arena(None)
+        self._make_passes(ax, ay)
+        ax = Arena(torch.empty(ax.peak, device=dev))
+        ay = Arena(torch.empty(ay.peak, device=dev))
+        self._make_passes(ax, ay)
+        xa = self._st.t["xa"]
 
         def zeros(*shape: int, dtype: torch.dtype = torch.float32) -> Tensor:
             return torch.zeros(shape, device=dev, dtype=dtype)
@@ -470,6 +468,26 @@ class TD3:
             opts = {"fullgraph": True, "dynamic": False}
             self._critic_fn = torch.compile(self._critic_traced, **opts)  # type: ignore[assignment]
             self._actor_fn = torch.compile(self._actor_traced, **opts)  # type: ignore[assignment]
+
+    def _make_passes(self, ax: Arena, ay: Arena) -> None:
+        """The hand-written passes of a step on the staging buffers, in the order they run."""
+        o, b = self.obs_dim, self.config.batch_size
+        t = self._st.t
+        x, xn, xa = t["x"], t["xn"], t["xa"]
+        # critic step: the target actor on s' writes a' into xn; target and online critics
+        self._p_target_actor = ActorPass(self._pa_t, xn[:, :o], xn[:, o:], fwd=ay.reset())
+        self._p_target_critic = TwinPass(self._pc_t, xn, fwd=ay.reset())
+        self._p_critic = TwinPass(self._pc, x, self._gc, fwd=ax.reset(), bwd=ay.reset())
+        # actor step: pi on [s] or [s; s_bc] writes into xa's action columns, then Q1 on the
+        # rows [s, pi(s)], [s_bc, pi(s_bc)], [s_bc, a_bc]
+        self._p_actor = ActorPass(
+            self._pa, xa[:b, :o], xa[:b, o:], self._ga, fwd=ax.reset(), bwd=ay.reset()
+        )
+        self._p_actor_bc = ActorPass(
+            self._pa, xa[: 2 * b, :o], xa[: 2 * b, o:], self._ga, fwd=ax.reset(), bwd=ay.reset()
+        )
+        self._p_q1 = Q1Pass(self._pc, xa[:b], o, b, arena=ay.reset())
+        self._p_q1_bc = Q1Pass(self._pc, xa[: 3 * b], o, b, arena=ay.reset())
 
     # ------------------------------------------------------------------ acting
     def act(self, observation: F32, explore: bool) -> F32:

@@ -185,12 +185,14 @@ def evaluate_policy(learner: Learner, tasks: list[Task], max_steps: int) -> dict
     from reftraj.rollout import rollout
 
     pol = learner.policy()
-    ok, times, accs, reached = 0, [], [], 0
+    ok, reached = 0, 0
+    times: list[float] = []
+    accs: list[float] = []
     for t in tasks:
         r = rollout(pol, t, max_steps=max_steps)
         m = metrics(r, t, clearance_stride=None)
         reached += int(m.reached)
-        if m.success:
+        if m.success and m.time_to_goal is not None:
             ok += 1
             times.append(m.time_to_goal)
             accs.append(m.max_acceleration)

@@ -24,8 +24,8 @@ at the first collision), ordered coarse to fine so that a blocked edge is found 
 With ``lazy_resolution`` (the default) the trees grow with edges checked at that coarser
 resolution; when the trees meet, the edges of the path found are checked at ``resolution`` and
 the subtree below the first edge that fails is pruned, and the search goes on (lazy collision
-checking, as in Bohlin & Kavraki's Lazy PRM). Most tree edges never end up in a path, so this
-halves the checking time on the BookShelf tasks.
+checking, as in Bohlin & Kavraki's Lazy PRM). Most tree edges never end up in a path: on
+BookShelf 4-6 this cut the planning time by about 40 % (the paths found were the same).
 
 Randomness comes only from the ``rng`` argument: the same seed gives the same path, byte for
 byte. The time budget only aborts a search; it never changes a search that finishes within it.
@@ -97,7 +97,7 @@ class RRTConfig:
         algorithm: ``"rrt_connect"`` (default) or ``"rrt"``.
         step_size: longest extension per step [rad], Euclidean joint-space norm, > 0. Default
             1.0: on the BookShelf tasks 0.3 needs ~3x the time of 1.0 (more, shorter edges), and
-            1.5-3.0 are no faster than 1.0 but give longer paths after shortcutting.
+            1.5-3.0 are about as fast as 1.0 but leave longer paths after shortcutting.
         goal_bias: probability in [0, 1) of sampling the other end instead of a random
             configuration (plain RRT only; RRT-Connect's greedy connect plays that role).
             Default 0.1.

@@ -257,9 +257,10 @@ def _refine(
             continue
         if not segments.free(q1, q2):
             continue
-        if not snap1 and not segments.free(verts[k1], q1, q0_free=True, q1_free=True):
+        # q1 and q2 were just checked; the vertices may be unchecked input vertices
+        if not snap1 and not segments.free(verts[k1], q1, q1_free=True):
             continue
-        if not snap2 and not segments.free(q2, verts[k2 + 1], q0_free=True, q1_free=True):
+        if not snap2 and not segments.free(q2, verts[k2 + 1], q0_free=True):
             continue
         new_v: list[FloatArray] = [] if snap1 else [q1]
         new_v += [] if snap2 else [q2]

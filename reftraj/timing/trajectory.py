@@ -101,7 +101,7 @@ class Trajectory:
     @property
     def t(self) -> FloatArray:
         """Sample times [s], shape (M,)."""
-        return np.arange(len(self)) * self.dt
+        return np.arange(len(self), dtype=np.float64) * self.dt
 
     @property
     def duration(self) -> float:

@@ -1,0 +1,39 @@
+"""Tutorial 4: train the paper's TD3 variant, stop, resume, and compare with the baselines.
+
+Run: ``python docs/tutorials/04_training.py`` (a short budget; the main job ``reftraj run
+bookshelf-1`` trains for the full default budget).
+"""
+
+import os
+import tempfile
+
+import numpy as np
+
+import reftraj
+from reftraj.bench import evaluate, results_table, run_baseline
+from reftraj.learners import TrainConfig, make_env_for_task, train, variant
+from reftraj.planning.reference import plan_reference
+
+quick = bool(os.environ.get("REFTRAJ_TUTORIAL_QUICK"))
+task = reftraj.make_task("bookshelf-1")
+ref = plan_reference(task, np.random.default_rng(0))
+
+# The paper's full variant: reference reward and resets, reference updates, curriculum,
+# prioritized replay, top-K self-imitation with the Q-filtered BC loss.
+cfg = variant("full", TrainConfig(total_steps=2000 if quick else 60000, seed=0, eval_every=0))
+
+with tempfile.TemporaryDirectory() as out:
+    # Train part of the budget, as if interrupted (Ctrl-C does the same) ...
+    part = train(make_env_for_task(task, ref.path, cfg), cfg, out_dir=out, stop_after_steps=1000)
+    print(f"stopped at step {part.steps}; checkpoint: {part.checkpoint}")
+    # ... then resume: the run continues exactly as an uninterrupted one would.
+    result = train(make_env_for_task(task, ref.path, cfg), cfg, out_dir=out, resume=True)
+    print(f"finished at step {result.steps}; {len(result.history)} episodes")
+    print("log columns:", sorted(result.history[-1])[:8], "...")
+
+# The trained policy is a Controller: same rollout, same metrics as the baselines.
+rows = [
+    evaluate(result.learner.policy(), task, "rl-full", reference=ref.path),
+    run_baseline("rrt-ruckig-blend", task, ref.path),
+]
+print(results_table(rows))
