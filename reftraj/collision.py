@@ -21,7 +21,7 @@ new checker (``checker.stale`` tells).
 
 from __future__ import annotations
 
-import os
+import functools
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
@@ -73,6 +73,7 @@ def interpolate_segment(q0: FloatArray, q1: FloatArray, resolution: float) -> Fl
     return q0 + s * (q1 - q0)
 
 
+@functools.lru_cache(maxsize=256)
 def _bisection_order(m: int) -> NDArray[np.intp]:
     """Indices 0..m-1 ordered ends first, then midpoints of ever finer halves.
 
@@ -95,7 +96,9 @@ def _bisection_order(m: int) -> NDArray[np.intp]:
                 order.append(mid)
             nxt += [(lo, mid), (mid, hi)]
         queue = nxt
-    return np.asarray(order, dtype=np.intp)
+    out = np.asarray(order, dtype=np.intp)
+    out.setflags(write=False)  # cached: shared between calls
+    return out
 
 
 class CollisionChecker:
@@ -108,7 +111,10 @@ class CollisionChecker:
             counts as a collision.
         self_margin: security margin [m] for self-collision pairs, >= 0.
         resolution: default edge-checking resolution [rad] of :meth:`segment_free`, > 0.
-        n_threads: threads of the batch checks (default: the number of CPUs, at most 8).
+        n_threads: threads of the batch checks (default 1). More threads speed up large batches
+            on an idle machine (~1.7x with 2 on 2 cores), but stall badly when other processes
+            compete for the cores (a thread waits milliseconds for its partner), so the default
+            is one.
 
     Raises:
         ConfigError: negative margin, non-positive resolution or thread count.
@@ -136,7 +142,7 @@ class CollisionChecker:
                 value=resolution,
             )
         if n_threads is None:
-            n_threads = max(1, min(8, os.cpu_count() or 1))
+            n_threads = 1
         if int(n_threads) < 1:
             raise ConfigError(
                 f"n_threads must be >= 1, got {n_threads}", input="n_threads", value=n_threads

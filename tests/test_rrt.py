@@ -297,3 +297,22 @@ def test_tree_prune_removes_the_subtree():
     assert np.isfinite(tree.q[[0, c]]).all()
     assert tree.nearest(np.array([3.0, 0.0])) in (0, c)
     assert tree.branch(c) == [c, 0]
+
+
+# ---------------------------------------------------------------------------------- OMPL baseline
+def test_ompl_baseline_uses_our_checker(tasks):
+    pytest.importorskip("ompl")
+    import importlib.util
+    from pathlib import Path as FilePath
+
+    file = FilePath(__file__).resolve().parents[1] / "benchmarks" / "ompl_compare.py"
+    spec = importlib.util.spec_from_file_location("ompl_compare", file)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    task = tasks["bookshelf-2"]
+    path = module.plan_ompl(task.checker, task.start, task.goal, 5.0)
+    assert path is not None
+    assert np.allclose(path.start, task.start, atol=1e-12)
+    assert np.allclose(path.end, task.goal, atol=1e-12)
+    assert task.checker.path_free(path)

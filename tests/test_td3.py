@@ -315,8 +315,10 @@ def test_q_filtered_bc_loss_and_gradients() -> None:
         lrn.load_state_dict(learner.state_dict())
         xa = lrn._st.np["xa"]
         xa[:b, :3], xa[b : 2 * b, :3], xa[2 * b :, :3], xa[2 * b :, 3:] = s, s_bc, s_bc, a_bc
+        lrn._sums[:] = [0.0] * 5
         lrn._actor_math(lrn._st.t["xa"], True)
-        return lrn.actor_opt.grad.clone(), lrn._arow_t.tolist()
+        # the step's statistics: sum Q1(s, pi(s)), sum of masked squared errors, n passing
+        return lrn.actor_opt.grad.clone(), lrn._sums[2:]
 
     grad, row = run(a_bc)
     # by hand: pi and the filter

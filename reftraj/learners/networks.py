@@ -312,19 +312,25 @@ class ActorPass:
                 else:
                     self._bw.append((ins[k].t(), gw, gb, None, None, None))
 
-    def forward(self) -> Tensor:
-        """``out = tanh(MLP(x))``; returns ``out``."""
+    def forward(self, noise: Tensor | None = None) -> Tensor:
+        """``out = tanh(MLP(x))``; returns ``out``.
+
+        With ``noise`` (rows, act_dim): ``out = clip(tanh(MLP(x)) + noise, -1, 1)`` (TD3's
+        target policy smoothing; no backward then)."""
         for b, inp, w, buf in self._fw:
             torch.addmm(b, inp, w, out=buf)
             buf.relu_()
         b, inp, w, pre = self._last
         torch.addmm(b, inp, w, out=pre)
-        return torch.tanh(pre, out=self.out)
+        pre.tanh_()  # elementwise work on the contiguous buffer, one copy to ``out``
+        if noise is not None:
+            pre.add_(noise).clamp_(-1.0, 1.0)
+        return self.out.copy_(pre)
 
     def backward(self, grad_out: Tensor) -> None:
         """Write dLoss/dparameters into the gradient views, given ``grad_out`` = dLoss/dout
         (rows, act_dim) of the last :meth:`forward`."""
-        d = _tanh_backward_out(grad_out, self.out, grad_input=self._d)
+        d = _tanh_backward_out(grad_out, self.pre, grad_input=self._d)
         for inp_t, gw, gb, wt, buf, h in self._bw:
             torch.mm(inp_t, d, out=gw)
             torch.sum(d, 0, out=gb)

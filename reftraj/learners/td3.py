@@ -462,6 +462,20 @@ class TD3:
         self._crow = [self._crow_t[0], self._crow_t[1]]
         self._arow = [self._arow_t[0], self._arow_t[1], self._arow_t[2]]
         self._aacc0 = self._aacc[0]
+        q1_bc = self._p_q1_bc.q
+        self._pi_bc = xa[b : 2 * b, o:]
+        self._q1_spi, self._q1_sa = q1_bc[b : 2 * b], q1_bc[2 * b :]
+        self._sums = [0.0] * 5  # the CPU statistics of an update() call, as _cacc then _aacc
+        self._np_stats = dev.type == "cpu" and not c.compile
+        if self._np_stats:
+            self._td_np, self._dq_np = self._td.numpy(), self._dq.numpy()
+            self._q1_np = self._p_critic.q1.numpy()
+            self._q1_head_np = {
+                False: self._p_q1.q_head.numpy(),
+                True: self._p_q1_bc.q_head.numpy(),
+            }
+            self._g_bc_np, self._diff_np = self._ga_out_tail.numpy(), self._diff.numpy()
+            self._mask_np = self._mask.numpy()
         self._critic_fn: Callable[..., Tensor] = self._critic_math
         self._actor_fn: Callable[..., None] = self._actor_math
         if c.compile:
@@ -577,17 +591,22 @@ class TD3:
             return {}
         self._cacc.zero_()
         self._aacc.zero_()
+        self._sums[:] = [0.0] * 5
         n_actor = 0
         with _torch_threads(c.num_threads):
             for _ in range(n):
                 n_actor += self._step()
         if self.device.type != "cpu":
             self._actor_np[:] = self._actor_p.cpu().numpy()
-        cs = self._cacc.tolist()
+        sums = self._sums
+        totals = [
+            x + y for x, y in zip(sums, self._cacc.tolist() + self._aacc.tolist(), strict=True)
+        ]
+        cs = totals[:2]
         b = c.batch_size
         out = {"critic_loss": 0.5 * cs[0] / n, "q_mean": cs[1] / (n * b)}
         if n_actor:
-            s = self._aacc.tolist()
+            s = totals[2:]
             bc_loss = s[1] / b / n_actor
             out["actor_loss"] = -s[0] / b / n_actor + c.bc_weight * bc_loss
             out["bc_loss"] = bc_loss
@@ -643,8 +662,7 @@ class TD3:
         self, x: Tensor, xn: Tensor, r: Tensor, disc: Tensor, w2: Tensor, noise: Tensor
     ) -> Tensor:
         """The critic update on the staged inputs; returns the TD errors (2, B, 1)."""
-        xn_act = self._p_target_actor.forward()
-        xn_act.add_(noise).clamp_(-1.0, 1.0)
+        self._p_target_actor.forward(noise)  # a' = clip(pi'(s') + noise, -1, 1) into xn
         qn = self._p_target_critic.forward()
         torch.amin(qn, 0, out=self._minq)
         torch.addcmul(r, disc, self._minq, out=self._y)
@@ -652,10 +670,14 @@ class TD3:
         td, dq = self._td, self._dq
         torch.sub(q, self._y, out=td)
         torch.mul(td, w2, out=dq)
-        row = self._crow
-        torch.dot(self._dq_flat, self._td_flat, out=row[0])
-        torch.sum(self._p_critic.q1, dim=(0, 1), out=row[1])
-        self._cacc.add_(self._crow_t)
+        if self._np_stats:  # NumPy views of the CPU tensors: cheaper per call than torch ops
+            self._sums[0] += float(np.vdot(self._dq_np, self._td_np))
+            self._sums[1] += float(self._q1_np.sum())
+        else:
+            row = self._crow
+            torch.dot(self._dq_flat, self._td_flat, out=row[0])
+            torch.sum(self._p_critic.q1, dim=(0, 1), out=row[1])
+            self._cacc.add_(self._crow_t)
         self._p_critic.backward(dq)
         self.critic_opt.step()
         return td
@@ -665,28 +687,36 @@ class TD3:
         c = self.config
         b = c.batch_size
         actor, q1p = (self._p_actor_bc, self._p_q1_bc) if bc else (self._p_actor, self._p_q1)
-        pi = actor.forward()
-        q1 = q1p.forward()
-        grad_pi = self._ga_out_bc if bc else self._ga_out_b
+        actor.forward()
+        q1p.forward()
         q1p.action_grad(-1.0 / b, self._ga_out_b)
-        row = self._arow
-        torch.sum(q1p.q_head, dim=(0, 1), out=row[0])
+        np_stats, row, sums = self._np_stats, self._arow, self._sums
+        if np_stats:
+            sums[2] += float(self._q1_head_np[bc].sum())
+        else:
+            torch.sum(q1p.q_head, dim=(0, 1), out=row[0])
         if bc:
             mask, diff, g_bc = self._mask, self._diff, self._ga_out_tail
-            torch.sub(pi[b:], self._a_bc, out=diff)
+            torch.sub(self._pi_bc, self._a_bc, out=diff)
             if c.q_filter:
-                torch.gt(q1[2 * b :], q1[b : 2 * b], out=mask)
+                torch.gt(self._q1_sa, self._q1_spi, out=mask)
                 torch.mul(diff, mask, out=g_bc)
-                torch.sum(mask, dim=(0, 1), dtype=torch.float32, out=row[2])
             else:
                 g_bc.copy_(diff)
-                row[2].fill_(float(b))
-            torch.dot(self._g_bc_flat, self._diff_flat, out=row[1])
+            if np_stats:
+                sums[3] += float(np.vdot(self._g_bc_np, self._diff_np))
+                sums[4] += float(np.count_nonzero(self._mask_np)) if c.q_filter else float(b)
+            else:
+                if c.q_filter:
+                    torch.sum(mask, dim=(0, 1), dtype=torch.float32, out=row[2])
+                else:
+                    row[2].fill_(float(b))
+                torch.dot(self._g_bc_flat, self._diff_flat, out=row[1])
+                self._aacc.add_(self._arow_t)
             g_bc.mul_(2.0 * c.bc_weight / b)
-            self._aacc.add_(self._arow_t)
-        else:
+        elif not np_stats:
             self._aacc0.add_(row[0])
-        actor.backward(grad_pi)
+        actor.backward(self._ga_out_bc if bc else self._ga_out_b)
         self.actor_opt.step()
         self._actor_t.lerp_(self._actor_p, c.tau)
         self._critic_t.lerp_(self._critic_p, c.tau)
