@@ -47,7 +47,7 @@ def run_one(
     t0 = time.perf_counter()
     res = train(env, cfg)
     wall = time.perf_counter() - t0
-    rl = evaluate(res.learner.policy(), task, "rl", reference=ref.path)
+    rl = evaluate(res.policy(), task, "rl", reference=ref.path)
     pid = run_baseline("rrt-pid", task, ref.path)
     first = next(
         (e["step"] for e in res.evaluations if e["eval_success"] == 1.0 and e["step"] > 0), None

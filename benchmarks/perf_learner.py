@@ -1,8 +1,8 @@
 """Speed of the TD3 learner: one gradient step, and training throughput on BookShelf task 1.
 
-Run: ``python benchmarks/perf_learner.py`` (``--quick`` for a short run, ``--compile`` to add
-the ``torch.compile`` path, ``--threads 1 2`` to compare torch thread counts). Prints, in one
-run and one process:
+Run: ``python benchmarks/perf_learner.py`` (``--quick`` for a short run, ``--no-compile`` to skip
+the ``torch.compile`` path and its ~10-60 s of compilation, ``--threads 1 2`` to compare torch
+thread counts). Prints, in one run and one process:
 
 * ms per TD3 gradient step (batch 100, the paper's 128-64 networks, twin critics, delayed actor:
   the mean over a critic step and half an actor step) for
@@ -12,7 +12,8 @@ run and one process:
     reference every ratio is taken against;
   - ``ours``: :class:`reftraj.learners.td3.TD3`'s default path (hand-written gradients, fused
     flat Adam);
-  - ``ours+compile`` (with ``--compile``): the same with ``compile=True``;
+  - ``ours+compile``: the same with ``compile=True`` (the functional form of the same passes
+    handed to ``torch.compile``);
 
   each for plain TD3 (uniform replay, no self-imitation) and the full variant (prioritized
   replay, Q-filtered BC on a ready top-K buffer), with the replay sampling excluded (the same
@@ -22,13 +23,16 @@ run and one process:
   for ~5000 env steps, updates included (one gradient step per env step at each episode end, as
   :func:`reftraj.learners.train.train` does), and the share of time in env, act and update.
 
-Timings are medians of interleaved repeats, so a change of machine load hits all alike.
+Timings are medians of interleaved repeats, so a change of machine load hits all alike; the
+load average is printed before and after (other processes on a 2-core machine show up directly
+in the numbers).
 """
 
 from __future__ import annotations
 
 import argparse
 import copy
+import os
 import statistics
 import sys
 import time
@@ -329,14 +333,17 @@ def bench_training(env_steps: int, seed: int = 0) -> dict[str, float]:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer repetitions, 2000 env steps")
-    parser.add_argument("--compile", action="store_true", help="also time compile=True")
+    parser.add_argument("--no-compile", action="store_true", help="skip compile=True")
     parser.add_argument("--threads", type=int, nargs="+", default=[1], help="torch threads")
     parser.add_argument("--env-steps", type=int, default=None, help="training benchmark steps")
     parser.add_argument("--no-training", action="store_true", help="skip the env benchmark")
     args = parser.parse_args(argv)
     n, repeats = (100, 5) if args.quick else (300, 9)
-    print(f"torch {torch.__version__}, {torch.get_num_threads()} threads available")
-    res = bench_steps(n, repeats, args.compile, args.threads)
+    print(
+        f"torch {torch.__version__}, {os.cpu_count()} CPUs, load average "
+        f"{os.getloadavg()[0]:.2f} (1 min)"
+    )
+    res = bench_steps(n, repeats, not args.no_compile, args.threads)
     print("\nms per TD3 gradient step (batch 100, 128-64, twin critics, policy delay 2):")
     print(f"  {'variant':<17} {'sampling':<9} {'implementation':<16} {'ms':>7} {'vs naive':>9}")
     for (v, s, k), ms in res.items():
@@ -348,12 +355,14 @@ def main(argv: list[str] | None = None) -> int:
         print(f"\ntraining throughput, reftraj/BookShelf-1-v0 (make: {tr['make_s']:.2f} s):")
         print(
             f"  {tr['steps']} env steps, {tr['episodes']} episodes, {tr['updates']} gradient "
-            f"steps in {tr['wall_s']:.1f} s: {tr['steps_per_s']:.0f} env steps/s"
+            f"steps in {tr['wall_s']:.1f} s: {tr['steps_per_s']:.0f} env steps/s "
+            f"({tr['successes']} clean successes)"
         )
         print(
             f"  per env step: env {tr['env_us']:.0f} us, act {tr['act_us']:.0f} us; "
             f"per gradient step (incl. sampling): {tr['update_ms']:.3f} ms"
         )
+    print(f"\nload average after: {os.getloadavg()[0]:.2f} (1 min)")
     return 0
 
 

@@ -126,7 +126,7 @@ def run_task(
     atomic_write_bytes(out / "reference.npy", buf.getvalue())
     results = [run_baseline(m, task, ref.path) for m in baselines]
     rl = evaluate(
-        result.learner.policy(),
+        result.policy(),
         task,
         f"rl-{variant_name}",
         reference=ref.path,

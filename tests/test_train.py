@@ -284,3 +284,12 @@ def test_path_of_reference_kept_valid(task, ref):
     cfg = _cfg(300)
     env = make_env_for_task(task, ref, cfg)
     assert isinstance(env.reference(), Path) and task.checker.path_free(env.reference())
+
+
+def test_best_evaluated_policy_is_kept(task, ref):
+    cfg = _cfg(1200, eval_every=300)
+    res = train(make_env_for_task(task, ref, cfg), cfg)
+    assert res.best_evaluation is not None and res.best_evaluation in res.evaluations
+    key = [(-e["eval_success"], e["eval_time_to_goal"]) for e in res.evaluations]
+    assert (-res.best_evaluation["eval_success"]) == min(k[0] for k in key)
+    assert res.policy() is res.best_policy

@@ -33,7 +33,7 @@ with tempfile.TemporaryDirectory() as out:
 
 # The trained policy is a Controller: same rollout, same metrics as the baselines.
 rows = [
-    evaluate(result.learner.policy(), task, "rl-full", reference=ref.path),
+    evaluate(result.policy(), task, "rl-full", reference=ref.path),
     run_baseline("rrt-ruckig-blend", task, ref.path),
 ]
 print(results_table(rows))

@@ -335,7 +335,7 @@ class ActorPass:
             torch.mm(inp_t, d, out=gw)
             torch.sum(d, 0, out=gb)
             if wt is not None:
-                torch.mm(d, wt, out=buf)  # type: ignore[arg-type]
+                torch.mm(d, wt, out=buf)
                 d = _threshold_backward_out(buf, h, 0.0, grad_input=buf)
 
 
@@ -402,7 +402,7 @@ class TwinPass:
             torch.bmm(inp_t, d, out=gw)
             torch.sum(d, 1, keepdim=True, out=gb)
             if wt is not None:
-                torch.bmm(d, wt, out=buf)  # type: ignore[arg-type]
+                torch.bmm(d, wt, out=buf)
                 d = _threshold_backward_out(buf, h, 0.0, grad_input=buf)
 
 
@@ -611,7 +611,7 @@ class FlatAdam:
         return True
 
     def _fused_call(self, p: Tensor, g: Tensor, m: Tensor, v: Tensor, s: Tensor) -> None:
-        torch._fused_adam_(  # type: ignore[attr-defined]
+        torch._fused_adam_(
             [p],
             [g],
             [m],
@@ -646,10 +646,10 @@ class FlatAdam:
             d.div_(math.sqrt(bc2)).add_(self.eps)
             self.param.addcdiv_(m, d, value=-self.lr / bc1)
         else:  # traceable: no Python state changes, bias corrections from the step tensor
-            bc1 = 1.0 - torch.pow(b1, self.step_t)
-            bc2 = 1.0 - torch.pow(b2, self.step_t)
-            denom = v.sqrt() / bc2.sqrt() + self.eps
-            self.param.sub_(m / denom * (self.lr / bc1))
+            bc1_t = 1.0 - torch.pow(b1, self.step_t)
+            bc2_t = 1.0 - torch.pow(b2, self.step_t)
+            denom = v.sqrt() / torch.sqrt(bc2_t) + self.eps
+            self.param.sub_(m / denom * (self.lr / bc1_t))
 
     def state_dict(self) -> dict[str, Tensor]:
         """Copies of the moments and the step count (on the CPU)."""

@@ -479,9 +479,8 @@ class TD3:
         self._critic_fn: Callable[..., Tensor] = self._critic_math
         self._actor_fn: Callable[..., None] = self._actor_math
         if c.compile:
-            opts = {"fullgraph": True, "dynamic": False}
-            self._critic_fn = torch.compile(self._critic_traced, **opts)  # type: ignore[assignment]
-            self._actor_fn = torch.compile(self._actor_traced, **opts)  # type: ignore[assignment]
+            self._critic_fn = torch.compile(self._critic_traced, fullgraph=True, dynamic=False)
+            self._actor_fn = torch.compile(self._actor_traced, fullgraph=True, dynamic=False)
 
     def _make_passes(self, ax: Arena, ay: Arena) -> None:
         """The hand-written passes of a step on the staging buffers, in the order they run."""
@@ -639,7 +638,7 @@ class TD3:
         td = self._critic_fn(t["x"], t["xn"], t["r"], t["disc"], t["w2"], t["noise"])
         if isinstance(self.replay, PrioritizedReplay):
             td_np = td.numpy() if self.device.type == "cpu" else td.cpu().numpy()
-            self.replay.update_priorities(batch.indices, np.abs(td_np[:, :, 0]).max(axis=0))  # type: ignore[attr-defined]
+            self.replay.update_priorities(batch.indices, np.abs(td_np[:, :, 0]).max(axis=0))
 
         self.grad_steps += 1
         if self.grad_steps % c.policy_delay:

@@ -34,7 +34,7 @@ from reftraj.env.curriculum import CurriculumConfig
 from reftraj.env.reach import EnvConfig, ReachEnv
 from reftraj.errors import CheckpointError, ConfigError
 from reftraj.learners.checkpoint import load_checkpoint, save_checkpoint
-from reftraj.learners.protocol import Episode, Learner, make_learner
+from reftraj.learners.protocol import Episode, Learner, Policy, make_learner
 from reftraj.planning.path import Path
 from reftraj.tasks.task import Task
 
@@ -66,7 +66,10 @@ class TrainConfig:
         learner_options: keyword arguments of the learner's config (e.g. ``{"bc_weight": 2}``).
         env: the environment settings (reward weights, curriculum, p_reset, ...).
         update_reference: replace the reference by better episodes (self-imitation of paths).
-        eval_every: greedy evaluation every this many env steps (0: only at the end).
+        eval_every: greedy evaluation every this many env steps (0: only at the end). An
+            evaluation is one rollout per goal (~10 ms each); the best evaluated policy is kept
+            (:attr:`TrainResult.best_policy`), since TD3's greedy policy can fluctuate between
+            evaluations.
         eval_max_steps: step budget of an evaluation rollout.
         checkpoint_every: checkpoint every this many env steps (0: only at the end).
         seed: the one seed of the run.
@@ -79,7 +82,7 @@ class TrainConfig:
     learner_options: Mapping[str, Any] = field(default_factory=dict)
     env: EnvConfig = field(default_factory=EnvConfig)
     update_reference: bool = True
-    eval_every: int = 10_000
+    eval_every: int = 2_000
     eval_max_steps: int = 300
     checkpoint_every: int = 50_000
     seed: int = 0
@@ -204,6 +207,23 @@ def evaluate_policy(learner: Learner, tasks: list[Task], max_steps: int) -> dict
     }
 
 
+def _better(ev: dict[str, Any], best: dict[str, Any] | None) -> bool:
+    """Whether evaluation ``ev`` beats ``best``: higher success rate, then shorter time to goal,
+    then lower maximum acceleration."""
+    if best is None:
+        return True
+
+    def key(e: dict[str, Any]) -> tuple[float, float, float]:
+        t, a = e["eval_time_to_goal"], e["eval_max_acceleration"]
+        return (
+            -e["eval_success"],
+            t if math.isfinite(t) else math.inf,
+            a if math.isfinite(a) else math.inf,
+        )
+
+    return key(ev) < key(best)
+
+
 # ---------------------------------------------------------------------------- the loop
 @dataclass
 class TrainResult:
@@ -217,6 +237,8 @@ class TrainResult:
         steps: env steps done.
         interrupted: stopped by Ctrl-C (a checkpoint was written when ``out_dir`` was given).
         checkpoint: path of the last checkpoint, if any.
+        best_policy: snapshot of the policy of the best evaluation (see :meth:`policy`).
+        best_evaluation: that evaluation.
     """
 
     learner: Learner
@@ -227,6 +249,13 @@ class TrainResult:
     interrupted: bool = False
     checkpoint: FsPath | None = None
     wall_time: float = 0.0
+    best_policy: Policy | None = None
+    best_evaluation: dict[str, Any] | None = None
+
+    def policy(self) -> Policy:
+        """The best evaluated policy (success rate first, then time to goal, then maximum
+        acceleration), or the final one when no evaluation kept a snapshot."""
+        return self.best_policy if self.best_policy is not None else self.learner.policy()
 
 
 def make_env_for_task(task: Task, reference: Path, config: TrainConfig) -> ReachEnv:
@@ -361,6 +390,11 @@ def train(
     history: list[dict[str, Any]] = []
     evaluations: list[dict[str, Any]] = []
     record = [ReferenceRecord() for _ in env.goals]
+    best_eval: dict[str, Any] | None = None
+    best_policy: Policy | None = None
+    best_state: Any = None
+    policy_state = getattr(learner, "policy_state", None)  # optional: snapshots survive resumes
+    policy_from_state = getattr(learner, "policy_from_state", None)
     steps = episodes = 0
     elapsed0 = 0.0
     if eval_tasks is None:
@@ -385,6 +419,10 @@ def train(
             steps, episodes = int(state["steps"]), int(state["episodes"])
             history, evaluations = list(state["history"]), list(state["evaluations"])
             elapsed0 = float(state["elapsed"])
+            best_eval = state.get("best_evaluation")
+            best_state = state.get("best_policy")
+            if best_state is not None and policy_from_state is not None:
+                best_policy = policy_from_state(best_state)
         except KeyError as exc:
             raise CheckpointError(
                 f"checkpoint {ckpt_path} lacks {exc}", input=str(ckpt_path)
@@ -408,6 +446,8 @@ def train(
             "history": history,
             "evaluations": evaluations,
             "elapsed": elapsed0 + time.perf_counter() - t_start,
+            "best_evaluation": best_eval,
+            "best_policy": best_state,
         }
         save_checkpoint(ckpt_path, CHECKPOINT_KIND, state)
         _write_logs(ckpt_path.parent, history, evaluations)
@@ -491,6 +531,10 @@ def train(
                     **evaluate_policy(learner, eval_tasks, cfg.eval_max_steps),
                 }
                 evaluations.append(ev)
+                if _better(ev, best_eval):
+                    best_eval = ev
+                    best_policy = learner.policy()
+                    best_state = policy_state() if policy_state is not None else None
                 next_eval = (
                     (steps // cfg.eval_every + 1) * cfg.eval_every if cfg.eval_every else math.inf
                 )
@@ -525,4 +569,6 @@ def train(
         interrupted,
         ckpt_path if ckpt_path and ckpt_path.exists() else None,
         wall_time=elapsed0 + time.perf_counter() - t_start,
+        best_policy=best_policy,
+        best_evaluation=best_eval,
     )
