@@ -121,10 +121,17 @@ class KinematicSim:
         self._collides = checker.collision_function() if checker is not None else None
         self._info = StepInfo(False, False, self._limit, self._clipped, self._acc)
         # (q, q_next, qd_next, qd, limits..., masks..., acceleration, info), rotated every step
+        q_next, qd_next = np.zeros(n), np.zeros(n)
+        # read-only views of the four state buffers (they rotate every step), made once
+        self._ro = {}
+        for buf in (self._q, self._qd, q_next, qd_next):
+            v = buf.view()
+            v.flags.writeable = False
+            self._ro[id(buf)] = v
         self._bufs = (
             self._q,
-            np.zeros(n),
-            np.zeros(n),
+            q_next,
+            qd_next,
             self._qd,
             self._vmax,
             self._vmin,
@@ -142,15 +149,11 @@ class KinematicSim:
 
     @property
     def q(self) -> FloatArray:
-        v = self._q.view()
-        v.flags.writeable = False
-        return v
+        return self._ro[id(self._q)]
 
     @property
     def qd(self) -> FloatArray:
-        v = self._qd.view()
-        v.flags.writeable = False
-        return v
+        return self._ro[id(self._qd)]
 
     def reset(self, q: ArrayLike, qd: ArrayLike | None = None) -> None:
         """Set the state. ``q`` [rad] must lie inside the position limits; ``qd`` [rad/s]

@@ -27,7 +27,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from reftraj.env.curriculum import Curriculum, CurriculumConfig
-from reftraj.env.reward import INFO_KEYS, PathProgress, RewardWeights, reward_terms
+from reftraj.env.reward import PathProgress, RewardWeights, reward_terms
 from reftraj.errors import CommandError, ConfigError
 from reftraj.limits import as_vector
 from reftraj.planning.path import Path
@@ -144,7 +144,7 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self._diff = np.zeros(n)
         self._inv_half = 1.0 / self._q_half
         self._inv_vmax = 1.0 / self._vmax
-        self._obs = np.zeros(obs_dim, dtype=np.float32)
+        self._obs = np.zeros(obs_dim)  # float64 work buffer; observations are float32 copies
         self._traj = np.zeros((cfg.max_steps + 1, n))
         self._goal_index = 0
         self._q_prev = np.zeros(n)
@@ -252,6 +252,8 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
                 f"goal_index must be in [0, {len(self.goals)}), got {k}", input="goal_index"
             )
         self._goal_index = k
+        if self.config.goal_conditioned:
+            self._obs[2 * self._n :] = (self.goals[k] - self._q_mid) * self._inv_half
         prog = self._progress[k]
         from_ref = bool(options.get("from_reference", u_reset < self.config.p_reset))
         if "start" in options:
@@ -281,16 +283,13 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         return pts[candidates[min(int(u * candidates.size), candidates.size - 1)]].copy()
 
     def _observe(self) -> NDArray[np.float32]:
-        n, obs, diff = self._n, self._obs, self._diff
+        # positions and speeds are inside their limits: obs is in [-1, 1] up to float64
+        # rounding (~1e-16), which the float32 cast removes
+        obs, diff = self._obs, self._diff
         np.subtract(self.sim.q, self._q_mid, out=diff)
-        np.multiply(diff, self._inv_half, out=obs[:n])
-        np.multiply(self.sim.qd, self._inv_vmax, out=obs[n : 2 * n])
-        if self.config.goal_conditioned:
-            obs[2 * n :] = (self.goal - self._q_mid) * self._inv_half
-        # positions and speeds are inside their limits, so obs is in [-1, 1] up to rounding
-        np.minimum(obs, 1.0, out=obs)
-        np.maximum(obs, -1.0, out=obs)
-        return obs.copy()
+        np.multiply(diff, self._inv_half, out=obs[: self._n])
+        np.multiply(self.sim.qd, self._inv_vmax, out=obs[self._n : 2 * self._n])
+        return obs.astype(np.float32)
 
     def step(
         self, action: ArrayLike
@@ -303,22 +302,21 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         Raises:
             CommandError: wrong shape or NaN/inf entries (the state is left as it was).
         """
-        a = np.asarray(action, dtype=np.float64)
-        if a.shape != (self._n,) or not math.isfinite(float(a.dot(a))):
-            if a.shape != (self._n,):
-                raise CommandError(
-                    f"action must have shape ({self._n},), got {a.shape}",
-                    input="action",
-                    value=action,
-                )
+        if np.shape(action) != (self._n,):
             raise CommandError(
-                f"action must be finite, got {a.tolist()}", input="action", value=action
+                f"action must have shape ({self._n},), got {np.shape(action)}",
+                input="action",
+                value=action,
             )
         cmd = self._cmd
-        np.minimum(a, 1.0, out=cmd)
-        np.maximum(cmd, -1.0, out=cmd)
-        cmd *= self._vmax
-        info_sim = self.sim.step(cmd)
+        try:
+            # the simulator clips |a * v_max| to v_max, which is clipping a to [-1, 1]
+            np.multiply(action, self._vmax, out=cmd)
+            info_sim = self.sim.step(cmd)
+        except (CommandError, TypeError, ValueError) as exc:
+            raise CommandError(
+                f"action must be finite numbers, got {action!r}", input="action", value=action
+            ) from exc
         q = self.sim.q
         diff = self._diff
         np.subtract(q, self.goals[self._goal_index], out=diff)
@@ -336,14 +334,14 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         acc = info_sim.acceleration
         terms = reward_terms(
             self._weights,
-            goal_distance=d_goal,
-            reached=reached,
-            collision=collision,
-            limit_hit=info_sim.limit_hit,
-            acceleration_norm=math.sqrt(acc.dot(acc)),
-            path_distance=d_path,
-            progress=progress,
-            collision_weight=self._w3,
+            d_goal,
+            reached,
+            collision,
+            info_sim.limit_hit,
+            math.sqrt(acc.dot(acc)),
+            d_path,
+            progress,
+            self._w3,
         )
         reward = terms.total
         self._steps += 1
@@ -354,15 +352,24 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         if reached and self.config.training:
             self.curriculum.record_goal()
             self._refresh_schedule()
-        info: dict[str, Any] = dict(zip(INFO_KEYS, terms, strict=True))
-        info["collision"] = collision
-        info["limit_hit"] = info_sim.limit_hit
-        info["goal_distance"] = d_goal
-        info["path_distance"] = d_path
-        info["progress"] = progress
-        info["reached"] = reached
-        info["is_success"] = reached and not self._episode_collision
-        info["episode_collision"] = self._episode_collision
+        info: dict[str, Any] = {
+            "r_goal_distance": terms[0],
+            "r_goal": terms[1],
+            "r_collision": terms[2],
+            "r_angle_limit": terms[3],
+            "r_acceleration": terms[4],
+            "r_step": terms[5],
+            "r_path_distance": terms[6],
+            "r_progress": terms[7],
+            "collision": collision,
+            "limit_hit": info_sim.limit_hit,
+            "goal_distance": d_goal,
+            "path_distance": d_path,
+            "progress": progress,
+            "reached": reached,
+            "is_success": reached and not self._episode_collision,
+            "episode_collision": self._episode_collision,
+        }
         return self._observe(), reward, terminated, truncated, info
 
     # ------------------------------------------------------------------ episode record

@@ -100,7 +100,7 @@ class RewardTerms(NamedTuple):
     @property
     def total(self) -> float:
         """The reward: the sum of the terms."""
-        return math.fsum(self)
+        return self[0] + self[1] + self[2] + self[3] + self[4] + self[5] + self[6] + self[7]
 
     def as_dict(self) -> dict[str, float]:
         """``{"r_goal_distance": ..., "r_goal": ..., ...}`` for logging (the env's info)."""
@@ -127,9 +127,12 @@ class PathProgress:
         self._sq = np.einsum("ij,ij->i", self.points, self.points)
         k = max(1, math.ceil(max_step_length / step))
         self._s = (np.arange(k + 1) / k)[:, None]  # fractions 0..1 along a step, (k+1, 1)
-        self._buf = np.empty((k + 1, self.points.shape[1]))
-        self._delta = np.empty(self.points.shape[1])
-        self._m2pt = np.ascontiguousarray(-2.0 * self.points.T)
+        n = self.points.shape[1]
+        # [pts | 1] @ [-2 p' ; |p'|^2] = |p'|^2 - 2 pts . p' in one matrix product
+        self._aug = np.ones((k + 1, n + 1))
+        self._buf = self._aug[:, :n]
+        self._delta = np.empty(n)
+        self._paug = np.ascontiguousarray(np.vstack([-2.0 * self.points.T, self._sq[None, :]]))
         self._d2 = np.empty((k + 1, self.points.shape[0]))
 
     @property
@@ -151,8 +154,7 @@ class PathProgress:
         np.subtract(q, q_prev, out=delta)
         np.multiply(self._s, delta, out=pts)
         pts += q_prev
-        np.matmul(pts, self._m2pt, out=d2)  # -2 pts . p_j
-        d2 += self._sq  # + |p_j|^2  (+ |pts|^2 below, constant per row)
+        np.matmul(self._aug, self._paug, out=d2)  # |p_j|^2 - 2 pts . p_j (+ |pts|^2 below)
         mins = d2.min(axis=1)
         mins += np.einsum("ij,ij->i", pts, pts)
         nni = int(d2[-1].argmin())
@@ -161,7 +163,6 @@ class PathProgress:
 
 def reward_terms(
     weights: RewardWeights,
-    *,
     goal_distance: float,
     reached: bool,
     collision: bool,
@@ -171,7 +172,8 @@ def reward_terms(
     progress: int,
     collision_weight: float | None = None,
 ) -> RewardTerms:
-    """Weighted reward terms of one step (pure function; the env computes the inputs).
+    """Weighted reward terms of one step (pure function; the env computes the inputs and
+    passes them positionally, in this order).
 
     Args:
         collision_weight: w3 to use instead of ``weights.w3`` (the curriculum's value).

@@ -62,7 +62,13 @@ from reftraj.learners.networks import (
     twin_forward_fn,
 )
 from reftraj.learners.protocol import Episode, Policy, available_learners, register_learner
-from reftraj.learners.replay import GoalTopK, PrioritizedReplay, TopKEpisodes, UniformReplay
+from reftraj.learners.replay import (
+    Batch,
+    GoalTopK,
+    PrioritizedReplay,
+    TopKEpisodes,
+    UniformReplay,
+)
 
 __all__ = ["TD3", "TD3Config"]
 
@@ -120,6 +126,10 @@ class TD3Config:
         num_threads: torch intra-op threads during :meth:`TD3.update` (restored after); None
             leaves torch's setting. Batch-100 matmuls are fastest on 1 thread, and on a shared
             2-core machine more threads only contend.
+        flush_denormal: flush denormal floats to zero during :meth:`TD3.update` (restored
+            after), as TensorFlow does on CPUs. Dead ReLU units leave Adam moments decaying
+            through the denormal range, where x86 arithmetic is ~100x slower; flushing changes
+            values below 1.2e-38 only.
     """
 
     hidden: tuple[int, ...] = (128, 64)
@@ -150,6 +160,7 @@ class TD3Config:
     device: str = "cpu"
     compile: bool = False
     num_threads: int | None = 1
+    flush_denormal: bool = True
 
     def __post_init__(self) -> None:
         try:
@@ -195,7 +206,7 @@ class TD3Config:
         count("start_steps", 0)
         if self.num_threads is not None:
             count("num_threads", 1)
-        for name in ("prioritized", "self_imitation", "q_filter", "compile"):
+        for name in ("prioritized", "self_imitation", "q_filter", "compile", "flush_denormal"):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(
                     f"{name} must be True or False, got {getattr(self, name)!r}", input=name
@@ -237,6 +248,24 @@ def _torch_threads(n: int | None) -> Iterator[None]:
             yield
         finally:
             torch.set_num_threads(previous)
+
+
+def _denormals_flushed() -> bool:
+    """Whether this thread flushes denormal floats (a denormal survives a multiply otherwise)."""
+    return float(torch.tensor([1e-39]).mul_(1.0)) == 0.0
+
+
+@contextmanager
+def _flush_denormal(on: bool) -> Iterator[None]:
+    if not on or _denormals_flushed():
+        yield
+        return
+    supported = torch.set_flush_denormal(True)
+    try:
+        yield
+    finally:
+        if supported:
+            torch.set_flush_denormal(False)
 
 
 def _np_mlp(flat: F32, sizes: tuple[int, ...]) -> Callable[[F32], F32]:
@@ -592,9 +621,12 @@ class TD3:
         self._aacc.zero_()
         self._sums[:] = [0.0] * 5
         n_actor = 0
-        with _torch_threads(c.num_threads):
-            for _ in range(n):
-                n_actor += self._step()
+        bc = self.self_imitating  # the buffers do not change during an update
+        n_bc = ((self.grad_steps + n) // c.policy_delay - self.grad_steps // c.policy_delay) * bc
+        with _torch_threads(c.num_threads), _flush_denormal(c.flush_denormal):
+            bc_batches = self._bc_batches(n_bc)
+            for batch in self._batches(n):
+                n_actor += self._step(batch, bc_batches)
         if self.device.type != "cpu":
             self._actor_np[:] = self._actor_p.cpu().numpy()
         sums = self._sums
@@ -614,13 +646,52 @@ class TD3:
             out["actor_loss"] = out["bc_loss"] = out["q_filter_fraction"] = math.nan
         return out
 
-    def _step(self) -> bool:
-        """One gradient step (and the delayed actor step); returns whether the actor moved."""
+    _CHUNK = 16  # uniform minibatches drawn per replay call (a few hundred kB of rows)
+
+    def _batches(self, n: int) -> Iterator[Batch]:
+        """The minibatches of ``n`` steps. Prioritized replay is sampled step by step (each step
+        changes the priorities); uniform replay draws ``_CHUNK`` steps' worth per call, the same
+        i.i.d. uniform draws with less per-call work."""
+        b = self.config.batch_size
+        if isinstance(self.replay, PrioritizedReplay):
+            for _ in range(n):
+                yield self.replay.sample(b)
+            return
+        done = 0
+        while done < n:
+            k = min(self._CHUNK, n - done)
+            big = self.replay.sample(k * b)
+            for j in range(k):
+                sl = slice(j * b, (j + 1) * b)
+                yield Batch(
+                    big.obs[sl],
+                    big.actions[sl],
+                    big.rewards[sl],
+                    big.next_obs[sl],
+                    big.dones[sl],
+                    big.weights[sl],
+                    big.indices[sl],
+                )
+            done += k
+
+    def _bc_batches(self, n: int) -> Iterator[tuple[F32, F32]]:
+        """``n`` top-K minibatches ``(obs, actions)``, drawn ``_CHUNK`` at a time."""
+        b = self.config.batch_size
+        done = 0
+        while done < n:
+            k = min(self._CHUNK, n - done)
+            obs, act = self.top_k.sample(k * b)  # type: ignore[union-attr]
+            for j in range(k):
+                yield obs[j * b : (j + 1) * b], act[j * b : (j + 1) * b]
+            done += k
+
+    def _step(self, batch: Batch, bc_batches: Iterator[tuple[F32, F32]]) -> bool:
+        """One gradient step on ``batch`` (and the delayed actor step, with the next top-K
+        minibatch when self-imitating); returns whether the actor moved."""
         c = self.config
         st = self._st
         nx, t = st.np, st.t
         o = self.obs_dim
-        batch = self.replay.sample(c.batch_size)
         x, xn = nx["x"], nx["xn"]
         x[:, :o] = batch.obs
         x[:, o:] = batch.actions
@@ -648,7 +719,7 @@ class TD3:
         xa = nx["xa"]
         xa[:b, :o] = batch.obs
         if bc:
-            s_bc, a_bc = self.top_k.sample(b)  # type: ignore[union-attr]
+            s_bc, a_bc = next(bc_batches)
             xa[b : 2 * b, :o] = s_bc
             xa[2 * b :, :o] = s_bc
             xa[2 * b :, o:] = a_bc
