@@ -111,17 +111,20 @@ def main(argv: list[str] | None = None) -> int:
             f"| {name} | {len(p['time'])}/{n} | {med:.1f} | {p95:.1f} | "
             f"{_mean_sd(p['raw'])} | {_mean_sd(p['short'])} |"
         )
-    try:
-        sys.path.insert(0, str(FsPath(__file__).resolve().parent))
-        from ompl_compare import compare_table  # type: ignore[import-not-found]
-
-        out += ["", compare_table(args.tasks, args.seeds)]
-    except ImportError as exc:
-        out += ["", f"OMPL comparison skipped: {exc}"]
     text = "\n".join(out) + "\n"
     print(text)
     if args.out:
         FsPath(args.out).write_text(text)
+    try:
+        import ompl  # noqa: F401
+    except ImportError:
+        print("OMPL comparison skipped: the ompl package is not installed (pip install ompl)")
+        return 0
+    sys.path.insert(0, str(FsPath(__file__).resolve().parent))
+    import ompl_compare
+
+    print("## Our planner vs OMPL's RRTConnect with our checker (same process)\n")
+    ompl_compare.main(["--seeds", str(args.seeds), "--tasks", ",".join(args.tasks)])
     return 0
 
 

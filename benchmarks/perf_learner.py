@@ -9,7 +9,8 @@ thread counts). Prints, in one run and one process:
 
   - ``naive``: a plain autograd implementation of the same math written here (``nn.Linear``
     layers, two separate critics, ``torch.optim.Adam``, Polyak loop over parameters), the
-    reference every ratio is taken against;
+    reference every ratio is taken against (run on 1 thread and with denormals flushed, as
+    the TD3 class runs, so that the ratios compare implementations only);
   - ``ours``: :class:`reftraj.learners.td3.TD3`'s default path (hand-written gradients, fused
     flat Adam);
   - ``ours+compile``: the same with ``compile=True`` (the functional form of the same passes
@@ -133,13 +134,21 @@ class NaiveTD3:
 
 # ------------------------------------------------------------------------------ helpers
 class _FixedReplay:
-    """Hands out the same minibatch every time (sampling excluded from the timing)."""
+    """Hands out the same minibatch every time (sampling excluded from the timing); a request
+    for k minibatches at once gets k copies."""
 
     def __init__(self, batch: Batch) -> None:
         self.batch = batch
+        self._tiled: dict[int, Batch] = {}
 
     def sample(self, batch_size: int) -> Batch:
-        return self.batch
+        k = batch_size // len(self.batch.rewards)
+        if k not in self._tiled:
+            b = self.batch
+            self._tiled[k] = Batch(
+                *(np.concatenate([getattr(b, f)] * k) for f in Batch.__dataclass_fields__)
+            )
+        return self._tiled[k]
 
     def __len__(self) -> int:
         return 10**9
@@ -152,7 +161,8 @@ class _FixedTopK:
         self.pair = (obs, act)
 
     def sample(self, batch_size: int) -> tuple[np.ndarray, np.ndarray]:
-        return self.pair
+        k = batch_size // len(self.pair[0])
+        return np.concatenate([self.pair[0]] * k), np.concatenate([self.pair[1]] * k)
 
 
 def _fill(replay: UniformReplay, top_k: TopKEpisodes | None, rng: np.random.Generator) -> None:
@@ -213,6 +223,13 @@ def _naive(cfg: TD3Config, fixed: bool, seed: int = 0) -> Any:
     pair = top_k.sample(b) if top_k is not None else None
 
     def run(n: int) -> None:
+        torch.set_flush_denormal(True)  # as the TD3 class does: a fair comparison
+        try:
+            steps(n)
+        finally:
+            torch.set_flush_denormal(False)
+
+    def steps(n: int) -> None:
         for _ in range(n):
             if fixed:
                 net.step(batch, pair)

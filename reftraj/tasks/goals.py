@@ -28,6 +28,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from reftraj.errors import ConfigError
 from reftraj.ik import IKSolver
+from reftraj.limits import as_vector
 from reftraj.tasks.task import Task
 
 __all__ = ["GoalRegion", "GoalSample", "GoalSet", "sample_goals"]
@@ -36,17 +37,7 @@ FloatArray = NDArray[np.float64]
 
 
 def _vec3(value: ArrayLike, name: str) -> FloatArray:
-    try:
-        arr = np.array(value, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise ConfigError(
-            f"{name} must be numeric, got {value!r}", input=name, value=value
-        ) from exc
-    if arr.shape != (3,) or not np.all(np.isfinite(arr)):
-        raise ConfigError(
-            f"{name} must be a finite vector of shape (3,), got {value!r}", input=name, value=value
-        )
-    return arr
+    return as_vector(value, 3, name)
 
 
 @dataclass(frozen=True)
