@@ -451,6 +451,23 @@ def test_learner_protocol_and_variants_run() -> None:
             assert learner.top_k is None and out["bc_loss"] == 0.0
 
 
+def test_update_restores_the_denormal_and_thread_settings() -> None:
+    def flushed() -> bool:
+        return float(torch.tensor([1e-39]).mul_(1.0)) == 0.0
+
+    threads = torch.get_num_threads()
+    assert not flushed()
+    learner = ready_learner(num_threads=1, flush_denormal=True)
+    learner.update(2)
+    assert not flushed() and torch.get_num_threads() == threads
+    torch.set_flush_denormal(True)
+    try:
+        learner.update(2)
+        assert flushed()  # a setting made by the caller is kept
+    finally:
+        torch.set_flush_denormal(False)
+
+
 def test_update_waits_for_a_batch_and_counts_steps() -> None:
     learner = TD3(OBS, ACT, small_config(batch_size=50, updates_per_step=0.5), seed=0)
     fill(learner, 49, np.random.default_rng(0))
@@ -607,6 +624,7 @@ def test_corrupted_state_dict_is_refused_and_changes_nothing() -> None:
         ("device", "no-such-device"),
         ("num_threads", 0),
         ("updates_per_step", -1.0),
+        ("flush_denormal", 1),
     ],
 )
 def test_bad_config_values(key: str, value: Any) -> None:

@@ -22,11 +22,18 @@ for both, gamma 0.9, target decay 0.995 (tau = 0.005), minibatch 100, a prioriti
 for goal-conditioned training).
 
 Speed: the update runs on hand-written forward and backward passes of the flat-parameter
-networks (:mod:`reftraj.learners.networks`) with preallocated buffers and a fused Adam, so a
-gradient step is a few dozen tensor operations; small-array bookkeeping (target discounts, IS
-weights, noise) is done in NumPy, which is cheaper per call. ``compile=True`` additionally
-hands the tensor work of a step to ``torch.compile``. ``benchmarks/perf_learner.py`` measures
-both against a plain autograd implementation of the same math.
+networks (:mod:`reftraj.learners.networks`) on preallocated buffers (two arenas shared by
+passes that are never alive together, so the working set stays in the L2 cache) with a fused
+Adam, so a gradient step is a few dozen tensor operations; small-array bookkeeping (target
+discounts, IS weights, noise, loss statistics) is done in NumPy, which is cheaper per call.
+Uniform replay and the top-K buffer are sampled 16 minibatches per call (the same i.i.d.
+draws); prioritized replay is sampled step by step, as its priorities change every step.
+``benchmarks/perf_learner.py`` measures the step against a plain autograd implementation of
+the same math: on the 2-core development machine about 0.5-0.65 ms per step against
+2.1-2.8 ms (3.7-4.3x), sampling excluded; with prioritized sampling and priority updates
+included about 0.8-0.95 ms, of which the sum-tree calls take ~0.15-0.2 ms. ``compile=True``
+hands the same arithmetic (functional form) to ``torch.compile``; on that CPU it is slower
+than the eager path (~0.7-0.85 ms, after a few seconds of compilation).
 """
 
 from __future__ import annotations
