@@ -287,9 +287,18 @@ def test_path_of_reference_kept_valid(task, ref):
 
 
 def test_best_evaluated_policy_is_kept(task, ref):
-    cfg = _cfg(1200, eval_every=300)
+    # only evaluations after the curriculum finished compete: without a curriculum, all do
+    cfg = variant("no-curriculum", _cfg(1200, eval_every=300))
     res = train(make_env_for_task(task, ref, cfg), cfg)
     assert res.best_evaluation is not None and res.best_evaluation in res.evaluations
+    assert all(e["curriculum_finished"] for e in res.evaluations)
     key = [(-e["eval_success"], e["eval_time_to_goal"]) for e in res.evaluations]
     assert (-res.best_evaluation["eval_success"]) == min(k[0] for k in key)
     assert res.policy() is res.best_policy
+
+
+def test_no_best_policy_before_the_curriculum_finishes(task, ref):
+    cfg = _cfg(900, eval_every=300)
+    res = train(make_env_for_task(task, ref, cfg), cfg)
+    assert not any(e["curriculum_finished"] for e in res.evaluations)
+    assert res.best_policy is None and res.best_evaluation is None

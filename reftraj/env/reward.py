@@ -17,7 +17,14 @@ scales of the problem: per-step rewards O(0.1-1) for TD3 with gamma = 0.9, a goa
 dominates an episode, and an acceleration weight that makes a velocity jump of a full speed
 limit in one step (~2000 rad/s^2) cost about as much as a collision while a smooth motion
 (~50 rad/s^2) costs little. w3 is the curriculum's business (it overrides the value here while
-it runs). The training benchmarks record which weights were used for each result.
+it runs).
+
+Chosen by experiment on BookShelf task 1 (100k steps, full variant, exploration noise 0.2; greedy
+evaluation of the best policy): w5 = -5e-4 reached the goal at 0.245 s with a maximum acceleration
+of 1100-2600 rad/s^2; -1e-3 at 0.2415-0.245 s with 660-970 rad/s^2 (seeds 1 and 3); -2e-3 at
+0.2555 s with 615; -5e-3 at 0.2975 s with 535 but reached only 95 goals (the curriculum did not
+finish). w1 = -1 instead of -0.5 and w8 = 0.1 instead of 0.05 learnt much slower (4 goals in 60k
+steps), and w8 = 0.5 did not give a working greedy policy in 60k steps.
 """
 
 from __future__ import annotations
@@ -59,7 +66,7 @@ class RewardWeights:
     w2: float = 10.0
     w3: float = -10.0
     w4: float = -1.0
-    w5: float = -5e-4
+    w5: float = -1e-3
     w6: float = -0.1
     w7: float = -2.0
     w8: float = 0.05

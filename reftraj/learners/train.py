@@ -67,7 +67,8 @@ class TrainConfig:
         env: the environment settings (reward weights, curriculum, p_reset, ...).
         update_reference: replace the reference by better episodes (self-imitation of paths).
         eval_every: greedy evaluation every this many env steps (0: only at the end). An
-            evaluation is one rollout per goal (~10 ms each); the best evaluated policy is kept
+            evaluation is one rollout per goal (~10 ms each); the best evaluated policy among
+            those trained after the curriculum finished (collision penalty fully applied) is kept
             (:attr:`TrainResult.best_policy`), since TD3's greedy policy can fluctuate between
             evaluations.
         eval_max_steps: step budget of an evaluation rollout.
@@ -528,10 +529,12 @@ def train(
                 ev = {
                     "step": steps,
                     "episode": episodes,
+                    "curriculum_finished": env.curriculum.finished,
                     **evaluate_policy(learner, eval_tasks, cfg.eval_max_steps),
                 }
                 evaluations.append(ev)
-                if _better(ev, best_eval):
+                # only policies trained with the collision penalty fully applied compete
+                if ev["curriculum_finished"] and _better(ev, best_eval):
                     best_eval = ev
                     best_policy = learner.policy()
                     best_state = policy_state() if policy_state is not None else None
