@@ -1,8 +1,8 @@
 """Speed of the TD3 learner: one gradient step, and training throughput on BookShelf task 1.
 
-Run: ``python benchmarks/perf_learner.py`` (``--quick`` for a short run, ``--no-compile`` to skip
-the ``torch.compile`` path and its ~10-60 s of compilation, ``--threads 1 2`` to compare torch
-thread counts). Prints, in one run and one process:
+Run: ``python benchmarks/perf_learner.py`` (``--quick`` for a short run, ``--threads 1 2`` to
+compare torch thread counts, ``--no-training`` to skip the env benchmark). Prints, in one run
+and one process:
 
 * ms per TD3 gradient step (batch 100, the paper's 128-64 networks, twin critics, delayed actor:
   the mean over a critic step and half an actor step) for
@@ -11,10 +11,7 @@ thread counts). Prints, in one run and one process:
     layers, two separate critics, ``torch.optim.Adam``, Polyak loop over parameters), the
     reference every ratio is taken against (run on 1 thread and with denormals flushed, as
     the TD3 class runs, so that the ratios compare implementations only);
-  - ``ours``: :class:`reftraj.learners.td3.TD3`'s default path (hand-written gradients, fused
-    flat Adam);
-  - ``ours+compile``: the same with ``compile=True`` (the functional form of the same passes
-    handed to ``torch.compile``);
+  - ``ours``: :class:`reftraj.learners.td3.TD3` (hand-written gradients, fused flat Adam);
 
   each for plain TD3 (uniform replay, no self-imitation) and the full variant (prioritized
   replay, Q-filtered BC on a ready top-K buffer), with the replay sampling excluded (the same
@@ -49,8 +46,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 import itertools
 
 from reftraj.learners.protocol import Episode
-from reftraj.learners.replay import Batch, PrioritizedReplay, TopKEpisodes, UniformReplay
-from reftraj.learners.td3 import TD3, TD3Config
+from reftraj.learners.replay import Batch, PrioritizedReplay, UniformReplay
+from reftraj.learners.td3 import TD3
+from reftraj.learners.td3_config import TD3Config
+from reftraj.learners.topk import TopKEpisodes
 
 OBS, ACT = 12, 6  # BookShelf: 6 joint positions + 6 velocities, 6 velocity commands
 
@@ -242,9 +241,7 @@ def _naive(cfg: TD3Config, fixed: bool, seed: int = 0) -> Any:
     return run
 
 
-def bench_steps(
-    n: int, repeats: int, compile_: bool, threads: list[int]
-) -> dict[tuple[str, str, str], float]:
+def bench_steps(n: int, repeats: int, threads: list[int]) -> dict[tuple[str, str, str], float]:
     """ms per gradient step: (variant, sampling, implementation) -> median."""
     out: dict[tuple[str, str, str], float] = {}
     for full in (False, True):
@@ -258,12 +255,6 @@ def bench_steps(
                 lab = "ours" if len(threads) == 1 else f"ours ({nt} thr)"
                 learner = _ours(_variant(full, num_threads=nt), fixed)
                 runs[lab] = learner.update
-            if compile_:
-                learner = _ours(_variant(full, compile=True), fixed)
-                t0 = time.perf_counter()
-                learner.update(4)
-                print(f"  (compiling {vname}: {time.perf_counter() - t0:.1f} s)", flush=True)
-                runs["ours+compile"] = learner.update
             for fn in runs.values():
                 fn(20)  # warm up
             times: dict[str, list[float]] = {k: [] for k in runs}
@@ -350,7 +341,6 @@ def bench_training(env_steps: int, seed: int = 0) -> dict[str, float]:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer repetitions, 2000 env steps")
-    parser.add_argument("--no-compile", action="store_true", help="skip compile=True")
     parser.add_argument("--threads", type=int, nargs="+", default=[1], help="torch threads")
     parser.add_argument("--env-steps", type=int, default=None, help="training benchmark steps")
     parser.add_argument("--no-training", action="store_true", help="skip the env benchmark")
@@ -360,7 +350,7 @@ def main(argv: list[str] | None = None) -> int:
         f"torch {torch.__version__}, {os.cpu_count()} CPUs, load average "
         f"{os.getloadavg()[0]:.2f} (1 min)"
     )
-    res = bench_steps(n, repeats, not args.no_compile, args.threads)
+    res = bench_steps(n, repeats, args.threads)
     print("\nms per TD3 gradient step (batch 100, 128-64, twin critics, policy delay 2):")
     print(f"  {'variant':<17} {'sampling':<9} {'implementation':<16} {'ms':>7} {'vs naive':>9}")
     for (v, s, k), ms in res.items():

@@ -23,17 +23,13 @@ from reftraj.learners.networks import (
     Q1Pass,
     TwinCritic,
     TwinPass,
-    actor_backward_fn,
-    actor_forward_fn,
-    flat_grad,
-    q1_action_grad_fn,
-    q1_forward_fn,
-    twin_backward_fn,
-    twin_forward_fn,
+    numpy_actor,
 )
 from reftraj.learners.protocol import Episode, Learner, Policy, make_learner
-from reftraj.learners.replay import GoalTopK, PrioritizedReplay, TopKEpisodes, UniformReplay
-from reftraj.learners.td3 import TD3, TD3Config
+from reftraj.learners.replay import PrioritizedReplay, UniformReplay
+from reftraj.learners.td3 import TD3
+from reftraj.learners.td3_config import TD3Config
+from reftraj.learners.topk import GoalTopK, TopKEpisodes
 
 OBS, ACT = 4, 2
 
@@ -161,9 +157,6 @@ def test_actor_hand_gradients_match_autograd(hidden: tuple[int, ...]) -> None:
     torch.testing.assert_close(y, actor(x).detach(), rtol=0, atol=1e-6)
     p.backward(gy)
     _close(grad, ref)
-    # the functional version (what torch.compile traces)
-    hs, y2 = actor_forward_fn(actor.layers(), x)
-    _close(flat_grad(actor_backward_fn(actor.layers(), x, hs, y2, gy)), ref)
 
 
 @pytest.mark.parametrize("hidden", [(128, 64), (6,), (9, 5, 3)])
@@ -180,8 +173,6 @@ def test_twin_critic_hand_gradients_match_autograd(hidden: tuple[int, ...]) -> N
     torch.testing.assert_close(p.forward(), critic(s, a).detach(), rtol=0, atol=1e-6)
     p.backward(gq)
     _close(grad, ref)
-    hs, _ = twin_forward_fn(critic.layers(), x)
-    _close(flat_grad(twin_backward_fn(critic.layers(), x, hs, gq)), ref)
     # only critic 1 is touched by a gradient on q[0]
     gq1 = gq.clone()
     gq1[1] = 0
@@ -205,11 +196,30 @@ def test_q1_action_gradient_matches_autograd(hidden: tuple[int, ...]) -> None:
     out = torch.empty(rows, ACT)
     p.action_grad(scale, out)
     _close(out, ref[:rows])
-    hs, _ = q1_forward_fn(critic.layers(), x)
-    _close(scale * q1_action_grad_fn(critic.layers(), hs, rows, OBS), ref[:rows])
 
 
-@pytest.mark.parametrize("mode", ["fused", "ops", "tensor"])
+@pytest.mark.parametrize("hidden", [(128, 64), (5,)])
+def test_numpy_actor_matches_the_torch_actor_and_shares_its_parameters(
+    hidden: tuple[int, ...],
+) -> None:
+    g = torch.Generator().manual_seed(6)
+    actor = Actor(OBS, ACT, hidden, generator=g)
+    flat = actor.flat.detach()
+    act = numpy_actor(flat.numpy(), actor.layout.sizes)
+    obs = (torch.rand(OBS, generator=g) * 2 - 1).numpy()
+    with torch.no_grad():
+        ref = actor(torch.from_numpy(obs)[None])[0].numpy()
+    out = act(obs)
+    assert out.shape == (ACT,) and out.dtype == np.float32
+    np.testing.assert_allclose(out, ref, rtol=0, atol=1e-6)
+    with torch.no_grad():
+        flat.mul_(0.5)  # an in-place change of the parameters is seen (a view, not a copy)
+        ref2 = actor(torch.from_numpy(obs)[None])[0].numpy()
+    assert not np.allclose(ref2, ref)
+    np.testing.assert_allclose(act(obs), ref2, rtol=0, atol=1e-6)
+
+
+@pytest.mark.parametrize("mode", ["fused", "ops"])
 def test_flat_adam_matches_torch_adam(mode: str) -> None:
     g = torch.Generator().manual_seed(4)
     p0 = torch.randn(50, generator=g)
@@ -230,8 +240,9 @@ def test_flat_adam_matches_torch_adam(mode: str) -> None:
 def test_flat_adam_rejects_bad_settings() -> None:
     with pytest.raises(ConfigError, match="lr"):
         FlatAdam(torch.zeros(3), 0.0)
-    with pytest.raises(ConfigError, match="mode"):
-        FlatAdam(torch.zeros(3), 1e-3, mode="sgd")
+    for mode in ("sgd", "tensor"):
+        with pytest.raises(ConfigError, match="mode"):
+            FlatAdam(torch.zeros(3), 1e-3, mode=mode)
 
 
 # ------------------------------------------------------------------------------ the TD3 math
@@ -598,6 +609,18 @@ def test_corrupted_state_dict_is_refused_and_changes_nothing() -> None:
     state = src.state_dict()
     state["actor"] = state["actor"].double()
     refused(state, "actor")
+    state = src.state_dict()
+    state["obs_dim"] = OBS + 1
+    refused(state, "obs_dim")
+    state = src.state_dict()
+    state["counters"]["update_credit"] = 1.0
+    refused(state, "counters.update_credit")
+    state = src.state_dict()
+    state["rng"]["torch"] = torch.zeros(3, dtype=torch.uint8)
+    refused(state, "rng.torch")
+    state = src.state_dict()
+    state["counters"] = [1, 2]
+    refused(state, "counters")
     plain = TD3(OBS, ACT, small_config(self_imitation=False), seed=0)
     with pytest.raises(CheckpointError, match="top_k"):
         plain.load_state_dict(src.state_dict())
@@ -666,14 +689,3 @@ def test_registry_factory_and_from_env() -> None:
         make_learner("td3", _fake_env(), seed=0, config=small_config(), gamma=0.5)
     with pytest.raises(ConfigError, match="bogus"):
         make_learner("td3", _fake_env(), seed=0, bogus=3)
-
-
-@pytest.mark.slow
-def test_compiled_update_matches_eager() -> None:
-    eager = ready_learner(seed=8)
-    comp = TD3(OBS, ACT, small_config(compile=True), seed=8)
-    comp.load_state_dict(eager.state_dict())
-    for learner in (eager, comp):
-        learner.update(4)
-    for x, y in zip(flats(eager), flats(comp), strict=True):
-        _close(x, y, tol=1e-4)

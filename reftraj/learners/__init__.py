@@ -8,15 +8,11 @@ from reftraj.learners.protocol import (
     make_learner,
     register_learner,
 )
-from reftraj.learners.replay import (
-    Batch,
-    GoalTopK,
-    PrioritizedReplay,
-    SumTree,
-    TopKEpisodes,
-    UniformReplay,
-)
-from reftraj.learners.td3 import TD3, TD3Config  # registers "td3"
+from reftraj.learners.replay import Batch, PrioritizedReplay, UniformReplay
+from reftraj.learners.sumtree import SumTree
+from reftraj.learners.td3 import TD3  # registers "td3"
+from reftraj.learners.td3_config import TD3Config
+from reftraj.learners.topk import GoalTopK, TopKEpisodes
 from reftraj.learners.train import (
     VARIANTS,
     ReferenceRecord,

@@ -7,7 +7,7 @@ network with one fused kernel. The twin critics are **one module with stacked we
 ``l`` has weights of shape ``(2, in, out)`` and biases ``(2, 1, out)``, evaluated with
 ``torch.baddbmm`` so that both critics cost one set of operations.
 
-Two ways to run a network:
+Three ways to run a network:
 
 * ``forward`` (autograd): plain differentiable torch, for tests, inference and anything that
   wants ``loss.backward()``.
@@ -15,6 +15,8 @@ Two ways to run a network:
   hand-written gradients on buffers and views prepared once, no autograd. A step of the TD3
   update then costs a few dozen tensor operations instead of a few hundred (see
   ``benchmarks/perf_learner.py``; the hand gradients are tested against autograd).
+* :func:`numpy_actor`: the actor's forward in NumPy on a view of its parameters, for acting
+  on one observation at a time.
 
 Initialisation is PyTorch's ``nn.Linear`` default (weights and biases uniform in
 ``+-1/sqrt(fan_in)``), drawn from a passed ``torch.Generator`` (never the global one).
@@ -22,11 +24,14 @@ Initialisation is PyTorch's ``nn.Linear`` default (weights and biases uniform in
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
+import numpy as np
 import torch
+from numpy.typing import NDArray
 from torch import Tensor, nn
 
 from reftraj.errors import ConfigError
@@ -40,16 +45,11 @@ __all__ = [
     "Q1Pass",
     "TwinCritic",
     "TwinPass",
-    "actor_backward_fn",
-    "actor_forward_fn",
-    "flat_grad",
-    "q1_action_grad_fn",
-    "q1_forward_fn",
-    "twin_backward_fn",
-    "twin_forward_fn",
+    "numpy_actor",
 ]
 
 Layers = list[tuple[Tensor, Tensor]]
+F32 = NDArray[np.float32]
 
 _threshold_backward_out = torch.ops.aten.threshold_backward.grad_input
 _tanh_backward_out = torch.ops.aten.tanh_backward.grad_input
@@ -470,107 +470,53 @@ class Q1Pass:
         return torch.addmm(out, d, self._w_act_t, beta=0.0, alpha=scale, out=out)
 
 
-# --------------------------------------------------------------------------------------------
-# The same hand-written passes as pure functions (no out=, no buffers): what torch.compile
-# traces. Gradients come back as a list in the layout's order (W0, b0, W1, b1, ...).
+def numpy_actor(flat: F32, sizes: tuple[int, ...]) -> Callable[[F32], F32]:
+    """NumPy forward of an :class:`Actor` with layer ``sizes`` on its parameters ``flat``.
 
+    ``flat`` (shape ``(n_params,)``, float32) is shared, not copied: the returned function
+    ``obs (obs_dim,) -> action (act_dim,)`` follows later in-place changes to it. For acting one
+    observation at a time, where NumPy costs less per call than torch."""
+    layers = []
+    off = 0
+    for i, o in itertools.pairwise(sizes):
+        layers.append((flat[off : off + i * o].reshape(i, o), flat[off + i * o : off + i * o + o]))
+        off += i * o + o
+    last = len(layers) - 1
 
-def actor_forward_fn(layers: Layers, x: Tensor) -> tuple[list[Tensor], Tensor]:
-    """``(hidden activations, tanh(MLP(x)))`` of an :class:`Actor`, functionally."""
-    hs: list[Tensor] = []
-    h = x
-    for w, b in layers[:-1]:
-        h = torch.relu(torch.addmm(b, h, w))
-        hs.append(h)
-    w, b = layers[-1]
-    return hs, torch.tanh(torch.addmm(b, h, w))
+    def act(obs: F32) -> F32:
+        h = obs
+        for k, (w, b) in enumerate(layers):
+            h = h @ w
+            h += b
+            if k < last:
+                np.maximum(h, 0.0, out=h)
+        return np.tanh(h, out=h)
 
-
-def actor_backward_fn(
-    layers: Layers, x: Tensor, hs: list[Tensor], y: Tensor, grad_y: Tensor
-) -> list[Tensor]:
-    """Parameter gradients of an :class:`Actor` given dLoss/dy, functionally."""
-    d = grad_y * (1.0 - y * y)
-    ins = [x, *hs]
-    out: list[Tensor] = []
-    for k in range(len(layers) - 1, -1, -1):
-        out[:0] = [ins[k].t() @ d, d.sum(0)]
-        if k:
-            d = (d @ layers[k][0].t()) * (hs[k - 1] > 0)
-    return out
-
-
-def twin_forward_fn(layers: Layers, x: Tensor) -> tuple[list[Tensor], Tensor]:
-    """``(hidden activations, q (2, rows, 1))`` of a :class:`TwinCritic`, functionally."""
-    hs: list[Tensor] = []
-    h = x.expand(2, *x.shape)
-    for w, b in layers[:-1]:
-        h = torch.relu(torch.baddbmm(b, h, w))
-        hs.append(h)
-    w, b = layers[-1]
-    return hs, torch.baddbmm(b, h, w)
-
-
-def twin_backward_fn(layers: Layers, x: Tensor, hs: list[Tensor], grad_q: Tensor) -> list[Tensor]:
-    """Parameter gradients of both critics given dLoss/dq (2, rows, 1), functionally."""
-    d = grad_q
-    ins = [x.expand(2, *x.shape), *hs]
-    out: list[Tensor] = []
-    for k in range(len(layers) - 1, -1, -1):
-        out[:0] = [ins[k].transpose(1, 2) @ d, d.sum(1, keepdim=True)]
-        if k:
-            d = (d @ layers[k][0].transpose(1, 2)) * (hs[k - 1] > 0)
-    return out
-
-
-def q1_forward_fn(layers: Layers, x: Tensor) -> tuple[list[Tensor], Tensor]:
-    """``(hidden activations, Q1 (rows, 1))`` of a :class:`TwinCritic`'s first critic."""
-    hs: list[Tensor] = []
-    h = x
-    for w, b in layers[:-1]:
-        h = torch.relu(torch.addmm(b[0, 0], h, w[0]))
-        hs.append(h)
-    w, b = layers[-1]
-    return hs, torch.addmm(b[0, 0], h, w[0])
-
-
-def q1_action_grad_fn(layers: Layers, hs: list[Tensor], rows: int, obs_dim: int) -> Tensor:
-    """``dQ1/dact`` (rows, act_dim) for the first ``rows`` inputs of :func:`q1_forward_fn`."""
-    d = layers[-1][0][0].t() * (hs[-1][:rows] > 0)
-    for k in range(len(layers) - 2, 0, -1):
-        d = (d @ layers[k][0][0].t()) * (hs[k - 1][:rows] > 0)
-    return d @ layers[0][0][0][obs_dim:].t()
-
-
-def flat_grad(pieces: list[Tensor]) -> Tensor:
-    """Concatenate per-layer gradients into the flat layout."""
-    return torch.cat([p.reshape(-1) for p in pieces])
+    return act
 
 
 class FlatAdam:
     """Adam on one flat parameter tensor (TensorFlow / PyTorch defaults besides ``lr``).
 
-    Three implementations of the same arithmetic as ``torch.optim.Adam``:
+    Two implementations of the same arithmetic as ``torch.optim.Adam``:
 
     * ``"fused"``: one fused kernel per step (``torch._fused_adam_``, what
       ``torch.optim.Adam(fused=True)`` calls), where this torch build has it;
-    * ``"ops"``: six in-place tensor operations, bias corrections as Python floats;
-    * ``"tensor"``: the bias corrections computed from the step tensor, so that the step can be
-      traced by ``torch.compile`` without recompiling as the step count grows.
+    * ``"ops"``: six in-place tensor operations, bias corrections as Python floats.
 
     Args:
         param: the flat parameters (updated in place), shape (n,).
         lr: learning rate.
         betas: moment decay rates.
         eps: denominator offset (TensorFlow 1's default 1e-8, as PyTorch's).
-        mode: "fused" (falls back to "ops" where unavailable), "ops" or "tensor".
+        mode: "fused" (falls back to "ops" where unavailable) or "ops".
 
     Attributes:
         grad: the gradient buffer the update reads, shape (n,); fill it before :meth:`step`.
         exp_avg, exp_avg_sq: the moments; step_t: the number of steps taken (0-d float32).
     """
 
-    MODES = ("fused", "ops", "tensor")
+    MODES = ("fused", "ops")
 
     def __init__(
         self,
@@ -627,29 +573,22 @@ class FlatAdam:
             maximize=False,
         )
 
-    def step(self, grad: Tensor | None = None) -> None:
-        """One Adam step with ``grad`` (default: the buffer :attr:`grad`)."""
+    def step(self) -> None:
+        """One Adam step with the gradient in :attr:`grad`."""
         b1, b2 = self.betas
-        g = self.grad if grad is None else grad
-        m, v = self.exp_avg, self.exp_avg_sq
+        g, m, v = self.grad, self.exp_avg, self.exp_avg_sq
         self.step_t.add_(1.0)
         if self.mode == "fused":
             self._fused_call(self.param, g, m, v, self.step_t)
             return
         m.lerp_(g, 1.0 - b1)
         v.mul_(b2).addcmul_(g, g, value=1.0 - b2)
-        if self.mode == "ops":
-            self._t += 1
-            bc1, bc2 = 1.0 - b1**self._t, 1.0 - b2**self._t
-            d = self._denom
-            torch.sqrt(v, out=d)
-            d.div_(math.sqrt(bc2)).add_(self.eps)
-            self.param.addcdiv_(m, d, value=-self.lr / bc1)
-        else:  # traceable: no Python state changes, bias corrections from the step tensor
-            bc1_t = 1.0 - torch.pow(b1, self.step_t)
-            bc2_t = 1.0 - torch.pow(b2, self.step_t)
-            denom = v.sqrt() / torch.sqrt(bc2_t) + self.eps
-            self.param.sub_(m / denom * (self.lr / bc1_t))
+        self._t += 1
+        bc1, bc2 = 1.0 - b1**self._t, 1.0 - b2**self._t
+        d = self._denom
+        torch.sqrt(v, out=d)
+        d.div_(math.sqrt(bc2)).add_(self.eps)
+        self.param.addcdiv_(m, d, value=-self.lr / bc1)
 
     def state_dict(self) -> dict[str, Tensor]:
         """Copies of the moments and the step count (on the CPU)."""

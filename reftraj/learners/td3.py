@@ -31,27 +31,23 @@ draws); prioritized replay is sampled step by step, as its priorities change eve
 ``benchmarks/perf_learner.py`` measures the step against a plain autograd implementation of
 the same math: on the 2-core development machine about 0.5-0.65 ms per step against
 2.1-2.8 ms (3.7-4.3x), sampling excluded; with prioritized sampling and priority updates
-included about 0.8-0.95 ms, of which the sum-tree calls take ~0.15-0.2 ms. ``compile=True``
-hands the same arithmetic (functional form) to ``torch.compile``; on that CPU it is slower
-than the eager path (~0.7-0.85 ms, after a few seconds of compilation).
+included about 0.8-0.95 ms, of which the sum-tree calls take ~0.15-0.2 ms.
 """
 
 from __future__ import annotations
 
-import itertools
 import math
-import threading
-from collections.abc import Callable, Iterator, Mapping
-from contextlib import contextmanager
-from dataclasses import asdict, dataclass, fields, replace
+from collections.abc import Iterator
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
 import torch
-from numpy.typing import NDArray
 from torch import Tensor
 
 from reftraj.errors import CheckpointError, ConfigError
+from reftraj.learners._state import F32, check_int, ckpt_get, ckpt_int, ckpt_rng
+from reftraj.learners._torch_runtime import Staging, flush_denormal, torch_threads
 from reftraj.learners.networks import (
     Actor,
     ActorPass,
@@ -60,263 +56,16 @@ from reftraj.learners.networks import (
     Q1Pass,
     TwinCritic,
     TwinPass,
-    actor_backward_fn,
-    actor_forward_fn,
-    flat_grad,
-    q1_action_grad_fn,
-    q1_forward_fn,
-    twin_backward_fn,
-    twin_forward_fn,
+    numpy_actor,
 )
 from reftraj.learners.protocol import Episode, Policy, available_learners, register_learner
-from reftraj.learners.replay import (
-    Batch,
-    GoalTopK,
-    PrioritizedReplay,
-    TopKEpisodes,
-    UniformReplay,
-)
+from reftraj.learners.replay import Batch, PrioritizedReplay, UniformReplay
+from reftraj.learners.td3_config import TD3Config
+from reftraj.learners.topk import GoalTopK, TopKEpisodes
 
 __all__ = ["TD3", "TD3Config"]
 
-F32 = NDArray[np.float32]
 _STATE_VERSION = 1
-_THREAD_LOCK = threading.Lock()
-
-
-@dataclass(frozen=True)
-class TD3Config:
-    """Hyperparameters of :class:`TD3` (defaults: the paper's appendix where it gives them).
-
-    Attributes:
-        hidden: hidden layer widths of actor and critics (paper: 128, 64).
-        actor_lr: Adam learning rate of the actor (paper: 1e-3).
-        critic_lr: Adam learning rate of the critics (paper: 1e-3).
-        adam_eps: Adam's denominator offset (TensorFlow's default 1e-8; the paper used TF's
-            defaults besides the learning rate).
-        gamma: discount factor in [0, 1] (paper: 0.9).
-        tau: Polyak step of the target networks in (0, 1] (paper: decay 0.995, tau 0.005).
-        batch_size: minibatch size of the critic and actor updates (paper: 100), also the
-            size of the top-K batch of the behaviour-cloning loss.
-        policy_noise: std of the Gaussian target-policy smoothing noise, in action units
-            (actions are in [-1, 1]; TD3's 0.2).
-        noise_clip: the smoothing noise is clipped to +-noise_clip (TD3's 0.5).
-        policy_delay: actor and target updates every this many critic updates (TD3's 2).
-        exploration_noise: std of the Gaussian noise added to the actor's action when
-            exploring (the sum is clipped to [-1, 1]; TD3's 0.1).
-        start_steps: the first ``start_steps`` env steps act uniformly at random in [-1, 1]
-            (filling the buffer before the actor means anything); 0 disables.
-        buffer_size: replay capacity in transitions (paper: 1e5).
-        prioritized: prioritized replay (paper) instead of uniform replay.
-        per_alpha: priority exponent (paper: 0.6).
-        per_beta: importance-sampling exponent (paper: 0.4, fixed).
-        per_eps: added to |TD| before the exponent (1e-6).
-        self_imitation: add the behaviour-cloning loss on the top-K episodes (paper).
-        bc_weight: lambda_BC, the weight of L_BC against -Q1 in the actor loss. The paper does
-            not give its value; 1.0 makes a unit squared action error (actions in [-1, 1])
-            weigh like a unit of Q, and with gamma = 0.9 the Q values stay of the order of ten
-            rewards, so neither term drowns the other.
-        q_filter: apply L_BC only where Q1 rates the stored action above the actor's
-            (Nair et al. 2018); False imitates every sample.
-        top_k: episodes kept by the top-K buffer (paper: 5); self-imitation starts once it
-            holds ``top_k`` episodes.
-        goal_top_k: episodes kept per goal when ``n_goals`` > 1 (paper: 2).
-        goal_min_fill: fraction of the ``n_goals * goal_top_k`` slots that must hold episodes
-            before self-imitation starts (paper: 0.2).
-        n_goals: number of training goals; > 1 uses a per-goal top-K buffer
-            (:class:`~reftraj.learners.replay.GoalTopK`). ``TD3.from_env`` sets it from the env.
-        updates_per_step: gradient steps per env step: ``update(n)`` runs
-            ``updates_per_step * n`` steps (the fractional part carries over).
-        device: torch device of the networks and the update ("cpu", "cuda", ...).
-        compile: hand each step's tensor work to ``torch.compile`` (a C++ compiler is needed;
-            the first update compiles for several seconds).
-        num_threads: torch intra-op threads during :meth:`TD3.update` (restored after); None
-            leaves torch's setting. Batch-100 matmuls are fastest on 1 thread, and on a shared
-            2-core machine more threads only contend.
-        flush_denormal: flush denormal floats to zero during :meth:`TD3.update` (restored
-            after), as TensorFlow does on CPUs. Dead ReLU units leave Adam moments decaying
-            through the denormal range, where x86 arithmetic is ~100x slower; flushing changes
-            values below 1.2e-38 only.
-    """
-
-    hidden: tuple[int, ...] = (128, 64)
-    actor_lr: float = 1e-3
-    critic_lr: float = 1e-3
-    adam_eps: float = 1e-8
-    gamma: float = 0.9
-    tau: float = 0.005
-    batch_size: int = 100
-    policy_noise: float = 0.2
-    noise_clip: float = 0.5
-    policy_delay: int = 2
-    exploration_noise: float = 0.1
-    start_steps: int = 1000
-    buffer_size: int = 100_000
-    prioritized: bool = True
-    per_alpha: float = 0.6
-    per_beta: float = 0.4
-    per_eps: float = 1e-6
-    self_imitation: bool = True
-    bc_weight: float = 1.0
-    q_filter: bool = True
-    top_k: int = 5
-    goal_top_k: int = 2
-    goal_min_fill: float = 0.2
-    n_goals: int = 1
-    updates_per_step: float = 1.0
-    device: str = "cpu"
-    compile: bool = False
-    num_threads: int | None = 1
-    flush_denormal: bool = True
-
-    def __post_init__(self) -> None:
-        try:
-            hidden = tuple(int(h) for h in self.hidden)
-        except (TypeError, ValueError):
-            raise ConfigError(
-                f"hidden must be a sequence of layer widths, got {self.hidden!r}", input="hidden"
-            ) from None
-        if not hidden or any(h < 1 for h in hidden):
-            raise ConfigError(f"hidden widths must be >= 1, got {self.hidden!r}", input="hidden")
-        object.__setattr__(self, "hidden", hidden)
-
-        def num(name: str, lo: float, hi: float, lo_open: bool, hi_open: bool = False) -> None:
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-                raise ConfigError(f"{name} must be a finite number, got {v!r}", input=name)
-            bad = (v <= lo if lo_open else v < lo) or (v >= hi if hi_open else v > hi)
-            if bad:
-                lb, rb = "(" if lo_open else "[", ")" if hi_open else "]"
-                raise ConfigError(f"{name} must be in {lb}{lo}, {hi}{rb}, got {v}", input=name)
-
-        inf = math.inf
-        for name in ("actor_lr", "critic_lr", "adam_eps"):
-            num(name, 0.0, inf, True, True)
-        num("gamma", 0.0, 1.0, False)
-        num("tau", 0.0, 1.0, True)
-        for name in ("policy_noise", "noise_clip", "exploration_noise", "bc_weight"):
-            num(name, 0.0, inf, False, True)
-        num("per_alpha", 0.0, inf, False, True)
-        num("per_beta", 0.0, 1.0, False)
-        num("per_eps", 0.0, inf, True, True)
-        num("goal_min_fill", 0.0, 1.0, True)
-        num("updates_per_step", 0.0, inf, False, True)
-
-        def count(name: str, lo: int) -> None:
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v < lo:
-                raise ConfigError(f"{name} must be an integer >= {lo}, got {v!r}", input=name)
-
-        for name in ("batch_size", "policy_delay", "buffer_size", "top_k", "goal_top_k"):
-            count(name, 1)
-        count("n_goals", 1)
-        count("start_steps", 0)
-        if self.num_threads is not None:
-            count("num_threads", 1)
-        for name in ("prioritized", "self_imitation", "q_filter", "compile", "flush_denormal"):
-            if not isinstance(getattr(self, name), bool):
-                raise ConfigError(
-                    f"{name} must be True or False, got {getattr(self, name)!r}", input=name
-                )
-        try:
-            torch.device(self.device)
-        except (RuntimeError, TypeError) as exc:
-            raise ConfigError(
-                f"device must be a torch device string, got {self.device!r}", input="device"
-            ) from exc
-
-    @classmethod
-    def from_dict(cls, values: Mapping[str, Any]) -> TD3Config:
-        """Build from a mapping (e.g. a TOML table); unknown keys are refused by name."""
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(values) - known)
-        if unknown:
-            raise ConfigError(
-                f"unknown TD3Config keys {unknown}; valid keys are {sorted(known)}",
-                input=unknown[0],
-            )
-        return cls(**dict(values))
-
-    def to_dict(self) -> dict[str, Any]:
-        d = asdict(self)
-        d["hidden"] = list(self.hidden)
-        return d
-
-
-@contextmanager
-def _torch_threads(n: int | None) -> Iterator[None]:
-    if n is None or n == torch.get_num_threads():
-        yield
-        return
-    with _THREAD_LOCK:
-        previous = torch.get_num_threads()
-        torch.set_num_threads(n)
-        try:
-            yield
-        finally:
-            torch.set_num_threads(previous)
-
-
-def _denormals_flushed() -> bool:
-    """Whether this thread flushes denormal floats (a denormal survives a multiply otherwise)."""
-    return float(torch.tensor([1e-39]).mul_(1.0)) == 0.0
-
-
-@contextmanager
-def _flush_denormal(on: bool) -> Iterator[None]:
-    if not on or _denormals_flushed():
-        yield
-        return
-    supported = torch.set_flush_denormal(True)
-    try:
-        yield
-    finally:
-        if supported:
-            torch.set_flush_denormal(False)
-
-
-def _np_mlp(flat: F32, sizes: tuple[int, ...]) -> Callable[[F32], F32]:
-    """NumPy forward of an :class:`Actor` layout on ``flat`` (shared, not copied)."""
-    layers = []
-    off = 0
-    for i, o in itertools.pairwise(sizes):
-        layers.append((flat[off : off + i * o].reshape(i, o), flat[off + i * o : off + i * o + o]))
-        off += i * o + o
-    last = len(layers) - 1
-
-    def act(obs: F32) -> F32:
-        h = obs
-        for k, (w, b) in enumerate(layers):
-            h = h @ w
-            h += b
-            if k < last:
-                np.maximum(h, 0.0, out=h)
-        return np.tanh(h, out=h)
-
-    return act
-
-
-class _Staging:
-    """Host arrays of one step's inputs and their torch views on the learner's device.
-
-    On the CPU the torch tensors share memory with the NumPy arrays (no copies); elsewhere
-    :meth:`push` copies the host arrays over.
-    """
-
-    def __init__(self, device: torch.device, shapes: dict[str, tuple[int, ...]]) -> None:
-        self.cpu = device.type == "cpu"
-        self.np: dict[str, F32] = {}
-        self.t: dict[str, Tensor] = {}
-        for k, s in shapes.items():
-            host = torch.zeros(s, dtype=torch.float32)
-            self.np[k] = host.numpy()
-            self.t[k] = host if self.cpu else host.to(device)
-        self._host = {k: torch.from_numpy(v) for k, v in self.np.items()}
-
-    def push(self, *names: str) -> None:
-        if not self.cpu:
-            for k in names:
-                self.t[k].copy_(self._host[k], non_blocking=False)
 
 
 class TD3:
@@ -354,20 +103,17 @@ class TD3:
         *,
         goal_conditioned: bool = False,
     ) -> None:
-        for name, v in (("obs_dim", obs_dim), ("act_dim", act_dim)):
-            if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < 1:
-                raise ConfigError(f"{name} must be a positive integer, got {v!r}", input=name)
-        if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
-            raise ConfigError(f"seed must be a non-negative integer, got {seed!r}", input="seed")
+        obs_dim, act_dim = check_int(obs_dim, "obs_dim"), check_int(act_dim, "act_dim")
+        seed = check_int(seed, "seed", 0)
         cfg = config if config is not None else TD3Config()
         if not isinstance(cfg, TD3Config):
             raise ConfigError(
                 f"config must be a TD3Config, got {type(cfg).__name__}", input="config"
             )
         self.config = cfg
-        self.obs_dim, self.act_dim = int(obs_dim), int(act_dim)
+        self.obs_dim, self.act_dim = obs_dim, act_dim
         self.goal_conditioned = bool(goal_conditioned)
-        self.seed = int(seed)
+        self.seed = seed
         self.device = torch.device(cfg.device)
         dev = self.device
 
@@ -384,9 +130,8 @@ class TD3:
         self._critic_p = self.critic.flat.detach()
         self._actor_t = self._actor_p.clone()
         self._critic_t = self._critic_p.clone()
-        mode = "tensor" if cfg.compile else "fused"
-        self.actor_opt = FlatAdam(self._actor_p, cfg.actor_lr, eps=cfg.adam_eps, mode=mode)
-        self.critic_opt = FlatAdam(self._critic_p, cfg.critic_lr, eps=cfg.adam_eps, mode=mode)
+        self.actor_opt = FlatAdam(self._actor_p, cfg.actor_lr, eps=cfg.adam_eps)
+        self.critic_opt = FlatAdam(self._critic_p, cfg.critic_lr, eps=cfg.adam_eps)
 
         self.replay = self._new_replay(self._replay_rng)
         self.top_k = self._new_top_k(self._topk_rng)
@@ -398,7 +143,7 @@ class TD3:
         # update when the networks live on another device)
         sizes = self.actor.layout.sizes
         self._actor_np = self._actor_p.numpy() if dev.type == "cpu" else self._actor_p.cpu().numpy()
-        self._act_np = _np_mlp(self._actor_np, sizes)
+        self._act_np = numpy_actor(self._actor_np, sizes)
         self._build_step()
 
     # ------------------------------------------------------------------ construction helpers
@@ -453,7 +198,7 @@ class TD3:
         self._pc_t = self.critic.layout.views(self._critic_t)
         self._gc = self.critic.layout.views(self.critic_opt.grad)
         # critic step inputs: x = [s | a], xn = [s' | a'(filled by the target actor)]
-        self._st = _Staging(
+        self._st = Staging(
             dev,
             {
                 "x": (b, din),
@@ -502,7 +247,7 @@ class TD3:
         self._pi_bc = xa[b : 2 * b, o:]
         self._q1_spi, self._q1_sa = q1_bc[b : 2 * b], q1_bc[2 * b :]
         self._sums = [0.0] * 5  # the CPU statistics of an update() call, as _cacc then _aacc
-        self._np_stats = dev.type == "cpu" and not c.compile
+        self._np_stats = dev.type == "cpu"
         if self._np_stats:
             self._td_np, self._dq_np = self._td.numpy(), self._dq.numpy()
             self._q1_np = self._p_critic.q1.numpy()
@@ -512,11 +257,6 @@ class TD3:
             }
             self._g_bc_np, self._diff_np = self._ga_out_tail.numpy(), self._diff.numpy()
             self._mask_np = self._mask.numpy()
-        self._critic_fn: Callable[..., Tensor] = self._critic_math
-        self._actor_fn: Callable[..., None] = self._actor_math
-        if c.compile:
-            self._critic_fn = torch.compile(self._critic_traced, fullgraph=True, dynamic=False)
-            self._actor_fn = torch.compile(self._actor_traced, fullgraph=True, dynamic=False)
 
     def _make_passes(self, ax: Arena, ay: Arena) -> None:
         """The hand-written passes of a step on the staging buffers, in the order they run."""
@@ -586,7 +326,7 @@ class TD3:
     def policy(self) -> Policy:
         """The current greedy actor as a :class:`~reftraj.learners.protocol.Policy` (a snapshot:
         later training does not change it)."""
-        act = _np_mlp(self._actor_p.detach().cpu().numpy().copy(), self.actor.layout.sizes)
+        act = numpy_actor(self._actor_p.detach().cpu().numpy().copy(), self.actor.layout.sizes)
         return Policy(act, goal_conditioned=self.goal_conditioned, name="td3")
 
     # ------------------------------------------------------------------ updating
@@ -612,10 +352,7 @@ class TD3:
         Raises:
             ConfigError: ``n_steps`` is not a non-negative integer.
         """
-        if isinstance(n_steps, bool) or not isinstance(n_steps, int | np.integer) or n_steps < 0:
-            raise ConfigError(
-                f"n_steps must be a non-negative integer, got {n_steps!r}", input="n_steps"
-            )
+        n_steps = check_int(n_steps, "n_steps", 0)
         c = self.config
         if len(self.replay) < c.batch_size:
             return {}
@@ -630,7 +367,7 @@ class TD3:
         n_actor = 0
         bc = self.self_imitating  # the buffers do not change during an update
         n_bc = ((self.grad_steps + n) // c.policy_delay - self.grad_steps // c.policy_delay) * bc
-        with _torch_threads(c.num_threads), _flush_denormal(c.flush_denormal):
+        with torch_threads(c.num_threads), flush_denormal(c.flush_denormal):
             bc_batches = self._bc_batches(n_bc)
             for batch in self._batches(n):
                 n_actor += self._step(batch, bc_batches)
@@ -713,7 +450,7 @@ class TD3:
         noise *= c.policy_noise
         np.clip(noise, -c.noise_clip, c.noise_clip, out=noise)
         st.push("x", "xn", "r", "disc", "w2", "noise")
-        td = self._critic_fn(t["x"], t["xn"], t["r"], t["disc"], t["w2"], t["noise"])
+        td = self._critic_math(t["x"], t["xn"], t["r"], t["disc"], t["w2"], t["noise"])
         if isinstance(self.replay, PrioritizedReplay):
             td_np = td.numpy() if self.device.type == "cpu" else td.cpu().numpy()
             self.replay.update_priorities(batch.indices, np.abs(td_np[:, :, 0]).max(axis=0))
@@ -731,7 +468,7 @@ class TD3:
             xa[2 * b :, :o] = s_bc
             xa[2 * b :, o:] = a_bc
         st.push("xa")
-        self._actor_fn(t["xa"], bc)
+        self._actor_math(t["xa"], bc)
         return True
 
     # -- the tensor work, eager: hand-written passes on preallocated buffers
@@ -798,54 +535,6 @@ class TD3:
         self._actor_t.lerp_(self._actor_p, c.tau)
         self._critic_t.lerp_(self._critic_p, c.tau)
 
-    # -- the tensor work, functional: what torch.compile traces (same arithmetic)
-    def _critic_traced(
-        self, x: Tensor, xn: Tensor, r: Tensor, disc: Tensor, w2: Tensor, noise: Tensor
-    ) -> Tensor:
-        o = self.obs_dim
-        la = self.actor.layout
-        lc = self.critic.layout
-        s2 = xn[:, :o]
-        _, a2 = actor_forward_fn(la.views(self._actor_t), s2)
-        a2 = (a2 + noise).clamp(-1.0, 1.0)
-        _, qn = twin_forward_fn(lc.views(self._critic_t), torch.cat([s2, a2], 1))
-        y = r + disc * qn.amin(0)
-        layers = lc.views(self._critic_p)
-        hs, q = twin_forward_fn(layers, x)
-        td = q - y
-        dq = td * w2
-        self._cacc.add_(torch.stack([(dq * td).sum(), q[0].sum()]))
-        self.critic_opt.step(flat_grad(twin_backward_fn(layers, x, hs, dq)))
-        return td
-
-    def _actor_traced(self, xa: Tensor, bc: bool) -> None:
-        c = self.config
-        o, b = self.obs_dim, c.batch_size
-        rows = 2 * b if bc else b
-        la = self.actor.layout
-        layers_a = la.views(self._actor_p)
-        layers_c = self.critic.layout.views(self._critic_p)
-        s = xa[:rows, :o]
-        hs, pi = actor_forward_fn(layers_a, s)
-        xq = torch.cat([s, pi], 1)
-        if bc:
-            xq = torch.cat([xq, xa[2 * b :]], 0)
-        hq, q1 = q1_forward_fn(layers_c, xq)
-        grad_pi = q1_action_grad_fn(layers_c, hq, b, o) * (-1.0 / b)
-        if bc:
-            diff = pi[b:] - xa[2 * b :, o:]
-            mask = q1[2 * b :] > q1[b : 2 * b] if c.q_filter else torch.ones_like(diff[:, :1]) > 0
-            masked = diff * mask
-            stats = torch.stack([q1[:b].sum(), (masked * diff).sum(), mask.sum().float()])
-            grad_pi = torch.cat([grad_pi, masked * (2.0 * c.bc_weight / b)], 0)
-        else:
-            zero = torch.zeros((), device=xa.device)
-            stats = torch.stack([q1[:b].sum(), zero, zero])
-        self._aacc.add_(stats)
-        self.actor_opt.step(flat_grad(actor_backward_fn(layers_a, s, hs, pi, grad_pi)))
-        self._actor_t.lerp_(self._actor_p, c.tau)
-        self._critic_t.lerp_(self._critic_p, c.tau)
-
     # ------------------------------------------------------------------ checkpoints
     def state_dict(self) -> dict[str, Any]:
         """Everything needed to continue bit-identically: online and target weights, Adam
@@ -883,60 +572,17 @@ class TD3:
             CheckpointError: a key is missing or malformed (wrong shape, dtype, type); the
                 message names it and the learner is left as it was.
         """
-
-        def get(d: Any, key: str, where: str = "") -> Any:
-            name = f"{where}{key}"
-            if not isinstance(d, Mapping):
-                raise CheckpointError(
-                    f"TD3 checkpoint {where.rstrip('.') or 'state'} must be a dict, got "
-                    f"{type(d).__name__}",
-                    input=where.rstrip(".") or "state",
-                )
-            if key not in d:
-                raise CheckpointError(f"TD3 checkpoint is missing key {name!r}", input=name)
-            return d[key]
-
-        def tensor(d: Any, key: str, like: Tensor, where: str = "") -> Tensor:
-            v = get(d, key, where)
-            name = f"{where}{key}"
-            if not isinstance(v, Tensor):
-                raise CheckpointError(
-                    f"TD3 checkpoint key {name!r} must be a tensor, got {type(v).__name__}",
-                    input=name,
-                )
-            if tuple(v.shape) != tuple(like.shape) or v.dtype != like.dtype:
-                raise CheckpointError(
-                    f"TD3 checkpoint key {name!r} has shape {tuple(v.shape)} and dtype "
-                    f"{v.dtype}, expected {tuple(like.shape)} and {like.dtype}",
-                    input=name,
-                )
-            if v.dtype.is_floating_point and not bool(torch.isfinite(v).all()):
-                raise CheckpointError(f"TD3 checkpoint key {name!r} is not finite", input=name)
-            return v
-
-        def integer(d: Any, key: str, where: str) -> int:
-            v = get(d, key, where)
-            if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < 0:
-                raise CheckpointError(
-                    f"TD3 checkpoint key {where}{key!r} must be an integer >= 0, got {v!r}",
-                    input=f"{where}{key}",
-                )
-            return int(v)
-
-        version = get(state, "version")
+        w = "TD3"
+        version = ckpt_get(state, "version", w)
         if version != _STATE_VERSION:
             raise CheckpointError(
                 f"TD3 checkpoint has version {version!r}, this reftraj reads {_STATE_VERSION}",
                 input="version",
             )
-        for key, mine in (("obs_dim", self.obs_dim), ("act_dim", self.act_dim)):
-            if get(state, key) != mine:
-                raise CheckpointError(
-                    f"TD3 checkpoint key {key!r} is {state[key]!r}, this learner has {mine}",
-                    input=key,
-                )
+        ckpt_int(state, "obs_dim", w, self.obs_dim)
+        ckpt_int(state, "act_dim", w, self.act_dim)
         weights = {
-            k: tensor(state, k, like)
+            k: _ckpt_tensor(state, k, like)
             for k, like in (
                 ("actor", self._actor_p),
                 ("critic", self._critic_p),
@@ -946,34 +592,26 @@ class TD3:
         }
         opts = {}
         for key, opt in (("actor_opt", self.actor_opt), ("critic_opt", self.critic_opt)):
-            d = get(state, key)
+            d, sub = ckpt_get(state, key, w), f"{key}."
             opts[key] = {
-                "exp_avg": tensor(d, "exp_avg", opt.exp_avg, f"{key}."),
-                "exp_avg_sq": tensor(d, "exp_avg_sq", opt.exp_avg_sq, f"{key}."),
-                "step": tensor(d, "step", opt.step_t, f"{key}."),
+                "exp_avg": _ckpt_tensor(d, "exp_avg", opt.exp_avg, sub),
+                "exp_avg_sq": _ckpt_tensor(d, "exp_avg_sq", opt.exp_avg_sq, sub),
+                "step": _ckpt_tensor(d, "step", opt.step_t, sub),
             }
-        counters = get(state, "counters")
-        env_steps = integer(counters, "env_steps", "counters.")
-        grad_steps = integer(counters, "grad_steps", "counters.")
-        credit = get(counters, "update_credit", "counters.")
+        counters = ckpt_get(state, "counters", w)
+        env_steps = ckpt_int(counters, "env_steps", w, prefix="counters.")
+        grad_steps = ckpt_int(counters, "grad_steps", w, prefix="counters.")
+        credit = ckpt_get(counters, "update_credit", w, "counters.")
         if isinstance(credit, bool) or not isinstance(credit, int | float) or not 0 <= credit < 1:
             raise CheckpointError(
                 f"TD3 checkpoint key 'counters.update_credit' must be in [0, 1), got {credit!r}",
                 input="counters.update_credit",
             )
-        rng_state = get(state, "rng")
-        gens = {}
-        for key in ("numpy", "replay", "top_k"):
-            g = np.random.Generator(np.random.PCG64())
-            try:
-                g.bit_generator.state = get(rng_state, key, "rng.")
-            except (TypeError, ValueError, KeyError) as exc:
-                raise CheckpointError(
-                    f"TD3 checkpoint key 'rng.{key}' is not a PCG64 state: {exc}",
-                    input=f"rng.{key}",
-                ) from exc
-            gens[key] = g
-        torch_state = get(rng_state, "torch", "rng.")
+        rng_state = ckpt_get(state, "rng", w)
+        gens = {
+            k: ckpt_rng(rng_state, k, w, self._rng, "rng.") for k in ("numpy", "replay", "top_k")
+        }
+        torch_state = ckpt_get(rng_state, "torch", w, "rng.")
         probe = torch.Generator()
         try:
             probe.set_state(torch_state)
@@ -986,7 +624,7 @@ class TD3:
         replay = self._new_replay(gens["replay"])
         top_k = self._new_top_k(gens["top_k"])
         for key, buf in (("replay", replay), ("top_k", top_k)):
-            sub = get(state, key)
+            sub = ckpt_get(state, key, w)
             if buf is None:
                 if sub is not None:
                     raise CheckpointError(
@@ -1028,6 +666,25 @@ class TD3:
         self._update_credit = float(credit)
         if self.device.type != "cpu":
             self._actor_np[:] = self._actor_p.cpu().numpy()
+
+
+def _ckpt_tensor(state: Any, key: str, like: Tensor, prefix: str = "") -> Tensor:
+    """``state[key]`` of a TD3 checkpoint: a finite tensor with ``like``'s shape and dtype."""
+    v = ckpt_get(state, key, "TD3", prefix)
+    name = prefix + key
+    if not isinstance(v, Tensor):
+        raise CheckpointError(
+            f"TD3 checkpoint key {name!r} must be a tensor, got {type(v).__name__}", input=name
+        )
+    if tuple(v.shape) != tuple(like.shape) or v.dtype != like.dtype:
+        raise CheckpointError(
+            f"TD3 checkpoint key {name!r} has shape {tuple(v.shape)} and dtype {v.dtype}, "
+            f"expected {tuple(like.shape)} and {like.dtype}",
+            input=name,
+        )
+    if v.dtype.is_floating_point and not bool(torch.isfinite(v).all()):
+        raise CheckpointError(f"TD3 checkpoint key {name!r} is not finite", input=name)
+    return v
 
 
 def _factory(env: Any, seed: int, **kwargs: Any) -> TD3:

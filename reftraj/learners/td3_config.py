@@ -1,0 +1,173 @@
+"""Hyperparameters of the paper's TD3 variant (:class:`~reftraj.learners.td3.TD3`)."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass, fields
+from typing import Any
+
+import torch
+
+from reftraj.errors import ConfigError
+
+__all__ = ["TD3Config"]
+
+
+@dataclass(frozen=True)
+class TD3Config:
+    """Hyperparameters of :class:`TD3` (defaults: the paper's appendix where it gives them).
+
+    Attributes:
+        hidden: hidden layer widths of actor and critics (paper: 128, 64).
+        actor_lr: Adam learning rate of the actor (paper: 1e-3).
+        critic_lr: Adam learning rate of the critics (paper: 1e-3).
+        adam_eps: Adam's denominator offset (TensorFlow's default 1e-8; the paper used TF's
+            defaults besides the learning rate).
+        gamma: discount factor in [0, 1] (paper: 0.9).
+        tau: Polyak step of the target networks in (0, 1] (paper: decay 0.995, tau 0.005).
+        batch_size: minibatch size of the critic and actor updates (paper: 100), also the
+            size of the top-K batch of the behaviour-cloning loss.
+        policy_noise: std of the Gaussian target-policy smoothing noise, in action units
+            (actions are in [-1, 1]; TD3's 0.2).
+        noise_clip: the smoothing noise is clipped to +-noise_clip (TD3's 0.5).
+        policy_delay: actor and target updates every this many critic updates (TD3's 2).
+        exploration_noise: std of the Gaussian noise added to the actor's action when
+            exploring (the sum is clipped to [-1, 1]). 0.2, not TD3's usual 0.1: on BookShelf
+            task 1 (full variant, 100k steps, seed 0) 0.1 gave a working greedy policy in 1 of
+            10 evaluations and 0.2 in 4 of 10, reaching 375 goals instead of ~140.
+        start_steps: the first ``start_steps`` env steps act uniformly at random in [-1, 1]
+            (filling the buffer before the actor means anything); 0 disables.
+        buffer_size: replay capacity in transitions (paper: 1e5).
+        prioritized: prioritized replay (paper) instead of uniform replay.
+        per_alpha: priority exponent (paper: 0.6).
+        per_beta: importance-sampling exponent (paper: 0.4, fixed).
+        per_eps: added to |TD| before the exponent (1e-6).
+        self_imitation: add the behaviour-cloning loss on the top-K episodes (paper).
+        bc_weight: lambda_BC, the weight of L_BC against -Q1 in the actor loss. The paper does
+            not give its value; 1.0 makes a unit squared action error (actions in [-1, 1])
+            weigh like a unit of Q, and with gamma = 0.9 the Q values stay of the order of ten
+            rewards, so neither term drowns the other.
+        q_filter: apply L_BC only where Q1 rates the stored action above the actor's
+            (Nair et al. 2018); False imitates every sample.
+        top_k: episodes kept by the top-K buffer (paper: 5); self-imitation starts once it
+            holds ``top_k`` episodes.
+        goal_top_k: episodes kept per goal when ``n_goals`` > 1 (paper: 2).
+        goal_min_fill: fraction of the ``n_goals * goal_top_k`` slots that must hold episodes
+            before self-imitation starts (paper: 0.2).
+        n_goals: number of training goals; > 1 uses a per-goal top-K buffer
+            (:class:`~reftraj.learners.topk.GoalTopK`). ``TD3.from_env`` sets it from the env.
+        updates_per_step: gradient steps per env step: ``update(n)`` runs
+            ``updates_per_step * n`` steps (the fractional part carries over).
+        device: torch device of the networks and the update ("cpu", "cuda", ...).
+        num_threads: torch intra-op threads during :meth:`TD3.update` (restored after); None
+            leaves torch's setting. Batch-100 matmuls are fastest on 1 thread, and on a shared
+            2-core machine more threads only contend.
+        flush_denormal: flush denormal floats to zero during :meth:`TD3.update` (restored
+            after), as TensorFlow does on CPUs. Dead ReLU units leave Adam moments decaying
+            through the denormal range, where x86 arithmetic is ~100x slower; flushing changes
+            values below 1.2e-38 only.
+    """
+
+    hidden: tuple[int, ...] = (128, 64)
+    actor_lr: float = 1e-3
+    critic_lr: float = 1e-3
+    adam_eps: float = 1e-8
+    gamma: float = 0.9
+    tau: float = 0.005
+    batch_size: int = 100
+    policy_noise: float = 0.2
+    noise_clip: float = 0.5
+    policy_delay: int = 2
+    exploration_noise: float = 0.2
+    start_steps: int = 1000
+    buffer_size: int = 100_000
+    prioritized: bool = True
+    per_alpha: float = 0.6
+    per_beta: float = 0.4
+    per_eps: float = 1e-6
+    self_imitation: bool = True
+    bc_weight: float = 1.0
+    q_filter: bool = True
+    top_k: int = 5
+    goal_top_k: int = 2
+    goal_min_fill: float = 0.2
+    n_goals: int = 1
+    updates_per_step: float = 1.0
+    device: str = "cpu"
+    num_threads: int | None = 1
+    flush_denormal: bool = True
+
+    def __post_init__(self) -> None:
+        try:
+            hidden = tuple(int(h) for h in self.hidden)
+        except (TypeError, ValueError):
+            raise ConfigError(
+                f"hidden must be a sequence of layer widths, got {self.hidden!r}", input="hidden"
+            ) from None
+        if not hidden or any(h < 1 for h in hidden):
+            raise ConfigError(f"hidden widths must be >= 1, got {self.hidden!r}", input="hidden")
+        object.__setattr__(self, "hidden", hidden)
+
+        def num(name: str, lo: float, hi: float, lo_open: bool, hi_open: bool = False) -> None:
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+                raise ConfigError(f"{name} must be a finite number, got {v!r}", input=name)
+            bad = (v <= lo if lo_open else v < lo) or (v >= hi if hi_open else v > hi)
+            if bad:
+                lb, rb = "(" if lo_open else "[", ")" if hi_open else "]"
+                raise ConfigError(f"{name} must be in {lb}{lo}, {hi}{rb}, got {v}", input=name)
+
+        inf = math.inf
+        for name in ("actor_lr", "critic_lr", "adam_eps"):
+            num(name, 0.0, inf, True, True)
+        num("gamma", 0.0, 1.0, False)
+        num("tau", 0.0, 1.0, True)
+        for name in ("policy_noise", "noise_clip", "exploration_noise", "bc_weight"):
+            num(name, 0.0, inf, False, True)
+        num("per_alpha", 0.0, inf, False, True)
+        num("per_beta", 0.0, 1.0, False)
+        num("per_eps", 0.0, inf, True, True)
+        num("goal_min_fill", 0.0, 1.0, True)
+        num("updates_per_step", 0.0, inf, False, True)
+
+        def count(name: str, lo: int) -> None:
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < lo:
+                raise ConfigError(f"{name} must be an integer >= {lo}, got {v!r}", input=name)
+
+        for name in ("batch_size", "policy_delay", "buffer_size", "top_k", "goal_top_k"):
+            count(name, 1)
+        count("n_goals", 1)
+        count("start_steps", 0)
+        if self.num_threads is not None:
+            count("num_threads", 1)
+        for name in ("prioritized", "self_imitation", "q_filter", "flush_denormal"):
+            if not isinstance(getattr(self, name), bool):
+                raise ConfigError(
+                    f"{name} must be True or False, got {getattr(self, name)!r}", input=name
+                )
+        try:
+            torch.device(self.device)
+        except (RuntimeError, TypeError) as exc:
+            raise ConfigError(
+                f"device must be a torch device string, got {self.device!r}", input="device"
+            ) from exc
+
+    @classmethod
+    def from_dict(cls, values: Mapping[str, Any]) -> TD3Config:
+        """Build from a mapping (e.g. a TOML table); unknown keys are refused by name."""
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise ConfigError(
+                f"unknown TD3Config keys {unknown}; valid keys are {sorted(known)}",
+                input=unknown[0],
+            )
+        return cls(**dict(values))
+
+    def to_dict(self) -> dict[str, Any]:
+        """The fields as a plain dict (``hidden`` as a list), e.g. for TOML or a checkpoint."""
+        d = asdict(self)
+        d["hidden"] = list(self.hidden)
+        return d
