@@ -147,7 +147,7 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self._obs = np.zeros(obs_dim)  # float64 work buffer; observations are float32 copies
         self._traj = np.zeros((cfg.max_steps + 1, n))
         self._goal_index = 0
-        self._q_prev = np.zeros(n)
+        self._goal, self._prog = self.goals[0], self._progress[0]
         self._nni = 0
         self._steps = 0
         self._episode_collision = False
@@ -192,9 +192,17 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         """Replace the reference of a goal (self-imitation updates it while training).
 
         Raises:
-            ConfigError: the path does not start at the task start or end near the goal.
+            ConfigError: the path does not start at the task start or end near the goal, or
+                goal_index is not an index of :attr:`goals`.
         """
+        if not 0 <= goal_index < len(self.goals):
+            raise ConfigError(
+                f"goal_index must be in [0, {len(self.goals)}), got {goal_index}",
+                input="goal_index",
+            )
         self._progress[goal_index] = self._make_progress(path, self.goals[goal_index], "reference")
+        if goal_index == self._goal_index:
+            self._prog = self._progress[goal_index]
 
     # ------------------------------------------------------------------ gymnasium API
     @property
@@ -255,6 +263,7 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         if self.config.goal_conditioned:
             self._obs[2 * self._n :] = (self.goals[k] - self._q_mid) * self._inv_half
         prog = self._progress[k]
+        self._goal, self._prog = self.goals[k], prog
         from_ref = bool(options.get("from_reference", u_reset < self.config.p_reset))
         if "start" in options:
             start = as_vector(options["start"], self._n, "options['start']")
@@ -266,7 +275,6 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self.sim.reset(start)
         self._start_from_reference = from_ref
         q = self.sim.q
-        self._q_prev[:] = q
         self._nni = prog.nearest(q)
         self._steps = 0
         self._traj[0] = q
@@ -319,16 +327,16 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             ) from exc
         q = self.sim.q
         diff = self._diff
-        np.subtract(q, self.goals[self._goal_index], out=diff)
+        np.subtract(q, self._goal, out=diff)
         d_goal = math.sqrt(diff.dot(diff))
         reached = d_goal <= self._radius
         if self._uses_reference:
-            d_path, nni = self._progress[self._goal_index].step_distance(self._q_prev, q)
+            # the previous configuration is the last row of the episode record
+            d_path, nni = self._prog.step_distance(self._traj[self._steps], q)
         else:
             d_path, nni = 0.0, self._nni
         progress = nni - self._nni
         self._nni = nni
-        self._q_prev[:] = q
         collision = info_sim.collision
         self._episode_collision |= collision
         acc = info_sim.acceleration
