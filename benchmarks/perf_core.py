@@ -84,11 +84,11 @@ def bench_sim(n: int) -> dict[str, float]:
             sim.reset(task.start)
         sim.step(cmds[k])
 
+    collides = checker.collision_function()  # the very call the step makes
+
     def check() -> bool:
         j = state["j"] = (state["j"] + 1) % m
-        if j == 0:
-            pass
-        return checker.collides_unchecked(visited[j])
+        return collides(visited[j])
 
     def step_no_checker() -> None:
         i = state["i"] = (state["i"] + 1) % m

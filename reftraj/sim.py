@@ -143,9 +143,15 @@ class KinematicSim:
             self._acc,
             self._info,
         )
-        self.t = 0.0
+        b = self._bufs
+        self._bufs_next = (b[1], b[0], b[3], b[2], *b[4:])
         self.steps = 0
         self.reset(np.clip(np.zeros(n), lim.lower, lim.upper))
+
+    @property
+    def t(self) -> float:
+        """Simulated time since the last reset [s]."""
+        return self.steps * self.dt
 
     @property
     def q(self) -> FloatArray:
@@ -180,7 +186,6 @@ class KinematicSim:
             )
         self._q[:] = qa
         self._qd[:] = qda
-        self.t = 0.0
         self.steps = 0
 
     def _vector(self, value: ArrayLike, name: str) -> FloatArray:
@@ -255,8 +260,7 @@ class KinematicSim:
         acc *= self._inv_dt
         # the new state becomes current; the old buffers take the next step's results
         self._q, self._qd = qn, qd_new
-        self._bufs = (qn, q, qd_old, qd_new, *self._bufs[4:])
-        self.t += self.dt
+        self._bufs, self._bufs_next = self._bufs_next, self._bufs  # the rotation alternates
         self.steps += 1
         return info
 
