@@ -32,9 +32,10 @@ from reftraj.tasks import make_task
 
 __all__ = ["DEFAULT_BUDGET", "RunReport", "run_task"]
 
-#: Default training budget [env steps] of the main job: finishes in about 10 minutes on a
-#: 2-core machine (benchmarks/learning.py measures it).
-DEFAULT_BUDGET = 60_000
+#: Default training budget [env steps] of the main job: 300k steps took 320-390 s per seed on
+#: BookShelf task 1 on a 2-core machine, two seeds at a time (benchmarks/learning.py), and every
+#: seed's greedy policy reached the goal without collision.
+DEFAULT_BUDGET = 300_000
 
 
 @dataclass
