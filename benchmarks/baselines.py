@@ -70,7 +70,9 @@ def main(argv: list[str] | None = None) -> int:
             for m in args.methods:
                 r = run_baseline(m, task, ref.path)
                 d = rows.setdefault((name, m), {"t": [], "amax": [], "arms": [], "ok": []})
-                d["ok"].append(float(r.metrics.success))
+                d["ok"].append(float(r.success))
+                if r.metrics is None:
+                    continue
                 if r.metrics.success:
                     d["t"].append(r.metrics.time_to_goal)
                 d["amax"].append(r.metrics.max_acceleration)

@@ -48,12 +48,13 @@ def run_one(
     res = train(env, cfg)
     wall = time.perf_counter() - t0
     rl = evaluate(res.policy(), task, "rl", reference=ref.path)
-    pid = run_baseline("rrt-pid", task, ref.path)
+    pids = {name: run_baseline(name, task, ref.path) for name in ("rrt-pid", "rrt-pid-unlimited")}
     first = next(
         (e["step"] for e in res.evaluations if e["eval_success"] == 1.0 and e["step"] > 0), None
     )
-    m, p = rl.metrics, pid.metrics
-    return {
+    m = rl.metrics
+    assert m is not None
+    row: dict[str, Any] = {
         "task": task_name,
         "seed": seed,
         "variant": variant_name,
@@ -66,15 +67,21 @@ def run_one(
         "time_to_goal": m.time_to_goal,
         "max_acceleration": m.max_acceleration,
         "rms_acceleration": m.rms_acceleration,
-        "pid_time_to_goal": p.time_to_goal,
-        "pid_max_acceleration": p.max_acceleration,
-        "faster_than_pid": bool(
-            m.success
-            and m.time_to_goal is not None
-            and p.time_to_goal is not None
-            and m.time_to_goal < p.time_to_goal
-        ),
-        "smoother_than_pid": bool(m.success and m.max_acceleration < p.max_acceleration),
+    }
+    for name, pid in pids.items():
+        key = "pid" if name == "rrt-pid" else "pid_unlimited"
+        p = pid.metrics
+        ok = p is not None and p.success
+        row[f"{key}_time_to_goal"] = p.time_to_goal if ok else None
+        row[f"{key}_max_acceleration"] = p.max_acceleration if ok else None
+        row[f"faster_than_{key}"] = bool(
+            m.success and ok and m.time_to_goal is not None and m.time_to_goal < p.time_to_goal
+        )
+        row[f"smoother_than_{key}"] = bool(
+            m.success and ok and m.max_acceleration < p.max_acceleration
+        )
+    return {
+        **row,
         "first_greedy_success_step": first,
         "evaluations": res.evaluations,
     }
@@ -106,8 +113,9 @@ def main(argv: list[str] | None = None) -> int:
                 fh.write(json.dumps(row) + "\n")
             print(
                 f"{row['task']} seed {row['seed']}: success {row['success']}, time to goal "
-                f"{row['time_to_goal']} s (PID {row['pid_time_to_goal']}), max acc "
-                f"{row['max_acceleration']:.0f} (PID {row['pid_max_acceleration']:.0f}), "
+                f"{row['time_to_goal']} s (PID {row['pid_time_to_goal']}, unlimited PID "
+                f"{row['pid_unlimited_time_to_goal']}), max acc {row['max_acceleration']:.0f} "
+                f"(PID {row['pid_max_acceleration']}, unlimited PID {row['pid_unlimited_max_acceleration']}), "
                 f"{row['steps']} steps in {row['wall_time']:.0f} s, curriculum "
                 f"{row['curriculum_goals']} goals",
                 flush=True,
@@ -117,21 +125,29 @@ def main(argv: list[str] | None = None) -> int:
         lines = [
             f"# Learning: {task}, variant {args.variant}, budget {args.budget} steps / {args.max_time} s",
             "",
-            "| seed | success | time to goal [s] | PID [s] | max acc | PID max acc | steps | wall [s] | steps/s | curriculum goals |",
-            "|---|---|---|---|---|---|---|---|---|---|",
+            "| seed | success | time to goal [s] | PID [s] | unlimited PID [s] | max acc | PID max acc | unlimited PID max acc | steps | wall [s] | steps/s | curriculum goals |",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|",
         ]
         for r in rs:
             lines.append(
                 f"| {r['seed']} | {r['success']} | {r['time_to_goal']} | {r['pid_time_to_goal']} | "
-                f"{r['max_acceleration']:.0f} | {r['pid_max_acceleration']:.0f} | {r['steps']} | "
+                f"{r['pid_unlimited_time_to_goal']} | {r['max_acceleration']:.0f} | "
+                f"{r['pid_max_acceleration']} | {r['pid_unlimited_max_acceleration']} | {r['steps']} | "
                 f"{r['wall_time']:.0f} | {r['steps_per_s']:.0f} | {r['curriculum_goals']} |"
             )
         ok = sum(r["success"] for r in rs)
-        fast = sum(r["faster_than_pid"] and r["smoother_than_pid"] for r in rs)
-        lines += [
-            "",
-            f"{ok}/{len(rs)} seeds succeed; {fast}/{len(rs)} are faster and smoother than the PID.",
-        ]
+        lines += ["", f"{ok}/{len(rs)} seeds reach the goal without collision (curriculum finished)."]
+        for key, label in (
+            ("pid", "the PID tuned within the acceleration limits"),
+            ("pid_unlimited", "the unlimited PID"),
+        ):
+            fast = sum(r[f"faster_than_{key}"] for r in rs)
+            smooth = sum(r[f"smoother_than_{key}"] for r in rs)
+            both = sum(r[f"faster_than_{key}"] and r[f"smoother_than_{key}"] for r in rs)
+            lines.append(
+                f"Against {label}: {fast}/{len(rs)} faster, {smooth}/{len(rs)} lower maximum "
+                f"acceleration, {both}/{len(rs)} both."
+            )
         text = "\n".join(lines) + "\n"
         (out / f"learning_{task}_{args.variant}.md").write_text(text)
         print(text)

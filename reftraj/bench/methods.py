@@ -49,19 +49,33 @@ class MethodResult:
     Attributes:
         method: method name.
         task: task name.
-        metrics: the rollout's metrics.
+        metrics: the rollout's metrics; None when the method could not build a controller
+            (e.g. no PID gains reached the goal within the limits): ``details["error"]`` says why.
         setup_time: seconds spent building the controller (tuning, time-parameterization).
         details: method-specific facts (PID gains, Ruckig fallbacks, ...).
     """
 
     method: str
     task: str
-    metrics: Metrics
+    metrics: Metrics | None
     setup_time: float = 0.0
     details: dict[str, Any] = field(default_factory=dict)
 
+    @property
+    def success(self) -> bool:
+        """Reached the goal without collision (False when the method failed to set up)."""
+        return self.metrics is not None and self.metrics.success
+
     def row(self) -> dict[str, Any]:
         m = self.metrics
+        if m is None:
+            return {
+                "method": self.method,
+                "task": self.task,
+                "success": False,
+                "error": self.details.get("error"),
+                "setup_time": self.setup_time,
+            }
         return {
             "method": self.method,
             "task": self.task,
@@ -124,9 +138,16 @@ def evaluate(
 
 
 def run_baseline(method: str, task: Task, path: Path, max_steps: int = 1000) -> MethodResult:
-    """Build and evaluate one baseline."""
+    """Build and evaluate one baseline. A baseline that cannot be set up on this path (e.g. no
+    tuned PID reaches the goal within the limits, a PlanningError) is a failed result with the
+    reason in ``details["error"]``, not an exception."""
+    from reftraj.errors import PlanningError
+
     t0 = time.perf_counter()
-    ctrl, details = baseline_controller(method, task, path)
+    try:
+        ctrl, details = baseline_controller(method, task, path)
+    except PlanningError as exc:
+        return MethodResult(method, task.name, None, time.perf_counter() - t0, {"error": str(exc)})
     return evaluate(ctrl, task, method, path, max_steps, time.perf_counter() - t0, details)
 
 
@@ -150,6 +171,9 @@ def results_table(results: list[MethodResult]) -> str:
     rows = []
     for r in results:
         m = r.metrics
+        if m is None:
+            rows.append(f"| {r.task} | {r.method} | failed: {r.details.get('error', '?')} |||||||")
+            continue
         clear = None if m.min_clearance is None else 1000 * m.min_clearance
         rows.append(
             f"| {r.task} | {r.method} | {_fmt(m.success)} | {_fmt(m.time_to_goal)} | "
