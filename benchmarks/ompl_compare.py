@@ -31,20 +31,12 @@ from reftraj.collision import CollisionChecker
 from reftraj.errors import PlanningError
 from reftraj.limits import as_vector
 from reftraj.planning import Path, RRTConfig, ShortcutConfig, plan, shortcut
-from reftraj.tasks import make_task
+from reftraj.tasks import available_tasks, make_task
 
 if TYPE_CHECKING:
     from reftraj.tasks import Task
 
-TASKS = (
-    "bookshelf-1",
-    "bookshelf-2",
-    "bookshelf-3",
-    "bookshelf-4",
-    "bookshelf-5",
-    "bookshelf-6",
-    "open-computer",
-)
+TASKS = available_tasks()
 
 
 def plan_ompl(
