@@ -8,6 +8,7 @@
 3. evaluate the greedy policy and the baselines (tuned PID, Ruckig stop/blend, unlimited PID)
    through the same ``rollout`` and ``metrics``;
 4. write ``out/report.md`` (the table), ``out/results.json``, ``out/reference.npy``,
+   ``out/policy.pt`` (the evaluated policy; ``reftraj.learners.load_policy`` reads it),
    ``out/train/`` (checkpoint with the trained policy, ``log.jsonl``, ``log.csv``,
    ``eval.jsonl``) and ``out/config.json``.
 """
@@ -26,6 +27,7 @@ import numpy as np
 from reftraj._io import atomic_write_bytes, atomic_write_text
 from reftraj.bench.methods import BASELINES, MethodResult, evaluate, results_table, run_baseline
 from reftraj.errors import ConfigError
+from reftraj.learners.checkpoint import save_policy
 from reftraj.learners.train import TrainConfig, TrainResult, make_env_for_task, train, variant
 from reftraj.planning.reference import plan_reference
 from reftraj.tasks import make_task
@@ -125,6 +127,11 @@ def run_task(
     buf = io.BytesIO()
     np.save(buf, ref.path.waypoints)
     atomic_write_bytes(out / "reference.npy", buf.getvalue())
+    policy_state = result.best_policy_state
+    if policy_state is None and hasattr(result.learner, "policy_state"):
+        policy_state = result.learner.policy_state()
+    if policy_state is not None:
+        save_policy(out / "policy.pt", cfg.learner, policy_state)
     results = [run_baseline(m, task, ref.path) for m in baselines]
     rl = evaluate(
         result.policy(),
@@ -176,7 +183,8 @@ def _write_report(
         "Time to goal: first step within the goal radius. Accelerations over the steps up to the "
         "goal. rrt-pid is tuned within the robot's acceleration limits; rrt-pid-unlimited is not.",
         "",
-        "Files: `train/checkpoint.pt` (trained policy and full training state), `train/log.csv`, "
+        "Files: `policy.pt` (the evaluated policy: `reftraj.learners.load_policy`), "
+        "`train/checkpoint.pt` (full training state), `train/log.csv`, "
         "`train/log.jsonl`, `train/eval.jsonl`, `reference.npy`, `results.json`, `config.json`.",
         "",
     ]

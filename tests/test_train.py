@@ -302,3 +302,28 @@ def test_no_best_policy_before_the_curriculum_finishes(task, ref):
     res = train(make_env_for_task(task, ref, cfg), cfg)
     assert not any(e["curriculum_finished"] for e in res.evaluations)
     assert res.best_policy is None and res.best_evaluation is None
+
+
+def test_policy_file_round_trip(task, ref, tmp_path):
+    from reftraj.learners import load_policy, save_policy
+
+    cfg = _cfg(600)
+    res = train(make_env_for_task(task, ref, cfg), cfg)
+    save_policy(tmp_path / "policy.pt", "td3", res.learner.policy_state())
+    back = load_policy(tmp_path / "policy.pt")
+    orig = res.learner.policy()
+    obs = np.linspace(-0.9, 0.9, 12).astype(np.float32)
+    np.testing.assert_array_equal(back.act_fn(obs), orig.act_fn(obs))
+    save_checkpoint(tmp_path / "t.pt", "train", {"x": 1})
+    with pytest.raises(CheckpointError, match="expected a 'policy'"):
+        load_policy(tmp_path / "t.pt")
+
+
+def test_best_policy_survives_resume(task, ref, tmp_path):
+    cfg = variant("no-curriculum", _cfg(1500, eval_every=300))
+    full = train(make_env_for_task(task, ref, cfg), cfg)
+    train(make_env_for_task(task, ref, cfg), cfg, out_dir=tmp_path, stop_after_steps=800)
+    resumed = train(make_env_for_task(task, ref, cfg), cfg, out_dir=tmp_path, resume=True)
+    assert _same(resumed.best_evaluation, full.best_evaluation)  # (NaN-aware)
+    obs = np.linspace(-0.5, 0.5, 12).astype(np.float32)
+    np.testing.assert_array_equal(resumed.policy().act_fn(obs), full.policy().act_fn(obs))

@@ -1,12 +1,15 @@
 """Learners: the paper's TD3 variant behind a small protocol, its buffers and training loop."""
 
+from reftraj.learners.checkpoint import load_policy, save_policy
 from reftraj.learners.protocol import (
     Episode,
     Learner,
     Policy,
     available_learners,
     make_learner,
+    policy_loader,
     register_learner,
+    register_policy_loader,
 )
 from reftraj.learners.replay import Batch, PrioritizedReplay, UniformReplay
 from reftraj.learners.sumtree import SumTree
@@ -43,9 +46,13 @@ __all__ = [
     "UniformReplay",
     "available_learners",
     "evaluate_policy",
+    "load_policy",
     "make_env_for_task",
     "make_learner",
+    "policy_loader",
     "register_learner",
+    "register_policy_loader",
+    "save_policy",
     "should_update_reference",
     "train",
     "variant",

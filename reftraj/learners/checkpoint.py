@@ -23,7 +23,9 @@ __all__ = [
     "VERSION",
     "from_storable",
     "load_checkpoint",
+    "load_policy",
     "save_checkpoint",
+    "save_policy",
     "to_storable",
 ]
 
@@ -96,3 +98,26 @@ def load_checkpoint(path: str | Path, kind: str) -> dict[str, Any]:
         raise CheckpointError(f"checkpoint {p} has no state", input=str(p))
     restored: dict[str, Any] = from_storable(state)
     return restored
+
+
+def save_policy(path: str | Path, learner: str, state: dict[str, Any]) -> None:
+    """Write a trained policy file: the learner's name and its ``policy_state()``."""
+    save_checkpoint(path, "policy", {"learner": learner, "policy": state})
+
+
+def load_policy(path: str | Path) -> Any:
+    """Read a policy file written by :func:`save_policy` and rebuild the
+    :class:`~reftraj.learners.protocol.Policy` (a Controller).
+
+    Raises:
+        CheckpointError: not a policy file, or its state does not fit the learner.
+        UnknownNameError: no policy loader is registered for its learner.
+    """
+    from reftraj.learners.protocol import policy_loader
+
+    state = load_checkpoint(path, "policy")
+    try:
+        name, policy_state = str(state["learner"]), state["policy"]
+    except KeyError as exc:
+        raise CheckpointError(f"policy file {path} lacks {exc}", input=str(path)) from exc
+    return policy_loader(name)(policy_state)

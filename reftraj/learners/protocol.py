@@ -30,7 +30,9 @@ __all__ = [
     "Policy",
     "available_learners",
     "make_learner",
+    "policy_loader",
     "register_learner",
+    "register_policy_loader",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -168,6 +170,21 @@ class Policy:
 
 
 _LEARNERS: dict[str, Callable[..., Learner]] = {}
+_POLICY_LOADERS: dict[str, Callable[[dict[str, Any]], Policy]] = {}
+
+
+def register_policy_loader(name: str, loader: Callable[[dict[str, Any]], Policy]) -> None:
+    """Register how to rebuild a :class:`Policy` of learner ``name`` from the state its
+    ``policy_state()`` returns (what policy files and best-policy snapshots hold)."""
+    _POLICY_LOADERS[name] = loader
+
+
+def policy_loader(name: str) -> Callable[[dict[str, Any]], Policy]:
+    """The registered policy loader of learner ``name`` (UnknownNameError listing the known)."""
+    fn = _POLICY_LOADERS.get(name)
+    if fn is None:
+        raise UnknownNameError("policy loader", name, list(_POLICY_LOADERS), input="learner")
+    return fn
 
 
 def register_learner(

@@ -36,6 +36,7 @@ included about 0.8-0.95 ms, of which the sum-tree calls take ~0.15-0.2 ms.
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Iterator
 from dataclasses import replace
@@ -58,7 +59,13 @@ from reftraj.learners.networks import (
     TwinPass,
     numpy_actor,
 )
-from reftraj.learners.protocol import Episode, Policy, available_learners, register_learner
+from reftraj.learners.protocol import (
+    Episode,
+    Policy,
+    available_learners,
+    register_learner,
+    register_policy_loader,
+)
 from reftraj.learners.replay import Batch, PrioritizedReplay, UniformReplay
 from reftraj.learners.td3_config import TD3Config
 from reftraj.learners.topk import GoalTopK, TopKEpisodes
@@ -328,6 +335,36 @@ class TD3:
         later training does not change it)."""
         act = numpy_actor(self._actor_p.detach().cpu().numpy().copy(), self.actor.layout.sizes)
         return Policy(act, goal_conditioned=self.goal_conditioned, name="td3")
+
+    def policy_state(self) -> dict[str, Any]:
+        """The greedy actor as plain data (float32 weights, layer sizes, goal conditioning):
+        what :meth:`policy_from_state` rebuilds, and what policy files hold."""
+        return {
+            "actor": self._actor_p.detach().cpu().numpy().copy(),
+            "sizes": [int(s) for s in self.actor.layout.sizes],
+            "goal_conditioned": bool(self.goal_conditioned),
+        }
+
+    @staticmethod
+    def policy_from_state(state: dict[str, Any]) -> Policy:
+        """A :class:`Policy` from :meth:`policy_state` output.
+
+        Raises:
+            CheckpointError: missing keys or weights that do not fit the layer sizes.
+        """
+        try:
+            sizes = tuple(int(s) for s in state["sizes"])
+            flat = np.ascontiguousarray(state["actor"], dtype=np.float32)
+            goal_conditioned = bool(state["goal_conditioned"])
+        except (KeyError, TypeError, ValueError) as exc:
+            raise CheckpointError(f"policy state is malformed: {exc!r}", input="policy") from exc
+        n = sum(i * o + o for i, o in itertools.pairwise(sizes))
+        if len(sizes) < 2 or flat.shape != (n,):
+            raise CheckpointError(
+                f"policy weights have shape {flat.shape}, layer sizes {sizes} need ({n},)",
+                input="policy",
+            )
+        return Policy(numpy_actor(flat, sizes), goal_conditioned=goal_conditioned, name="td3")
 
     # ------------------------------------------------------------------ updating
     @property
@@ -702,3 +739,4 @@ def _factory(env: Any, seed: int, **kwargs: Any) -> TD3:
 
 if "td3" not in available_learners():
     register_learner("td3", _factory)
+    register_policy_loader("td3", TD3.policy_from_state)

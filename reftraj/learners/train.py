@@ -240,6 +240,8 @@ class TrainResult:
         checkpoint: path of the last checkpoint, if any.
         best_policy: snapshot of the policy of the best evaluation (see :meth:`policy`).
         best_evaluation: that evaluation.
+        best_policy_state: the learner's ``policy_state()`` of that policy, for learners that
+            have one (what a policy file holds; it also survives a resume).
     """
 
     learner: Learner
@@ -252,6 +254,7 @@ class TrainResult:
     wall_time: float = 0.0
     best_policy: Policy | None = None
     best_evaluation: dict[str, Any] | None = None
+    best_policy_state: dict[str, Any] | None = None
 
     def policy(self) -> Policy:
         """The best evaluated policy (success rate first, then time to goal, then maximum
@@ -574,4 +577,5 @@ def train(
         wall_time=elapsed0 + time.perf_counter() - t_start,
         best_policy=best_policy,
         best_evaluation=best_eval,
+        best_policy_state=best_state,
     )
