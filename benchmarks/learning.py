@@ -26,7 +26,12 @@ from typing import Any
 
 
 def run_one(
-    task_name: str, seed: int, budget: int, max_time: float | None, variant_name: str
+    task_name: str,
+    seed: int,
+    budget: int,
+    max_time: float | None,
+    variant_name: str,
+    eval_every: int = 10_000,
 ) -> dict[str, Any]:
     import numpy as np
     import torch
@@ -41,7 +46,7 @@ def run_one(
     ref = plan_reference(task, np.random.default_rng(seed))
     cfg = variant(
         variant_name,
-        TrainConfig(total_steps=budget, seed=seed, max_wall_time=max_time, eval_every=10_000),
+        TrainConfig(total_steps=budget, seed=seed, max_wall_time=max_time, eval_every=eval_every),
     )
     env = make_env_for_task(task, ref.path, cfg)
     t0 = time.perf_counter()
@@ -95,6 +100,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--max-time", type=float, default=600.0)
     ap.add_argument("--variant", default="full")
     ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument(
+        "--eval-every",
+        type=int,
+        default=10_000,
+        help="greedy evaluations (best-policy candidates) every this many steps; the committed "
+        "results used 10,000 (the main job uses TrainConfig's 2,000)",
+    )
     ap.add_argument("--out", default=str(FsPath(__file__).resolve().parent / "results"))
     args = ap.parse_args(argv)
     out = FsPath(args.out)
@@ -103,7 +115,10 @@ def main(argv: list[str] | None = None) -> int:
     rows: list[dict[str, Any]] = []
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
         futs = {
-            pool.submit(run_one, t, s, args.budget, args.max_time, args.variant): (t, s)
+            pool.submit(run_one, t, s, args.budget, args.max_time, args.variant, args.eval_every): (
+                t,
+                s,
+            )
             for t, s in jobs
         }
         for fut in futs:
@@ -136,7 +151,10 @@ def main(argv: list[str] | None = None) -> int:
                 f"{r['wall_time']:.0f} | {r['steps_per_s']:.0f} | {r['curriculum_goals']} |"
             )
         ok = sum(r["success"] for r in rs)
-        lines += ["", f"{ok}/{len(rs)} seeds reach the goal without collision (curriculum finished)."]
+        lines += [
+            "",
+            f"{ok}/{len(rs)} seeds reach the goal without collision (curriculum finished).",
+        ]
         for key, label in (
             ("pid", "the PID tuned within the acceleration limits"),
             ("pid_unlimited", "the unlimited PID"),
