@@ -105,6 +105,7 @@ class KinematicSim:
         lim = robot.limits
         n = robot.nq
         self._n = n
+        self._safe_steps = 0  # steps that cannot reach a position limit (see step)
         self._shape = (n,)
         self._inv_dt = 1.0 / self.dt
         self._block = on_collision == "block"
@@ -112,6 +113,7 @@ class KinematicSim:
         self._upper = lim.upper
         self._vmax = lim.velocity
         self._vmin = -lim.velocity
+        self._inv_vdt = 1.0 / (lim.velocity * self.dt)  # steps per rad at full speed
         self._q = np.zeros(n)
         self._qd = np.zeros(n)
         self._acc = np.zeros(n)
@@ -187,6 +189,7 @@ class KinematicSim:
         self._q[:] = qa
         self._qd[:] = qda
         self.steps = 0
+        self._safe_steps = 0
 
     def _vector(self, value: ArrayLike, name: str) -> FloatArray:
         try:
@@ -240,9 +243,17 @@ class KinematicSim:
             )
         np.multiply(qd_new, self.dt, out=qn)  # q_next = clamp(q + qd * dt)
         qn += q
-        np.less(qn, lower, out=lim)
-        np.greater(qn, upper, out=tmp)
-        hit = bool(np.count_nonzero(lim) or np.count_nonzero(tmp))
+        if self._safe_steps > 0:
+            # every joint was farther from its limits than this many steps at full speed can
+            # go, so no limit can be reached yet (lim is all False since the last check)
+            self._safe_steps -= 1
+            hit = False
+        else:
+            np.less(qn, lower, out=lim)
+            np.greater(qn, upper, out=tmp)
+            hit = bool(np.count_nonzero(lim) or np.count_nonzero(tmp))
+            if not hit:
+                self._safe_steps = self._steps_to_limit(qn)
         info.limit_hit = hit
         if hit:
             np.logical_or(lim, tmp, out=lim)
@@ -263,6 +274,12 @@ class KinematicSim:
         self._bufs, self._bufs_next = self._bufs_next, self._bufs  # the rotation alternates
         self.steps += 1
         return info
+
+    def _steps_to_limit(self, q: FloatArray) -> int:
+        """Steps that certainly cannot reach a position limit from ``q`` (each joint moves at
+        most v_max * dt per step), less one for rounding; 0 means check every step."""
+        margin = np.minimum(q - self._lower, self._upper - q) * self._inv_vdt
+        return max(int(margin.min()) - 1, 0)
 
     def state(self) -> tuple[FloatArray, FloatArray]:
         """Copies of (q [rad], qd [rad/s]), each of shape (nq,)."""

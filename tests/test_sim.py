@@ -272,3 +272,25 @@ def first_contact(
     assert not status[0] and status.any(), "the segment must start free and then collide"
     k = int(np.argmax(status))
     return pts[k - 1], pts[k]
+
+
+def test_limit_reached_after_many_free_steps(melfa: Robot) -> None:
+    """The step skips limit checks while no joint can reach a limit yet; the first step that
+    would cross one must still be clamped and reported, exactly as a per-step check would."""
+    sim = KinematicSim(melfa)
+    lim = melfa.limits
+    q0 = 0.5 * (lim.lower + lim.upper)
+    sim.reset(q0)
+    v = np.zeros(6)
+    v[0] = lim.velocity[0]  # J1 at full speed towards its upper limit
+    k_hit = int(np.ceil((lim.upper[0] - q0[0]) / (v[0] * sim.dt)))
+    for k in range(1, k_hit + 5):
+        info = sim.step(v)
+        expect = min(q0[0] + k * v[0] * sim.dt, lim.upper[0])
+        assert sim.q[0] == pytest.approx(expect, abs=1e-9)
+        assert sim.q[0] <= lim.upper[0]
+        assert info.limit_hit == (k >= k_hit), k
+        assert bool(info.limit_joints[0]) == (k >= k_hit)
+    # after a reset the count starts again
+    sim.reset(q0)
+    assert not sim.step(v).limit_hit
