@@ -15,7 +15,9 @@ What a collision does is the ``on_collision`` setting: ``"pass"`` (default) move
 reports it, as the paper's simulator and the learning environment need; ``"block"`` refuses the
 motion: the robot stays where it was, at rest.
 
-Hot path: a step allocates no arrays; the returned :class:`StepInfo` holds views that the next
+Hot path: a step allocates no arrays (but for the small margin computation that, every few
+steps, tells for how many steps no joint can reach a position limit, so that the limit checks
+can be skipped); the returned :class:`StepInfo` holds views that the next
 step overwrites (copy what you keep).
 """
 
