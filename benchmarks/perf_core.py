@@ -161,6 +161,28 @@ def bench_batch(n_configs: int) -> dict[str, float]:
     return out
 
 
+def bench_timing(n: int) -> dict[str, float]:
+    """Ruckig time-parameterization (blend, verified against the checker) of BookShelf task 2's
+    reference, median per path [ms]."""
+    from reftraj.planning.reference import plan_reference
+    from reftraj.timing import TimingConfig, time_parameterize
+
+    task = make_task("bookshelf-2")
+    path = plan_reference(task, np.random.default_rng(0)).path
+    out = {}
+    for mode in ("stop", "blend"):
+        cfg = TimingConfig(mode=mode)
+        time_parameterize(path, task.robot.limits, cfg, checker=task.checker)  # warm up
+        times = []
+        for _ in range(n):
+            t0 = time.perf_counter()
+            time_parameterize(path, task.robot.limits, cfg, checker=task.checker)
+            times.append((time.perf_counter() - t0) * 1e3)
+        out[mode] = statistics.median(times)
+    out["waypoints"] = len(path)
+    return out
+
+
 def bench_ik(n: int) -> dict[str, float] | None:
     try:
         from reftraj.ik import IKSolver
@@ -225,6 +247,11 @@ def main(argv: list[str] | None = None) -> int:
             f"  {th} thread(s): ours {b[f'ours_{th}']:10,.0f}   plain GeometryPool "
             f"{b[f'geometry_pool_{th}']:10,.0f}" + ("   (target >= 200,000)" if th == 2 else "")
         )
+    tp = bench_timing(5 if args.quick else 30)
+    print(
+        f"Ruckig time-parameterization, BookShelf 2 reference ({tp['waypoints']} waypoints), per "
+        f"path: stop {tp['stop']:.2f} ms, blend (checked) {tp['blend']:.2f} ms"
+    )
     ik = bench_ik(20 if args.quick else 100)
     if ik is None:
         print("inverse kinematics: reftraj.ik not available")

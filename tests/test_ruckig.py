@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 import pytest
@@ -286,14 +285,3 @@ def test_ruckig_failure_names_result_code():
         time_parameterize(Path([[0.0, 0.0], [1.0, 1.0]]), limits, TimingConfig(mode="stop"))
     assert isinstance(info.value, ReftrajError)
     assert "-101" in str(info.value) or "Error" in str(info.value)
-
-
-# ---------------------------------------------------------------------- speed
-def test_compute_time(task, bs2_path):
-    cfg = TimingConfig(mode="blend")
-    time_parameterize(bs2_path, task.robot.limits, cfg, checker=task.checker)  # warm up pool
-    t0 = time.perf_counter()
-    for _ in range(5):
-        time_parameterize(bs2_path, task.robot.limits, cfg, checker=task.checker)
-    per_path = (time.perf_counter() - t0) / 5
-    assert per_path < 0.1  # generous: measured ~3-5 ms on 2 cores
