@@ -26,6 +26,7 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
+import coal
 import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
@@ -213,8 +214,6 @@ class CollisionChecker:
     def _check_fixed_base(
         self, gm: pin.GeometryModel, fixed: list[int], obstacles: Iterable[int], names: list[str]
     ) -> None:
-        import coal
-
         for i in fixed:
             gi = gm.geometryObjects[i]
             for j in obstacles:

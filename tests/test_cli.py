@@ -5,20 +5,10 @@ from __future__ import annotations
 import json
 
 import pytest
+from paper_facts import TIME_BOUNDS
 
 from reftraj.cli import build_parser, main
 from reftraj.tasks import available_tasks
-
-#: FACTS.md: velocity-only time bounds [s].
-TIME_BOUNDS = {
-    "bookshelf-1": 0.261,
-    "bookshelf-2": 0.248,
-    "bookshelf-3": 0.206,
-    "bookshelf-4": 0.305,
-    "bookshelf-5": 0.305,
-    "bookshelf-6": 0.305,
-    "open-computer": 0.333,
-}
 
 
 def test_tasks_table_has_a_row_per_task(capsys: pytest.CaptureFixture[str]) -> None:

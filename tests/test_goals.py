@@ -14,15 +14,15 @@ import pytest
 from reftraj.errors import ConfigError
 from reftraj.ik import IKConfig, IKSolver
 from reftraj.robot import Robot
-from reftraj.tasks import Task, make_task
+from reftraj.tasks import Task
 from reftraj.tasks.goals import GoalRegion, GoalSample, GoalSet, sample_goals
 
 MM = 1e-3
 
 
 @pytest.fixture(scope="module")
-def task():
-    return make_task("bookshelf-2")
+def task(bookshelf2):
+    return bookshelf2  # the session's BookShelf task 2 (conftest), read-only here
 
 
 @pytest.fixture(scope="module")

@@ -14,14 +14,13 @@ import pytest
 from reftraj.errors import ConfigError, IKError, ReftrajError
 from reftraj.ik import IKConfig, IKResult, IKSolver, frame_pose_function
 from reftraj.robot import Robot
-from reftraj.tasks import make_task
 
 MM = 1e-3
 
 
 @pytest.fixture(scope="module")
-def task():
-    return make_task("bookshelf-2")
+def task(bookshelf2):
+    return bookshelf2  # the session's BookShelf task 2 (conftest), read-only here
 
 
 @pytest.fixture(scope="module")

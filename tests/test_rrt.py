@@ -2,47 +2,15 @@
 
 from __future__ import annotations
 
-import itertools
-import math
-
 import numpy as np
 import pytest
+from helpers import dense_free
+from paper_facts import TASK_NAMES
 
 from reftraj.collision import interpolate_segment
 from reftraj.errors import ConfigError, PlanningError
 from reftraj.planning import PlanResult, RRTConfig, plan
-from reftraj.planning.path import Path
 from reftraj.planning.rrt import SegmentChecker, _check_order, _Tree
-from reftraj.tasks import make_task
-
-TASKS = (
-    "bookshelf-1",
-    "bookshelf-2",
-    "bookshelf-3",
-    "bookshelf-4",
-    "bookshelf-5",
-    "bookshelf-6",
-    "open-computer",
-)
-
-#: Resolution [rad] of the independent dense check, 4x finer than the checker's default 0.01.
-DENSE = 0.0025
-
-
-@pytest.fixture(scope="module")
-def tasks():
-    return {name: make_task(name) for name in TASKS}
-
-
-def dense_free(checker, path: Path, step: float = DENSE) -> bool:
-    """Independent check: every segment sampled every ``step`` rad (own interpolation)."""
-    wp = path.waypoints
-    pts = []
-    for a, b in itertools.pairwise(wp):
-        m = max(1, math.ceil(np.linalg.norm(b - a) / step))
-        s = np.arange(m + 1)[:, None] / m
-        pts.append(a + s * (b - a))
-    return not checker.in_collision_batch(np.concatenate(pts)).any()
 
 
 def assert_valid_plan(task, result: PlanResult) -> None:
@@ -59,7 +27,7 @@ def assert_valid_plan(task, result: PlanResult) -> None:
 
 
 # ---------------------------------------------------------------------------------- success
-@pytest.mark.parametrize("name", TASKS)
+@pytest.mark.parametrize("name", TASK_NAMES)
 def test_rrt_connect_solves_every_task(tasks, name):
     task = tasks[name]
     for seed in (0, 1):
@@ -70,7 +38,7 @@ def test_rrt_connect_solves_every_task(tasks, name):
         assert len(result.path) >= 2
 
 
-@pytest.mark.parametrize("name", TASKS)
+@pytest.mark.parametrize("name", TASK_NAMES)
 def test_plain_rrt_solves_every_task(tasks, name):
     task = tasks[name]
     cfg = RRTConfig(algorithm="rrt", try_direct=False)

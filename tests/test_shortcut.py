@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
-import itertools
-import math
-
 import numpy as np
 import pytest
+from helpers import dense_free
+from paper_facts import TASK_NAMES
 
 from reftraj.errors import ConfigError, PlanningError
 from reftraj.planning import (
@@ -19,24 +18,8 @@ from reftraj.planning import (
     plan_reference,
     shortcut,
 )
-from reftraj.tasks import make_task
 
-TASKS = (
-    "bookshelf-1",
-    "bookshelf-2",
-    "bookshelf-3",
-    "bookshelf-4",
-    "bookshelf-5",
-    "bookshelf-6",
-    "open-computer",
-)
-DENSE = 0.0025  # [rad] resolution of the independent dense check
 LENGTH_TOL = 1e-9  # [rad] rounding allowed on "never longer"
-
-
-@pytest.fixture(scope="module")
-def tasks():
-    return {name: make_task(name) for name in TASKS}
 
 
 @pytest.fixture(scope="module")
@@ -50,15 +33,6 @@ def raw_paths(tasks):
             res = plan(task.checker, task.start, task.goal, np.random.default_rng(seed), cfg)
             out.append((task, res.path))
     return out
-
-
-def dense_free(checker, path: Path, step: float = DENSE) -> bool:
-    wp = path.waypoints
-    pts = []
-    for a, b in itertools.pairwise(wp):
-        m = max(1, math.ceil(np.linalg.norm(b - a) / step))
-        pts.append(a + (np.arange(m + 1)[:, None] / m) * (b - a))
-    return not checker.in_collision_batch(np.concatenate(pts)).any()
 
 
 def is_ordered_subset(sub: np.ndarray, full: np.ndarray) -> bool:
@@ -269,7 +243,7 @@ def test_shortcut_config_from_dict():
 
 
 # ---------------------------------------------------------------------------------- reference
-@pytest.mark.parametrize("name", TASKS)
+@pytest.mark.parametrize("name", TASK_NAMES)
 def test_plan_reference_every_task(tasks, name):
     task = tasks[name]
     ref = plan_reference(task, np.random.default_rng(0))

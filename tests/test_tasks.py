@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pinocchio as pin
 import pytest
+from paper_facts import TASK_NAMES, TIME_BOUNDS
 
 from reftraj.collision import interpolate_segment
 from reftraj.errors import TaskError, UnknownNameError
@@ -23,17 +24,7 @@ from reftraj.tasks import (
     velocity_time_bound,
 )
 
-TASK_NAMES = [f"bookshelf-{k}" for k in range(1, 7)] + ["open-computer"]
 #: FACTS.md: velocity-only lower bound on the time to reach each goal [s], to 1 ms.
-TIME_BOUNDS = {
-    "bookshelf-1": 0.261,
-    "bookshelf-2": 0.248,
-    "bookshelf-3": 0.206,
-    "bookshelf-4": 0.305,
-    "bookshelf-5": 0.305,
-    "bookshelf-6": 0.305,
-    "open-computer": 0.333,
-}
 #: FACTS.md's joint speed limits [deg/s].
 SPEED_DEG = np.array([420.0, 336.0, 250.0, 540.0, 623.0, 720.0])
 
@@ -55,7 +46,7 @@ def naive_collides(task: Task, q: np.ndarray) -> bool:
 
 
 def test_registered_names() -> None:
-    assert list(available_tasks()) == TASK_NAMES
+    assert list(available_tasks()) == list(TASK_NAMES)
 
 
 def test_unknown_task_name_lists_valid_names() -> None:

@@ -124,11 +124,20 @@ class MLPLayout:
 
 
 class _FlatNet(nn.Module):
+    """An MLP of ``layout`` whose parameters are one flat tensor (``self.flat``)."""
+
     layout: MLPLayout
 
-    def _setup(
-        self, layout: MLPLayout, device: torch.device | str, generator: torch.Generator | None
+    def __init__(
+        self,
+        obs_dim: int,
+        act_dim: int,
+        layout: MLPLayout,
+        device: torch.device | str,
+        generator: torch.Generator | None,
     ) -> None:
+        super().__init__()
+        self.obs_dim, self.act_dim = int(obs_dim), int(act_dim)
         self.layout = layout
         flat = torch.empty(layout.n_params, device=device)
         self.flat = nn.Parameter(layout.init_(flat, generator))
@@ -158,9 +167,9 @@ class Actor(_FlatNet):
         device: torch.device | str = "cpu",
         generator: torch.Generator | None = None,
     ) -> None:
-        super().__init__()
-        self.obs_dim, self.act_dim = int(obs_dim), int(act_dim)
-        self._setup(MLPLayout((obs_dim, *hidden, act_dim)), device, generator)
+        super().__init__(
+            obs_dim, act_dim, MLPLayout((obs_dim, *hidden, act_dim)), device, generator
+        )
 
     def forward(self, obs: Tensor, flat: Tensor | None = None) -> Tensor:
         """Actions, shape (B, act_dim), for observations (B, obs_dim) (autograd-capable).
@@ -197,9 +206,8 @@ class TwinCritic(_FlatNet):
         device: torch.device | str = "cpu",
         generator: torch.Generator | None = None,
     ) -> None:
-        super().__init__()
-        self.obs_dim, self.act_dim = int(obs_dim), int(act_dim)
-        self._setup(MLPLayout((obs_dim + act_dim, *hidden, 1), stack=2), device, generator)
+        layout = MLPLayout((obs_dim + act_dim, *hidden, 1), stack=2)
+        super().__init__(obs_dim, act_dim, layout, device, generator)
 
     def forward(self, obs: Tensor, act: Tensor, flat: Tensor | None = None) -> Tensor:
         """Both critics' values, shape (2, B, 1), for obs (B, obs_dim) and act (B, act_dim)
