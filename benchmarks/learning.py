@@ -1,7 +1,8 @@
 """Learning benchmark: does the full TD3 variant learn the task, within the budget?
 
 Run: ``python benchmarks/learning.py [--tasks bookshelf-1] [--seeds 0 1 2 3 4]
-[--budget 300000] [--max-time 600] [--variant full] [--jobs 2] [--out benchmarks/results]``.
+[--budget 300000] [--max-time 600] [--variant full] [--jobs 2] [--reward w9=-1e-3]
+[--tag NAME] [--out benchmarks/results]``.
 
 For every task and seed: plan the reference with that seed, train (``reftraj.learners.train``),
 then evaluate the greedy policy with the curriculum finished (goal radius 0.26 rad, collision
@@ -32,7 +33,10 @@ def run_one(
     max_time: float | None,
     variant_name: str,
     eval_every: int = 10_000,
+    reward: dict[str, float] | None = None,
 ) -> dict[str, Any]:
+    from dataclasses import replace
+
     import numpy as np
     import torch
 
@@ -44,10 +48,10 @@ def run_one(
 
     task = make_task(task_name)
     ref = plan_reference(task, np.random.default_rng(seed))
-    cfg = variant(
-        variant_name,
-        TrainConfig(total_steps=budget, seed=seed, max_wall_time=max_time, eval_every=eval_every),
-    )
+    base = TrainConfig(total_steps=budget, seed=seed, max_wall_time=max_time, eval_every=eval_every)
+    if reward:
+        base = replace(base, env=replace(base.env, reward=replace(base.env.reward, **reward)))
+    cfg = variant(variant_name, base)
     env = make_env_for_task(task, ref.path, cfg)
     t0 = time.perf_counter()
     res = train(env, cfg)
@@ -63,6 +67,7 @@ def run_one(
         "task": task_name,
         "seed": seed,
         "variant": variant_name,
+        "reward": {k: getattr(cfg.env.reward, k) for k in ("w5", "w9")},
         "steps": res.steps,
         "wall_time": wall,
         "steps_per_s": res.steps / wall,
@@ -107,15 +112,32 @@ def main(argv: list[str] | None = None) -> int:
         help="greedy evaluations (best-policy candidates) every this many steps; the committed "
         "results used 10,000 (the main job uses TrainConfig's 2,000)",
     )
+    ap.add_argument(
+        "--reward",
+        nargs="*",
+        default=[],
+        metavar="W=VALUE",
+        help="reward weight overrides, e.g. w9=-1e-3 (RewardWeights fields)",
+    )
+    ap.add_argument("--tag", default="", help="suffix of the result file names")
     ap.add_argument("--out", default=str(FsPath(__file__).resolve().parent / "results"))
     args = ap.parse_args(argv)
+    reward: dict[str, float] = {}
+    for item in args.reward:
+        key, sep, value = item.partition("=")
+        if not sep:
+            ap.error(f"--reward expects W=VALUE, got {item!r}")
+        reward[key] = float(value)
+    stem = args.variant + (f"_{args.tag}" if args.tag else "")
     out = FsPath(args.out)
     out.mkdir(parents=True, exist_ok=True)
     jobs = [(t, s) for t in args.tasks for s in args.seeds]
     rows: list[dict[str, Any]] = []
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
         futs = {
-            pool.submit(run_one, t, s, args.budget, args.max_time, args.variant, args.eval_every): (
+            pool.submit(
+                run_one, t, s, args.budget, args.max_time, args.variant, args.eval_every, reward
+            ): (
                 t,
                 s,
             )
@@ -124,7 +146,7 @@ def main(argv: list[str] | None = None) -> int:
         for fut in futs:
             row = fut.result()
             rows.append(row)
-            with (out / f"learning_{row['task']}_{args.variant}.jsonl").open("a") as fh:
+            with (out / f"learning_{row['task']}_{stem}.jsonl").open("a") as fh:
                 fh.write(json.dumps(row) + "\n")
             print(
                 f"{row['task']} seed {row['seed']}: success {row['success']}, time to goal "
@@ -138,7 +160,7 @@ def main(argv: list[str] | None = None) -> int:
     for task in args.tasks:
         rs = [r for r in rows if r["task"] == task]
         lines = [
-            f"# Learning: {task}, variant {args.variant}, budget {args.budget} steps / {args.max_time} s",
+            f"# Learning: {task}, variant {args.variant} {reward or ''}, budget {args.budget} steps / {args.max_time} s",
             "",
             "| seed | success | time to goal [s] | PID [s] | unlimited PID [s] | max acc | PID max acc | unlimited PID max acc | steps | wall [s] | steps/s | curriculum goals |",
             "|---|---|---|---|---|---|---|---|---|---|---|---|",
@@ -167,7 +189,7 @@ def main(argv: list[str] | None = None) -> int:
                 f"acceleration, {both}/{len(rs)} both."
             )
         text = "\n".join(lines) + "\n"
-        (out / f"learning_{task}_{args.variant}.md").write_text(text)
+        (out / f"learning_{task}_{stem}.md").write_text(text)
         print(text)
     return 0
 

@@ -101,38 +101,59 @@ def bench_sim(n: int) -> dict[str, float]:
 
 def bench_env(n: int) -> dict[str, float]:
     """ReachEnv.step (sim step + collision check + reward with the reference terms + info)
-    against the collision check alone, median over ``n`` steps of random actions."""
+    against the collision check alone, median over ``n`` steps of random actions; with the
+    compiled reward kernels (numba, when installed) and with the numpy path
+    (``REFTRAJ_NO_JIT=1``) in the same run."""
+    import os
+
+    from reftraj import _jit
     from reftraj.env import EnvConfig, ReachEnv
     from reftraj.planning.reference import plan_reference
 
     task = make_task("bookshelf-2")
     ref = plan_reference(task, np.random.default_rng(0))
-    env = ReachEnv(task, ref.path, EnvConfig())
-    env.reset(seed=0)
+    envs = {}
+    for name, no_jit in (("env_step", False), ("env_step_numpy", True)):
+        if no_jit:
+            os.environ["REFTRAJ_NO_JIT"] = "1"
+        try:
+            envs[name] = ReachEnv(task, ref.path, EnvConfig())
+        finally:
+            os.environ.pop("REFTRAJ_NO_JIT", None)
+    if not _jit.available():
+        envs.pop("env_step_numpy")  # the same path twice
     rng = np.random.default_rng(4)
     m = 4096
     acts = rng.uniform(-0.3, 0.3, size=(m, task.robot.nq)).astype(np.float32)
+    env = envs["env_step"]
+    env.reset(seed=0)
     visited = []
     for a in acts[:512]:
         _, _, te, tr, _ = env.step(a)
         visited.append(env.sim.q.copy())
         if te or tr:
             env.reset()
-    env.reset(seed=0)
     checker = task.checker
-    state = {"k": 0, "j": 0}
+    fns = {}
+    for name, e in envs.items():
+        e.reset(seed=0)
+        state = {"k": 0}
 
-    def step() -> None:
-        k = state["k"] = (state["k"] + 1) % m
-        _, _, te, tr, _ = env.step(acts[k])
-        if te or tr:
-            env.reset()
+        def step(e=e, state=state) -> None:
+            k = state["k"] = (state["k"] + 1) % m
+            _, _, te, tr, _ = e.step(acts[k])
+            if te or tr:
+                e.reset()
+
+        fns[name] = step
+    state_c = {"j": 0}
 
     def check() -> bool:
-        j = state["j"] = (state["j"] + 1) % 512
+        j = state_c["j"] = (state_c["j"] + 1) % 512
         return checker.in_collision(visited[j])
 
-    return interleaved_us({"env_step": step, "in_collision": check}, n=n // 7, repeats=7)
+    fns["in_collision"] = check
+    return interleaved_us(fns, n=n // 7, repeats=7)
 
 
 def bench_batch(n_configs: int) -> dict[str, float]:
@@ -237,6 +258,11 @@ def main(argv: list[str] | None = None) -> int:
         f"{e['env_step'] - e['in_collision']:5.2f}  (target <= 15)   "
         f"{1e6 / e['env_step']:,.0f} steps/s per core"
     )
+    if "env_step_numpy" in e:
+        print(
+            f"  numpy path (REFTRAJ_NO_JIT=1): env.step {e['env_step_numpy']:6.2f}   overhead "
+            f"{e['env_step_numpy'] - e['in_collision']:5.2f}"
+        )
     b = bench_batch(20000 if args.quick else 100000)
     print(
         "batch collision throughput [configurations/s] "

@@ -65,6 +65,10 @@ class Metrics:
             (``task.time_bound()``).
         velocity_bound_path: velocity-only time bound [s] of the given reference path, or of
             the executed positions 0..E when no reference was given.
+        reach_bound: shortest time [s] in which any controller can get from rest at the start
+            to within the goal radius, obstacles ignored, velocity limits only
+            (:func:`~reftraj.tasks.reach_time_bound`).
+        reach_bound_acc: the same within the robot's acceleration limits [s].
     """
 
     task_name: str
@@ -88,6 +92,8 @@ class Metrics:
     clearance_stride: int | None
     velocity_bound_line: float
     velocity_bound_path: float
+    reach_bound: float
+    reach_bound_acc: float
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-python values (arrays as lists, None kept), e.g. for JSON or tables."""
@@ -197,4 +203,6 @@ def metrics(
         velocity_bound_path=(
             reference.time_bound(lim.velocity) if reference is not None else executed_bound
         ),
+        reach_bound=task.reach_time_bound(traj.dt),
+        reach_bound_acc=task.reach_time_bound(traj.dt, acceleration_limited=True),
     )

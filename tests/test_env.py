@@ -10,7 +10,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import reftraj  # noqa: F401  (registers the environments)
-from reftraj import CheckpointError, CommandError, ConfigError, UnknownNameError, make_task
+from reftraj import CheckpointError, CommandError, ConfigError, UnknownNameError, _jit, make_task
 from reftraj.env import (
     Curriculum,
     CurriculumConfig,
@@ -20,6 +20,7 @@ from reftraj.env import (
     RewardWeights,
     make_env,
     reward_terms,
+    step_measures,
 )
 from reftraj.planning.path import Path
 
@@ -40,11 +41,26 @@ def _env(task, line, **kw):
     return ReachEnv(task, line, EnvConfig(**kw))
 
 
+@pytest.fixture(params=["jit", "numpy"])
+def kernels(request, monkeypatch):
+    """Run a test with the compiled reward kernels (skipped without numba) and with numpy."""
+    if request.param == "jit":
+        if not _jit.available():
+            pytest.skip("numba is not installed")
+        monkeypatch.delenv("REFTRAJ_NO_JIT", raising=False)
+    else:
+        monkeypatch.setenv("REFTRAJ_NO_JIT", "1")
+    assert _jit.enabled() == (request.param == "jit")
+    return request.param
+
+
 # ----------------------------------------------------------------------------- reward terms
 
 
 def test_reward_terms_weighting_by_hand():
-    w = RewardWeights(w1=-1.0, w2=5.0, w3=-3.0, w4=-2.0, w5=-0.01, w6=-0.5, w7=-4.0, w8=0.25)
+    w = RewardWeights(
+        w1=-1.0, w2=5.0, w3=-3.0, w4=-2.0, w5=-0.01, w6=-0.5, w7=-4.0, w8=0.25, w9=-0.02
+    )
     t = reward_terms(
         w,
         goal_distance=0.8,
@@ -52,6 +68,7 @@ def test_reward_terms_weighting_by_hand():
         collision=True,
         limit_hit=False,
         acceleration_norm=100.0,
+        acceleration_squared=10.0,
         path_distance=0.1,
         progress=3,
     )
@@ -59,7 +76,8 @@ def test_reward_terms_weighting_by_hand():
     assert t.goal == 5.0 and t.collision == -3.0 and t.angle_limit == 0.0
     assert t.acceleration == pytest.approx(-1.0) and t.step == -0.5
     assert t.path_distance == pytest.approx(-0.4) and t.progress == pytest.approx(0.75)
-    assert t.total == pytest.approx(-0.8 + 5 - 3 - 1 - 0.5 - 0.4 + 0.75)
+    assert t.acceleration_squared == pytest.approx(-0.2)
+    assert t.total == pytest.approx(-0.8 + 5 - 3 - 1 - 0.5 - 0.4 + 0.75 - 0.2)
     # the curriculum's weight replaces w3
     t0 = reward_terms(
         w,
@@ -68,6 +86,7 @@ def test_reward_terms_weighting_by_hand():
         collision=True,
         limit_hit=True,
         acceleration_norm=0,
+        acceleration_squared=0,
         path_distance=0,
         progress=0,
         collision_weight=0.0,
@@ -82,19 +101,28 @@ def test_reward_terms_weighting_by_hand():
         "r_step",
         "r_path_distance",
         "r_progress",
+        "r_acceleration_squared",
     }
 
 
 @pytest.mark.parametrize(
     "name,value",
-    [("w1", 1.0), ("w2", -1.0), ("w3", 0.5), ("w8", -0.1), ("w5", math.nan), ("path_step", 0.0)],
+    [
+        ("w1", 1.0),
+        ("w2", -1.0),
+        ("w3", 0.5),
+        ("w8", -0.1),
+        ("w9", 0.1),
+        ("w5", math.nan),
+        ("path_step", 0.0),
+    ],
 )
 def test_reward_weight_signs_validated(name, value):
     with pytest.raises(ConfigError, match=name):
         RewardWeights(**{name: value})
 
 
-def test_path_progress_by_hand():
+def test_path_progress_by_hand(kernels):
     """2-joint reference along x from (0,0) to (1,0), divided every 0.25 rad."""
     ref = Path(np.array([[0.0, 0.0], [1.0, 0.0]]))
     pp = PathProgress(ref, step=0.25, max_step_length=0.2)
@@ -110,8 +138,8 @@ def test_path_progress_by_hand():
     assert nni == 2  # (0.6, 0.3): 0.316 to p'_2 (0.5), 0.335 to p'_3 (0.75)
 
 
-def test_env_reward_matches_terms(task, line):
-    env = _env(task, line, p_reset=0.0)
+def test_env_reward_matches_terms(task, line, kernels):
+    env = _env(task, line, p_reset=0.0, reward=RewardWeights(w9=-1e-3))
     env.reset(seed=0)
     q0 = env.sim.q.copy()
     a = np.full(6, 0.3, dtype=np.float32)
@@ -125,9 +153,74 @@ def test_env_reward_matches_terms(task, line):
     d_path = max(np.min(np.linalg.norm(pts - p, axis=1)) for p in seg)
     assert info["r_goal_distance"] == pytest.approx(w.w1 * d_goal)
     assert info["r_acceleration"] == pytest.approx(w.w5 * acc, rel=1e-9)
+    acc_rel = (q1 - q0) / env.config.dt / env.config.dt / task.robot.limits.acceleration
+    assert info["r_acceleration_squared"] == pytest.approx(w.w9 * np.sum(acc_rel**2), rel=1e-9)
+    assert r == pytest.approx(sum(v for k, v in info.items() if k.startswith("r_")), rel=1e-12)
     assert info["path_distance"] == pytest.approx(d_path, abs=2e-3)  # env divides the step coarser
     assert info["r_collision"] == 0.0 and info["r_goal"] == 0.0 and info["r_step"] == w.w6
     assert r == pytest.approx(sum(v for k, v in info.items() if k.startswith("r_")))
+
+
+def test_kernels_match_numpy(task, monkeypatch):
+    """The compiled step measures give the numpy values on random steps near a real reference."""
+    if not _jit.available():
+        pytest.skip("numba is not installed")
+    from reftraj.planning.reference import plan_reference
+
+    ref = plan_reference(task, np.random.default_rng(0)).path
+    vmax = task.robot.limits.velocity
+    progs = {}
+    for mode in ("jit", "numpy"):
+        monkeypatch.setenv("REFTRAJ_NO_JIT", "0" if mode == "jit" else "1")
+        progs[mode] = PathProgress(ref, 0.02, float(np.linalg.norm(vmax)) * 0.0035)
+    assert progs["jit"]._jit and not progs["numpy"]._jit
+    rng = np.random.default_rng(1)
+    inv_amax = 1.0 / task.robot.limits.acceleration
+    ties = 0
+    for _ in range(500):
+        q0 = (
+            ref.waypoints[0]
+            + rng.normal(0.0, 0.5, 6)
+            + rng.uniform(0, 1) * (ref.waypoints[-1] - ref.waypoints[0])
+        )
+        q1 = q0 + rng.uniform(-1, 1, 6) * vmax * 0.0035
+        acc = rng.normal(0.0, 500.0, 6)
+        a = step_measures(progs["jit"], q0, q1, task.goal, acc, inv_amax)
+        b = step_measures(progs["numpy"], q0, q1, task.goal, acc, inv_amax)
+        np.testing.assert_allclose(a[:4], b[:4], rtol=1e-9, atol=1e-9)
+        if a[4] != b[4]:  # only where two reference points are equally near
+            pts = progs["numpy"].points
+            d = np.linalg.norm(pts - q1, axis=1)
+            assert d[a[4]] == pytest.approx(d[b[4]], abs=1e-9)
+            ties += 1
+        assert progs["jit"].step_distance(q0, q1)[0] == pytest.approx(a[3], abs=1e-12)
+    assert ties < 5
+    # without a reference: no path distance, NNI -1
+    for mode in ("0", "1"):
+        monkeypatch.setenv("REFTRAJ_NO_JIT", mode)
+        m = step_measures(None, q0, q1, task.goal, acc, inv_amax)
+        assert m[3] == 0.0 and m[4] == -1
+        assert m[0] == pytest.approx(np.linalg.norm(q1 - task.goal))
+        assert m[2] == pytest.approx(np.sum((acc * inv_amax) ** 2))
+
+
+def test_episode_same_with_and_without_kernels(task, line, monkeypatch):
+    if not _jit.available():
+        pytest.skip("numba is not installed")
+    out = {}
+    for mode in ("0", "1"):
+        monkeypatch.setenv("REFTRAJ_NO_JIT", mode)
+        env = _env(task, line, reward=RewardWeights(w9=-1e-3))
+        env.reset(seed=3)
+        rng = np.random.default_rng(2)
+        rewards = []
+        for _ in range(120):
+            _, r, te, tr, info = env.step(rng.uniform(-1, 1, 6).astype(np.float32))
+            rewards.append((r, info["progress"], info["path_distance"]))
+            if te or tr:
+                break
+        out[mode] = np.array(rewards)
+    np.testing.assert_allclose(out["0"], out["1"], rtol=1e-9, atol=1e-9)
 
 
 # ----------------------------------------------------------------------------- curriculum

@@ -165,6 +165,39 @@ def test_time_to_goal_constant_velocity_line(task: Task) -> None:
     # the executed path cannot be traversed faster than its velocity bound
     assert m.velocity_bound_path <= m.time_to_goal + 1e-12
     assert m.max_velocity_ratio == pytest.approx(frac, rel=1e-9)
+    # no controller is faster than the reach bound; at 37% of the speed it is far from it
+    assert m.reach_bound <= m.reach_bound_acc
+    assert m.reach_bound < 0.5 * m.time_to_goal
+
+
+def test_reach_time_bound_by_hand() -> None:
+    from reftraj.tasks import reach_time_bound
+
+    # one joint, 1 rad at 1 rad/s, dt 0.1: 10 steps
+    assert reach_time_bound([0.0], [1.0], 0.0, [1.0], 0.1) == pytest.approx(1.0)
+    # acceleration 5 rad/s^2: speeds 0.5, 1, 1, ...: 0.05 + 0.1 (k - 1) >= 1 at k = 11
+    assert reach_time_bound([0.0], [1.0], 0.0, [1.0], 0.1, [5.0]) == pytest.approx(1.1)
+    # radius 0.5 around (1, 1): sqrt(2) (1 - 0.1 k) <= 0.5 from k = 6.46 on, so 7 steps
+    assert reach_time_bound([0, 0], [1, 1], 0.5, [1, 1], 0.1) == pytest.approx(0.7)
+    # the slow joint decides: (1, 0.2) at speeds (1, 0.1): 20 steps for the second joint
+    assert reach_time_bound([0, 0], [1, 0.2], 0.0, [1, 0.1], 0.1) == pytest.approx(2.0)
+    assert reach_time_bound([0, 0], [0.1, 0.0], 0.2, [1, 1], 0.1) == 0.0  # already there
+    with pytest.raises(ConfigError, match="radius"):
+        reach_time_bound([0.0], [1.0], -0.1, [1.0], 0.1)
+
+
+def test_full_speed_straight_meets_the_reach_bound(task: Task) -> None:
+    """Every joint at full speed toward the goal (obstacles allowing) is the fastest motion
+    there is: its time to goal equals the velocity-only reach bound."""
+    u = np.sign(task.goal - task.start) * task.robot.limits.velocity
+
+    class Toward(ConstantVelocity):
+        def act(self, q, qd):  # each joint at full speed until its goal coordinate
+            return np.clip((task.goal - q) / DT, -np.abs(u), np.abs(u))
+
+    m = metrics(rollout(Toward(u), task, max_steps=500), task)
+    assert m.reached
+    assert m.time_to_goal == pytest.approx(m.reach_bound, abs=1e-12)
 
 
 def test_window_stops_at_reached_step(task: Task) -> None:

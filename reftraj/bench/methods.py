@@ -89,6 +89,8 @@ class MethodResult:
             "path_length": m.path_length,
             "velocity_bound_line": m.velocity_bound_line,
             "velocity_bound_path": m.velocity_bound_path,
+            "reach_bound": m.reach_bound,
+            "reach_bound_acc": m.reach_bound_acc,
             "setup_time": self.setup_time,
         }
 
@@ -162,23 +164,29 @@ def _fmt(x: Any, digits: int = 3) -> str:
 
 
 def results_table(results: list[MethodResult]) -> str:
-    """A markdown table: time to goal, accelerations, success per method and task."""
+    """A markdown table: time to goal, accelerations, success per method and task.
+
+    The last column is :func:`~reftraj.tasks.reach_time_bound`: no controller reaches the goal
+    radius sooner (obstacles ignored), with velocity limits only / within acceleration limits.
+    """
     head = (
         "| task | method | success | time to goal [s] | max acc [rad/s^2] | RMS acc [rad/s^2] "
-        "| RMS jerk [rad/s^3] | min clearance [mm] | velocity bound, line / path [s] |\n"
-        "|---|---|---|---|---|---|---|---|---|\n"
+        "| RMS jerk [rad/s^3] | min clearance [mm] | velocity bound, line / path [s] "
+        "| any controller >=, vel / acc limits [s] |\n"
+        "|---|---|---|---|---|---|---|---|---|---|\n"
     )
     rows = []
     for r in results:
         m = r.metrics
         if m is None:
-            rows.append(f"| {r.task} | {r.method} | failed: {r.details.get('error', '?')} |||||||")
+            rows.append(f"| {r.task} | {r.method} | failed: {r.details.get('error', '?')} ||||||||")
             continue
         clear = None if m.min_clearance is None else 1000 * m.min_clearance
         rows.append(
             f"| {r.task} | {r.method} | {_fmt(m.success)} | {_fmt(m.time_to_goal)} | "
             f"{_fmt(m.max_acceleration, 1)} | {_fmt(m.rms_acceleration, 1)} | "
             f"{_fmt(m.rms_jerk, 0)} | "
-            f"{_fmt(clear, 1)} | {_fmt(m.velocity_bound_line)} / {_fmt(m.velocity_bound_path)} |"
+            f"{_fmt(clear, 1)} | {_fmt(m.velocity_bound_line)} / {_fmt(m.velocity_bound_path)} | "
+            f"{_fmt(m.reach_bound, 4)} / {_fmt(m.reach_bound_acc, 4)} |"
         )
     return head + "\n".join(rows) + "\n"

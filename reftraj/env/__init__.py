@@ -3,7 +3,13 @@
 from reftraj.env.curriculum import Curriculum, CurriculumConfig
 from reftraj.env.reach import EnvConfig, ReachEnv
 from reftraj.env.registration import ENV_IDS, make_env, make_goal_env, make_reach_env, register_envs
-from reftraj.env.reward import PathProgress, RewardTerms, RewardWeights, reward_terms
+from reftraj.env.reward import (
+    PathProgress,
+    RewardTerms,
+    RewardWeights,
+    reward_terms,
+    step_measures,
+)
 
 register_envs()
 
@@ -21,4 +27,5 @@ __all__ = [
     "make_reach_env",
     "register_envs",
     "reward_terms",
+    "step_measures",
 ]

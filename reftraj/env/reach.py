@@ -27,7 +27,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from reftraj.env.curriculum import Curriculum, CurriculumConfig
-from reftraj.env.reward import PathProgress, RewardWeights, reward_terms
+from reftraj.env.reward import PathProgress, RewardWeights, reward_terms, step_measures
 from reftraj.errors import CommandError, ConfigError
 from reftraj.limits import as_vector
 from reftraj.planning.path import Path
@@ -144,6 +144,7 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self._diff = np.zeros(n)
         self._inv_half = 1.0 / self._q_half
         self._inv_vmax = 1.0 / self._vmax
+        self._inv_amax = 1.0 / lim.acceleration
         self._obs = np.zeros(obs_dim)  # float64 work buffer; observations are float32 copies
         self._traj = np.zeros((cfg.max_steps + 1, n))
         self._goal_index = 0
@@ -326,27 +327,30 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
                 f"action must be finite numbers, got {action!r}", input="action", value=action
             ) from exc
         q = self.sim.q
-        diff = self._diff
-        np.subtract(q, self._goal, out=diff)
-        d_goal = math.sqrt(diff.dot(diff))
+        # the previous configuration is the last row of the episode record
+        d_goal, acc_norm, acc_sq, d_path, nni = step_measures(
+            self._prog if self._uses_reference else None,
+            self._traj[self._steps],
+            q,
+            self._goal,
+            info_sim.acceleration,
+            self._inv_amax,
+        )
         reached = d_goal <= self._radius
-        if self._uses_reference:
-            # the previous configuration is the last row of the episode record
-            d_path, nni = self._prog.step_distance(self._traj[self._steps], q)
-        else:
-            d_path, nni = 0.0, self._nni
+        if nni < 0:
+            nni = self._nni
         progress = nni - self._nni
         self._nni = nni
         collision = info_sim.collision
         self._episode_collision |= collision
-        acc = info_sim.acceleration
         terms = reward_terms(
             self._weights,
             d_goal,
             reached,
             collision,
             info_sim.limit_hit,
-            math.sqrt(acc.dot(acc)),
+            acc_norm,
+            acc_sq,
             d_path,
             progress,
             self._w3,
@@ -369,6 +373,7 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             "r_step": terms[5],
             "r_path_distance": terms[6],
             "r_progress": terms[7],
+            "r_acceleration_squared": terms[8],
             "collision": collision,
             "limit_hit": info_sim.limit_hit,
             "goal_distance": d_goal,

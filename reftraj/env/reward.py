@@ -3,6 +3,8 @@
 f = w1 d_goal + w2 I_goal + w3 I_collision + w4 I_anglelimit + w5 ||qdd|| + w6
 h = w7 d_path + w8 n_progress
 
+and one term of ours, w9 ||qdd / qdd_max||^2 (see below).
+
 * d_goal = ||q_t - q_goal||_2 [rad];
 * I_goal, I_collision, I_anglelimit: the step reached the goal radius, collided, hit a joint
   position limit;
@@ -10,7 +12,16 @@ h = w7 d_path + w8 n_progress
 * d_path: the reference is divided at regular intervals (points p'_j every ``path_step`` rad)
   and so is the agent's step from q_{t-1} to q_t; d_path = max over the step's points of
   D(theta) = min_j ||theta - p'_j|| [rad];
-* n_progress = NNI(q_t) - NNI(q_{t-1}), NNI = index of the nearest p'_j.
+* n_progress = NNI(q_t) - NNI(q_{t-1}), NNI = index of the nearest p'_j;
+* ||qdd / qdd_max||^2 = sum_i (qdd_i / qdd_max_i)^2: the squared acceleration relative to each
+  joint's acceleration limit [-].
+
+Why w9. Summed over an episode, the paper's ||qdd|| term is (dt^-1 times) the total variation of
+the velocity: a jump to full speed in one step costs exactly what a ramp to it over 40 steps
+costs, so w5 cannot lower the *peak* acceleration, which is what hurts hardware and what Table I's
+comparison measures. A squared term can: a jump to full speed (~40x a joint's acceleration
+limit) costs 40^2 = 1600 per joint, the same change spread over 40 steps 40 x 1 = 40. w9 = 0
+is the paper's reward.
 
 The paper gives no weights. :class:`RewardWeights` holds ours. The defaults are set from the
 scales of the problem: per-step rewards O(0.1-1) for TD3 with gamma = 0.9, a goal bonus that
@@ -36,12 +47,13 @@ from typing import TYPE_CHECKING, NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
+from reftraj import _jit
 from reftraj.errors import ConfigError
 
 if TYPE_CHECKING:
     from reftraj.planning.path import Path
 
-__all__ = ["PathProgress", "RewardTerms", "RewardWeights", "reward_terms"]
+__all__ = ["PathProgress", "RewardTerms", "RewardWeights", "reward_terms", "step_measures"]
 
 FloatArray = NDArray[np.float64]
 
@@ -59,6 +71,8 @@ class RewardWeights:
         w6: constant per step (<= 0): rewards reaching the goal in fewer steps.
         w7: per rad of distance to the reference path (<= 0); 0 = no reference.
         w8: per reference point of progress (>= 0); 0 = no reference.
+        w9: per unit of sum_i (qdd_i / qdd_max_i)^2, the squared acceleration relative to the
+            joint acceleration limits (<= 0; ours, not the paper's: 0 = the paper's reward).
         path_step: subdivision interval of the reference and of the agent's step [rad].
     """
 
@@ -70,10 +84,21 @@ class RewardWeights:
     w6: float = -0.1
     w7: float = -2.0
     w8: float = 0.05
+    w9: float = 0.0
     path_step: float = 0.02
 
     def __post_init__(self) -> None:
-        signs = {"w1": -1, "w2": 1, "w3": -1, "w4": -1, "w5": -1, "w6": -1, "w7": -1, "w8": 1}
+        signs = {
+            "w1": -1,
+            "w2": 1,
+            "w3": -1,
+            "w4": -1,
+            "w5": -1,
+            "w6": -1,
+            "w7": -1,
+            "w8": 1,
+            "w9": -1,
+        }
         for name, sign in signs.items():
             v = getattr(self, name)
             if not math.isfinite(v) or v * sign < 0:
@@ -103,11 +128,14 @@ class RewardTerms(NamedTuple):
     step: float
     path_distance: float
     progress: float
+    acceleration_squared: float
 
     @property
     def total(self) -> float:
         """The reward: the sum of the terms."""
-        return self[0] + self[1] + self[2] + self[3] + self[4] + self[5] + self[6] + self[7]
+        return (
+            self[0] + self[1] + self[2] + self[3] + self[4] + self[5] + self[6] + self[7] + self[8]
+        )
 
     def as_dict(self) -> dict[str, float]:
         """``{"r_goal_distance": ..., "r_goal": ..., ...}`` for logging (the env's info)."""
@@ -126,14 +154,19 @@ class PathProgress:
         step: subdivision interval [rad] (Euclidean joint space).
         max_step_length: the longest joint-space step the agent can make [rad]; its steps are
             divided into a fixed number of points so that they are at most ``step`` apart.
+
+    The distances are computed by a numba kernel where numba is installed and enabled
+    (:mod:`reftraj._jit`), else with numpy; both give the same values (the index of the
+    nearest point may differ only where two points are equally near to rounding).
     """
 
     def __init__(self, reference: Path, step: float, max_step_length: float) -> None:
         self.reference = reference
-        self.points = reference.resample(step).waypoints  # p'_j, shape (N', nq)
+        self.points = np.ascontiguousarray(reference.resample(step).waypoints)  # p'_j, (N', nq)
         self._sq = np.einsum("ij,ij->i", self.points, self.points)
         k = max(1, math.ceil(max_step_length / step))
-        self._s = (np.arange(k + 1) / k)[:, None]  # fractions 0..1 along a step, (k+1, 1)
+        self.fractions = np.arange(k + 1) / k  # fractions 0..1 along a step, shape (k+1,)
+        self._s = self.fractions[:, None]
         n = self.points.shape[1]
         # [pts | 1] @ [-2 p' ; |p'|^2] = |p'|^2 - 2 pts . p' in one matrix product
         self._aug = np.ones((k + 1, n + 1))
@@ -141,6 +174,8 @@ class PathProgress:
         self._delta = np.empty(n)
         self._paug = np.ascontiguousarray(np.vstack([-2.0 * self.points.T, self._sq[None, :]]))
         self._d2 = np.empty((k + 1, self.points.shape[0]))
+        self.work = np.empty((2, self.points.shape[0]))  # the kernel's scratch
+        self._jit = _jit.enabled()
 
     @property
     def n_points(self) -> int:
@@ -157,6 +192,11 @@ class PathProgress:
         d_path is the largest, over the step's subdivision points, of the distance to the
         nearest reference point.
         """
+        if self._jit:
+            return _step_distance_kernel(q_prev, q, self.points, self.fractions, self.work)
+        return self._step_distance_numpy(q_prev, q)
+
+    def _step_distance_numpy(self, q_prev: FloatArray, q: FloatArray) -> tuple[float, int]:
         pts, d2, delta = self._buf, self._d2, self._delta
         np.subtract(q, q_prev, out=delta)
         np.multiply(self._s, delta, out=pts)
@@ -168,6 +208,110 @@ class PathProgress:
         return math.sqrt(max(float(mins.max()), 0.0)), nni
 
 
+@_jit.njit
+def _step_distance_kernel(
+    q_prev: FloatArray, q: FloatArray, points: FloatArray, fractions: FloatArray, work: FloatArray
+) -> tuple[float, int]:
+    """Compiled :meth:`PathProgress.step_distance`: for the point q_prev + f (q - q_prev),
+    |point - p_j|^2 = A_j + f B_j + f^2 C with A_j = |q_prev - p_j|^2,
+    B_j = 2 (q_prev - p_j) . (q - q_prev), C = |q - q_prev|^2: one pass over the points for A
+    and B (kept in ``work``, shape (2, N')), then a cheap pass per fraction."""
+    n = q.shape[0]
+    m = points.shape[0]
+    c = 0.0
+    for i in range(n):
+        dl = q[i] - q_prev[i]
+        c += dl * dl
+    for j in range(m):
+        a = 0.0
+        b = 0.0
+        for i in range(n):
+            x = q_prev[i] - points[j, i]
+            a += x * x
+            b += x * (q[i] - q_prev[i])
+        work[0, j] = a
+        work[1, j] = 2.0 * b
+    worst = 0.0
+    nni = 0
+    for t in range(fractions.shape[0]):
+        f = fractions[t]
+        g = f * f * c
+        best = np.inf
+        nni = 0
+        for j in range(m):
+            d = work[0, j] + f * work[1, j] + g
+            if d < best:
+                best = d
+                nni = j
+        if best > worst:
+            worst = best
+    return math.sqrt(worst), nni
+
+
+@_jit.njit
+def _step_measures_kernel(
+    q_prev: FloatArray,
+    q: FloatArray,
+    goal: FloatArray,
+    acc: FloatArray,
+    inv_acc_max: FloatArray,
+    points: FloatArray,
+    fractions: FloatArray,
+    work: FloatArray,
+) -> tuple[float, float, float, float, int]:
+    """Compiled :func:`step_measures` (``points`` with 0 rows: no reference)."""
+    d_goal = 0.0
+    acc_norm = 0.0
+    acc_sq = 0.0
+    for i in range(q.shape[0]):
+        x = q[i] - goal[i]
+        d_goal += x * x
+        acc_norm += acc[i] * acc[i]
+        r = acc[i] * inv_acc_max[i]
+        acc_sq += r * r
+    if points.shape[0] == 0:
+        return math.sqrt(d_goal), math.sqrt(acc_norm), acc_sq, 0.0, -1
+    d_path, nni = _step_distance_kernel(q_prev, q, points, fractions, work)
+    return math.sqrt(d_goal), math.sqrt(acc_norm), acc_sq, d_path, nni
+
+
+_NO_REFERENCE = (np.zeros((0, 1)), np.zeros(1), np.zeros((2, 0)))
+
+
+def step_measures(
+    progress: PathProgress | None,
+    q_prev: FloatArray,
+    q: FloatArray,
+    goal: FloatArray,
+    acc: FloatArray,
+    inv_acc_max: FloatArray,
+) -> tuple[float, float, float, float, int]:
+    """What the reward needs from one step, in one call (the env's hot path).
+
+    Args:
+        progress: the reference's subdivision, None when the reference terms are off.
+        q_prev, q: configuration before and after the step [rad], shape (nq,).
+        goal: the goal [rad], shape (nq,).
+        acc: the step's joint acceleration [rad/s^2], shape (nq,).
+        inv_acc_max: 1 / the joint acceleration limits [s^2/rad], shape (nq,).
+
+    Returns:
+        (d_goal [rad], ||qdd|| [rad/s^2], sum_i (qdd_i / qdd_max_i)^2 [-], d_path [rad],
+        NNI(q)); d_path = 0 and NNI = -1 without a reference.
+    """
+    if progress is None:
+        if _jit.enabled():
+            return _step_measures_kernel(q_prev, q, goal, acc, inv_acc_max, *_NO_REFERENCE)
+    elif progress._jit:
+        return _step_measures_kernel(
+            q_prev, q, goal, acc, inv_acc_max, progress.points, progress.fractions, progress.work
+        )
+    diff = q - goal
+    rel = acc * inv_acc_max
+    d_path, nni = (0.0, -1) if progress is None else progress.step_distance(q_prev, q)
+    return math.sqrt(diff.dot(diff)), math.sqrt(acc.dot(acc)), float(rel.dot(rel)), d_path, nni
+
+
 def reward_terms(
     weights: RewardWeights,
     goal_distance: float,
@@ -175,6 +319,7 @@ def reward_terms(
     collision: bool,
     limit_hit: bool,
     acceleration_norm: float,
+    acceleration_squared: float,
     path_distance: float,
     progress: int,
     collision_weight: float | None = None,
@@ -183,6 +328,8 @@ def reward_terms(
     passes them positionally, in this order).
 
     Args:
+        acceleration_norm: ||qdd|| [rad/s^2].
+        acceleration_squared: sum_i (qdd_i / qdd_max_i)^2 [-].
         collision_weight: w3 to use instead of ``weights.w3`` (the curriculum's value).
     """
     w3 = weights.w3 if collision_weight is None else collision_weight
@@ -195,4 +342,5 @@ def reward_terms(
         step=weights.w6,
         path_distance=weights.w7 * path_distance,
         progress=weights.w8 * progress,
+        acceleration_squared=weights.w9 * acceleration_squared,
     )

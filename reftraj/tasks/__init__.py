@@ -8,7 +8,7 @@ from reftraj.tasks.open_computer import (
     open_computer_scene,
 )
 from reftraj.tasks.registry import available_tasks, make_task, register_task
-from reftraj.tasks.task import DEFAULT_GOAL_RADIUS, Task, velocity_time_bound
+from reftraj.tasks.task import DEFAULT_GOAL_RADIUS, Task, reach_time_bound, velocity_time_bound
 
 __all__ = [
     "BOOKSHELF_GOALS_DEG",
@@ -24,6 +24,7 @@ __all__ = [
     "bookshelf_scene",
     "make_task",
     "open_computer_scene",
+    "reach_time_bound",
     "register_task",
     "sample_goals",
     "velocity_time_bound",

@@ -16,7 +16,7 @@ if TYPE_CHECKING:
     from reftraj.robot import Robot
     from reftraj.scene import Scene
 
-__all__ = ["DEFAULT_GOAL_RADIUS", "Task", "velocity_time_bound"]
+__all__ = ["DEFAULT_GOAL_RADIUS", "Task", "reach_time_bound", "velocity_time_bound"]
 
 FloatArray = NDArray[np.float64]
 
@@ -29,6 +29,51 @@ def velocity_time_bound(q0: ArrayLike, q1: ArrayLike, velocity: ArrayLike) -> fl
     (accelerations ignored): ``max_i |q1_i - q0_i| / v_i``."""
     a, b, v = (np.asarray(x, dtype=float) for x in (q0, q1, velocity))
     return float(np.max(np.abs(b - a) / v))
+
+
+def reach_time_bound(
+    start: ArrayLike,
+    goal: ArrayLike,
+    radius: float,
+    velocity: ArrayLike,
+    dt: float,
+    acceleration: ArrayLike | None = None,
+) -> float:
+    """Shortest time [s] in which *any* controller can bring the robot from rest at ``start``
+    to within ``radius`` of ``goal``, in the simulator's model (velocity commands held for
+    ``dt``, |qd_i| <= v_i and, if given, |qd_i(k) - qd_i(k-1)| <= a_i dt), obstacles ignored.
+
+    Each joint moves independently: after k steps joint i can be anywhere within
+    D_i(k) = dt * sum_{j=1..k} min(v_i, j a_i dt) of its start, so the reachable set is a box and
+    the bound is the first k * dt at which the box comes within ``radius`` of the goal.
+    A method whose time to goal equals this bound cannot be beaten on that task; one whose
+    maximum acceleration is A cannot be beaten in time by a controller staying below A unless
+    the bound with ``acceleration = A`` is shorter.
+
+    Args:
+        start, goal: configurations [rad], shape (nq,).
+        radius: goal radius [rad], >= 0.
+        velocity: joint speed limits [rad/s], shape (nq,), > 0.
+        dt: control period [s], > 0.
+        acceleration: joint acceleration limits [rad/s^2], shape (nq,), > 0; None: unbounded
+            (full speed from the first step).
+    """
+    s, g, v = (np.asarray(x, dtype=float) for x in (start, goal, velocity))
+    if not (radius >= 0 and dt > 0):
+        raise ConfigError(
+            f"radius must be >= 0 and dt > 0, got radius={radius}, dt={dt}", input="radius"
+        )
+    d = np.abs(g - s)
+    if np.linalg.norm(d) <= radius:
+        return 0.0
+    a = np.full_like(v, np.inf) if acceleration is None else np.asarray(acceleration, float)
+    ramp = np.where(np.isfinite(a), np.ceil(v / (a * dt)), 0.0)  # steps to full speed
+    k_max = int(np.max(np.ceil(d / (v * dt)) + ramp)) + 2
+    k = np.arange(1, k_max + 1)[:, None]
+    reach = np.cumsum(np.minimum(v, k * a * dt) * dt, axis=0)  # D_i(k), shape (k_max, nq)
+    gap = np.linalg.norm(np.maximum(d - reach, 0.0), axis=1)
+    # 1e-9 rad of slack for the rounding of the sums: a bound must never be too long
+    return float((int(np.argmax(gap <= radius + 1e-9)) + 1) * dt)
 
 
 @dataclass(eq=False)
@@ -147,6 +192,19 @@ class Task:
     def time_bound(self) -> float:
         """Velocity-only lower bound [s] on the time from start to goal (straight line)."""
         return velocity_time_bound(self.start, self.goal, self.robot.limits.velocity)
+
+    def reach_time_bound(self, dt: float, acceleration_limited: bool = False) -> float:
+        """Lower bound [s] on the time to the goal radius for any controller
+        (:func:`reach_time_bound`), with or without the robot's acceleration limits."""
+        lim = self.robot.limits
+        return reach_time_bound(
+            self.start,
+            self.goal,
+            self.goal_radius,
+            lim.velocity,
+            dt,
+            lim.acceleration if acceleration_limited else None,
+        )
 
     def summary(self) -> dict[str, Any]:
         """Validity, clearance [m] of start and goal, and the velocity-only time bound [s]."""

@@ -1,0 +1,44 @@
+"""Optional compiled kernels: numba when it is installed, numpy otherwise.
+
+The hot paths (the env step's reward distances, the replay buffer's sum tree) have a numpy
+implementation that always works and, where numba is installed (``pip install reftraj[fast]``;
+the ``dev`` extra includes it), a compiled kernel that gives the same results. Each such module
+keeps both and picks one at construction through :func:`enabled`.
+
+Set ``REFTRAJ_NO_JIT=1`` to force the numpy paths (the tests run both). Kernels are compiled
+on first use (about a second each) and cached on disk by numba (``cache=True``).
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from typing import Any, TypeVar
+
+__all__ = ["available", "enabled", "njit"]
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+try:  # pragma: no cover - depends on the installed extras
+    import numba as _numba
+except ImportError:  # pragma: no cover
+    _numba = None
+
+
+def available() -> bool:
+    """Whether numba is importable."""
+    return _numba is not None
+
+
+def enabled() -> bool:
+    """Whether compiled kernels are used: numba is installed and ``REFTRAJ_NO_JIT`` is unset
+    (or "0"). Read at each call, so a test can switch it with ``monkeypatch.setenv``."""
+    return _numba is not None and os.environ.get("REFTRAJ_NO_JIT", "0") in ("", "0")
+
+
+def njit(fn: F) -> F:
+    """``numba.njit(cache=True)`` when numba is installed; the plain Python function otherwise
+    (callers use the numpy path then, never the slow interpreted loop)."""
+    if _numba is None:  # pragma: no cover
+        return fn
+    return _numba.njit(cache=True, nogil=True)(fn)  # type: ignore[no-any-return]
