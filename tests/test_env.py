@@ -140,6 +140,7 @@ def test_path_progress_by_hand(kernels):
 
 def test_env_reward_matches_terms(task, line, kernels):
     env = _env(task, line, p_reset=0.0, reward=RewardWeights(w9=-1e-3))
+    env.curriculum.load_state_dict({"goals_reached": 300})  # w9 in full
     env.reset(seed=0)
     q0 = env.sim.q.copy()
     a = np.full(6, 0.3, dtype=np.float32)
@@ -211,6 +212,7 @@ def test_episode_same_with_and_without_kernels(task, line, monkeypatch):
     for mode in ("0", "1"):
         monkeypatch.setenv("REFTRAJ_NO_JIT", mode)
         env = _env(task, line, reward=RewardWeights(w9=-1e-3))
+        env.curriculum.load_state_dict({"goals_reached": 250})
         env.reset(seed=3)
         rng = np.random.default_rng(2)
         rewards = []
@@ -227,23 +229,48 @@ def test_episode_same_with_and_without_kernels(task, line, monkeypatch):
 
 
 @pytest.mark.parametrize(
-    "goals,radius,penalty",
+    "goals,radius,penalty,smoothing",
     [
-        (0, 0.52, 0.0),
-        (50, 0.39, 0.0),
-        (100, 0.26, 0.0),
-        (150, 0.26, -5.0),
-        (200, 0.26, -10.0),
-        (300, 0.26, -10.0),
+        (0, 0.52, 0.0, 0.0),
+        (50, 0.39, 0.0, 0.0),
+        (100, 0.26, 0.0, 0.0),
+        (150, 0.26, -5.0, 0.0),
+        (200, 0.26, -10.0, 0.0),
+        (250, 0.26, -10.0, 0.5),
+        (300, 0.26, -10.0, 1.0),
+        (400, 0.26, -10.0, 1.0),
     ],
 )
-def test_curriculum_schedule(goals, radius, penalty):
+def test_curriculum_schedule(goals, radius, penalty, smoothing):
     c = Curriculum()
     for _ in range(goals):
         c.record_goal()
     assert c.goal_radius() == pytest.approx(radius)
     assert c.collision_penalty() == pytest.approx(penalty)
-    assert c.finished == (goals >= 200)
+    assert c.smoothing_scale() == pytest.approx(smoothing)
+    assert c.finished == (goals >= 300)
+    # without the smoothing phase the paper's schedule ends at 200 goals
+    c0 = Curriculum(CurriculumConfig(smoothing_goals=0))
+    c0.load_state_dict({"goals_reached": goals})
+    assert c0.finished == (goals >= 200)
+    assert c0.smoothing_scale() == (1.0 if goals >= 200 else 0.0)
+
+
+def test_env_scales_w9_with_the_curriculum(task, line):
+    env = _env(task, line, p_reset=0.0, reward=RewardWeights(w9=-1e-3))
+    for goals, scale in ((0, 0.0), (250, 0.5), (300, 1.0)):
+        env.curriculum.load_state_dict({"goals_reached": goals})
+        env.reset(seed=0)
+        q0 = env.sim.q.copy()
+        _, _, _, _, info = env.step(np.full(6, 0.5, dtype=np.float32))
+        rel = (env.sim.q - q0) / env.config.dt**2 / task.robot.limits.acceleration
+        expect = -1e-3 * scale * np.sum(rel**2)
+        assert info["r_acceleration_squared"] == pytest.approx(expect, rel=1e-9, abs=1e-15)
+    # evaluation (training=False) uses the full weight whatever the count
+    ev = _env(task, line, p_reset=0.0, reward=RewardWeights(w9=-1e-3), training=False)
+    ev.reset(seed=0)
+    _, _, _, _, info = ev.step(np.full(6, 0.5, dtype=np.float32))
+    assert info["r_acceleration_squared"] < 0.0
 
 
 def test_curriculum_disabled_and_state():
@@ -257,6 +284,8 @@ def test_curriculum_disabled_and_state():
         c2.load_state_dict({"goals": 3})
     with pytest.raises(ConfigError):
         CurriculumConfig(radius_goals=100, penalty_end_goals=50)
+    with pytest.raises(ConfigError, match="smoothing_goals"):
+        CurriculumConfig(smoothing_goals=-1)
 
 
 def test_env_advances_curriculum_on_goal(task, line):

@@ -5,7 +5,18 @@ Let t_goal be the number of goals reached so far in training:
 * 0 <= t_goal < 100: collisions are not penalised (w3 = 0) and the goal radius falls linearly
   from 0.52 rad to 0.26 rad;
 * 100 <= t_goal < 200: the collision penalty w3 grows linearly from 0 to -10;
-* t_goal >= 200: goal radius 0.26 rad, w3 = -10.
+* t_goal >= 200: goal radius 0.26 rad, w3 = -10;
+
+and a phase of ours after it, for the acceleration term w9 of :class:`~reftraj.env.RewardWeights`
+(0 by default, when the phase changes nothing):
+
+* 200 <= t_goal < 300: w9 grows linearly from 0 to its full value (``smoothing_goals`` = 100).
+
+Exploration noise alone makes large accelerations (0.2 of a joint's speed limit changed in
+one 3.5 ms step is ~8x its acceleration limit), so a squared acceleration penalty from the start
+drowns the goal and collision terms (on BookShelf 1 with w9 = -0.01 from the start, 80 goals
+in 150k steps against ~1500 without it); phased in once the agent reaches the goal without
+collisions, it shapes a policy that already works.
 
 The state (t_goal) is saved and restored with checkpoints (:meth:`Curriculum.state_dict`).
 """
@@ -32,6 +43,8 @@ class CurriculumConfig:
         radius_goals: goals over which the radius shrinks (and collisions are free).
         penalty_final: collision penalty w3 reached at ``penalty_end_goals`` (<= 0).
         penalty_end_goals: goal count at which the penalty is fully applied (> radius_goals).
+        smoothing_goals: goals after ``penalty_end_goals`` over which the acceleration weight w9
+            grows from 0 to its full value (0: in full from ``penalty_end_goals`` on).
     """
 
     enabled: bool = True
@@ -40,6 +53,7 @@ class CurriculumConfig:
     radius_goals: int = 100
     penalty_final: float = -10.0
     penalty_end_goals: int = 200
+    smoothing_goals: int = 100
 
     def __post_init__(self) -> None:
         for name in ("radius_start", "radius_end"):
@@ -55,6 +69,10 @@ class CurriculumConfig:
                 f"penalty_end_goals ({self.penalty_end_goals}) must exceed radius_goals "
                 f"({self.radius_goals})",
                 input="penalty_end_goals",
+            )
+        if self.smoothing_goals < 0:
+            raise ConfigError(
+                f"smoothing_goals must be >= 0, got {self.smoothing_goals}", input="smoothing_goals"
             )
         if not (math.isfinite(self.penalty_final) and self.penalty_final <= 0):
             raise ConfigError(
@@ -94,6 +112,18 @@ class Curriculum:
         frac = (t - c.radius_goals) / (c.penalty_end_goals - c.radius_goals)
         return c.penalty_final * frac
 
+    def smoothing_scale(self, goals: int | None = None) -> float:
+        """Fraction in [0, 1] of the acceleration weight w9 that applies after ``goals`` goals
+        (default: the current count)."""
+        c, t = self.config, self.goals_reached if goals is None else goals
+        if not c.enabled:
+            return 1.0
+        if t < c.penalty_end_goals:
+            return 0.0
+        if c.smoothing_goals == 0:
+            return 1.0
+        return min(1.0, (t - c.penalty_end_goals) / c.smoothing_goals)
+
     @property
     def collisions_checked(self) -> bool:
         """False in the first phase, where collisions are neither penalised nor block success."""
@@ -101,9 +131,9 @@ class Curriculum:
 
     @property
     def finished(self) -> bool:
-        """True once the final radius and penalty apply."""
+        """True once the final radius and penalties (w3 and w9) apply."""
         c = self.config
-        return not c.enabled or self.goals_reached >= c.penalty_end_goals
+        return not c.enabled or self.goals_reached >= c.penalty_end_goals + c.smoothing_goals
 
     def state_dict(self) -> dict[str, Any]:
         """What a checkpoint stores."""
@@ -126,5 +156,5 @@ class Curriculum:
     def __repr__(self) -> str:
         return (
             f"Curriculum(goals_reached={self.goals_reached}, radius={self.goal_radius():.3f}, "
-            f"w3={self.collision_penalty():.2f})"
+            f"w3={self.collision_penalty():.2f}, w9 x {self.smoothing_scale():.2f})"
         )

@@ -227,15 +227,17 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         return self._w3
 
     def _refresh_schedule(self) -> None:
-        """Cache the curriculum's goal radius and collision weight (they change only when a
-        goal is reached, or when the curriculum state is loaded)."""
+        """Cache the curriculum's goal radius, collision weight and acceleration weight w9 (they
+        change only when a goal is reached, or when the curriculum state is loaded)."""
         cur = self.curriculum
+        w9 = self.config.reward.w9
         if self.config.training and cur.config.enabled:
             self._radius, self._w3 = cur.goal_radius(), cur.collision_penalty()
+            self._w9 = w9 * cur.smoothing_scale()
         elif cur.config.enabled:
-            self._radius, self._w3 = cur.config.radius_end, cur.config.penalty_final
+            self._radius, self._w3, self._w9 = cur.config.radius_end, cur.config.penalty_final, w9
         else:  # no curriculum: the final radius, the reward config's w3
-            self._radius, self._w3 = cur.config.radius_end, self.config.reward.w3
+            self._radius, self._w3, self._w9 = cur.config.radius_end, self.config.reward.w3, w9
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
@@ -354,6 +356,7 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             d_path,
             progress,
             self._w3,
+            self._w9,
         )
         reward = terms.total
         self._steps += 1

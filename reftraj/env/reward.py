@@ -27,8 +27,8 @@ The paper gives no weights. :class:`RewardWeights` holds ours. The defaults are 
 scales of the problem: per-step rewards O(0.1-1) for TD3 with gamma = 0.9, a goal bonus that
 dominates an episode, and an acceleration weight that makes a velocity jump of a full speed
 limit in one step (~2000 rad/s^2) cost about as much as a collision while a smooth motion
-(~50 rad/s^2) costs little. w3 is the curriculum's business (it overrides the value here while
-it runs).
+(~50 rad/s^2) costs little. w3 and w9 are the curriculum's business (it overrides or scales
+the values here while it runs).
 
 Chosen by experiment on BookShelf task 1 (100k steps, full variant, exploration noise 0.2; greedy
 evaluation of the best policy): w5 = -5e-4 reached the goal at 0.245 s with a maximum acceleration
@@ -323,6 +323,7 @@ def reward_terms(
     path_distance: float,
     progress: int,
     collision_weight: float | None = None,
+    smoothing_weight: float | None = None,
 ) -> RewardTerms:
     """Weighted reward terms of one step (pure function; the env computes the inputs and
     passes them positionally, in this order).
@@ -331,8 +332,10 @@ def reward_terms(
         acceleration_norm: ||qdd|| [rad/s^2].
         acceleration_squared: sum_i (qdd_i / qdd_max_i)^2 [-].
         collision_weight: w3 to use instead of ``weights.w3`` (the curriculum's value).
+        smoothing_weight: w9 to use instead of ``weights.w9`` (the curriculum's value).
     """
     w3 = weights.w3 if collision_weight is None else collision_weight
+    w9 = weights.w9 if smoothing_weight is None else smoothing_weight
     return RewardTerms(
         goal_distance=weights.w1 * goal_distance,
         goal=weights.w2 if reached else 0.0,
@@ -342,5 +345,5 @@ def reward_terms(
         step=weights.w6,
         path_distance=weights.w7 * path_distance,
         progress=weights.w8 * progress,
-        acceleration_squared=weights.w9 * acceleration_squared,
+        acceleration_squared=w9 * acceleration_squared,
     )

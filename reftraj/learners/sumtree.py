@@ -14,6 +14,14 @@ full 1e5 buffer take ~65 us together (median of 1000), against ~150 us for the b
 
 The public methods check their input; the underscored ``_find``, ``_update``, ``_set_one`` and
 ``_restore`` are the unchecked fast paths the replay buffer calls.
+
+Where numba is installed (:mod:`reftraj._jit`), the descent of :meth:`SumTree.find` (and of the
+replay buffer's stratified sampling), the top level's prefix sums and the leaf writes of
+:meth:`SumTree.update` run as compiled kernels (one call per batch instead of a dozen NumPy
+calls); they give exactly the NumPy path's results: the exclusive prefix sums of a node's
+children are sequential sums in both (the matmul by a strict upper triangle of ones adds them
+one by one, in order), the top's prefix sums are sequential like ``np.cumsum``, and the
+parents are recomputed by the same BLAS row sums in both paths.
 """
 
 from __future__ import annotations
@@ -21,6 +29,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
+from reftraj import _jit
 from reftraj.errors import ConfigError
 from reftraj.learners._state import F64, I64, check_int
 
@@ -58,7 +67,12 @@ class SumTree:
         for _ in counts[:-1]:
             sizes.append(sizes[-1] * g)
         sizes.reverse()
-        self._levels: list[F64] = [np.zeros(n, dtype=np.float64) for n in sizes]
+        # all levels in one array (the compiled kernels walk it through the level offsets)
+        self._offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+        self._nodes = np.zeros(int(self._offsets[-1]), dtype=np.float64)
+        self._levels: list[F64] = [
+            self._nodes[self._offsets[i] : self._offsets[i + 1]] for i in range(len(sizes))
+        ]
         self._leaves = self._levels[0]
         self._top = self._levels[-1]
         # blocks[i] views level i as rows of siblings: row j = the children of node j of level i+1
@@ -71,6 +85,8 @@ class SumTree:
         self._dirty = False
         self._max = 0.0
         self._row_offsets: dict[int, I64] = {}
+        self._jit = _jit.enabled()
+        self._parents = np.zeros(0, dtype=np.int64)  # the compiled update's first parents
 
     # -- properties ---------------------------------------------------------------------------
 
@@ -135,7 +151,10 @@ class SumTree:
     def _prefix(self) -> F64:
         """[0, cumsum(top)]: exclusive prefix sums of the top level plus the total."""
         if self._dirty:
-            np.cumsum(self._top, out=self._top_excl[1:])
+            if self._jit:
+                _cumsum_kernel(self._top, self._top_excl)
+            else:
+                np.cumsum(self._top, out=self._top_excl[1:])
             self._dirty = False
         return self._top_excl
 
@@ -172,6 +191,12 @@ class SumTree:
     def _find(self, prefix: F64) -> tuple[I64, F64]:
         """Unchecked :meth:`find` (prefix finite, >= 0, total > 0); also returns the leaves."""
         excl = self._prefix()
+        if self._jit:
+            j = np.empty(prefix.shape[0], dtype=np.int64)
+            values = np.empty(prefix.shape[0], dtype=np.float64)
+            if not self._descend(excl, prefix, j, values):
+                j, values = self._repair(prefix, j, values)
+            return j, values
         top = self._top
         j = np.searchsorted(excl[1:], prefix, side="right")  # excl[j] <= prefix < excl[j + 1]
         np.minimum(j, len(top) - 1, out=j)
@@ -201,6 +226,13 @@ class SumTree:
         if not values.min() > 0.0:  # rounding at an interval's edge picked an empty leaf
             j, values = self._repair(prefix, j, values)
         return j, values
+
+    def _descend(self, excl: F64, prefix: F64, out_j: I64, out_v: F64) -> bool:
+        """The compiled descent (``excl`` = :meth:`_prefix`): leaves and priorities into the
+        outputs; False if some leaf found is empty (then :meth:`_repair` them)."""
+        return bool(
+            _descend_kernel(self._nodes, self._offsets, self._fanout, excl, prefix, out_j, out_v)
+        )
 
     def _repair(self, prefix: F64, j: I64, values: F64) -> tuple[I64, F64]:
         """Redo the queries that landed on zero-priority leaves with one exact prefix scan."""
@@ -244,6 +276,26 @@ class SumTree:
         """Unchecked update; ``unique`` promises that ``idx`` has no repeats, ``pmax`` = max(p)."""
         if idx.size == 0:
             return
+        if self._jit and self._update_jit(idx, p, unique, pmax) == 0:
+            return
+        self._update_numpy(idx, p, unique, pmax)
+
+    def _update_finite(self, idx: I64, p: F64) -> bool:
+        """Unchecked :meth:`update` (``idx`` in range, may repeat) of priorities that may hold
+        NaN or infinities: then nothing changes and the result is False (the caller raises)."""
+        if idx.size == 0:
+            return True
+        if self._jit:
+            code = self._update_jit(idx, p, False, None)
+            if code != 1:
+                return code == 0
+        m = p.max()
+        if not np.isfinite(m):
+            return False
+        self._update_numpy(idx, p, False, m)
+        return True
+
+    def _update_numpy(self, idx: I64, p: F64, unique: bool, pmax: float | None) -> None:
         if not unique and idx.size > 1:
             kept, p = _last_writes(idx, p)
             if kept is not idx:  # some writes were overwritten within the batch
@@ -252,10 +304,37 @@ class SumTree:
         m = p.max() if pmax is None else pmax
         if m > self._max:
             self._max = float(m)
+        self._update_parents(idx)
+
+    def _update_jit(self, idx: I64, p: F64, unique: bool, pmax: float | None) -> int:
+        """The compiled leaf writes of an update (``idx`` not empty), then the parents: returns
+        0 when done; 1 when ``idx`` repeats an index (nothing written: the NumPy path drops
+        the overwritten values); 2 when max(p) is NaN or infinite (nothing written)."""
+        n = idx.size
+        if self._parents.size < n:
+            self._parents = np.zeros(max(n, 2 * self._parents.size), dtype=np.int64)
+        parents = self._parents[:n]
+        shift = self._shift if self._pow2 else -1
+        code, m = _set_leaves_kernel(self._leaves, idx, p, not unique, self._fanout, shift, parents)
+        if code:
+            return int(code)
+        if pmax is not None:
+            m = pmax
+        if m > self._max:
+            self._max = float(m)
+        self._update_parents(idx, parents)
+        return 0
+
+    def _update_parents(self, idx: I64, parents: I64 | None = None) -> None:
+        """Recompute every ancestor of the leaves ``idx`` from its children; ``parents``: the
+        first level's indices ``idx // fanout`` when already known. Repeats are harmless (the
+        same value is written twice)."""
         j = idx
         for i, blocks in enumerate(self._blocks):
-            # parents (repeats are harmless: the same value is written twice)
-            j = j >> self._shift if self._pow2 else j // self._fanout
+            if i == 0 and parents is not None:
+                j = parents
+            else:
+                j = j >> self._shift if self._pow2 else j // self._fanout
             self._levels[i + 1][j] = blocks.take(j, axis=0).dot(self._ones)  # BLAS row sums
         self._dirty = True
 
@@ -283,6 +362,86 @@ class SumTree:
         self._leaves[: leaves.size] = leaves
         self._rebuild()
         self._max = float(leaves.max()) if leaves.size else 0.0
+
+
+@_jit.njit
+def _cumsum_kernel(top: F64, excl: F64) -> None:  # pragma: no cover - compiled
+    """``excl[1:] = np.cumsum(top)`` (sequential, like ``np.cumsum``); ``excl[0]`` stays 0."""
+    s = 0.0
+    for i in range(top.shape[0]):
+        s += top[i]
+        excl[i + 1] = s
+
+
+@_jit.njit
+def _descend_kernel(
+    nodes: F64, offsets: I64, fanout: int, excl: F64, prefix: F64, out_j: I64, out_v: F64
+) -> bool:  # pragma: no cover - compiled
+    """Compiled :meth:`SumTree._find` without the repair: for each prefix sum the leaf index
+    (``out_j``) and its priority (``out_v``), by the NumPy path's arithmetic (a binary search
+    of the top's prefix sums ``excl``, then per level the last child whose sequential
+    exclusive prefix sum is <= the residual). Returns False if some leaf found is empty."""
+    n_top = excl.shape[0] - 1
+    depth = offsets.shape[0] - 2
+    ok = True
+    for q in range(prefix.shape[0]):
+        x = prefix[q]
+        lo = 0  # searchsorted(excl[1:], x, side="right")
+        hi = n_top
+        while lo < hi:
+            mid = (lo + hi) >> 1
+            if excl[mid + 1] <= x:
+                lo = mid + 1
+            else:
+                hi = mid
+        j = min(lo, n_top - 1)
+        r = x - excl[j]
+        for lvl in range(depth - 1, -1, -1):
+            base = offsets[lvl] + j * fanout
+            ex = 0.0  # exclusive prefix sum before child k
+            chosen = 0.0  # ... before the chosen child
+            c = fanout - 1
+            for k in range(fanout):
+                if ex > r:
+                    c = k - 1
+                    break
+                chosen = ex
+                ex += nodes[base + k]
+            r -= chosen
+            j = j * fanout + c
+        v = nodes[j]
+        out_j[q] = j
+        out_v[q] = v
+        if not v > 0.0:
+            ok = False
+    return ok
+
+
+@_jit.njit
+def _set_leaves_kernel(
+    leaves: F64, idx: I64, p: F64, check_repeats: bool, fanout: int, shift: int, parents: I64
+) -> tuple[int, float]:  # pragma: no cover - compiled
+    """``leaves[idx] = p`` and ``parents = idx // fanout`` (``shift`` >= 0: by that shift);
+    returns (0, max(p)). Writes nothing and returns (2, nan) when max(p) is NaN or infinite,
+    (1, max(p)) when ``check_repeats`` and ``idx`` is not strictly increasing."""
+    n = idx.shape[0]
+    m = -np.inf
+    for i in range(n):
+        v = p[i]
+        if v != v:
+            return 2, v
+        if v > m:
+            m = v
+    if not np.isfinite(m):
+        return 2, m
+    if check_repeats:
+        for i in range(1, n):
+            if idx[i] <= idx[i - 1]:
+                return 1, m
+    for i in range(n):
+        leaves[idx[i]] = p[i]
+        parents[i] = idx[i] >> shift if shift >= 0 else idx[i] // fanout
+    return 0, m
 
 
 def _last_writes(idx: I64, p: F64) -> tuple[I64, F64]:
