@@ -26,6 +26,34 @@ from pathlib import Path as FsPath
 from typing import Any
 
 
+def frontier_acceleration(task: Any, time_to_goal: float, dt: float = 0.0035) -> float:
+    """The smallest acceleration cap A [rad/s^2] (the same on every joint) under which some
+    controller could reach the goal radius within ``time_to_goal`` (obstacles ignored;
+    ``reftraj.tasks.reach_time_bound``): a method that took ``time_to_goal`` with a maximum
+    acceleration close to this is near the best time/acceleration trade-off there is."""
+    import numpy as np
+
+    from reftraj.tasks import reach_time_bound
+
+    lim = task.robot.limits
+
+    def bound(a: float) -> float:
+        return reach_time_bound(
+            task.start, task.goal, task.goal_radius, lim.velocity, dt, np.full(task.robot.nq, a)
+        )
+
+    lo, hi = 1e-3, 1e6
+    if bound(hi) > time_to_goal + 1e-9:
+        return float("inf")
+    for _ in range(60):  # bisection on log A
+        mid = (lo * hi) ** 0.5
+        if bound(mid) <= time_to_goal + 1e-9:
+            hi = mid
+        else:
+            lo = mid
+    return hi
+
+
 def run_one(
     task_name: str,
     seed: int,
@@ -77,6 +105,10 @@ def run_one(
         "time_to_goal": m.time_to_goal,
         "max_acceleration": m.max_acceleration,
         "rms_acceleration": m.rms_acceleration,
+        "reach_bound": m.reach_bound,
+        "frontier_acceleration": (
+            frontier_acceleration(task, m.time_to_goal) if m.time_to_goal is not None else None
+        ),
     }
     for name, pid in pids.items():
         key = "pid" if name == "rrt-pid" else "pid_unlimited"
@@ -84,6 +116,9 @@ def run_one(
         ok = p is not None and p.success
         row[f"{key}_time_to_goal"] = p.time_to_goal if ok else None
         row[f"{key}_max_acceleration"] = p.max_acceleration if ok else None
+        row[f"{key}_frontier_acceleration"] = (
+            frontier_acceleration(task, p.time_to_goal) if ok else None
+        )
         row[f"faster_than_{key}"] = bool(
             m.success and ok and m.time_to_goal is not None and m.time_to_goal < p.time_to_goal
         )
@@ -188,6 +223,21 @@ def main(argv: list[str] | None = None) -> int:
                 f"Against {label}: {fast}/{len(rs)} faster, {smooth}/{len(rs)} lower maximum "
                 f"acceleration, {both}/{len(rs)} both."
             )
+        lines += [
+            "",
+            "Trade-off frontier (obstacles ignored; `reach_time_bound`): the smallest acceleration "
+            "cap under which any controller reaches the goal radius as fast as the method did, "
+            f"and the velocity-only bound {rs[0]['reach_bound'] if rs else '-'} s:",
+            "",
+            "| seed | RL: max acc / needed | PID: max acc / needed | unlimited PID: max acc / needed |",
+            "|---|---|---|---|",
+        ]
+        for r in rs:
+            cells = []
+            for key in ("", "pid_", "pid_unlimited_"):
+                a, f = r[f"{key}max_acceleration"], r[f"{key}frontier_acceleration"]
+                cells.append("-" if a is None or f is None else f"{a:.0f} / {f:.0f}")
+            lines.append(f"| {r['seed']} | " + " | ".join(cells) + " |")
         text = "\n".join(lines) + "\n"
         (out / f"learning_{task}_{stem}.md").write_text(text)
         print(text)
