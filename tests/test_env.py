@@ -463,3 +463,55 @@ def test_goal_env():
     env = gym.make("reftraj/BookShelfGoals-v0", n_goals=3)
     obs, _info = env.reset(seed=1)
     assert obs.shape == (18,) and len(env.unwrapped.goals) == 3
+
+
+# ----------------------------------------------------------------------------- dict observations
+
+
+@pytest.mark.filterwarnings("ignore:.*different from the unwrapped")
+def test_goal_dict_wrapper_api_and_reward(task, line):
+    from reftraj.env import GoalDictWrapper
+
+    env = GoalDictWrapper(_env(task, line, p_reset=0.0))
+    check_env(env, skip_render_check=True)
+    obs, _ = env.reset(seed=0)
+    assert set(obs) == {"observation", "achieved_goal", "desired_goal"}
+    assert obs["observation"].shape == (12,) and obs["desired_goal"].shape == (6,)
+    rng = np.random.default_rng(0)
+    ags, dgs, infos, rewards = [], [], [], []
+    for _ in range(40):
+        obs, r, te, tr, info = env.step(rng.uniform(-1, 1, 6).astype(np.float32))
+        ags.append(obs["achieved_goal"])
+        dgs.append(obs["desired_goal"])
+        infos.append(info)
+        rewards.append(r)
+        # one step: the env's own reward back (float32 observations: ~1e-6)
+        assert env.compute_reward(obs["achieved_goal"], obs["desired_goal"], info) == (
+            pytest.approx(r, abs=1e-5)
+        )
+        if te or tr:
+            break
+    ag, dg = np.array(ags), np.array(dgs)
+    batch = env.compute_reward(ag, dg, np.array(infos, dtype=object))
+    np.testing.assert_allclose(batch, rewards, atol=1e-5)
+    # relabelled to the achieved configuration: distance 0, goal bonus, the rest unchanged
+    relabel = env.compute_reward(ag, ag, infos)
+    w = env.unwrapped.config.reward
+    expect = np.array([i["r_goal_free"] for i in infos]) + w.w2
+    np.testing.assert_allclose(relabel, expect, rtol=1e-12)
+
+
+def test_goal_dict_wrapper_bad_input(task, line):
+    from reftraj.env import GoalDictWrapper
+
+    with pytest.raises(ConfigError, match="ReachEnv"):
+        GoalDictWrapper(gym.make("CartPole-v1"))
+    env = GoalDictWrapper(_env(task, line))
+    env.reset(seed=0)
+    obs, _, _, _, info = env.step(np.zeros(6, dtype=np.float32))
+    with pytest.raises(ConfigError, match="shape"):
+        env.compute_reward(obs["achieved_goal"], obs["desired_goal"][:3], info)
+    with pytest.raises(ConfigError, match="r_goal_free"):
+        env.compute_reward(obs["achieved_goal"], obs["desired_goal"], {"r_goal": 0.0})
+    with pytest.raises(ConfigError, match="2 dicts"):
+        env.compute_reward(np.zeros((2, 6)), np.zeros((2, 6)), [info])

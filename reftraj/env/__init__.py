@@ -1,6 +1,7 @@
 """The learning environment: ReachEnv, its reward and curriculum, and Gymnasium registration."""
 
 from reftraj.env.curriculum import Curriculum, CurriculumConfig
+from reftraj.env.goal_dict import GoalDictWrapper
 from reftraj.env.reach import EnvConfig, ReachEnv
 from reftraj.env.registration import ENV_IDS, make_env, make_goal_env, make_reach_env, register_envs
 from reftraj.env.reward import (
@@ -18,6 +19,7 @@ __all__ = [
     "Curriculum",
     "CurriculumConfig",
     "EnvConfig",
+    "GoalDictWrapper",
     "PathProgress",
     "ReachEnv",
     "RewardTerms",
