@@ -132,10 +132,8 @@ class RewardTerms(NamedTuple):
 
     @property
     def total(self) -> float:
-        """The reward: the sum of the terms."""
-        return (
-            self[0] + self[1] + self[2] + self[3] + self[4] + self[5] + self[6] + self[7] + self[8]
-        )
+        """The reward: the sum of the terms (left to right)."""
+        return float(sum(self))
 
     def as_dict(self) -> dict[str, float]:
         """``{"r_goal_distance": ..., "r_goal": ..., ...}`` for logging (the env's info)."""
