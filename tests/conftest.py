@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import pytest
 
+from reftraj import _jit
 from reftraj.collision import CollisionChecker
 from reftraj.robot import Robot
 from reftraj.tasks import Task, available_tasks, make_task
@@ -54,3 +55,17 @@ def bookshelf_checker(bookshelf2: Task) -> CollisionChecker:
 def open_computer(tasks: dict[str, Task]) -> Task:
     """The OpenComputer task."""
     return tasks["open-computer"]
+
+
+@pytest.fixture(params=["jit", "numpy"])
+def kernels(request: pytest.FixtureRequest, monkeypatch: pytest.MonkeyPatch) -> str:
+    """Run a test with the compiled kernels (skipped without numba) and with the NumPy path:
+    objects built inside the test pick their path from ``REFTRAJ_NO_JIT``."""
+    if request.param == "jit":
+        if not _jit.available():
+            pytest.skip("numba is not installed")
+        monkeypatch.delenv("REFTRAJ_NO_JIT", raising=False)
+    else:
+        monkeypatch.setenv("REFTRAJ_NO_JIT", "1")
+    assert _jit.enabled() == (request.param == "jit")
+    return str(request.param)

@@ -41,19 +41,6 @@ def _env(task, line, **kw):
     return ReachEnv(task, line, EnvConfig(**kw))
 
 
-@pytest.fixture(params=["jit", "numpy"])
-def kernels(request, monkeypatch):
-    """Run a test with the compiled reward kernels (skipped without numba) and with numpy."""
-    if request.param == "jit":
-        if not _jit.available():
-            pytest.skip("numba is not installed")
-        monkeypatch.delenv("REFTRAJ_NO_JIT", raising=False)
-    else:
-        monkeypatch.setenv("REFTRAJ_NO_JIT", "1")
-    assert _jit.enabled() == (request.param == "jit")
-    return request.param
-
-
 # ----------------------------------------------------------------------------- reward terms
 
 

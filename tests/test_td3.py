@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 import torch
 
+from reftraj import _jit
 from reftraj.errors import CheckpointError, ConfigError
 from reftraj.learners.checkpoint import load_checkpoint, save_checkpoint
 from reftraj.learners.networks import (
@@ -556,6 +557,96 @@ def test_same_seed_same_weights() -> None:
         runs.append(flats(learner))
     assert all_equal(runs[0], runs[1])
     assert not all_equal(runs[0], runs[2])
+
+
+@pytest.mark.parametrize(
+    "kw",
+    [
+        {},  # the paper's: prioritized replay + Q-filtered BC
+        {"prioritized": False, "self_imitation": False},
+        {"self_imitation": False, "policy_delay": 3, "per_alpha": 1.0, "per_beta": 1.0},
+        {"prioritized": False, "q_filter": False, "batch_size": 20, "gamma": 0.97},
+        {"n_goals": 3, "goal_top_k": 2, "per_beta": 0.0},
+    ],
+)
+def test_compiled_plumbing_gives_the_numpy_path_numbers(
+    monkeypatch: pytest.MonkeyPatch, kw: dict[str, Any]
+) -> None:
+    """Same seed and calls, numba kernels or NumPy: the same weights, optimiser states,
+    statistics, priorities and generator states, bit for bit (a top-K buffer becoming
+    ready on the way, chunks of 16 steps and a remainder, heavy transitions whose indices
+    repeat within a prioritized batch)."""
+    if not _jit.available():
+        pytest.skip("numba is not installed")
+    runs = []
+    for flag in ("0", "1"):
+        monkeypatch.setenv("REFTRAJ_NO_JIT", flag)
+        learner = TD3(OBS, ACT, small_config(**kw), seed=7)
+        assert learner._compiled_plumbing() == (flag == "0")
+        rng = np.random.default_rng(8)
+        fill(learner, 400, rng)
+        stats = []
+        for ep in range(5):
+            goal = ep % learner.config.n_goals
+            learner.end_episode(clean_episode(rng, OBS, ACT, ret=float(ep), goal=goal))
+            if isinstance(learner.replay, PrioritizedReplay) and ep == 2:
+                learner.replay.update_priorities(np.array([3, 50]), np.array([1e5, 3e4]))
+            stats.append(learner.update(23 + ep))
+            fill(learner, 30, rng)
+        runs.append((learner, stats))
+    (a, stats_a), (b, stats_b) = runs
+    assert a.self_imitating == (a.top_k is not None)
+    assert all_equal(flats(a), flats(b))
+    assert all_equal(
+        [a.actor_opt.exp_avg_sq, a.critic_opt.exp_avg],
+        [b.actor_opt.exp_avg_sq, b.critic_opt.exp_avg],
+    )
+    assert repr(stats_a) == repr(stats_b)  # the floats, exactly (NaN where no actor step)
+    if isinstance(a.replay, PrioritizedReplay) and isinstance(b.replay, PrioritizedReplay):
+        np.testing.assert_array_equal(a.replay.priorities(), b.replay.priorities())
+    for ga, gb in ((a._rng, b._rng), (a._replay_rng, b._replay_rng), (a._topk_rng, b._topk_rng)):
+        assert ga.bit_generator.state == gb.bit_generator.state
+
+
+@pytest.mark.parametrize("q_filter", [True, False])
+def test_bc_gradient_kernel_matches_the_torch_ops(q_filter: bool) -> None:
+    from reftraj.learners.td3 import _bc_grad_kernel
+
+    if not _jit.available():
+        pytest.skip("numba is not installed")
+    g = np.random.default_rng(5)
+    b, a = 64, 3
+    pi = g.uniform(-1, 1, (b, a)).astype(np.float32)
+    act = g.uniform(-1, 1, (b, a)).astype(np.float32)
+    act[:4] = pi[:4]  # zero differences
+    q_sa = g.normal(size=(b, 1)).astype(np.float32)
+    q_spi = g.normal(size=(b, 1)).astype(np.float32)
+    q_spi[::5] = q_sa[::5]  # ties: filtered out (strictly greater passes)
+    scale = np.float32(2.0 * 2.5 / b)
+    diff, g_raw, grad = (np.zeros((b, a), np.float32) for _ in range(3))
+    mask = np.zeros((b, 1), dtype=bool)
+    n = _bc_grad_kernel(pi, act, q_sa, q_spi, q_filter, scale, diff, mask, g_raw, grad)
+    t_diff = torch.sub(torch.from_numpy(pi), torch.from_numpy(act))
+    t_mask = torch.gt(torch.from_numpy(q_sa), torch.from_numpy(q_spi))
+    t_raw = torch.mul(t_diff, t_mask) if q_filter else t_diff.clone()
+    t_grad = t_raw.clone().mul_(2.0 * 2.5 / b)
+    for mine, theirs in ((diff, t_diff), (g_raw, t_raw), (grad, t_grad)):
+        assert mine.tobytes() == theirs.numpy().tobytes()  # signed zeros included
+    if q_filter:
+        np.testing.assert_array_equal(mask, t_mask.numpy())
+        assert n == int(t_mask.sum()) < b
+    else:
+        assert n == b
+
+
+def test_stand_in_buffers_take_the_generic_path() -> None:
+    learner = ready_learner()
+    assert learner._compiled_plumbing() == _jit.enabled()
+    sample = learner.replay.sample
+    learner.replay.sample = sample  # type: ignore[method-assign]  # an instance attribute
+    assert not learner._compiled_plumbing()
+    learner.replay = SimpleNamespace(sample=sample)  # type: ignore[assignment]
+    assert not learner._compiled_plumbing()
 
 
 def test_state_dict_round_trip_continues_bit_identically(tmp_path: Any) -> None:

@@ -22,7 +22,11 @@ samples as the original. ``load_state_dict`` validates the whole dict before cha
 anything and raises :class:`~reftraj.errors.CheckpointError` naming the offending key.
 
 Hot paths (``add``, ``sample``, ``update_priorities``) check shapes and scalars but not
-every array entry for NaN; ``add_batch`` checks everything.
+every array entry for NaN; ``add_batch`` checks everything. The learner uses the unchecked
+underscored fast paths (``_draw_indices``, ``_sample_weights``, ``_update_max_abs``); where
+numba is installed (:mod:`reftraj._jit`) prioritized sampling and the priority update run as
+compiled kernels with the NumPy path's results (the power ``x ** alpha`` / ``x ** beta``
+stays NumPy's in both, as NumPy's vectorized ``power`` need not round like libm's ``pow``).
 """
 
 from __future__ import annotations
@@ -34,6 +38,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from reftraj import _jit
 from reftraj.errors import CheckpointError, ConfigError
 from reftraj.learners._state import (
     F32,
@@ -49,7 +54,7 @@ from reftraj.learners._state import (
     ckpt_int,
     ckpt_rng,
 )
-from reftraj.learners.sumtree import SumTree
+from reftraj.learners.sumtree import SumTree, _descend_kernel
 
 __all__ = ["Batch", "PrioritizedReplay", "UniformReplay"]
 
@@ -251,6 +256,15 @@ class UniformReplay:
             indices=idx,
         )
 
+    def _columns(self) -> tuple[F32, F32, F32, F32, F32]:
+        """The storage arrays ``(obs, actions, rewards, next_obs, dones)`` over the whole
+        capacity (rows past ``len(self)`` are zero); for the learner's gather (read only)."""
+        return self._obs, self._actions, self._rewards, self._next_obs, self._dones
+
+    def _draw_indices(self, n: int) -> I64:
+        """Unchecked: the slots :meth:`sample` (``n``) would draw (buffer not empty)."""
+        return self._rng.integers(0, self._size, size=n)
+
     def sample(self, batch_size: int) -> Batch:
         """Draw ``batch_size`` transitions uniformly with replacement.
 
@@ -261,7 +275,7 @@ class UniformReplay:
             ConfigError: ``batch_size`` is not a positive integer, or the buffer is empty.
         """
         b = self._check_sample(batch_size)
-        idx = self._rng.integers(0, self._size, size=b)
+        idx = self._draw_indices(b)
         return self._gather(idx, np.ones(b, dtype=np.float32))
 
     def update_priorities(self, indices: ArrayLike, td_errors: ArrayLike) -> None:
@@ -386,6 +400,8 @@ class PrioritizedReplay(UniformReplay):
         self._tree = SumTree(self._capacity)
         self._max_priority = 1.0  # Schaul et al.: p_1 = 1, then the largest priority seen
         self._strata = np.arange(1 << 10, dtype=np.float64)
+        self._jit = _jit.enabled()
+        self._pbuf = np.zeros(0, dtype=np.float64)  # priorities of the compiled update
 
     @property
     def alpha(self) -> float:
@@ -444,19 +460,48 @@ class PrioritizedReplay(UniformReplay):
             ConfigError: ``batch_size`` is not a positive integer, or the buffer is empty.
         """
         b = self._check_sample(batch_size)
-        if b > self._strata.size:
-            self._strata = np.arange(b, dtype=np.float64)
+        idx, w = self._sample_weights(b)
+        return self._gather(idx, w.astype(np.float32))
+
+    def _draw_uniforms(self, n: int) -> F64:
+        """Unchecked: the uniform draws of the next ``n / b`` calls ``_sample_weights(b)``, in
+        one generator call (the same numbers), for ``_sample_weights(b, out, u)``."""
+        return self._rng.random(n)
+
+    def _sample_weights(
+        self, b: int, out: tuple[I64, F64] | None = None, u: F64 | None = None
+    ) -> tuple[I64, F64]:
+        """Unchecked :meth:`sample` (``b`` >= 1, buffer not empty) without the gather: the
+        slots and their importance-sampling weights (float64; :meth:`sample` rounds them to
+        float32). ``out``: arrays of shape (b,) to write them into (new arrays otherwise);
+        ``u``: this call's share of :meth:`_draw_uniforms` (overwritten), instead of drawing."""
         tree = self._tree
-        if not tree.total > 0.0:  # only if (|td| + eps) ** alpha underflowed everywhere
+        excl = tree._prefix()
+        if not excl[-1] > 0.0:  # only if (|td| + eps) ** alpha underflowed everywhere
             raise ConfigError("all priorities are 0; cannot sample", input="batch_size")
-        prefix = self._rng.random(b)
-        prefix += self._strata[:b]
-        prefix *= tree.total / b
-        idx, p = tree._find(prefix)
-        w = np.divide(p.min(), p)
+        prefix = self._rng.random(b) if u is None else u
+        if self._jit:
+            idx, w = out if out is not None else (np.empty(b, np.int64), np.empty(b, np.float64))
+            if not _stratified_kernel(
+                tree._nodes, tree._offsets, tree.fanout, excl, prefix, idx, w
+            ):  # rounding landed on an empty leaf: w holds the leaves' priorities
+                j, p = tree._repair(prefix, idx, w)
+                idx[:] = j
+                np.divide(p.min(), p, out=w)
+        else:
+            if b > self._strata.size:
+                self._strata = np.arange(b, dtype=np.float64)
+            prefix += self._strata[:b]
+            prefix *= tree.total / b
+            idx, p = tree._find(prefix)
+            w = np.divide(p.min(), p)
+            if out is not None:
+                out[0][:] = idx
+                out[1][:] = w
+                idx, w = out
         if self._beta != 1.0:
             np.power(w, self._beta, out=w)
-        return self._gather(idx, w.astype(np.float32))
+        return idx, w
 
     def update_priorities(self, indices: ArrayLike, td_errors: ArrayLike) -> None:
         """Set the priorities of sampled transitions from their new TD errors.
@@ -506,6 +551,31 @@ class PrioritizedReplay(UniformReplay):
         if self._tree.max_priority > self._max_priority:
             self._max_priority = self._tree.max_priority
 
+    def _update_max_abs(self, indices: I64, td: F32) -> None:
+        """Unchecked :meth:`update_priorities` for sampled ``indices`` (shape (B,), filled
+        slots) with the TD error ``max_k |td[k, i]|`` of ``td`` (shape (K, B), float32; e.g.
+        twin critics' errors), as ``update_priorities(indices, np.abs(td).max(axis=0))``.
+
+        Raises:
+            ConfigError: a TD error (or a priority) is not finite; nothing changes then.
+        """
+        b = indices.size
+        if self._jit:
+            if self._pbuf.size < b:
+                self._pbuf = np.zeros(b, dtype=np.float64)
+            p = self._pbuf[:b]
+            finite = _max_abs_kernel(td, self._eps, p)
+        else:
+            p = np.abs(td).max(axis=0).astype(np.float64)
+            p += self._eps
+            finite = True
+        if finite and self._alpha != 1.0:
+            np.power(p, self._alpha, out=p)
+        if not (finite and self._tree._update_finite(indices, p)):
+            raise ConfigError("td_errors must be finite (no NaN or inf)", input="td_errors")
+        if self._tree.max_priority > self._max_priority:
+            self._max_priority = self._tree.max_priority
+
     def state_dict(self) -> dict[str, Any]:
         """As :meth:`UniformReplay.state_dict`, plus the priorities and hyperparameters."""
         d = super().state_dict()
@@ -552,3 +622,43 @@ class PrioritizedReplay(UniformReplay):
         self._tree._restore(pri)
         self._max_priority = maxp
         self._beta = beta
+
+
+@_jit.njit
+def _stratified_kernel(
+    nodes: F64, offsets: I64, fanout: int, excl: F64, prefix: F64, out_j: I64, out_w: F64
+) -> bool:  # pragma: no cover - compiled
+    """Compiled stratified draw of :meth:`PrioritizedReplay._sample_weights`: ``prefix`` holds
+    ``b`` uniform draws in [0, 1) and becomes ``(u_i + i) * total / b``; then the leaves
+    (:func:`~reftraj.learners.sumtree._descend_kernel`) and the weights ``min(p) / p`` (before
+    the power beta). Returns False, with the leaves' priorities in ``out_w``, if some leaf
+    found is empty."""
+    b = prefix.shape[0]
+    scale = excl[excl.shape[0] - 1] / b
+    for i in range(b):
+        prefix[i] = (prefix[i] + i) * scale
+    if not _descend_kernel(nodes, offsets, fanout, excl, prefix, out_j, out_w):
+        return False
+    pmin = out_w[0]
+    for i in range(1, b):
+        if out_w[i] < pmin:
+            pmin = out_w[i]
+    for i in range(b):
+        out_w[i] = pmin / out_w[i]
+    return True
+
+
+@_jit.njit
+def _max_abs_kernel(td: F32, eps: float, out: F64) -> bool:  # pragma: no cover - compiled
+    """``out[i] = float64(max_k |td[k, i]|) + eps``; False if some ``td`` is not finite."""
+    for i in range(td.shape[1]):
+        m = np.float32(0.0)
+        for k in range(td.shape[0]):
+            v = td[k, i]
+            if not np.isfinite(v):
+                return False
+            v = abs(v)
+            if v > m:
+                m = v
+        out[i] = np.float64(m) + eps
+    return True

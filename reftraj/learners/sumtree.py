@@ -10,18 +10,22 @@ level is one vectorized step over the whole query batch. The default (``fanout =
 prefix sums and a compare) below a 3125-node top for a 1e5-transition buffer, instead of 17
 binary steps: on the 2-core development machine ``sample(100)`` + ``update_priorities`` from a
 full 1e5 buffer take ~65 us together (median of 1000), against ~150 us for the binary tree
-(``fanout = 2``).
+(``fanout = 2``); with the compiled kernels below, about half of that.
 
 The public methods check their input; the underscored ``_find``, ``_update``, ``_set_one`` and
 ``_restore`` are the unchecked fast paths the replay buffer calls.
 
-Where numba is installed (:mod:`reftraj._jit`), the descent of :meth:`SumTree.find` (and of the
-replay buffer's stratified sampling), the top level's prefix sums and the leaf writes of
-:meth:`SumTree.update` run as compiled kernels (one call per batch instead of a dozen NumPy
-calls); they give exactly the NumPy path's results: the exclusive prefix sums of a node's
-children are sequential sums in both (the matmul by a strict upper triangle of ones adds them
-one by one, in order), the top's prefix sums are sequential like ``np.cumsum``, and the
-parents are recomputed by the same BLAS row sums in both paths.
+Where numba is installed (:mod:`reftraj._jit`), the descent (of :meth:`SumTree.find` and of
+the replay buffer's stratified sampling) and, in :meth:`SumTree.update`, the leaf writes, the
+gathering of the parents' children and the scattering of their sums run as compiled kernels,
+with the NumPy path's results bit for bit (the tests compare the two): the top's prefix sums
+are sequential, like ``np.cumsum``; a node's children's exclusive prefix sums are sequential
+sums, which is what the NumPy path's matmul by a strict upper triangle of ones computes (its
+products by 0 and 1 are exact and a BLAS gemm accumulates along the inner dimension in order);
+the parents are recomputed by the same BLAS row sums of the same rows in the same order in
+both paths (a BLAS row sum depends on the matrix the row is part of). The descent first only
+reads the children blocks it will scan (random places in the leaves), so that their cache
+misses overlap instead of coming one after another.
 """
 
 from __future__ import annotations
@@ -69,7 +73,10 @@ class SumTree:
         sizes.reverse()
         # all levels in one array (the compiled kernels walk it through the level offsets)
         self._offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
-        self._nodes = np.zeros(int(self._offsets[-1]), dtype=np.float64)
+        n_nodes = int(self._offsets[-1])
+        raw = np.zeros(n_nodes + 8, dtype=np.float64)  # the nodes start on a 64-byte line
+        start = (-raw.ctypes.data % 64) // 8
+        self._nodes = raw[start : start + n_nodes]
         self._levels: list[F64] = [
             self._nodes[self._offsets[i] : self._offsets[i + 1]] for i in range(len(sizes))
         ]
@@ -86,7 +93,11 @@ class SumTree:
         self._max = 0.0
         self._row_offsets: dict[int, I64] = {}
         self._jit = _jit.enabled()
-        self._parents = np.zeros(0, dtype=np.int64)  # the compiled update's first parents
+        # the compiled update's buffers: parents, their children's rows and the rows' sums
+        self._parents = np.zeros(0, dtype=np.int64)
+        self._rows = np.zeros((0, 0))
+        self._sums = np.zeros(0)
+        self._level_starts = [int(x) for x in self._offsets]
 
     # -- properties ---------------------------------------------------------------------------
 
@@ -307,34 +318,46 @@ class SumTree:
         self._update_parents(idx)
 
     def _update_jit(self, idx: I64, p: F64, unique: bool, pmax: float | None) -> int:
-        """The compiled leaf writes of an update (``idx`` not empty), then the parents: returns
-        0 when done; 1 when ``idx`` repeats an index (nothing written: the NumPy path drops
-        the overwritten values); 2 when max(p) is NaN or infinite (nothing written)."""
+        """The compiled update (``idx`` not empty): returns 0 when done (the top's prefix sums
+        included); 1 when ``idx`` repeats an index (nothing written: the NumPy path drops the
+        overwritten values); 2 when max(p) is NaN or infinite (nothing written). Each level of
+        parents is recomputed by the NumPy path's BLAS row sums over the same rows in the same
+        order (a row sum depends on the matrix it is part of), gathered and scattered by the
+        kernels."""
         n = idx.size
         if self._parents.size < n:
-            self._parents = np.zeros(max(n, 2 * self._parents.size), dtype=np.int64)
-        parents = self._parents[:n]
+            size = max(n, 2 * self._parents.size)
+            self._parents = np.zeros(size, dtype=np.int64)
+            self._rows = np.zeros((size, self._fanout) if self._blocks else (0, 0))
+            self._sums = np.zeros(size)
+        parents, rows = self._parents[:n], self._rows[:n]
         shift = self._shift if self._pow2 else -1
-        code, m = _set_leaves_kernel(self._leaves, idx, p, not unique, self._fanout, shift, parents)
+        code, m = _set_leaves_kernel(
+            self._leaves, idx, p, not unique, self._fanout, shift, parents, rows
+        )
         if code:
             return int(code)
         if pmax is not None:
             m = pmax
         if m > self._max:
             self._max = float(m)
-        self._update_parents(idx, parents)
+        depth = len(self._blocks)
+        sums = self._sums[:n]
+        for i in range(depth):
+            np.dot(rows, self._ones, out=sums)  # BLAS row sums, as in _update_parents
+            start, gather = self._level_starts[i + 1], i + 1 < depth
+            _scatter_kernel(
+                self._nodes, start, parents, sums, self._fanout, shift, gather, rows, self._top_excl
+            )
+        self._dirty = depth == 0  # else the kernel has redone the top's prefix sums
         return 0
 
-    def _update_parents(self, idx: I64, parents: I64 | None = None) -> None:
-        """Recompute every ancestor of the leaves ``idx`` from its children; ``parents``: the
-        first level's indices ``idx // fanout`` when already known. Repeats are harmless (the
-        same value is written twice)."""
+    def _update_parents(self, idx: I64) -> None:
+        """Recompute every ancestor of the leaves ``idx`` from its children (repeats are
+        harmless: the same value is written twice)."""
         j = idx
         for i, blocks in enumerate(self._blocks):
-            if i == 0 and parents is not None:
-                j = parents
-            else:
-                j = j >> self._shift if self._pow2 else j // self._fanout
+            j = j >> self._shift if self._pow2 else j // self._fanout
             self._levels[i + 1][j] = blocks.take(j, axis=0).dot(self._ones)  # BLAS row sums
         self._dirty = True
 
@@ -380,24 +403,42 @@ def _descend_kernel(
     """Compiled :meth:`SumTree._find` without the repair: for each prefix sum the leaf index
     (``out_j``) and its priority (``out_v``), by the NumPy path's arithmetic (a binary search
     of the top's prefix sums ``excl``, then per level the last child whose sequential
-    exclusive prefix sum is <= the residual). Returns False if some leaf found is empty."""
+    exclusive prefix sum is <= the residual). Sorted prefixes (as stratified sampling draws them)
+    are searched by scanning on from the previous answer, others by bisection (the same answer).
+    Returns False if some leaf found is empty."""
     n_top = excl.shape[0] - 1
     depth = offsets.shape[0] - 2
-    ok = True
-    for q in range(prefix.shape[0]):
+    nq = prefix.shape[0]
+    lo = 0  # searchsorted(excl[1:], x, side="right"): the number of excl[1:] <= x
+    last = -np.inf
+    for q in range(nq):
         x = prefix[q]
-        lo = 0  # searchsorted(excl[1:], x, side="right")
-        hi = n_top
-        while lo < hi:
-            mid = (lo + hi) >> 1
-            if excl[mid + 1] <= x:
-                lo = mid + 1
-            else:
-                hi = mid
+        if x >= last:  # sorted queries (stratified sampling): scan on from the last answer
+            while lo < n_top and excl[lo + 1] <= x:
+                lo += 1
+        else:  # binary search
+            lo = 0
+            hi = n_top
+            while lo < hi:
+                mid = (lo + hi) >> 1
+                if excl[mid + 1] <= x:
+                    lo = mid + 1
+                else:
+                    hi = mid
+        last = x
         j = min(lo, n_top - 1)
-        r = x - excl[j]
-        for lvl in range(depth - 1, -1, -1):
-            base = offsets[lvl] + j * fanout
+        out_j[q] = j
+        out_v[q] = x - excl[j]  # the residual inside node j
+    touch = 0.0
+    for lvl in range(depth - 1, -1, -1):
+        off = offsets[lvl]
+        for q in range(nq):  # touch the children (loads only: their cache misses overlap)
+            base = off + out_j[q] * fanout
+            for k in range(0, fanout, 8):
+                touch += nodes[base + k]
+        for q in range(nq):
+            base = off + out_j[q] * fanout
+            r = out_v[q]
             ex = 0.0  # exclusive prefix sum before child k
             chosen = 0.0  # ... before the chosen child
             c = fanout - 1
@@ -407,10 +448,11 @@ def _descend_kernel(
                     break
                 chosen = ex
                 ex += nodes[base + k]
-            r -= chosen
-            j = j * fanout + c
-        v = nodes[j]
-        out_j[q] = j
+            out_v[q] = r - chosen
+            out_j[q] = out_j[q] * fanout + c
+    ok = touch >= 0.0  # (always true; keeps the touching loads)
+    for q in range(nq):
+        v = nodes[out_j[q]]
         out_v[q] = v
         if not v > 0.0:
             ok = False
@@ -419,11 +461,19 @@ def _descend_kernel(
 
 @_jit.njit
 def _set_leaves_kernel(
-    leaves: F64, idx: I64, p: F64, check_repeats: bool, fanout: int, shift: int, parents: I64
+    leaves: F64,
+    idx: I64,
+    p: F64,
+    check_repeats: bool,
+    fanout: int,
+    shift: int,
+    parents: I64,
+    rows: F64,
 ) -> tuple[int, float]:  # pragma: no cover - compiled
-    """``leaves[idx] = p`` and ``parents = idx // fanout`` (``shift`` >= 0: by that shift);
-    returns (0, max(p)). Writes nothing and returns (2, nan) when max(p) is NaN or infinite,
-    (1, max(p)) when ``check_repeats`` and ``idx`` is not strictly increasing."""
+    """``leaves[idx] = p``, ``parents = idx // fanout`` (``shift`` >= 0: by that shift) and,
+    if ``rows`` has rows, ``rows[i] = the children of parents[i]`` (after all writes); returns
+    (0, max(p)). Writes nothing and returns (2, max) when max(p) is NaN or infinite, (1, max)
+    when ``check_repeats`` and ``idx`` is not strictly increasing."""
     n = idx.shape[0]
     m = -np.inf
     for i in range(n):
@@ -441,7 +491,44 @@ def _set_leaves_kernel(
     for i in range(n):
         leaves[idx[i]] = p[i]
         parents[i] = idx[i] >> shift if shift >= 0 else idx[i] // fanout
+    if rows.shape[0]:
+        for i in range(n):
+            base = parents[i] * fanout
+            for k in range(fanout):
+                rows[i, k] = leaves[base + k]
     return 0, m
+
+
+@_jit.njit
+def _scatter_kernel(
+    nodes: F64,
+    start: int,
+    parents: I64,
+    sums: F64,
+    fanout: int,
+    shift: int,
+    gather: bool,
+    rows: F64,
+    excl: F64,
+) -> None:  # pragma: no cover - compiled
+    """``level[parents] = sums`` for the level at ``nodes[start:]`` (repeats: the last write
+    wins). Then with ``gather``: ``parents //= fanout`` and ``rows`` = the new parents'
+    children (this level's nodes), for the next level's row sums; without (this level is the
+    top): its prefix sums into ``excl[1:]`` (sequential, like ``np.cumsum``)."""
+    n = parents.shape[0]
+    for i in range(n):
+        nodes[start + parents[i]] = sums[i]
+    if gather:
+        for i in range(n):
+            parents[i] = parents[i] >> shift if shift >= 0 else parents[i] // fanout
+            base = start + parents[i] * fanout
+            for k in range(fanout):
+                rows[i, k] = nodes[base + k]
+    else:
+        s = 0.0
+        for t in range(excl.shape[0] - 1):
+            s += nodes[start + t]
+            excl[t + 1] = s
 
 
 def _last_writes(idx: I64, p: F64) -> tuple[I64, F64]:

@@ -28,10 +28,21 @@ Adam, so a gradient step is a few dozen tensor operations; small-array bookkeepi
 discounts, IS weights, noise, loss statistics) is done in NumPy, which is cheaper per call.
 Uniform replay and the top-K buffer are sampled 16 minibatches per call (the same i.i.d.
 draws); prioritized replay is sampled step by step, as its priorities change every step.
+Where numba is installed (:mod:`reftraj._jit`) the minibatch plumbing is compiled: the replay
+rows go straight from the buffers into the staging arrays (with the discounts and weights) in
+one kernel call per step, the target-policy noise is drawn 16 steps at a time (the same
+numbers: one generator, the same order), prioritized sampling and the priority update are the
+replay buffer's kernels, and the Q-filtered BC gradient is one kernel; every number is the
+NumPy path's (the tests compare both).
 ``benchmarks/perf_learner.py`` measures the step against a plain autograd implementation of
 the same math: on the 2-core development machine about 0.5-0.65 ms per step against
-2.1-2.8 ms (3.7-4.3x), sampling excluded; with prioritized sampling and priority updates
-included about 0.8-0.95 ms, of which the sum-tree calls take ~0.15-0.2 ms.
+2.1-2.8 ms (3.7-4.3x), sampling excluded (stand-in buffers there: the NumPy plumbing); with
+prioritized sampling and priority updates included about 0.8-0.95 ms on the NumPy path and
+0.65-0.75 ms with the compiled plumbing (plain TD3 with uniform replay: ~0.55 and ~0.5 ms).
+What the full variant adds is about half the BC passes (actor on 2B rows, Q1 on 3B rows) and
+half prioritized replay: random rows of the sum tree, and about eight small calls per step
+(kernels, NumPy's power and the BLAS row sums that the exact numbers need) that run with cold
+caches right after the tensor work, ~4 us each.
 """
 
 from __future__ import annotations
@@ -46,8 +57,9 @@ import numpy as np
 import torch
 from torch import Tensor
 
+from reftraj import _jit
 from reftraj.errors import CheckpointError, ConfigError
-from reftraj.learners._state import F32, check_int, ckpt_get, ckpt_int, ckpt_rng
+from reftraj.learners._state import F32, F64, I64, check_int, ckpt_get, ckpt_int, ckpt_rng
 from reftraj.learners._torch_runtime import Staging, flush_denormal, torch_threads
 from reftraj.learners.networks import (
     Actor,
@@ -264,6 +276,17 @@ class TD3:
             }
             self._g_bc_np, self._diff_np = self._ga_out_tail.numpy(), self._diff.numpy()
             self._mask_np = self._mask.numpy()
+            self._td_np2 = self._td_np[:, :, 0]  # (2, B): the twin TD errors
+            xa_np = self._st.np["xa"]
+            self._pi_bc_np, self._a_bc_np = xa_np[b : 2 * b, o:], xa_np[2 * b :, o:]
+            self._q1_spi_np, self._q1_sa_np = self._q1_spi.numpy(), self._q1_sa.numpy()
+            self._g_raw_np = np.zeros((b, a), dtype=np.float32)  # the BC gradient, unscaled
+        # the compiled plumbing (numba): per-chunk noise, the sampled slots and weights
+        self._jit = _jit.enabled()
+        self._noise_chunk = np.zeros((self._CHUNK, b, a), dtype=np.float32)
+        self._idx_buf = np.zeros(b, dtype=np.int64)
+        self._w_buf = np.zeros(b, dtype=np.float64)
+        self._ones64 = np.ones(b, dtype=np.float64)
 
     def _make_passes(self, ax: Arena, ay: Arena) -> None:
         """The hand-written passes of a step on the staging buffers, in the order they run."""
@@ -405,9 +428,12 @@ class TD3:
         bc = self.self_imitating  # the buffers do not change during an update
         n_bc = ((self.grad_steps + n) // c.policy_delay - self.grad_steps // c.policy_delay) * bc
         with torch_threads(c.num_threads), flush_denormal(c.flush_denormal):
-            bc_batches = self._bc_batches(n_bc)
-            for batch in self._batches(n):
-                n_actor += self._step(batch, bc_batches)
+            if self._compiled_plumbing():
+                n_actor = self._run_compiled(n, n_bc)
+            else:
+                bc_batches = self._bc_batches(n_bc)
+                for batch in self._batches(n):
+                    n_actor += self._step(batch, bc_batches)
         if self.device.type != "cpu":
             self._actor_np[:] = self._actor_p.cpu().numpy()
         sums = self._sums
@@ -508,6 +534,94 @@ class TD3:
         self._actor_math(t["xa"], bc)
         return True
 
+    def _compiled_plumbing(self) -> bool:
+        """Whether :meth:`update` runs :meth:`_run_compiled`: numba is on and the buffers are
+        the library's own (a stand-in buffer, or one whose ``sample`` was replaced on the
+        instance, gets the generic path, which calls ``sample``)."""
+        replay, top_k = self.replay, self.top_k
+        return (
+            self._jit
+            and type(replay) in (UniformReplay, PrioritizedReplay)
+            and "sample" not in vars(replay)
+            and (
+                top_k is None
+                or (type(top_k) in (TopKEpisodes, GoalTopK) and "sample" not in vars(top_k))
+            )
+        )
+
+    def _run_compiled(self, n: int, n_bc: int) -> int:
+        """:meth:`_batches` + :meth:`_step` for ``n`` steps with the compiled plumbing (the
+        same numbers); ``n_bc`` top-K minibatches are drawn. Returns the actor steps done.
+
+        Per chunk of up to ``_CHUNK`` steps, one generator call each draws the target noise,
+        the uniform slots (uniform replay) or the stratified draws' uniforms (prioritized
+        replay: the slots still follow each step's priorities) and the top-K rows, as the
+        step-by-step calls would draw them. (Only when a step raises, for a non-finite TD error
+        or all priorities 0, are the generators then up to a chunk ahead of the NumPy path's.)"""
+        c = self.config
+        b = c.batch_size
+        st = self._st
+        nx, t = st.np, st.t
+        replay = self.replay
+        per = isinstance(replay, PrioritizedReplay)
+        cols = replay._columns()
+        x, xn, r, disc, w2, noise, xa = (
+            nx[k] for k in ("x", "xn", "r", "disc", "w2", "noise", "xa")
+        )
+        out = (self._idx_buf, self._w_buf)
+        gamma, w_scale = np.float32(c.gamma), np.float32(2.0 / b)
+        cpu = self.device.type == "cpu"
+        critic_in = (t["x"], t["xn"], t["r"], t["disc"], t["w2"], t["noise"])
+        critic_math, actor_math = self._critic_math, self._actor_math
+        sample = getattr(replay, "_sample_weights", None)
+        update_priorities = getattr(replay, "_update_max_abs", None)
+        delay = c.policy_delay
+        bc = self.self_imitating
+        bc_left, bc_pos, bc_k = n_bc, 0, 0
+        bc_obs = bc_act = np.zeros((0, 0), dtype=np.float32)
+        bc_idx = np.zeros(0, dtype=np.int64)
+        n_actor = 0
+        done = 0
+        while done < n:
+            k = min(self._CHUNK, n - done)
+            nz = self._noise_chunk[:k]
+            self._rng.standard_normal(dtype=np.float32, out=nz)
+            nz *= c.policy_noise
+            np.clip(nz, -c.noise_clip, c.noise_clip, out=nz)
+            if per:  # the stratified draws' uniforms (the prefix sums follow the priorities)
+                chunk_u = replay._draw_uniforms(k * b)  # type: ignore[attr-defined]
+            else:
+                chunk_idx = replay._draw_indices(k * b)
+            for j in range(k):
+                if per:
+                    idx, w = sample(b, out, chunk_u[j * b : (j + 1) * b])  # type: ignore[misc]
+                else:
+                    idx, w = chunk_idx[j * b : (j + 1) * b], self._ones64
+                _stage_kernel(idx, w, *cols, nz[j], x, xn, r, disc, w2, noise, xa, gamma, w_scale)
+                if not cpu:
+                    st.push("x", "xn", "r", "disc", "w2", "noise")
+                td = critic_math(*critic_in)
+                if per:
+                    td2 = self._td_np2 if cpu else td.cpu().numpy()[:, :, 0]
+                    update_priorities(idx, td2)  # type: ignore[misc]
+                self.grad_steps += 1
+                if self.grad_steps % delay == 0:
+                    if bc:
+                        if bc_pos == bc_k:  # the next chunk of top-K minibatches
+                            bc_k = min(self._CHUNK, bc_left)
+                            bc_left -= bc_k
+                            bc_obs, bc_act, bc_idx = self.top_k._draw(bc_k * b)  # type: ignore[union-attr]
+                            bc_pos = 0
+                        rows = bc_idx[bc_pos * b : (bc_pos + 1) * b]
+                        _stage_bc_kernel(rows, bc_obs, bc_act, xa, b)
+                        bc_pos += 1
+                    if not cpu:
+                        st.push("xa")
+                    actor_math(t["xa"], bc)
+                    n_actor += 1
+            done += k
+        return n_actor
+
     # -- the tensor work, eager: hand-written passes on preallocated buffers
     def _critic_math(
         self, x: Tensor, xn: Tensor, r: Tensor, disc: Tensor, w2: Tensor, noise: Tensor
@@ -546,7 +660,23 @@ class TD3:
             sums[2] += float(self._q1_head_np[bc].sum())
         else:
             torch.sum(q1p.q_head, dim=(0, 1), out=row[0])
-        if bc:
+        if bc and np_stats and self._jit:
+            scale = np.float32(2.0 * c.bc_weight / b)
+            n_keep = _bc_grad_kernel(
+                self._pi_bc_np,
+                self._a_bc_np,
+                self._q1_sa_np,
+                self._q1_spi_np,
+                c.q_filter,
+                scale,
+                self._diff_np,
+                self._mask_np,
+                self._g_raw_np,
+                self._g_bc_np,
+            )
+            sums[3] += float(np.vdot(self._g_raw_np, self._diff_np))
+            sums[4] += float(n_keep)
+        elif bc:
             mask, diff, g_bc = self._mask, self._diff, self._ga_out_tail
             torch.sub(self._pi_bc, self._a_bc, out=diff)
             if c.q_filter:
@@ -703,6 +833,104 @@ class TD3:
         self._update_credit = float(credit)
         if self.device.type != "cpu":
             self._actor_np[:] = self._actor_p.cpu().numpy()
+
+
+@_jit.njit
+def _stage_kernel(
+    idx: I64,
+    w: F64,
+    obs: F32,
+    act: F32,
+    rew: F32,
+    next_obs: F32,
+    dones: F32,
+    noise_in: F32,
+    x: F32,
+    xn: F32,
+    r: F32,
+    disc: F32,
+    w2: F32,
+    noise: F32,
+    xa: F32,
+    gamma: np.float32,
+    w_scale: np.float32,
+) -> np.float32:  # pragma: no cover - compiled
+    """A step's critic inputs from the replay rows ``idx`` (and the obs columns of the actor
+    rows ``xa[:B]``), in float32 as :meth:`TD3._step` computes them: ``x = [s | a]``,
+    ``xn[:, :obs_dim] = s'``, ``r``, ``disc = (1 - d) * gamma``, ``w2 = float32(w) * w_scale``
+    and ``noise = noise_in``. Returns a checksum of no meaning: the first loop only touches
+    every row (loads without stores, so that the random rows' cache misses overlap)."""
+    o = obs.shape[1]
+    na = act.shape[1]
+    touch = np.float32(0.0)
+    for i in range(idx.shape[0]):
+        k = idx[i]
+        touch += obs[k, 0] + obs[k, o - 1] + next_obs[k, 0] + next_obs[k, o - 1]
+        touch += act[k, 0] + act[k, na - 1] + rew[k] + dones[k]
+    one = np.float32(1.0)
+    for i in range(idx.shape[0]):
+        k = idx[i]
+        for col in range(o):
+            v = obs[k, col]
+            x[i, col] = v
+            xa[i, col] = v
+            xn[i, col] = next_obs[k, col]
+        for col in range(na):
+            x[i, o + col] = act[k, col]
+        r[i, 0] = rew[k]
+        disc[i, 0] = (one - dones[k]) * gamma
+        w2[i, 0] = np.float32(w[i]) * w_scale
+        for col in range(noise.shape[1]):
+            noise[i, col] = noise_in[i, col]
+    return touch
+
+
+@_jit.njit
+def _stage_bc_kernel(rows: I64, obs: F32, act: F32, xa: F32, b: int) -> None:  # pragma: no cover
+    """The actor step's top-K rows: ``xa[B:2B, :obs_dim] = xa[2B:, :obs_dim] = obs[rows]``,
+    ``xa[2B:, obs_dim:] = act[rows]``."""
+    o = obs.shape[1]
+    for i in range(rows.shape[0]):
+        k = rows[i]
+        for col in range(o):
+            v = obs[k, col]
+            xa[b + i, col] = v
+            xa[2 * b + i, col] = v
+        for col in range(act.shape[1]):
+            xa[2 * b + i, o + col] = act[k, col]
+
+
+@_jit.njit
+def _bc_grad_kernel(
+    pi: F32,
+    a: F32,
+    q_sa: F32,
+    q_spi: F32,
+    q_filter: bool,
+    scale: np.float32,
+    diff: F32,
+    mask: Any,
+    g_raw: F32,
+    g: F32,
+) -> int:  # pragma: no cover - compiled
+    """The Q-filtered BC gradient as the torch path computes it, in float32: ``diff = pi - a``,
+    ``mask = q_sa > q_spi``, ``g_raw = diff * mask`` (``diff`` without the filter) and
+    ``g = g_raw * scale``. Returns the number of rows kept (all without the filter)."""
+    n_keep = 0
+    for i in range(pi.shape[0]):
+        keep = True
+        if q_filter:
+            keep = q_sa[i, 0] > q_spi[i, 0]
+            mask[i, 0] = keep
+        m = np.float32(1.0) if keep else np.float32(0.0)
+        n_keep += 1 if keep else 0
+        for col in range(pi.shape[1]):
+            d = pi[i, col] - a[i, col]
+            diff[i, col] = d
+            gr = d * m if q_filter else d
+            g_raw[i, col] = gr
+            g[i, col] = gr * scale
+    return n_keep
 
 
 def _ckpt_tensor(state: Any, key: str, like: Tensor, prefix: str = "") -> Tensor:

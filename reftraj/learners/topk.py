@@ -23,6 +23,7 @@ import numpy as np
 from reftraj.errors import CheckpointError, ConfigError
 from reftraj.learners._state import (
     F32,
+    I64,
     check_batch_size,
     check_float,
     check_generator,
@@ -37,17 +38,22 @@ from reftraj.learners.protocol import Episode
 __all__ = ["GoalTopK", "TopKEpisodes"]
 
 
-def _draw_pairs(
-    rng: np.random.Generator, obs: F32, act: F32, batch_size: int, what: str
-) -> tuple[F32, F32]:
-    """``batch_size`` rows of ``(obs, act)`` drawn uniformly with replacement."""
-    if obs.shape[0] == 0:
+def _draw_rows(rng: np.random.Generator, n_rows: int, batch_size: int, what: str) -> I64:
+    """``batch_size`` row indices in [0, n_rows), uniform with replacement."""
+    if n_rows == 0:
         raise ConfigError(
             f"cannot sample from an empty {what} buffer; check `ready` first",
             input="batch_size",
             value=batch_size,
         )
-    idx = rng.integers(0, obs.shape[0], size=batch_size)
+    return rng.integers(0, n_rows, size=batch_size)
+
+
+def _draw_pairs(
+    rng: np.random.Generator, obs: F32, act: F32, batch_size: int, what: str
+) -> tuple[F32, F32]:
+    """``batch_size`` rows of ``(obs, act)`` drawn uniformly with replacement."""
+    idx = _draw_rows(rng, obs.shape[0], batch_size, what)
     return obs.take(idx, axis=0), act.take(idx, axis=0)
 
 
@@ -187,6 +193,13 @@ class TopKEpisodes:
         """
         b = check_batch_size(batch_size)
         return _draw_pairs(self._rng, *self._arrays(), b, "top-K")
+
+    def _draw(self, batch_size: int) -> tuple[F32, F32, I64]:
+        """Unchecked :meth:`sample` (``batch_size`` >= 1) before the gather: all stored
+        ``(obs, actions)`` and the drawn row indices; ``obs[idx], actions[idx]`` is what
+        :meth:`sample` returns for the same generator state."""
+        obs, act = self._arrays()
+        return obs, act, _draw_rows(self._rng, obs.shape[0], batch_size, "top-K")
 
     _KIND = "TopKEpisodes"
 
@@ -351,13 +364,21 @@ class GoalTopK:
             ConfigError: ``batch_size`` is not a positive integer, or nothing is stored.
         """
         b = check_batch_size(batch_size)
+        return _draw_pairs(self._rng, *self._arrays(), b, "goal top-K")
+
+    def _arrays(self) -> tuple[F32, F32]:
         if self._cache is None:
             parts = [buf._arrays() for buf in self.buffers]
             self._cache = (
                 np.concatenate([p[0] for p in parts]),
                 np.concatenate([p[1] for p in parts]),
             )
-        return _draw_pairs(self._rng, *self._cache, b, "goal top-K")
+        return self._cache
+
+    def _draw(self, batch_size: int) -> tuple[F32, F32, I64]:
+        """As :meth:`TopKEpisodes._draw`, over all goals' transitions."""
+        obs, act = self._arrays()
+        return obs, act, _draw_rows(self._rng, obs.shape[0], batch_size, "goal top-K")
 
     def state_dict(self) -> dict[str, Any]:
         """The per-goal buffers' states and the shared rng state."""
