@@ -59,7 +59,8 @@ from torch import Tensor
 
 from reftraj import _jit
 from reftraj.errors import CheckpointError, ConfigError
-from reftraj.learners._state import F32, F64, I64, check_int, ckpt_get, ckpt_int, ckpt_rng
+from reftraj.learners._state import F32, check_int, ckpt_get, ckpt_int, ckpt_rng
+from reftraj.learners._td3_kernels import _bc_grad_kernel, _stage_bc_kernel, _stage_kernel
 from reftraj.learners._torch_runtime import Staging, flush_denormal, torch_threads
 from reftraj.learners.networks import (
     Actor,
@@ -833,104 +834,6 @@ class TD3:
         self._update_credit = float(credit)
         if self.device.type != "cpu":
             self._actor_np[:] = self._actor_p.cpu().numpy()
-
-
-@_jit.njit
-def _stage_kernel(
-    idx: I64,
-    w: F64,
-    obs: F32,
-    act: F32,
-    rew: F32,
-    next_obs: F32,
-    dones: F32,
-    noise_in: F32,
-    x: F32,
-    xn: F32,
-    r: F32,
-    disc: F32,
-    w2: F32,
-    noise: F32,
-    xa: F32,
-    gamma: np.float32,
-    w_scale: np.float32,
-) -> np.float32:  # pragma: no cover - compiled
-    """A step's critic inputs from the replay rows ``idx`` (and the obs columns of the actor
-    rows ``xa[:B]``), in float32 as :meth:`TD3._step` computes them: ``x = [s | a]``,
-    ``xn[:, :obs_dim] = s'``, ``r``, ``disc = (1 - d) * gamma``, ``w2 = float32(w) * w_scale``
-    and ``noise = noise_in``. Returns a checksum of no meaning: the first loop only touches
-    every row (loads without stores, so that the random rows' cache misses overlap)."""
-    o = obs.shape[1]
-    na = act.shape[1]
-    touch = np.float32(0.0)
-    for i in range(idx.shape[0]):
-        k = idx[i]
-        touch += obs[k, 0] + obs[k, o - 1] + next_obs[k, 0] + next_obs[k, o - 1]
-        touch += act[k, 0] + act[k, na - 1] + rew[k] + dones[k]
-    one = np.float32(1.0)
-    for i in range(idx.shape[0]):
-        k = idx[i]
-        for col in range(o):
-            v = obs[k, col]
-            x[i, col] = v
-            xa[i, col] = v
-            xn[i, col] = next_obs[k, col]
-        for col in range(na):
-            x[i, o + col] = act[k, col]
-        r[i, 0] = rew[k]
-        disc[i, 0] = (one - dones[k]) * gamma
-        w2[i, 0] = np.float32(w[i]) * w_scale
-        for col in range(noise.shape[1]):
-            noise[i, col] = noise_in[i, col]
-    return touch
-
-
-@_jit.njit
-def _stage_bc_kernel(rows: I64, obs: F32, act: F32, xa: F32, b: int) -> None:  # pragma: no cover
-    """The actor step's top-K rows: ``xa[B:2B, :obs_dim] = xa[2B:, :obs_dim] = obs[rows]``,
-    ``xa[2B:, obs_dim:] = act[rows]``."""
-    o = obs.shape[1]
-    for i in range(rows.shape[0]):
-        k = rows[i]
-        for col in range(o):
-            v = obs[k, col]
-            xa[b + i, col] = v
-            xa[2 * b + i, col] = v
-        for col in range(act.shape[1]):
-            xa[2 * b + i, o + col] = act[k, col]
-
-
-@_jit.njit
-def _bc_grad_kernel(
-    pi: F32,
-    a: F32,
-    q_sa: F32,
-    q_spi: F32,
-    q_filter: bool,
-    scale: np.float32,
-    diff: F32,
-    mask: Any,
-    g_raw: F32,
-    g: F32,
-) -> int:  # pragma: no cover - compiled
-    """The Q-filtered BC gradient as the torch path computes it, in float32: ``diff = pi - a``,
-    ``mask = q_sa > q_spi``, ``g_raw = diff * mask`` (``diff`` without the filter) and
-    ``g = g_raw * scale``. Returns the number of rows kept (all without the filter)."""
-    n_keep = 0
-    for i in range(pi.shape[0]):
-        keep = True
-        if q_filter:
-            keep = q_sa[i, 0] > q_spi[i, 0]
-            mask[i, 0] = keep
-        m = np.float32(1.0) if keep else np.float32(0.0)
-        n_keep += 1 if keep else 0
-        for col in range(pi.shape[1]):
-            d = pi[i, col] - a[i, col]
-            diff[i, col] = d
-            gr = d * m if q_filter else d
-            g_raw[i, col] = gr
-            g[i, col] = gr * scale
-    return n_keep
 
 
 def _ckpt_tensor(state: Any, key: str, like: Tensor, prefix: str = "") -> Tensor:
