@@ -178,19 +178,33 @@ class Robot:
 
     # ------------------------------------------------------------------ loading
     @classmethod
-    def load(cls, name: str) -> Robot:
+    def load(cls, name: str, limits_profile: str | None = None) -> Robot:
         """Load a robot by name: ``melfa_rv4frl`` (bundled) or ``ur3``, ``ur5``, ``ur10``,
         ``panda`` from example-robot-data.
 
+        Where the acceleration and jerk limits come from (``docs/robots.md`` has the table):
+        the MELFA's accelerations are Mitsubishi's published ones (its MoveIt configuration),
+        its jerks chosen (acceleration / 0.05 s); the example-robot-data arms get the defaults
+        acceleration = velocity / DEFAULT_ACCEL_TIME, jerk = acceleration / DEFAULT_JERK_TIME.
+
+        Args:
+            name: robot name (case-insensitive; aliases ``rv4frl``, ``rv-4frl``, ``melfa``).
+            limits_profile: a named limits profile of the robot's description instead of its
+                default limits, e.g. ``"conservative"`` for the MELFA (full speed in 0.15 s);
+                None: the default limits.
+
         Raises:
-            UnknownNameError: for any other name; the message lists the valid ones.
+            UnknownNameError: for any other name, or a profile the robot does not have; the
+                message lists the valid ones.
         """
         key = _ALIASES.get(name.lower(), name.lower()) if isinstance(name, str) else name
         spec = _REGISTRY.get(key)
         if spec is None:
             raise UnknownNameError("robot", str(name), list(_REGISTRY), input="name")
         if spec.source == "bundled":
-            return cls.from_description(_robots_dir() / spec.urdf)
+            return cls.from_description(_robots_dir() / spec.urdf, limits_profile)
+        if limits_profile is not None:
+            raise UnknownNameError("limits profile", str(limits_profile), [], input="limits_profile")
         share = _erd_share()
         robot = cls.from_urdf(
             share / spec.urdf,
@@ -203,7 +217,7 @@ class Robot:
         return robot
 
     @classmethod
-    def from_description(cls, path: str | Path) -> Robot:
+    def from_description(cls, path: str | Path, limits_profile: str | None = None) -> Robot:
         """Load a robot from a ``robot.toml`` description file.
 
         The file names the URDF, SRDF and limits files (relative to itself) and options::
@@ -214,6 +228,16 @@ class Robot:
             limits = "limits.toml"        # optional
             tcp_frame = "tcp"
             cylinders_as_capsules = true  # optional, default false
+            [limit_profiles]              # optional: named alternative limits files
+            conservative = "limits_conservative.toml"
+
+        Args:
+            path: the description file.
+            limits_profile: a name of its ``[limit_profiles]`` table to use instead of
+                ``limits``; None: ``limits``.
+
+        Raises:
+            UnknownNameError: ``limits_profile`` is not in the file's ``[limit_profiles]``.
         """
         p = Path(path)
         data = read_toml(p, what="robot description", error=RobotError)
@@ -223,10 +247,20 @@ class Robot:
         def rel(key: str) -> Path | None:
             return p.parent / data[key] if key in data else None
 
+        limits = rel("limits")
+        if limits_profile is not None:
+            profiles = data.get("limit_profiles", {})
+            if not isinstance(profiles, dict) or limits_profile not in profiles:
+                names = sorted(profiles) if isinstance(profiles, dict) else []
+                raise UnknownNameError(
+                    "limits profile", str(limits_profile), names, input="limits_profile"
+                )
+            limits = p.parent / str(profiles[limits_profile])
+
         return cls.from_urdf(
             rel("urdf"),  # type: ignore[arg-type]
             srdf=rel("srdf"),
-            limits=rel("limits"),
+            limits=limits,
             tcp_frame=data.get("tcp_frame"),
             cylinders_as_capsules=bool(data.get("cylinders_as_capsules", False)),
             name=data.get("name"),

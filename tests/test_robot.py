@@ -308,3 +308,20 @@ def test_describe(melfa: Robot) -> None:
     assert d["name"] == "melfa_rv4frl"
     assert d["joints"] == list(melfa.joint_names)
     assert d["self_collision_pairs"] == len(melfa.collision_model.collisionPairs)
+
+
+def test_melfa_limits_are_mitsubishis_published_ones(melfa: Robot) -> None:
+    # FACTS.md: melfa_rv4frl_moveit_config joint_limits.yaml, 22.5 x the top speed
+    published = [164.9, 131.85, 98.1, 211.95, 244.57, 282.6]
+    np.testing.assert_allclose(melfa.limits.acceleration, published)
+    np.testing.assert_allclose(melfa.limits.acceleration / melfa.limits.velocity, 22.5, rtol=2e-3)
+    np.testing.assert_allclose(melfa.limits.jerk, np.asarray(published) / 0.05, rtol=1e-4)
+
+
+def test_limits_profile_conservative_and_unknown() -> None:
+    cons = Robot.load("melfa_rv4frl", limits_profile="conservative")
+    np.testing.assert_allclose(cons.limits.acceleration, [49.0, 39.0, 29.0, 63.0, 72.0, 84.0])
+    with pytest.raises(UnknownNameError, match="conservative"):
+        Robot.load("melfa_rv4frl", limits_profile="gentle")
+    with pytest.raises(UnknownNameError, match="limits profile"):
+        Robot.load("ur5", limits_profile="conservative")

@@ -238,3 +238,22 @@ def test_checker_is_cached_and_rebuilt_when_stale(bookshelf2: Task) -> None:
     t.scene.add_box("far", (0.1, 0.1, 0.1), (1.5, 1.5, 1.0))
     assert c.stale
     assert t.checker is not c and not t.checker.stale
+
+
+def test_rest_time_bound_is_tight_for_one_joint() -> None:
+    from reftraj.tasks import rest_time_bound
+
+    v, a, dt = np.array([2.0]), np.array([20.0]), 0.01
+    # 1 rad: ramp 10 steps to 2 rad/s, cruise, ramp down, rest step; brute force over K
+    t = rest_time_bound([0.0], [1.0], v, a, dt)
+    k = round(t / dt)
+    prof = [min(2.0, j * 20.0 * dt, (k - j) * 20.0 * dt) for j in range(1, k + 1)]
+    assert sum(prof) * dt >= 1.0 - 1e-12
+    shorter = [min(2.0, j * 20.0 * dt, (k - 1 - j) * 20.0 * dt) for j in range(1, k)]
+    assert sum(shorter) * dt < 1.0
+    assert rest_time_bound([0.0], [0.0], v, a, dt) == 0.0
+
+
+def test_rest_bound_exceeds_reach_bounds(tasks: dict[str, Task]) -> None:
+    for t in tasks.values():
+        assert t.rest_time_bound(0.0035) > t.reach_time_bound(0.0035, acceleration_limited=True)

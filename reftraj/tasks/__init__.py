@@ -8,7 +8,13 @@ from reftraj.tasks.open_computer import (
     open_computer_scene,
 )
 from reftraj.tasks.registry import available_tasks, make_task, register_task
-from reftraj.tasks.task import DEFAULT_GOAL_RADIUS, Task, reach_time_bound, velocity_time_bound
+from reftraj.tasks.task import (
+    DEFAULT_GOAL_RADIUS,
+    Task,
+    reach_time_bound,
+    rest_time_bound,
+    velocity_time_bound,
+)
 
 __all__ = [
     "BOOKSHELF_GOALS_DEG",
@@ -25,6 +31,7 @@ __all__ = [
     "make_task",
     "open_computer_scene",
     "reach_time_bound",
+    "rest_time_bound",
     "register_task",
     "sample_goals",
     "velocity_time_bound",

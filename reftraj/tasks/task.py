@@ -16,7 +16,13 @@ if TYPE_CHECKING:
     from reftraj.robot import Robot
     from reftraj.scene import Scene
 
-__all__ = ["DEFAULT_GOAL_RADIUS", "Task", "reach_time_bound", "velocity_time_bound"]
+__all__ = [
+    "DEFAULT_GOAL_RADIUS",
+    "Task",
+    "reach_time_bound",
+    "rest_time_bound",
+    "velocity_time_bound",
+]
 
 FloatArray = NDArray[np.float64]
 
@@ -74,6 +80,42 @@ def reach_time_bound(
     gap = np.linalg.norm(np.maximum(d - reach, 0.0), axis=1)
     # 1e-9 rad of slack for the rounding of the sums: a bound must never be too long
     return float((int(np.argmax(gap <= radius + 1e-9)) + 1) * dt)
+
+
+def rest_time_bound(
+    start: ArrayLike, goal: ArrayLike, velocity: ArrayLike, acceleration: ArrayLike, dt: float
+) -> float:
+    """Shortest time [s] in which *any* motion brings the robot from rest at ``start`` to rest
+    exactly at ``goal`` within the velocity and acceleration limits, obstacles ignored, in the
+    discrete model every plant and the verifier use (the velocity ``qd_k`` held during step k,
+    ``|qd_k| <= v``, ``|qd_k - qd_{k-1}| <= a dt``, ``qd_0 = 0``, at rest = the last step's
+    velocity is 0).
+
+    Each joint is independent: in K steps ending at rest joint i covers at most
+    ``D_i(K) = dt * sum_{k=1..K} min(v_i, k a_i dt, (K - k) a_i dt)`` (and any shorter distance,
+    by scaling), so the bound is the first ``K dt`` with ``D_i(K) >= |goal_i - start_i|`` for
+    every joint: the time-to-rest yardstick of an executable motion on the acceleration plant.
+
+    Args:
+        start, goal: configurations [rad], shape (nq,).
+        velocity: joint speed limits [rad/s], shape (nq,), > 0.
+        acceleration: joint acceleration limits [rad/s^2], shape (nq,), > 0.
+        dt: control period [s], > 0.
+    """
+    s, g, v, a = (np.asarray(x, dtype=float) for x in (start, goal, velocity, acceleration))
+    if not dt > 0:
+        raise ConfigError(f"dt must be > 0 [s], got {dt}", input="dt", value=dt)
+    d = np.abs(g - s)
+    if not d.any():
+        return 0.0
+    # enough steps: ramp up, cruise, ramp down, one rest step
+    k_max = int(np.max(np.ceil(d / (v * dt)) + 2 * np.ceil(v / (a * dt)))) + 3
+    for k in range(1, k_max + 1):
+        j = np.arange(1, k + 1)[:, None]
+        reach = dt * np.minimum(np.minimum(v, j * a * dt), (k - j) * a * dt).sum(axis=0)
+        if np.all(reach >= d - 1e-12):
+            return k * dt
+    return k_max * dt  # pragma: no cover - k_max always suffices
 
 
 @dataclass(eq=False)
@@ -205,6 +247,13 @@ class Task:
             dt,
             lim.acceleration if acceleration_limited else None,
         )
+
+    def rest_time_bound(self, dt: float) -> float:
+        """Lower bound [s] on the time from rest at the start to rest exactly at the goal within
+        the robot's velocity and acceleration limits, obstacles ignored
+        (:func:`rest_time_bound`)."""
+        lim = self.robot.limits
+        return rest_time_bound(self.start, self.goal, lim.velocity, lim.acceleration, dt)
 
     def summary(self) -> dict[str, Any]:
         """Validity, clearance [m] of start and goal, and the velocity-only time bound [s]."""
