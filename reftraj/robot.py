@@ -204,7 +204,9 @@ class Robot:
         if spec.source == "bundled":
             return cls.from_description(_robots_dir() / spec.urdf, limits_profile)
         if limits_profile is not None:
-            raise UnknownNameError("limits profile", str(limits_profile), [], input="limits_profile")
+            raise UnknownNameError(
+                "limits profile", str(limits_profile), [], input="limits_profile"
+            )
         share = _erd_share()
         robot = cls.from_urdf(
             share / spec.urdf,
