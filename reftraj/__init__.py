@@ -39,12 +39,13 @@ from reftraj.tasks import (
     available_tasks,
     make_task,
     reach_time_bound,
-    rest_time_bound,
     register_task,
+    rest_time_bound,
     sample_goals,
     velocity_time_bound,
 )
 from reftraj.timing import TimingConfig, TimingResult, Trajectory, time_parameterize
+from reftraj.verify import Verdict, Violation, verify
 
 __version__ = "0.1.0"
 
@@ -95,16 +96,19 @@ __all__ = [
     "Trajectory",
     "TrajectoryPlayer",
     "UnknownNameError",
+    "Verdict",
+    "Violation",
     "available_robots",
     "available_tasks",
     "env",
     "make_task",
     "metrics",
     "reach_time_bound",
-    "rest_time_bound",
     "register_task",
+    "rest_time_bound",
     "rollout",
     "sample_goals",
     "time_parameterize",
     "velocity_time_bound",
+    "verify",
 ]

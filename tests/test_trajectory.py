@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+import re
+from pathlib import Path as FilePath
 
 import numpy as np
 import pytest
@@ -257,3 +259,160 @@ def test_nan_entries() -> None:
         Trajectory(np.zeros((3, 2)), qd, np.zeros((3, 2)), np.zeros((3, 2)), DT)
     with pytest.raises(ConfigError, match="q must have shape"):
         Trajectory.from_positions(np.zeros(5), DT)
+
+
+# ----------------------------------------------------------------------------------- files
+
+NAMES = ("J1", "J2", "J3")
+
+
+def rich() -> Trajectory:
+    """Random positions (every bit matters for the round trips), with joint names."""
+    rng = np.random.default_rng(7)
+    q = np.cumsum(rng.normal(0.0, 1e-3, (40, 3)), axis=0) + np.array([0.1, -2.0, 1.0 / 3.0])
+    t = Trajectory.from_positions(q, DT)
+    return Trajectory(t.q, t.qd, t.qdd, t.jerk, DT, NAMES)
+
+
+def assert_same(a: Trajectory, b: Trajectory) -> None:
+    for name in ("q", "qd", "qdd", "jerk"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+    assert a.dt == b.dt and a.joint_names == b.joint_names
+
+
+def test_npz_round_trip_is_bit_exact(tmp_path: FilePath) -> None:
+    traj = rich()
+    meta = {
+        "method": "ruckig-blend",
+        "task": "bookshelf-1",
+        "plant": "acceleration",
+        "seed": np.int64(3),
+        "ratios": np.array([0.5, 1.0]),
+    }
+    p = traj.save(tmp_path / "sub" / "ruckig.npz", meta)
+    back = Trajectory.load(p)
+    assert_same(traj, back)
+    assert back.joint_names == NAMES
+    assert Trajectory.load_metadata(p) == {
+        "method": "ruckig-blend",
+        "task": "bookshelf-1",
+        "plant": "acceleration",
+        "seed": 3,
+        "ratios": [0.5, 1.0],
+    }
+    # no joint names: j1..jn, and an empty metadata dictionary
+    plain = Trajectory.from_positions(traj.q, DT)
+    q = plain.save(tmp_path / "plain.npz")
+    assert Trajectory.load(q).joint_names == ("j1", "j2", "j3")
+    assert Trajectory.load_metadata(q) == {}
+    assert not list(tmp_path.glob(".*.tmp"))  # the atomic write left nothing behind
+
+
+def test_npz_bad_files(tmp_path: FilePath) -> None:
+    d = tmp_path
+    good = rich().save(d / "good.npz", {"method": "x"})
+    data = good.read_bytes()
+    cases = {
+        "truncated.npz": data[: len(data) // 2],
+        "empty.npz": b"",
+        "text.npz": b"not a zip file at all",
+    }
+    for name, content in cases.items():
+        (d / name).write_bytes(content)
+        with pytest.raises(ConfigError, match=name):
+            Trajectory.load(d / name)
+        with pytest.raises(ConfigError, match=name):
+            Trajectory.load_metadata(d / name)
+    np.savez(d / "other.npz", q=np.zeros((3, 2)))
+    with pytest.raises(ConfigError, match=r"other\.npz.*not a reftraj trajectory"):
+        Trajectory.load(d / "other.npz")
+    with pytest.raises(ConfigError, match=r"missing\.npz.*does not exist"):
+        Trajectory.load(d / "missing.npz")
+    # consistent shapes are checked, naming the file
+    t = rich()
+    np.savez(
+        d / "shapes.npz",
+        format=np.array("reftraj-trajectory"),
+        version=np.array(1),
+        t=t.t,
+        q=t.q,
+        qd=t.qd[:-1],
+        qdd=t.qdd,
+        jerk=t.jerk,
+        dt=np.array(DT),
+        joint_names=np.array(NAMES),
+        metadata=np.array("{}"),
+    )
+    with pytest.raises(ConfigError, match=r"shapes\.npz.*qd must have shape"):
+        Trajectory.load(d / "shapes.npz")
+
+
+def test_save_refuses_bad_metadata_and_keeps_the_old_file(tmp_path: FilePath) -> None:
+    p = rich().save(tmp_path / "t.npz", {"method": "old"})
+    with pytest.raises(ConfigError, match="metadata must be JSON-serializable"):
+        rich().save(p, {"method": object()})
+    with pytest.raises(ConfigError, match="metadata must be a mapping"):
+        rich().save(p, ["method"])  # type: ignore[arg-type]
+    assert Trajectory.load_metadata(p) == {"method": "old"}
+
+
+def test_csv_round_trip(tmp_path: FilePath) -> None:
+    traj = rich()
+    p = traj.write_csv(tmp_path / "traj.csv")
+    lines = p.read_text().splitlines()
+    assert lines[0] == ",".join(
+        ["t"] + [f"{k}_{n}" for k in ("q", "qd", "qdd", "jerk") for n in NAMES]
+    )
+    assert len(lines) == len(traj) + 1 and all(len(x.split(",")) == 13 for x in lines)
+    assert float(lines[2].split(",")[0]) == DT  # one row per 3.5 ms sample
+    back = Trajectory.read_csv(p)
+    assert_same(traj, back)  # repr floats: exact
+    # other names, given explicitly
+    q = traj.write_csv(tmp_path / "named.csv", joint_names=("a", "b", "c"))
+    assert Trajectory.read_csv(q).joint_names == ("a", "b", "c")
+    # a single row needs dt
+    one = Trajectory.from_positions(np.ones((1, 3)), DT)
+    r = one.write_csv(tmp_path / "one.csv")
+    with pytest.raises(ConfigError, match=r"one\.csv.*single row"):
+        Trajectory.read_csv(r)
+    assert len(Trajectory.read_csv(r, dt=DT)) == 1
+
+
+def test_csv_bad_files(tmp_path: FilePath) -> None:
+    d = tmp_path
+    good = rich().write_csv(d / "good.csv").read_text()
+    lines = good.splitlines()
+    cases = {
+        "truncated.csv": (good[: len(good) // 2], "values, expected 13"),
+        "empty.csv": ("", "empty"),
+        "header.csv": ("\n".join(["x,y", *lines[1:]]), "header"),
+        "order.csv": ("\n".join([lines[0].replace("qd_J1", "qd_J9"), *lines[1:]]), "header"),
+        "number.csv": ("\n".join([*lines[:3], lines[3].replace(",", ",abc", 1)]), "line 4"),
+        "nan.csv": ("\n".join([*lines[:3], "0.007," + ",".join(["nan"] * 12)]), "NaN"),
+        "times.csv": ("\n".join([*lines[:3], "1.0" + lines[3][lines[3].index(",") :]]), "line 4"),
+        "nodata.csv": (lines[0] + "\n", "no sample rows"),
+    }
+    for name, (content, match) in cases.items():
+        (d / name).write_text(content)
+        with pytest.raises(ConfigError, match=f"{re.escape(name)}.*{match}"):
+            Trajectory.read_csv(d / name)
+    with pytest.raises(ConfigError, match=r"missing\.csv.*does not exist"):
+        Trajectory.read_csv(d / "missing.csv")
+
+
+@pytest.mark.parametrize(
+    ("names", "match"),
+    [
+        (("a", "b"), "3 joints"),
+        (("a", "a", "b"), "distinct"),
+        (("a", "b,c", "d"), "commas"),
+        (("a", "", "d"), "non-empty"),
+    ],
+)
+def test_bad_joint_names(names: tuple[str, ...], match: str, tmp_path: FilePath) -> None:
+    t = Trajectory.from_positions(np.zeros((3, 3)), DT)
+    with pytest.raises(ConfigError, match=match):
+        Trajectory(t.q, t.qd, t.qdd, t.jerk, DT, names)
+    with pytest.raises(ConfigError, match=match):
+        t.write_csv(tmp_path / "unused.csv", joint_names=names)
+    assert not list(tmp_path.iterdir())
