@@ -285,12 +285,13 @@ class Verdict:
         head = f"{'OK' if self.ok else 'FAIL'} ({self.plant} plant)"
         rest = "never" if self.time_to_rest is None else f"{self.time_to_rest:.4f} s"
         ratios = ", ".join(
-            f"{k[:3]} {self.ratios[k]:.3g}{'' if k in self.judged else '*'}" for k in LIMIT_KINDS
+            f"{k[:3]} {self.ratios[k]:.3f}{'' if k in self.judged else '*'}" for k in LIMIT_KINDS
         )
+        note = "" if len(self.judged) == len(LIMIT_KINDS) else " (* not judged)"
         clear = (
             "" if self.min_clearance is None else f"; clearance {self.min_clearance * 1e3:.1f} mm"
         )
-        out = f"{head}: rest at goal {rest}; ratios {ratios} (* not judged){clear}"
+        out = f"{head}: rest at goal {rest}; ratios {ratios}{note}{clear}"
         if self.first_violation is not None:
             failed = ", ".join(f"{k} {n}" for k, n in self.violations.items() if n)
             out += f"; first violation: {self.first_violation.message}; failing: {failed}"
