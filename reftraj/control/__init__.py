@@ -1,15 +1,21 @@
 """Controllers: everything that turns the simulator state into joint-velocity commands."""
 
 from reftraj.control.controller import Controller
+from reftraj.control.finisher import FinishResult, Handover, RestPlanner, finish, ruckig_to_rest
 from reftraj.control.pid import PIDConfig, PIDTracker, PIDTuneConfig, TuneResult, tune_pid
 from reftraj.control.player import TrajectoryPlayer
 
 __all__ = [
     "Controller",
+    "FinishResult",
+    "Handover",
     "PIDConfig",
     "PIDTracker",
     "PIDTuneConfig",
+    "RestPlanner",
     "TrajectoryPlayer",
     "TuneResult",
+    "finish",
+    "ruckig_to_rest",
     "tune_pid",
 ]
