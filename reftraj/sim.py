@@ -1,28 +1,35 @@
-"""KinematicSim: a velocity-controlled kinematic simulator with limits and collision reports.
+"""KinematicSim: a kinematic simulator under joint-velocity commands, through a plant.
 
 The robot is position-controlled at a fixed period ``dt`` (the paper's MELFA controller takes a
-position command every 3.5 ms), so the control input is a joint-velocity command held for one
-period. One step:
+position command every 3.5 ms), so the control input is a joint-velocity command for one
+period. A **plant** (:mod:`reftraj.plants`) decides how the command becomes the next state:
+``"velocity"`` (the paper's: applied exactly, clipped to the velocity limits),
+``"acceleration"`` (the default: the velocity follows the command within the acceleration
+limits and brakes before the position limits) or ``"jerk"`` (also jerk-limited; feasible
+commands are tracked exactly). All share one discrete model: ``qd[k] = (q[k] - q[k-1]) / dt``
+is the velocity held during step k, ``qdd[k] = (qd[k] - qd[k-1]) / dt`` its acceleration.
+
+One step:
 
 1. validates the command (shape (nq,), finite) - a bad one raises and leaves the state as it was;
-2. clips it per joint to the velocity limits;
-3. integrates ``q_next = q + qd * dt`` and clamps each joint into its position limits (the
-   velocity actually realised is then ``(q_next - q) / dt``);
-4. checks ``q_next`` for collision and reports what happened: collision, which joints were
-   clipped or hit a position limit, and the joint acceleration the step implied.
+2. the plant picks the step's velocity, integrates ``q_next = q + qd * dt`` and clamps each
+   joint into its position limits (the velocity actually realised is then
+   ``(q_next - q) / dt``; the braking plants never get there from a state they reached);
+3. checks the motion for collision and reports what happened: collision, which joints' commands
+   were not applied exactly or hit a position limit, and the step's joint acceleration.
 
 What a collision does is the ``on_collision`` setting: ``"pass"`` (default) moves into it and
 reports it, as the paper's simulator and the learning environment need; ``"block"`` refuses the
-motion: the robot stays where it was, at rest.
+motion: the robot stays where it was, at rest (an emergency stop, beyond every limit; the plant
+restarts from rest).
 
-Hot path: a step allocates no arrays (but for the small margin computation that, every few
-steps, tells for how many steps no joint can reach a position limit, so that the limit checks
-can be skipped); the returned :class:`StepInfo` holds views that the next
+Hot path: a step allocates no arrays; the returned :class:`StepInfo` holds views that the next
 step overwrites (copy what you keep).
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -31,12 +38,13 @@ from numpy.typing import ArrayLike, NDArray
 
 from reftraj.errors import CommandError, ConfigError
 from reftraj.limits import as_vector
+from reftraj.plants import DEFAULT_PLANT, PLANTS, Plant, make_plant
 
 if TYPE_CHECKING:
     from reftraj.collision import CollisionChecker
     from reftraj.robot import Robot
 
-__all__ = ["DEFAULT_DT", "KinematicSim", "StepInfo"]
+__all__ = ["DEFAULT_DT", "DEFAULT_PLANT", "PLANTS", "KinematicSim", "StepInfo"]
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -50,11 +58,12 @@ class StepInfo:
     """What one simulator step did. Arrays are views overwritten by the next step.
 
     Attributes:
-        collision: the new configuration is in collision (within the checker's margins).
+        collision: the step's motion collides (within the checker's margins).
         limit_hit: some joint was clamped at a position limit.
         limit_joints: which joints were clamped, shape (nq,).
-        clipped: which joints' commands exceeded the velocity limit and were clipped, shape (nq,).
-        acceleration: joint acceleration implied by the step, (qd_new - qd_old) / dt
+        clipped: which joints' commands were not applied exactly (whatever limited them:
+            velocity, acceleration or jerk limit, braking, clamping), shape (nq,).
+        acceleration: the step's discrete joint acceleration, (qd_new - qd_old) / dt
             [rad/s^2], shape (nq,).
         blocked: the motion was refused because of a collision (``on_collision="block"``).
     """
@@ -75,10 +84,14 @@ class KinematicSim:
         checker: collision checker for the robot in its scene; None skips collision checks.
         dt: control period [s], > 0.
         on_collision: ``"pass"`` (move and report) or ``"block"`` (stay, at rest, and report).
+        plant: one of :data:`PLANTS` (see :mod:`reftraj.plants`).
 
     Attributes:
         q: current joint positions [rad], shape (nq,) (read-only view).
-        qd: current joint velocities [rad/s], shape (nq,) (read-only view).
+        qd: last executed joint velocities [rad/s], shape (nq,) (read-only view).
+        qdd: last discrete joint accelerations [rad/s^2], shape (nq,) (read-only view).
+        plant: the plant's name.
+        plant_model: the plant object.
         t: simulated time since the last reset [s].
         steps: steps since the last reset.
     """
@@ -89,6 +102,7 @@ class KinematicSim:
         checker: CollisionChecker | None = None,
         dt: float = DEFAULT_DT,
         on_collision: str = "pass",
+        plant: str = DEFAULT_PLANT,
     ) -> None:
         if not (np.isfinite(dt) and dt > 0.0):
             raise ConfigError(f"dt must be a finite number > 0 [s], got {dt}", input="dt", value=dt)
@@ -104,48 +118,45 @@ class KinematicSim:
         self.checker = checker
         self.dt = float(dt)
         self.on_collision = on_collision
+        self.plant_model: Plant = make_plant(plant, robot.limits, self.dt)
+        self.plant: str = self.plant_model.name
         lim = robot.limits
         n = robot.nq
         self._n = n
-        self._safe_steps = 0  # steps that cannot reach a position limit (see step)
         self._shape = (n,)
         self._inv_dt = 1.0 / self.dt
         self._block = on_collision == "block"
-        self._lower = lim.lower
-        self._upper = lim.upper
         self._vmax = lim.velocity
-        self._vmin = -lim.velocity
-        self._inv_vdt = 1.0 / (lim.velocity * self.dt)  # steps per rad at full speed
         self._q = np.zeros(n)
         self._qd = np.zeros(n)
         self._acc = np.zeros(n)
         self._clipped = np.zeros(n, dtype=bool)
         self._limit = np.zeros(n, dtype=bool)
-        self._tmp = np.zeros(n, dtype=bool)
+        # the motion check f(q_from, q_to) where the checker offers one, else the end point's
+        motion = getattr(checker, "motion_function", None) if checker is not None else None
+        self._motion: Callable[[FloatArray, FloatArray], bool] | None = (
+            motion() if motion is not None else None
+        )
         self._collides = checker.collision_function() if checker is not None else None
         self._info = StepInfo(False, False, self._limit, self._clipped, self._acc)
-        # (q, q_next, qd_next, qd, limits..., masks..., acceleration, info), rotated every step
         q_next, qd_next = np.zeros(n), np.zeros(n)
-        # read-only views of the four state buffers (they rotate every step), made once
+        # read-only views of the state buffers (q and qd rotate every step), made once
         self._ro = {}
-        for buf in (self._q, self._qd, q_next, qd_next):
+        for buf in (self._q, self._qd, q_next, qd_next, self._acc):
             v = buf.view()
             v.flags.writeable = False
             self._ro[id(buf)] = v
+        # (q, q_next, qd_next, qd, ...), rotated every step
         self._bufs = (
             self._q,
             q_next,
             qd_next,
             self._qd,
-            self._vmax,
-            self._vmin,
-            self._lower,
-            self._upper,
+            self._acc,
             self._clipped,
             self._limit,
-            self._tmp,
-            self._acc,
             self._info,
+            self.plant_model.advance,
         )
         b = self._bufs
         self._bufs_next = (b[1], b[0], b[3], b[2], *b[4:])
@@ -165,15 +176,26 @@ class KinematicSim:
     def qd(self) -> FloatArray:
         return self._ro[id(self._qd)]
 
-    def reset(self, q: ArrayLike, qd: ArrayLike | None = None) -> None:
-        """Set the state. ``q`` [rad] must lie inside the position limits; ``qd`` [rad/s]
-        (default zero) inside the velocity limits.
+    @property
+    def qdd(self) -> FloatArray:
+        return self._ro[id(self._acc)]
+
+    def reset(
+        self, q: ArrayLike, qd: ArrayLike | None = None, qdd: ArrayLike | None = None
+    ) -> None:
+        """Set the state. ``q`` [rad] must lie inside the position limits, ``qd`` [rad/s]
+        (default zero) inside the velocity limits, ``qdd`` [rad/s^2] (default zero; the last
+        step's acceleration, which the jerk plant continues from) inside the acceleration limits
+        on the acceleration and jerk plants. A state that cannot stop before a position limit is
+        accepted: the next steps brake as hard as the plant allows and clamp the joint at the
+        limit if it still gets there (``StepInfo.limit_hit``).
 
         Raises:
             CommandError: wrong shape, NaN, or outside the limits (the state is left as it was).
         """
         qa = self._vector(q, "q")
         qda = np.zeros(self._n) if qd is None else self._vector(qd, "qd")
+        qdda = np.zeros(self._n) if qdd is None else self._vector(qdd, "qdd")
         bad = self.robot.limits.violations(qa)
         if bad:
             raise CommandError(
@@ -188,10 +210,22 @@ class KinematicSim:
                 input="qd",
                 value=qda.tolist(),
             )
+        if self.plant != "velocity":
+            amax = self.robot.limits.acceleration
+            over = np.flatnonzero(np.abs(qdda) > amax)
+            if over.size:
+                i = int(over[0])
+                raise CommandError(
+                    f"qdd of joint {self.robot.joint_names[i]!r} is {qdda[i]} rad/s^2, beyond the "
+                    f"acceleration limit {amax[i]} of the {self.plant!r} plant",
+                    input="qdd",
+                    value=qdda.tolist(),
+                )
         self._q[:] = qa
         self._qd[:] = qda
+        self._acc[:] = qdda
+        self.plant_model.reset(qdda)
         self.steps = 0
-        self._safe_steps = 0
 
     def _vector(self, value: ArrayLike, name: str) -> FloatArray:
         try:
@@ -207,7 +241,8 @@ class KinematicSim:
         """Advance one period under a joint-velocity command.
 
         Args:
-            command: joint velocities [rad/s], shape (nq,); clipped to the velocity limits.
+            command: joint velocities [rad/s], shape (nq,); the plant decides how much of it
+                is applied (all of it, clipped to the velocity limits, on the velocity plant).
 
         Returns:
             What the step did (views valid until the next step).
@@ -233,55 +268,32 @@ class KinematicSim:
                 input="command",
                 value=command,
             )
-        q, qn, qd_new, qd_old, vmax, vmin, lower, upper, clipped, lim, tmp, acc, info = self._bufs
-        np.minimum(cmd, vmax, out=qd_new)
-        np.maximum(qd_new, vmin, out=qd_new)
-        # clipped: entries changed by the clip; NaN != NaN and inf gets clipped, so a
-        # non-finite command always shows up here and is checked only then
-        np.not_equal(cmd, qd_new, out=clipped)
-        if np.count_nonzero(clipped) and not np.isfinite(cmd).all():
+        q, qn, qd_new, qd_old, acc, clipped, lim, info, advance = self._bufs
+        res = advance(q, qd_old, cmd, qn, qd_new, acc, clipped, lim)
+        if res < 0:
             raise CommandError(
                 f"command must be finite, got {cmd.tolist()}", input="command", value=cmd.tolist()
             )
-        np.multiply(qd_new, self.dt, out=qn)  # q_next = clamp(q + qd * dt)
-        qn += q
-        if self._safe_steps > 0:
-            # every joint was farther from its limits than this many steps at full speed can
-            # go, so no limit can be reached yet (lim is all False since the last check)
-            self._safe_steps -= 1
-            hit = False
+        info.limit_hit = res > 0
+        if self._motion is not None:
+            collision = bool(self._motion(q, qn))
+        elif self._collides is not None:
+            collision = self._collides(qn)
         else:
-            np.less(qn, lower, out=lim)
-            np.greater(qn, upper, out=tmp)
-            hit = bool(np.count_nonzero(lim) or np.count_nonzero(tmp))
-            if not hit:
-                self._safe_steps = self._steps_to_limit(qn)
-        info.limit_hit = hit
-        if hit:
-            np.logical_or(lim, tmp, out=lim)
-            np.minimum(qn, upper, out=qn)
-            np.maximum(qn, lower, out=qn)
-            np.subtract(qn, q, out=qd_new)
-            qd_new *= self._inv_dt
-        collision = self._collides(qn) if self._collides is not None else False
+            collision = False
         info.collision = collision
         info.blocked = collision and self._block
         if info.blocked:
             qd_new[:] = 0.0
             qn[:] = q
-        np.subtract(qd_new, qd_old, out=acc)  # acceleration = (qd_new - qd) / dt
-        acc *= self._inv_dt
+            np.subtract(qd_new, qd_old, out=acc)  # the stop's acceleration = -qd / dt
+            acc *= self._inv_dt
+            self.plant_model.stop()
         # the new state becomes current; the old buffers take the next step's results
         self._q, self._qd = qn, qd_new
         self._bufs, self._bufs_next = self._bufs_next, self._bufs  # the rotation alternates
         self.steps += 1
         return info
-
-    def _steps_to_limit(self, q: FloatArray) -> int:
-        """Steps that certainly cannot reach a position limit from ``q`` (each joint moves at
-        most v_max * dt per step), less one for rounding; 0 means check every step."""
-        margin = np.minimum(q - self._lower, self._upper - q) * self._inv_vdt
-        return max(int(margin.min()) - 1, 0)
 
     def state(self) -> tuple[FloatArray, FloatArray]:
         """Copies of (q [rad], qd [rad/s]), each of shape (nq,)."""

@@ -1,8 +1,10 @@
-"""Tests for reftraj.sim: KinematicSim's integration, limit enforcement and collision reports."""
+"""Tests for reftraj.sim: KinematicSim's integration, limit enforcement and collision reports
+(on the velocity plant, pinned here; the other plants are tested in test_plants.py)."""
 
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 import pytest
@@ -12,6 +14,11 @@ from reftraj.errors import CommandError, ConfigError
 from reftraj.robot import Robot
 from reftraj.sim import DEFAULT_DT, KinematicSim
 from reftraj.tasks import Task
+
+
+def velocity_sim(robot: Robot, *args: Any, **kwargs: Any) -> KinematicSim:
+    """A simulator with the paper's velocity plant (the plant these tests pin)."""
+    return KinematicSim(robot, *args, plant="velocity", **kwargs)
 
 
 def mid(robot: Robot) -> np.ndarray:
@@ -25,7 +32,7 @@ def test_default_dt_is_the_papers_period(melfa: Robot) -> None:
 
 
 def test_initial_state_and_reset(melfa: Robot) -> None:
-    sim = KinematicSim(melfa)
+    sim = velocity_sim(melfa)
     assert melfa.limits.within(sim.q)
     np.testing.assert_array_equal(sim.qd, np.zeros(6))
     assert (sim.t, sim.steps) == (0.0, 0)
@@ -48,7 +55,7 @@ def test_initial_state_and_reset(melfa: Robot) -> None:
 
 
 def test_commands_are_clipped_to_velocity_limits(melfa: Robot) -> None:
-    sim = KinematicSim(melfa)
+    sim = velocity_sim(melfa)
     sim.reset(mid(melfa))
     vmax = melfa.limits.velocity
     cmd = np.array([2.0, -3.0, 0.5, -0.5, 10.0, -1.0]) * vmax
@@ -65,7 +72,7 @@ def test_commands_are_clipped_to_velocity_limits(melfa: Robot) -> None:
 
 
 def test_q_next_is_exactly_q_plus_qd_dt_inside_limits(melfa: Robot) -> None:
-    sim = KinematicSim(melfa, dt=0.01)
+    sim = velocity_sim(melfa, dt=0.01)
     rng = np.random.default_rng(0)
     sim.reset(mid(melfa))
     vmax = melfa.limits.velocity
@@ -81,7 +88,7 @@ def test_q_next_is_exactly_q_plus_qd_dt_inside_limits(melfa: Robot) -> None:
 
 
 def test_acceleration_is_velocity_difference_over_dt(melfa: Robot) -> None:
-    sim = KinematicSim(melfa)
+    sim = velocity_sim(melfa)
     sim.reset(mid(melfa), 0.2 * melfa.limits.velocity)
     cmd = -0.3 * melfa.limits.velocity
     info = sim.step(cmd)
@@ -94,7 +101,7 @@ def test_acceleration_is_velocity_difference_over_dt(melfa: Robot) -> None:
 def test_positions_never_leave_the_limits(melfa: Robot) -> None:
     """20,000 steps of random, persistent full-speed commands: every state stays inside the
     limits, and limit_joints flags exactly the joints whose unclamped step would leave them."""
-    sim = KinematicSim(melfa, dt=0.02)
+    sim = velocity_sim(melfa, dt=0.02)
     lim = melfa.limits
     rng = np.random.default_rng(1)
     sim.reset(mid(melfa))
@@ -119,7 +126,7 @@ def test_positions_never_leave_the_limits(melfa: Robot) -> None:
 
 
 def test_clamped_joint_stops_at_the_limit(melfa: Robot) -> None:
-    sim = KinematicSim(melfa)
+    sim = velocity_sim(melfa)
     q = mid(melfa)
     q[2] = 0.001  # J3, 1 mrad above its lower limit 0
     sim.reset(q)
@@ -136,22 +143,27 @@ def test_clamped_joint_stops_at_the_limit(melfa: Robot) -> None:
 def test_collision_pass_moves_into_it(bookshelf2: Task) -> None:
     checker = bookshelf2.checker
     q_free, q_hit = first_contact(checker, bookshelf2.start, bookshelf2.goal)
-    sim = KinematicSim(bookshelf2.robot, checker, on_collision="pass")
+    sim = velocity_sim(bookshelf2.robot, checker, on_collision="pass")
     sim.reset(q_free)
     assert not sim.in_collision()
     info = sim.step((q_hit - q_free) / sim.dt)
     assert info.collision and not info.blocked
     np.testing.assert_allclose(sim.q, q_hit, atol=1e-12)
     assert sim.in_collision()
-    # moving back out reports no collision
+    # moving back out starts in collision: the continuous check reports the motion
     info = sim.step((q_free - sim.q) / sim.dt)
+    np.testing.assert_allclose(sim.q, q_free, atol=1e-12)
+    if hasattr(checker, "motion_function"):
+        assert info.collision
+    # staying out reports no collision
+    info = sim.step(np.zeros(6))
     assert not info.collision
 
 
 def test_collision_block_stays_at_rest(bookshelf2: Task) -> None:
     checker = bookshelf2.checker
     q_free, q_hit = first_contact(checker, bookshelf2.start, bookshelf2.goal)
-    sim = KinematicSim(bookshelf2.robot, checker, on_collision="block")
+    sim = velocity_sim(bookshelf2.robot, checker, on_collision="block")
     qd0 = 0.01 * bookshelf2.robot.limits.velocity
     sim.reset(q_free, qd0)
     info = sim.step((q_hit - q_free) / sim.dt)
@@ -164,7 +176,7 @@ def test_collision_block_stays_at_rest(bookshelf2: Task) -> None:
 
 
 def test_no_checker_no_collision(melfa: Robot) -> None:
-    sim = KinematicSim(melfa, None)
+    sim = velocity_sim(melfa, None)
     info = sim.step(np.ones(6))
     assert not info.collision and not sim.in_collision()
 
@@ -183,7 +195,7 @@ def test_no_checker_no_collision(melfa: Robot) -> None:
     ],
 )
 def test_bad_command_raises_and_leaves_state(melfa: Robot, bad: object) -> None:
-    sim = KinematicSim(melfa)
+    sim = velocity_sim(melfa)
     sim.reset(mid(melfa), 0.1 * melfa.limits.velocity)
     sim.step(0.2 * melfa.limits.velocity)
     q, qd, t, steps = sim.q.copy(), sim.qd.copy(), sim.t, sim.steps
@@ -198,7 +210,7 @@ def test_bad_command_raises_and_leaves_state(melfa: Robot, bad: object) -> None:
 
 
 def test_non_numeric_command_is_a_command_error(melfa: Robot) -> None:
-    sim = KinematicSim(melfa)
+    sim = velocity_sim(melfa)
     with pytest.raises(CommandError, match="command"):
         sim.step(["fast"] * 6)  # type: ignore[list-item]
     with pytest.raises(CommandError, match="command"):
@@ -213,16 +225,16 @@ def test_command_error_is_a_config_error() -> None:
 @pytest.mark.parametrize("dt", [0.0, -0.001, math.nan, math.inf])
 def test_bad_dt(melfa: Robot, dt: float) -> None:
     with pytest.raises(ConfigError, match="dt"):
-        KinematicSim(melfa, dt=dt)
+        velocity_sim(melfa, dt=dt)
 
 
 def test_bad_on_collision(melfa: Robot) -> None:
     with pytest.raises(ConfigError, match="on_collision"):
-        KinematicSim(melfa, on_collision="bounce")
+        velocity_sim(melfa, on_collision="bounce")
 
 
 def test_reset_outside_limits_raises_and_leaves_state(melfa: Robot) -> None:
-    sim = KinematicSim(melfa)
+    sim = velocity_sim(melfa)
     sim.reset(mid(melfa))
     sim.step(np.ones(6))
     q, qd, t, steps = sim.q.copy(), sim.qd.copy(), sim.t, sim.steps
@@ -246,12 +258,12 @@ def test_reset_outside_limits_raises_and_leaves_state(melfa: Robot) -> None:
 def test_checker_for_another_robot(melfa: Robot, bookshelf_checker: CollisionChecker) -> None:
     assert bookshelf_checker.robot is not melfa
     with pytest.raises(ConfigError, match="another robot"):
-        KinematicSim(melfa, bookshelf_checker)
+        velocity_sim(melfa, bookshelf_checker)
 
 
 def test_step_info_arrays_are_reused(melfa: Robot) -> None:
     """Documented: StepInfo holds views the next step overwrites (no per-step allocation)."""
-    sim = KinematicSim(melfa)
+    sim = velocity_sim(melfa)
     sim.reset(mid(melfa))
     first = sim.step(2 * melfa.limits.velocity)
     assert first.clipped.all()
@@ -277,7 +289,7 @@ def first_contact(
 def test_limit_reached_after_many_free_steps(melfa: Robot) -> None:
     """The step skips limit checks while no joint can reach a limit yet; the first step that
     would cross one must still be clamped and reported, exactly as a per-step check would."""
-    sim = KinematicSim(melfa)
+    sim = velocity_sim(melfa)
     lim = melfa.limits
     q0 = 0.5 * (lim.lower + lim.upper)
     sim.reset(q0)
