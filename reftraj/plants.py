@@ -121,7 +121,9 @@ class Plant(Protocol):
         clipped: BoolArray,
         limit: BoolArray,
     ) -> int:
-        """One step from (q [rad], qd [rad/s]) under ``cmd`` [rad/s], all shape (nq,).
+        """One step from (q [rad], qd [rad/s]) under ``cmd`` [rad/s], all shape (nq,): the
+        state the previous call produced, or the one given to :meth:`reset` (plants may keep
+        state between calls).
 
         Writes the next positions, velocities and the step's acceleration [rad/s^2] into the
         ``*_out`` buffers, the joints whose command was not applied exactly into ``clipped`` and
@@ -266,12 +268,17 @@ class AccelerationPlant:
         self._w = np.zeros((5, n))  # numpy path scratch
         self._wb = np.zeros(n, dtype=bool)
         self._jit = _jit.enabled()
+        # numpy path: the braking caps bind only within v_max dt + v_max^2 / (2 a_max) of a
+        # limit; while every joint is farther, the caps and the clamp are skipped (same values)
+        self._zone = limits.velocity * dt + limits.velocity**2 / (2.0 * a) + LIMIT_MARGIN
+        self._inv_vdt = 1.0 / (limits.velocity * dt)
+        self._safe_steps = 0
 
     def reset(self, qdd: FloatArray) -> None:
-        pass
+        self._safe_steps = 0
 
     def stop(self) -> None:
-        pass
+        self._safe_steps = 0
 
     def advance(
         self,
@@ -307,6 +314,24 @@ class AccelerationPlant:
         lower_x, upper_x, lower, upper, vmax, _amax, adt, two_over_a, vmin = self._c
         dt = self.dt
         hi, lo, cap, t, d = self._w
+        if self._safe_steps > 0:
+            # no joint can be within braking distance of a limit yet: the window alone
+            self._safe_steps -= 1
+            np.add(qd, adt, out=hi)
+            np.minimum(hi, vmax, out=hi)
+            np.subtract(qd, adt, out=lo)
+            np.maximum(lo, vmin, out=lo)
+            np.minimum(cmd, hi, out=qd_out)
+            np.maximum(qd_out, lo, out=qd_out)
+            np.not_equal(cmd, qd_out, out=clipped)
+            if np.count_nonzero(clipped) and not np.isfinite(cmd).all():
+                self._safe_steps += 1
+                return -1
+            np.multiply(qd_out, dt, out=q_out)
+            q_out += q
+            np.subtract(qd_out, qd, out=qdd_out)
+            qdd_out /= dt
+            return 0  # limit is all False since the last full step
         dt2 = dt * dt
         # window: hi = min(qd + a dt, v_max, max(cap_up, qd - a dt)), lo mirrored; the caps
         # never override the acceleration window, so lo <= hi always
@@ -357,9 +382,17 @@ class AccelerationPlant:
             np.subtract(q_out, q, out=qd_out, where=limit)  # the clamped joints only
             np.divide(qd_out, dt, out=qd_out, where=limit)
             clipped |= limit
+        else:
+            self._safe_steps = self._steps_to_zone(q_out)
         np.subtract(qd_out, qd, out=qdd_out)
         qdd_out /= dt
         return 1 if hit else 0
+
+    def _steps_to_zone(self, q: FloatArray) -> int:
+        """Steps from ``q`` during which no joint can come within braking distance of a limit
+        (each moves at most v_max dt per step), less one for rounding."""
+        margin = (np.minimum(q - self._c[0], self._c[1] - q) - self._zone) * self._inv_vdt
+        return max(int(margin.min()) - 1, 0)
 
 
 @_jit.njit

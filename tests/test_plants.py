@@ -293,6 +293,8 @@ def test_acceleration_kernel_matches_numpy(melfa: Robot, monkeypatch: pytest.Mon
         qd = rng.uniform(-1, 1, 6) * lim.velocity
         cmd = rng.uniform(-1.5, 1.5, 6) * lim.velocity
         cmd[rng.random(6) < 0.2] = 0.0
+        for p in plants.values():
+            p.reset(np.zeros(6))  # independent states: no continuity between the calls
         codes = {m: p.advance(q, qd, cmd, *out[m]) for m, p in plants.items()}
         assert codes["0"] == codes["1"]
         for a, b in zip(out["0"], out["1"], strict=True):
@@ -300,6 +302,16 @@ def test_acceleration_kernel_matches_numpy(melfa: Robot, monkeypatch: pytest.Mon
     cmd[2] = math.nan
     assert plants["0"].advance(q, qd, cmd, *out["0"]) == -1
     assert plants["1"].advance(q, qd, cmd, *out["1"]) == -1
+    # whole runs, with the numpy path's skipping of the braking caps far from the limits
+    runs = {}
+    for mode in ("0", "1"):
+        monkeypatch.setenv("REFTRAJ_NO_JIT", mode)
+        sim = KinematicSim(melfa, plant="acceleration")
+        sim.reset(mid(melfa))
+        runs[mode] = run(sim, random_commands(np.random.default_rng(8), lim, 3000, 60))
+    for key in ("q", "qd_sim", "qdd_sim"):
+        np.testing.assert_array_equal(runs["0"][key], runs["1"][key])
+    assert not runs["1"]["hits"].any()
 
 
 # ------------------------------------------------------------------------------ jerk plant
