@@ -166,6 +166,25 @@ def test_bad_command_leaves_every_plant_untouched(melfa: Robot, plant: str) -> N
     np.testing.assert_array_equal(sim.qdd, twin.qdd)
 
 
+@pytest.mark.parametrize("profile", [None, "conservative"])
+@pytest.mark.parametrize("plant", ["velocity", "acceleration", "jerk"])
+def test_random_commands_keep_each_plants_constraint_set(plant: str, profile: str | None) -> None:
+    """Random commands (beyond the speed limits, held or switching every step) from random
+    reachable states: position and velocity limits on every plant, acceleration on the
+    acceleration and jerk plants, jerk on the jerk plant, and the braking plants never clamp."""
+    robot = Robot.load("melfa_rv4frl", limits_profile=profile)
+    lim = robot.limits
+    rng = np.random.default_rng(11)
+    sim = KinematicSim(robot, plant=plant)
+    sim.reset(robot.limits.lower + rng.uniform(0.1, 0.9, 6) * lim.range)
+    res = run(sim, random_commands(rng, lim, 3000, 25))
+    assert_within(res, lim, plant)
+    res = run(sim, random_commands(rng, lim, 500, 1))  # a new command every step
+    assert_within(res, lim, plant)
+    if plant == "velocity":  # the paper's plant reaches the limits at speed
+        assert res["hits"].any() or np.abs(res["qdd"]).max() > 10 * lim.acceleration.max()
+
+
 # ---------------------------------------------------------------------- acceleration plant
 
 

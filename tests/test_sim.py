@@ -135,6 +135,8 @@ def test_clamped_joint_stops_at_the_limit(melfa: Robot) -> None:
     cmd[0] = 0.5
     info = sim.step(cmd)
     np.testing.assert_array_equal(info.limit_joints, [False, False, True, False, False, False])
+    # the clamped joint's command was not applied exactly either
+    np.testing.assert_array_equal(info.clipped, [False, False, True, False, False, False])
     assert sim.q[2] == 0.0
     assert sim.qd[2] == pytest.approx(-0.001 / DEFAULT_DT)
     assert sim.qd[0] == 0.5
