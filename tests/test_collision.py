@@ -366,6 +366,9 @@ def test_self_margin_applies_to_self_pairs_only(melfa: Robot) -> None:
         ({"resolution": -0.1}, "resolution must be > 0"),
         ({"resolution": math.nan}, "resolution must be > 0"),
         ({"n_threads": 0}, "n_threads must be >= 1"),
+        ({"dt": 0.0}, "dt must be a finite number > 0"),
+        ({"dt": math.inf}, "dt must be a finite number > 0"),
+        ({"tolerance": -1e-4}, "tolerance must be a finite number > 0"),
     ],
 )
 def test_bad_checker_settings(melfa: Robot, kwargs: dict[str, float], match: str) -> None:
@@ -436,19 +439,21 @@ def random_segments(checker: CollisionChecker, n: int, seed: int) -> list[np.nda
 
 
 def test_segment_free_matches_dense_manual_check(bookshelf_checker: CollisionChecker) -> None:
-    """On 60 seeded segments, segment_free at 0.01 rad agrees exactly with a naive check at
-    its own spacing (ceil(length / 0.01) equal parts), and with a naive check of points
-    0.0025 rad apart (a graze thinner than 0.01 rad could in principle make these two differ,
-    hence the fixed seed)."""
+    """On 60 seeded segments, a segment certified free has no collision in a naive check of
+    points 0.0025 rad apart, whatever the piece length (``resolution``); the certificate is
+    conservative only within its tolerance, so it agrees with the dense check on these
+    segments (none grazes an obstacle that closely)."""
     c = bookshelf_checker
     n_blocked = 0
     for q0, q1 in random_segments(c, 60, seed=5):
         length = float(np.linalg.norm(q1 - q0))
-        own = np.linspace(0, 1, math.ceil(length / 0.01) + 1)[:, None] * (q1 - q0) + q0
         dense = np.linspace(0, 1, math.ceil(length / 0.0025) + 1)[:, None] * (q1 - q0) + q0
+        dense_free = not raw_collisions(c, dense).any()
         free = c.segment_free(q0, q1)
-        assert free == (not raw_collisions(c, own).any()), (q0, q1)
-        assert free == (not raw_collisions(c, dense).any()), (q0, q1)
+        for res in (0.01, 1.0):
+            assert c.segment_free(q0, q1, resolution=res) == free, (q0, q1, res)
+        assert not (free and not dense_free), (q0, q1)  # never free where samples collide
+        assert free == dense_free, (q0, q1)
         n_blocked += not free
     assert n_blocked >= 3  # some segments are blocked, so the test has teeth
 
@@ -467,10 +472,11 @@ def test_segment_free_finds_a_collision_in_the_middle(melfa: Robot) -> None:
     assert c.in_collision(start_q())
     assert not c.segment_free(q0, q1)
     assert not c.segment_free(q0, q1, resolution=0.05)
-    assert c.segment_free(q0, q1, resolution=1.0)  # coarser than the segment: ends only
+    # certified: a piece length longer than the segment changes the cost, not the answer
+    assert not c.segment_free(q0, q1, resolution=1.0)
     assert c.segment_free(q0, q0)
     coarse = CollisionChecker(melfa, scene, resolution=1.0)
-    assert coarse.segment_free(q0, q1)
+    assert not coarse.segment_free(q0, q1)
     assert not coarse.segment_free(q0, q1, resolution=0.01)
     for bad in (0.0, -0.01, math.nan):
         with pytest.raises(ConfigError, match="resolution"):
@@ -534,3 +540,282 @@ def test_stale_after_scene_change(melfa: Robot) -> None:
     assert "extra" in {b for _, b in fresh.pair_names}
     assert "extra" not in {b for _, b in c.pair_names}
     assert not CollisionChecker(melfa).stale  # no scene, never stale
+
+
+# ------------------------------------------------------------------ continuous (certified)
+
+
+def test_default_dt_is_the_simulators() -> None:
+    from reftraj import collision, sim
+
+    assert collision.DEFAULT_DT == sim.DEFAULT_DT
+
+
+def board_scene(melfa: Robot, height: float, thickness: float = 0.02) -> Scene:
+    """A vertical board ``thickness`` [m] thick (along y, the direction the tool tip moves when
+    J1 turns at the start pose), 0.2 m deep (x) and 0.3 m tall, its top ``height`` [m] above the
+    tool tip at the start pose; centred under the tip."""
+    tcp = melfa.frame_position(start_q(), "tcp")
+    scene = Scene(name="board")
+    scene.add_box("board", (0.2, thickness, 0.3), tcp - (0.0, 0.0, 0.15 - height))
+    return scene
+
+
+def j1_step(delta: float) -> tuple[np.ndarray, np.ndarray]:
+    q0, q1 = start_q(), start_q()
+    q0[0] -= delta / 2
+    q1[0] += delta / 2
+    return q0, q1
+
+
+def test_step_through_a_board_is_a_collision(melfa: Robot) -> None:
+    """The tool tip crosses a 20 mm board (its top 5 cm above the tip, so the board cuts the
+    tool): both ends are free, only the middle collides; every certified check says so."""
+    c = CollisionChecker(melfa, board_scene(melfa, 0.05))
+    q0, q1 = j1_step(0.3)  # the tip moves ~90 mm sideways
+    assert not c.in_collision(q0) and not c.in_collision(q1)
+    assert c.in_collision(start_q())
+    assert c.motion_function()(q0, q1)
+    assert c.motion_function()(q1, q0)
+    assert not c.motion_free(q0, q1)
+    assert not c.segment_free(q0, q1)
+    assert not c.path_free(np.stack([q0, q1]))
+    assert c.first_collision(np.stack([q0, q0, q1])) == 1
+    assert c.first_colliding_segment(np.stack([q0, q0]), np.stack([q0, q1])) == 1
+    # the board moved away: the same motion is free
+    far = CollisionChecker(melfa, board_scene(melfa, -0.05))
+    assert far.motion_free(q0, q1) and far.segment_free(q0, q1)
+    assert not far.motion_function()(q0, q1)
+
+
+def test_margin_applies_along_the_motion(melfa: Robot) -> None:
+    """The tip passes 20 mm above a 20 mm board; at the ends it is > 30 mm from it. A 30 mm
+    margin makes the motion a collision, a 10 mm margin leaves it free."""
+    scene = board_scene(melfa, -0.02)
+    q0, q1 = j1_step(0.3)
+    exact = CollisionChecker(melfa, scene)
+    assert exact.clearance(start_q()) == pytest.approx(0.02, abs=1e-3)
+    assert min(exact.clearance(q0), exact.clearance(q1)) > 0.03
+    wide = CollisionChecker(melfa, scene, margin=0.03)
+    assert not wide.in_collision(q0) and not wide.in_collision(q1)
+    assert not wide.motion_free(q0, q1) and not wide.segment_free(q0, q1)
+    narrow = CollisionChecker(melfa, scene, margin=0.01)
+    assert narrow.motion_free(q0, q1) and narrow.segment_free(q0, q1)
+
+
+def test_level_margins_and_self_pair_bounds(bookshelf_checker: CollisionChecker) -> None:
+    c = CollisionChecker(
+        bookshelf_checker.robot, bookshelf_checker.scene, margin=0.01, self_margin=0.005
+    )
+    base = np.array([0.005 if k == "self" else 0.01 for k in c.pair_kinds])
+    assert c.step_bound is not None and c.joint_reach is not None
+    vdt = c.robot.limits.velocity * c.dt
+    np.testing.assert_allclose(c.pair_motion_bounds(vdt), c.step_bound, rtol=1e-12)
+    np.testing.assert_allclose(c.level_margins(0), base + c.step_bound, rtol=1e-8)
+    np.testing.assert_allclose(c.level_margins(2), base + c.step_bound / 2, rtol=1e-8)
+    finest = c.level_margins(c.n_levels - 1) - base
+    assert finest.max() <= c.tolerance < 1.5 * finest.max()
+    model, gm = c.robot.model, c.geom_model
+    names = [g.name for g in gm.geometryObjects]
+
+    def moved_by(name: str) -> np.ndarray:  # q indices of the joints above the geometry
+        mask, j = np.zeros(model.nq, dtype=bool), gm.geometryObjects[names.index(name)].parentJoint
+        while j > 0:
+            mask[model.joints[j].idx_q] = True
+            j = model.parents[j]
+        return mask
+
+    for p, ((a, b), kind) in enumerate(zip(c.pair_names, c.pair_kinds, strict=True)):
+        ra = c.joint_reach[:, names.index(a)]
+        if kind == "scene":
+            np.testing.assert_array_equal(c._pair_reach[:, p], ra)
+        else:  # the joints above the common ancestor move both rigidly: they do not count
+            rb = c.joint_reach[:, names.index(b)]
+            keep = ~(moved_by(a) & moved_by(b))
+            np.testing.assert_allclose(c._pair_reach[:, p], (ra + rb) * keep, rtol=1e-12)
+    # J1 moves link1 and the tool together: their self pair bound leaves J1 out
+    p = c.pair_names.index(("link1_0", "tool_0"))
+    assert c._pair_reach[0, p] == 0.0 and c._pair_reach[1:, p].sum() > 0.0
+    with pytest.raises(ConfigError, match="level"):
+        c.level_margins(c.n_levels)
+
+
+def capsule_points(c: CollisionChecker, q: np.ndarray) -> list[tuple[np.ndarray, float]]:
+    """World positions of the two ends of each robot capsule at ``q`` and its radius."""
+    _, gd = placed(c, q)
+    out = []
+    for g, obj in enumerate(c.geom_model.geometryObjects[: c.robot.collision_model.ngeoms]):
+        h = obj.geometry.halfLength
+        ends = np.array([gd.oMg[g].act(np.array([0.0, 0.0, s * h])) for s in (-1.0, 1.0)])
+        out.append((ends, float(obj.geometry.radius)))
+    return out
+
+
+def test_joint_reach_bounds_the_distance_from_each_axis(
+    bookshelf_checker: CollisionChecker,
+) -> None:
+    """Over 300 random configurations, every capsule's ends (plus its radius) stay within
+    R[j, g] of joint j's axis, and along random steps no capsule end moves farther than the
+    step's motion bound."""
+    c = bookshelf_checker
+    robot, model = c.robot, c.robot.model
+    assert c.joint_reach is not None
+    rng = np.random.default_rng(11)
+    data = model.createData()
+    axes = {"JointModelRX": 0, "JointModelRY": 1, "JointModelRZ": 2}
+    worst = 0.0
+    for q in robot.random_configurations(rng, 300):
+        pin.forwardKinematics(model, data, q)
+        caps = capsule_points(c, q)
+        for j in range(1, model.njoints):
+            o = data.oMi[j].translation
+            a = data.oMi[j].rotation[:, axes[model.joints[j].shortname()]]
+            for g, (ends, r) in enumerate(caps):
+                reach = c.joint_reach[model.joints[j].idx_q, g]
+                if reach == 0.0:
+                    continue
+                rel = ends - o
+                dist = np.linalg.norm(rel - np.outer(rel @ a, a), axis=1).max() + r
+                assert dist <= reach + 1e-12, (j, g, dist, reach)
+                worst = max(worst, dist / reach)
+        dq = rng.uniform(-1, 1, robot.nq) * robot.limits.velocity * c.dt * 3
+        sub = [capsule_points(c, q + s * dq) for s in np.linspace(0.0, 1.0, 9)]
+        moved = max(
+            np.linalg.norm(sub[k][g][0] - sub[0][g][0], axis=1).max()
+            for k in range(9)
+            for g in range(len(caps))
+        )
+        assert moved <= c.motion_bound(dq) + 1e-12
+    assert worst > 0.7  # the bound is not absurdly loose somewhere
+
+
+def random_steps(c: CollisionChecker, n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """``n`` random steps of up to a full-speed step (each joint uniform in +-v dt) from
+    configurations drawn by ``robot.random_configuration``, clipped into the limits."""
+    robot, rng = c.robot, np.random.default_rng(seed)
+    q0 = np.stack([robot.random_configuration(rng) for _ in range(n)])
+    dq = rng.uniform(-1.0, 1.0, (n, robot.nq)) * robot.limits.velocity * c.dt
+    return q0, np.clip(q0 + dq, robot.limits.lower, robot.limits.upper)
+
+
+def dense_collides(c: CollisionChecker, q0: np.ndarray, q1: np.ndarray, n_sub: int) -> np.ndarray:
+    """Whether any of ``n_sub + 1`` equally spaced configurations of each step collides."""
+    frac = np.linspace(0.0, 1.0, n_sub + 1)[:, None, None]
+    pts = (q0[None] + frac * (q1 - q0)[None]).reshape(-1, q0.shape[1])
+    return c.in_collision_batch(pts).reshape(n_sub + 1, -1).any(axis=0)
+
+
+def check_random_steps(c: CollisionChecker, n: int, seed: int) -> dict[str, float]:
+    """Certified (motion_function) vs 200 dense sub-steps on ``n`` random steps: the
+    certificate never says free where a sub-step collides. Returns the counts."""
+    q0, q1 = random_steps(c, n, seed)
+    motion = c.motion_function()
+    cert = np.array([motion(a, b) for a, b in zip(q0, q1, strict=True)])
+    start = c.in_collision_batch(q0)
+    cert |= start  # motion_function does not check q_from itself
+    dense = np.zeros(n, dtype=bool)
+    dense[cert] = True  # placeholder: only the certified-free steps need the dense check
+    free = np.flatnonzero(~cert)
+    dense[free] = dense_collides(c, q0[free], q1[free], 200)
+    unsound = int(dense[free].sum())
+    assert unsound == 0, f"{unsound} steps certified free collide at a sub-step"
+    # the false-positive rate needs the dense status of the certified-colliding steps too
+    hit = np.flatnonzero(cert)
+    dense[hit] = dense_collides(c, q0[hit], q1[hit], 200)
+    n_free = int((~dense).sum())
+    false_pos = int((cert & ~dense).sum())
+    ends_free = ~start & ~c.in_collision_batch(q1)
+    return {
+        "n": n,
+        "dense_free": n_free,
+        "false_positives": false_pos,
+        "rate": false_pos / max(n_free, 1),
+        "middle_only": int((dense & ends_free).sum()),
+    }
+
+
+def test_random_steps_certified_vs_dense(bookshelf_checker: CollisionChecker, kernels: str) -> None:
+    """1,500 random steps (the 10,000-step version is marked slow): no step certified free
+    collides at one of 200 sub-steps; false positives stay rare."""
+    out = check_random_steps(bookshelf_checker, 1500, seed=3)
+    assert out["dense_free"] > 500  # both outcomes are well represented
+    assert out["rate"] < 0.02, out
+
+
+@pytest.mark.slow
+def test_random_steps_certified_vs_dense_10k(bookshelf_checker: CollisionChecker) -> None:
+    out = check_random_steps(bookshelf_checker, 10_000, seed=4)
+    print("certified vs dense on 10k random steps:", out)
+    assert out["rate"] < 0.02, out
+
+
+def test_motion_function_kernel_matches_numpy(bookshelf_checker: CollisionChecker) -> None:
+    from reftraj import _jit
+    from reftraj.collision import _half_step_kernel, _half_step_numpy
+
+    if not _jit.available():
+        pytest.skip("numba is not installed")
+    c = bookshelf_checker
+    q0, q1 = random_steps(c, 200, seed=8)
+    q1 = q0 + 3.0 * (q1 - q0)
+    mid_a, mid_b, absd = np.zeros(6), np.zeros(6), np.zeros(6)
+    acc = np.zeros(c.n_pairs)
+    for a, b in zip(q0, q1, strict=True):
+        s_a = _half_step_kernel(a, b, c._unit, mid_a, absd)
+        s_b = _half_step_numpy(a, b, c._unit, mid_b, absd, acc)
+        assert s_a == pytest.approx(s_b, rel=1e-12)
+        assert mid_a.tobytes() == mid_b.tobytes()
+        # the fraction bounds the step for every pair, and is at most the max joint fraction
+        bound = c.pair_motion_bounds(b - a) / 2
+        assert np.all(bound <= s_a * c.step_bound * (1 + 1e-12))
+        assert s_a <= 0.5 * np.max(np.abs(b - a) / (c.robot.limits.velocity * c.dt)) + 1e-12
+
+
+def test_motion_function_handles_long_and_zero_motions(bookshelf_checker: CollisionChecker) -> None:
+    c = bookshelf_checker
+    motion = c.motion_function()
+    q = np.array(DEEP_IN_FLOOR)
+    free_q = start_q()
+    assert motion(free_q, q)  # ends in collision
+    assert motion(q, q) and not motion(free_q, free_q)  # no motion: the end itself
+    assert c.motion_free(free_q, free_q) and not c.motion_free(q, q)
+    assert not c.motion_free(q, free_q)  # motion_free checks the first end too
+    # five full-speed steps in one call: cut into pieces, same answer as segment_free
+    task_goal = np.radians(BOOKSHELF_GOALS_DEG[1])
+    far = free_q + 5 * c.robot.limits.velocity * c.dt * np.sign(task_goal - free_q)
+    assert motion(free_q, far) == (not c.segment_free(free_q, far))
+    with pytest.raises(ConfigError, match="q1"):
+        c.motion_free(free_q, np.zeros(5))
+
+
+def test_unsupported_joint_is_reported(melfa: Robot, monkeypatch: pytest.MonkeyPatch) -> None:
+    import reftraj.collision as collision
+
+    monkeypatch.setattr(collision, "_REVOLUTE_AXES", {})
+    c = CollisionChecker(melfa)
+    assert c.joint_reach is None
+    assert not c.in_collision(start_q())  # the point checks still work
+    with pytest.raises(CollisionModelError, match="revolute and prismatic"):
+        c.motion_function()
+    with pytest.raises(CollisionModelError, match="J1"):
+        c.segment_free(start_q(), start_q())
+
+
+def test_steps_near_the_shelf_certified_vs_dense(tasks: dict[str, Task]) -> None:
+    """500 full-speed-bounded steps from around the six BookShelf goals (inside the shelf, near
+    its boards, where certificates are hardest): never free where a sub-step collides."""
+    c = tasks["bookshelf-2"].checker
+    lim = c.robot.limits
+    rng = np.random.default_rng(6)
+    goals = [tasks[f"bookshelf-{k}"].goal for k in range(1, 7)]
+    q0 = np.clip(
+        [goals[i % 6] + rng.normal(0.0, 0.08, 6) for i in range(500)], lim.lower, lim.upper
+    )
+    dq = rng.uniform(-1.0, 1.0, q0.shape) * lim.velocity * c.dt
+    q1 = np.clip(q0 + dq, lim.lower, lim.upper)
+    motion = c.motion_function()
+    cert = np.array([motion(a, b) for a, b in zip(q0, q1, strict=True)]) | c.in_collision_batch(q0)
+    dense = dense_collides(c, q0, q1, 200)
+    assert not np.any(~cert & dense)
+    assert 100 < int((~dense).sum()) < 490  # both outcomes are well represented
+    assert int((cert & ~dense).sum()) <= 0.02 * int((~dense).sum())

@@ -16,16 +16,17 @@ Before growing trees both algorithms check the straight segment start -> goal; w
 that segment is the path (it is also what shortcutting would make of any path).
 
 Collision checking. A returned path always passes ``checker.path_free(path, resolution)``: its
-edges are checked exactly as ``path_free`` checks them, the points of
-:func:`~reftraj.collision.interpolate_segment` at ``resolution``, in path order (start -> goal).
-Each new node is checked on its own first (most blocked extensions end in collision), then the
-rest of the edge goes to the checker as one batch (``any_in_collision``: C++ threads, stopping
-at the first collision), ordered coarse to fine so that a blocked edge is found early.
-With ``lazy_resolution`` (the default) the trees grow with edges checked at that coarser
-resolution; when the trees meet, the edges of the path found are checked at ``resolution`` and
-the subtree below the first edge that fails is pruned, and the search goes on (lazy collision
-checking, as in Bohlin & Kavraki's Lazy PRM). Most tree edges never end up in a path: on
-BookShelf 4-6 this cut the planning time by about 40 % (the paths found were the same).
+edges are certified free (the whole straight motion, not samples of it; see
+:mod:`reftraj.collision`) by the very routine ``path_free`` uses
+(``checker.segment_collides_unchecked``), in path order (start -> goal). Each new node is
+checked on its own first (most blocked extensions end in collision), then the edge is certified.
+With ``lazy_resolution`` (the default) the trees grow with edges *sampled* at that coarser
+resolution (configurations of :func:`~reftraj.collision.interpolate_segment`, one batch to
+``any_in_collision``, coarse to fine, stopping at the first collision: a fast filter, not a
+certificate); when the trees meet, the edges of the path found are certified and the subtree
+below the first edge that fails is pruned, and the search goes on (lazy collision checking, as
+in Bohlin & Kavraki's Lazy PRM). Most tree edges never end up in a path: on BookShelf 4-6 this
+cut the planning time by about 40 % (the paths found were the same).
 
 Randomness comes only from the ``rng`` argument: the same seed gives the same path, byte for
 byte. The time budget only aborts a search; it never changes a search that finishes within it.
@@ -101,13 +102,12 @@ class RRTConfig:
         goal_bias: probability in [0, 1) of sampling the other end instead of a random
             configuration (plain RRT only; RRT-Connect's greedy connect plays that role).
             Default 0.1.
-        resolution: edge-checking resolution [rad] of the returned path (largest Euclidean step
-            between checked configurations), > 0; None (default) uses the checker's
-            ``resolution``.
-        lazy_resolution: coarser resolution [rad] the trees grow with, > 0, the path found being
-            verified at ``resolution`` (see the module notes); None, or a value not above
-            ``resolution``, checks every edge at ``resolution``. Default 0.04 (4x the
-            checker's default 0.01; 0.02-0.06 measured alike).
+        resolution: piece length [rad] of the certified edge checks of the returned path (see
+            ``CollisionChecker``: it sets their cost, not their answer), > 0; None (default)
+            uses the checker's ``resolution``.
+        lazy_resolution: sampling resolution [rad] the trees grow with (largest Euclidean step
+            between sampled configurations), > 0, the path found being certified (see the module
+            notes); None certifies every edge. Default 0.04 (0.02-0.06 measured alike).
         max_iterations: iteration budget, > 0 (one iteration = one random sample). Default 20000.
         max_time: wall-clock budget [s], > 0, checked once per iteration. Default 5.0.
         try_direct: check the straight start -> goal segment first and return it when free.
@@ -200,21 +200,29 @@ def _check_order(n_points: int, skip_first: bool, skip_last: bool) -> IntArray:
 
 
 class SegmentChecker:
-    """Checks straight joint-space segments exactly as ``checker.path_free`` would.
+    """Checks straight joint-space segments: certified, exactly as ``checker.path_free`` would
+    (the default), or sampled (the lazy search's filter).
 
-    The points are those of :func:`~reftraj.collision.interpolate_segment` (``q0`` first, in path
+    Certified: the unknown end first on its own, then
+    ``checker.segment_collides_unchecked(q0, q1, resolution)``, the routine of ``path_free``.
+    Sampled: the points of :func:`~reftraj.collision.interpolate_segment` (``q0`` first, in path
     order), sent as one batch to ``checker.any_in_collision`` in bisection order; ends already
-    known to be free can be left out.
+    known to be free are left out.
 
     Args:
         checker: the collision checker.
-        resolution: largest step between checked configurations [rad], > 0.
+        resolution: certified: piece length [rad] of the check; sampled: largest step between
+            checked configurations [rad]; > 0.
+        certified: certify the whole segment (default) or sample it.
     """
 
-    def __init__(self, checker: CollisionChecker, resolution: float) -> None:
+    def __init__(
+        self, checker: CollisionChecker, resolution: float, *, certified: bool = True
+    ) -> None:
         self.checker = checker
         self.resolution = float(resolution)
-        self.checked = 0  # configurations sent to the checker (for profiling)
+        self.certified = certified
+        self.checked = 0  # sampled configurations or certified segments (for profiling)
 
     def free(
         self, q0: FloatArray, q1: FloatArray, *, q0_free: bool = False, q1_free: bool = False
@@ -239,6 +247,9 @@ class SegmentChecker:
             self.checked += 1
             if checker.collides_unchecked(q0):
                 return False
+        if self.certified:
+            self.checked += 1
+            return not checker.segment_collides_unchecked(q0, q1, self.resolution)
         pts = self.points(q0, q1)
         order = _check_order(len(pts), q0_free or q1_free, True)
         if order.size == 0:
@@ -336,8 +347,10 @@ class _Search:
         self.span = checker.robot.limits.upper - self.lower
         self.fine = SegmentChecker(checker, resolution)
         coarse = cfg.lazy_resolution
-        self.lazy = coarse is not None and coarse > resolution
-        self.search = SegmentChecker(checker, coarse) if coarse and self.lazy else self.fine
+        self.lazy = coarse is not None
+        self.search = (
+            SegmentChecker(checker, coarse, certified=False) if coarse and self.lazy else self.fine
+        )
         self.start_tree = _Tree(start)
         self.goal_tree = _Tree(goal)
         line = float(np.linalg.norm(goal - start))
@@ -423,7 +436,7 @@ class _Search:
             near = k
 
     def verify(self, k_start: int, k_goal: int) -> bool:
-        """Lazy mode: check the unverified edges of the found path at the fine resolution (each
+        """Lazy mode: certify the unverified edges of the found path (each
         verified edge is remembered); on the first that collides, prune the subtree below it and
         return False."""
         for tree, k_end in ((self.start_tree, k_start), (self.goal_tree, k_goal)):

@@ -12,22 +12,23 @@ shortens the path further (on BookShelf 4-6 by 20-30 % with 50 iterations) at th
 more vertices and more collision checks.
 
 Each iteration draws a pair of vertices uniformly among the pairs not tried yet that have at least
-one vertex between them, and checks the straight segment between them at the fixed resolution
-(the points of :func:`~reftraj.collision.interpolate_segment`, as ``checker.path_free`` checks
-them, sent as one batch to the checker). A pair that failed stays failed (the segment between two
-surviving vertices never changes), so it is never checked twice; when every pair has been tried
-the path is a local optimum and the loop stops before the iteration budget.
+one vertex between them, and certifies the straight segment between them as
+``checker.path_free`` does (the whole motion, not samples; ``resolution`` is the piece length of
+that check, see :mod:`reftraj.collision`). A pair that failed stays failed (the segment between
+two surviving vertices never changes), so it is never checked twice; when every pair has been
+tried the path is a local optimum and the loop stops before the iteration budget. (The paper's
+"fixed distance" samples are thus replaced by a certificate.)
 
-The output is collision-free at the resolution: the new segments are checked when made, and the
-input segments that survive are checked at the end, as one batch (skipped when the caller
+The output passes ``checker.path_free``: the new segments are certified when made, and the
+input segments that survive are certified at the end, as one batch (skipped when the caller
 guarantees a free input with ``input_free=True``, as
-:func:`~reftraj.planning.reference.plan_reference` does for a planner's output checked at the same
-resolution); a surviving input segment that collides is an error. The output is never longer
+:func:`~reftraj.planning.reference.plan_reference` does for a planner's output checked the same
+way); a surviving input segment that collides is an error. The output is never longer
 than the input (triangle inequality; a shortcut is kept only when it does not lengthen the path,
 up to 1e-12 rad of rounding when collinear vertices are dropped) and keeps the input's first
 and last waypoints exactly. Hauser's stage also checks the two partial segments from the kept
 vertices to its random points, because their checked points differ from those of the segments
-they are cut from.
+they are cut from (a certificate of a segment need not be one of its parts at the tolerance).
 """
 
 from __future__ import annotations
@@ -73,8 +74,8 @@ class ShortcutConfig:
     Attributes:
         iterations: budget of shortcut attempts (collision-checked pairs), > 0. Default 200;
             the loop stops earlier when no untried pair is left.
-        resolution: collision-checking resolution [rad] (largest Euclidean step between checked
-            configurations), > 0; None (default) uses the checker's ``resolution``.
+        resolution: piece length [rad] of the certified segment checks (their cost, not their
+            answer), > 0; None (default) uses the checker's ``resolution``.
         min_gain: a pair is tried only when its shortcut shortens the path by at least this much
             [rad], >= 0. Default 0.0: every pair is tried, collinear vertices included (removing
             them shortens nothing but leaves fewer vertices).
@@ -319,16 +320,17 @@ def _verify_input_segments(
     kept = [k for k, o in enumerate(origin) if o >= 0]
     if not kept:
         return
-    pts = [segments.points(verts[k], verts[k + 1]) for k in kept]
-    hits = checker.in_collision_batch(np.concatenate(pts))
-    if not hits.any():
+    first = checker.first_colliding_segment(
+        np.stack([verts[k] for k in kept]),
+        np.stack([verts[k + 1] for k in kept]),
+        segments.resolution,
+    )
+    if first is None:
         return
-    owner = np.concatenate([np.full(len(p), origin[k]) for p, k in zip(pts, kept, strict=True)])
-    bad = int(owner[int(np.argmax(hits))])
+    bad = origin[kept[first]]
     raise PlanningError(
-        f"the input path collides on its segment {bad} (waypoints {bad} -> {bad + 1}) at "
-        f"resolution {segments.resolution} rad, and no shortcut removed that segment; shortcut "
-        "needs a collision-free path",
+        f"the input path collides on its segment {bad} (waypoints {bad} -> {bad + 1}) (certified "
+        "check), and no shortcut removed that segment; shortcut needs a collision-free path",
         input="path",
         value=bad,
     )
