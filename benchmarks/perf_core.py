@@ -5,9 +5,13 @@ Run: ``python benchmarks/perf_core.py`` (add ``--quick`` for a short run). Print
 * ``in_collision`` (broad phase, validation included) against the raw all-pairs
   ``pinocchio.computeCollisions`` on the same models and margins (target ratio <= 1.5), for
   collision-free task configurations and for uniformly random ones;
+* the continuous (certified) step check ``checker.motion_function()`` against the end-point
+  check ``collision_function()`` on the steps of a random-command episode (both BookShelf
+  scenes' steps), with the share of steps that needed more than one query;
 * ``KinematicSim.step`` against the collision check it contains (target: <= check + 5 us);
 * ``ReachEnv.step`` (collision check and reward included) against ``in_collision`` alone
-  (target: <= check + 15 us, about 25 us, >= 40k steps/s per core), median over 100k steps;
+  (issue 9's target with continuous checking on: overhead <= 20 us median), median over 100k
+  steps;
 * batch collision throughput on 1 and 2 threads (target >= 200,000 configurations/s on 2),
   against the plain ``GeometryPool`` batch call;
 * inverse kinematics time per target on BookShelf task 2 (target <= 20 ms).
@@ -18,6 +22,7 @@ Timings are medians of interleaved repeats, so a change of machine load hits all
 from __future__ import annotations
 
 import argparse
+import itertools
 import statistics
 import sys
 import time
@@ -60,6 +65,54 @@ def bench_collision(n: int) -> dict[str, float]:
         t = interleaved_us({"ours": ours, "raw": raw}, n=n)
         out[f"{label}_ours"], out[f"{label}_raw"] = t["ours"], t["raw"]
     out["pairs"] = checker.n_pairs
+    return out
+
+
+def bench_motion(n: int) -> dict[str, float]:
+    """Certified step check vs end-point check on the steps of a random-command episode of the
+    velocity plant (full-speed-bounded steps from the BookShelf start), medians [us]."""
+    task = make_task("bookshelf-2")
+    checker = task.checker
+    sim = KinematicSim(task.robot, None, plant="velocity")
+    rng = np.random.default_rng(5)
+    m = 512
+    cmds = rng.uniform(-1.0, 1.0, size=(m, task.robot.nq)) * task.robot.limits.velocity
+    sim.reset(task.start)
+    visited = [sim.q.copy()]
+    for c in cmds:
+        sim.step(c)
+        visited.append(sim.q.copy())
+    motion = checker.motion_function()
+    collides = checker.collision_function()
+    pairs = list(itertools.pairwise(visited))
+    state = {"a": 0, "b": 0}
+
+    def step_check() -> bool:
+        k = state["a"] = (state["a"] + 1) % m
+        return motion(*pairs[k])
+
+    def end_check() -> bool:
+        k = state["b"] = (state["b"] + 1) % m
+        return collides(pairs[k][1])
+
+    out = interleaved_us({"motion": step_check, "end": end_check}, n=n)
+    count = {"n": 0}
+    raw = pin.computeCollisions
+
+    def counting(*args: object) -> bool:
+        count["n"] += 1
+        return bool(raw(*args))
+
+    pin.computeCollisions = counting  # the slow path looks it up at call time
+    try:
+        slow = 0
+        for a, b in pairs:
+            count["n"] = 0
+            res = motion(a, b)
+            slow += bool(res) or count["n"] > 0
+    finally:
+        pin.computeCollisions = raw
+    out["slow_share"] = slow / m
     return out
 
 
@@ -244,6 +297,13 @@ def main(argv: list[str] | None = None) -> int:
             f"  {label:<7} in_collision {ours:6.2f}   raw computeCollisions {raw:6.2f}   "
             f"ratio {ours / raw:4.2f}  (target <= 1.5)"
         )
+    mo = bench_motion(n)
+    print("continuous step check (certified, motion_function) per call [us]:")
+    print(
+        f"  motion {mo['motion']:6.2f}   end-point check {mo['end']:6.2f}   overhead "
+        f"{mo['motion'] - mo['end']:5.2f}   steps needing more than one query "
+        f"{mo['slow_share']:.1%}"
+    )
     s = bench_sim(n)
     print("KinematicSim.step per call [us]:")
     print(
@@ -255,7 +315,7 @@ def main(argv: list[str] | None = None) -> int:
     print("ReachEnv.step per call [us] (sim + collision + reward + info):")
     print(
         f"  env.step {e['env_step']:6.2f}   in_collision {e['in_collision']:6.2f}   overhead "
-        f"{e['env_step'] - e['in_collision']:5.2f}  (target <= 15)   "
+        f"{e['env_step'] - e['in_collision']:5.2f}  (target <= 20, continuous checking on)   "
         f"{1e6 / e['env_step']:,.0f} steps/s per core"
     )
     if "env_step_numpy" in e:
