@@ -28,27 +28,34 @@ the state, integrates ``q[k] = q[k-1] + qd[k] dt`` and clamps ``q[k]`` into the 
     A jerk-limited servo with exact tracking of feasible commands. Per joint, with the last
     acceleration ``a``, the next one must lie in the window
     ``[max(a - j dt, -a_max), min(a + j dt, a_max)]`` and keep two hard conditions, checked by
-    simulating the discrete maximal ramp from the new state:
+    simulating the discrete ramp from the new state:
 
     * velocity: ramping the acceleration to zero at the jerk limit keeps ``|qd| <= v_max``;
-    * position: braking at the jerk limit (acceleration down to ``-a_max`` and held) stops the
-      joint inside its position limits (and the same upwards for the lower limit).
+    * position: braking to rest keeps the joint inside its position limits. The braking ramp
+      takes, each step, the strongest deceleration in the jerk window (down to ``-a_max``) that
+      still lets the acceleration return to zero as the velocity reaches zero (closed form in
+      ``_rest_floor``), so the joint comes to rest at the limit instead of bouncing off it
+      (and the same upwards for the lower limit).
 
-    Both hold again after the strongest ramp step whenever they held before (that step is the
-    first step of the simulated ramp), so the plant stays feasible step after step. The command
-    asks for ``a_cmd = (cmd - qd) / dt``. If ``a_cmd`` lies in the window and keeps the hard
-    conditions, the command is applied exactly (``qd[k] = cmd``), so a trajectory planned within
-    the limits and played as velocity commands is tracked exactly - unless the command is the
-    same as the previous step's (a held set-point) and applying it would make the velocity
-    overshoot it afterwards. Otherwise the plant takes the acceleration closest to ``a_cmd``
-    among those that keep the hard conditions (bounds found by bisection on the acceleration,
-    the conditions being monotone in it) and, among those, that still let the velocity reach
-    the command without overshooting it (ramping the acceleration to zero at the jerk limit
-    does not carry the velocity past the command), as far as the hard conditions allow.
+    Both hold again after the ramp's first step whenever they held before (the ramp from the
+    next state is the rest of the same ramp), so the plant stays feasible step after step. The
+    command asks for ``a_cmd = (cmd - qd) / dt``. If ``a_cmd`` lies in the window (to a rounding
+    slack of 1e-9 j dt) and keeps the hard conditions, the command is applied exactly
+    (``qd[k] = cmd``), so a trajectory planned within the limits and played as velocity
+    commands is tracked exactly - unless the command equals the previous step's (a held
+    set-point) and applying it would make the velocity overshoot it afterwards. Otherwise the
+    plant takes the acceleration closest to ``a_cmd`` among those that keep the hard conditions
+    (bounds found by bisection on the acceleration, the conditions being monotone in it) and,
+    among those, that still let the velocity reach the command without overshooting it
+    (ramping the acceleration to zero at the jerk limit does not carry the velocity past the
+    command), as far as the hard conditions allow. A state that breaks the hard conditions (a
+    reset one) gets the strongest correction the window allows and is clamped at a position
+    limit if it still gets there.
 
 Hot path: the acceleration plant runs as one compiled kernel (numba, :mod:`reftraj._jit`) with
 a numpy fallback giving the same values; the jerk plant's kernel has a pure-Python fallback
-(the same code uncompiled, ~1 ms per step: install numba for it). No plant allocates per step.
+(the same code uncompiled, slow: install numba for it). No plant allocates per step (the
+numpy paths but for a small margin computation every few steps).
 """
 
 from __future__ import annotations
