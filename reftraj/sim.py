@@ -15,7 +15,8 @@ One step:
 2. the plant picks the step's velocity, integrates ``q_next = q + qd * dt`` and clamps each
    joint into its position limits (the velocity actually realised is then
    ``(q_next - q) / dt``; the braking plants never get there from a state they reached);
-3. checks the motion for collision and reports what happened: collision, which joints' commands
+3. checks the step's straight motion ``q -> q_next`` for collision (the checker's certified
+   continuous ``motion_function``) and reports what happened: collision, which joints' commands
    were not applied exactly or hit a position limit, and the step's joint acceleration.
 
 What a collision does is the ``on_collision`` setting: ``"pass"`` (default) moves into it and
@@ -132,10 +133,9 @@ class KinematicSim:
         self._acc = np.zeros(n)
         self._clipped = np.zeros(n, dtype=bool)
         self._limit = np.zeros(n, dtype=bool)
-        # the motion check f(q_from, q_to) where the checker offers one, else the end point's
-        motion = getattr(checker, "motion_function", None) if checker is not None else None
+        # the certified continuous check of the step's straight motion, f(q_from, q_to)
         self._motion: Callable[[FloatArray, FloatArray], bool] | None = (
-            motion() if motion is not None else None
+            checker.motion_function() if checker is not None else None
         )
         self._collides = checker.collision_function() if checker is not None else None
         self._info = StepInfo(False, False, self._limit, self._clipped, self._acc)
@@ -275,12 +275,7 @@ class KinematicSim:
                 f"command must be finite, got {cmd.tolist()}", input="command", value=cmd.tolist()
             )
         info.limit_hit = res > 0
-        if self._motion is not None:
-            collision = bool(self._motion(q, qn))
-        elif self._collides is not None:
-            collision = self._collides(qn)
-        else:
-            collision = False
+        collision = self._motion(q, qn) if self._motion is not None else False
         info.collision = collision
         info.blocked = collision and self._block
         if info.blocked:

@@ -155,8 +155,7 @@ def test_collision_pass_moves_into_it(bookshelf2: Task) -> None:
     # moving back out starts in collision: the continuous check reports the motion
     info = sim.step((q_free - sim.q) / sim.dt)
     np.testing.assert_allclose(sim.q, q_free, atol=1e-12)
-    if hasattr(checker, "motion_function"):
-        assert info.collision
+    assert info.collision
     # staying out reports no collision
     info = sim.step(np.zeros(6))
     assert not info.collision
