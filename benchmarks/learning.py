@@ -1,18 +1,22 @@
-"""Learning benchmark: does the full TD3 variant learn the task, within the budget?
+"""Learning benchmark: does the full TD3 variant learn an executable motion, within the budget?
 
 Run: ``python benchmarks/learning.py [--tasks bookshelf-1] [--seeds 0 1 2 3 4]
-[--budget 300000] [--max-time 600] [--variant full] [--jobs 2] [--reward w9=-1e-3]
-[--tag NAME] [--out benchmarks/results]``.
+[--budget 300000] [--max-time 600] [--variant full] [--plant acceleration] [--jobs 2]
+[--reward w9=-1e-3] [--tag NAME] [--out benchmarks/results]``.
 
-For every task and seed: plan the reference with that seed, train (``reftraj.learners.train``),
-then evaluate the greedy policy with the curriculum finished (goal radius 0.26 rad, collision
-penalty -10) through ``rollout`` and ``metrics``, beside the tuned PID (within the acceleration
-limits) on the same reference. Prints a row per run and writes ``learning_<task>.md`` and
-``.jsonl`` (rows are appended as runs finish, so a long run reports as it goes).
+For every task and seed: plan the reference with that seed, train (``reftraj.learners.train``)
+on the plant (default ``acceleration``: the arm's published acceleration limits enforced), then
+evaluate the kept policy (the fastest verified one) handed over to the finisher (Ruckig to rest
+at the goal), beside the baselines on the same reference and plant: the PID tuned within the
+limits (with the same finisher) and Ruckig (stop, blend). Every motion is judged by the
+independent verifier; the yardstick is the time to rest at the goal, also as a ratio to the
+obstacle-free rest-to-rest bound. Prints a row per run and writes ``learning_<task>_<stem>.md``
+and ``.jsonl`` (rows are appended as runs finish, so a long run reports as it goes); each file
+records the command, the commit and the date.
 
-The issue's target: on BookShelf task 1, 5 of 5 seeds reach the goal without collision, within
-<= 300k env steps and <= 10 minutes each, faster than RRT+shortcut+PID and with a lower maximum
-acceleration.
+The issue's targets (acceleration plant, published limits): BookShelf 1, 5/5 seeds, <= 300k env
+steps, kept policy verified with 0 violations and its time to rest <= RRT + shortcut + Ruckig
+(blend); on the other tasks RL <= Ruckig on at least 5 of the 7 tasks.
 """
 
 from __future__ import annotations
@@ -25,33 +29,7 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path as FsPath
 from typing import Any
 
-
-def frontier_acceleration(task: Any, time_to_goal: float, dt: float = 0.0035) -> float:
-    """The smallest acceleration cap A [rad/s^2] (the same on every joint) under which some
-    controller could reach the goal radius within ``time_to_goal`` (obstacles ignored;
-    ``reftraj.tasks.reach_time_bound``): a method that took ``time_to_goal`` with a maximum
-    acceleration close to this is near the best time/acceleration trade-off there is."""
-    import numpy as np
-
-    from reftraj.tasks import reach_time_bound
-
-    lim = task.robot.limits
-
-    def bound(a: float) -> float:
-        return reach_time_bound(
-            task.start, task.goal, task.goal_radius, lim.velocity, dt, np.full(task.robot.nq, a)
-        )
-
-    lo, hi = 1e-3, 1e6
-    if bound(hi) > time_to_goal + 1e-9:
-        return float("inf")
-    for _ in range(60):  # bisection on log A
-        mid = (lo * hi) ** 0.5
-        if bound(mid) <= time_to_goal + 1e-9:
-            hi = mid
-        else:
-            lo = mid
-    return hi
+BASELINES = ("rrt-pid", "rrt-ruckig-stop", "rrt-ruckig-blend")
 
 
 def run_one(
@@ -62,6 +40,7 @@ def run_one(
     variant_name: str,
     eval_every: int = 10_000,
     reward: dict[str, float] | None = None,
+    plant: str = "acceleration",
 ) -> dict[str, Any]:
     from dataclasses import replace
 
@@ -69,7 +48,7 @@ def run_one(
     import torch
 
     torch.set_num_threads(1)
-    from reftraj.bench.methods import evaluate, run_baseline
+    from reftraj.bench.methods import evaluate_policy_method, run_baseline
     from reftraj.learners.train import TrainConfig, make_env_for_task, train, variant
     from reftraj.planning.reference import plan_reference
     from reftraj.tasks import make_task
@@ -77,59 +56,53 @@ def run_one(
     task = make_task(task_name)
     ref = plan_reference(task, np.random.default_rng(seed))
     base = TrainConfig(total_steps=budget, seed=seed, max_wall_time=max_time, eval_every=eval_every)
+    env_cfg = replace(base.env, plant=plant)
     if reward:
-        base = replace(base, env=replace(base.env, reward=replace(base.env.reward, **reward)))
-    cfg = variant(variant_name, base)
+        env_cfg = replace(env_cfg, reward=replace(env_cfg.reward, **reward))
+    cfg = variant(variant_name, replace(base, env=env_cfg))
     env = make_env_for_task(task, ref.path, cfg)
     t0 = time.perf_counter()
     res = train(env, cfg)
     wall = time.perf_counter() - t0
-    rl = evaluate(res.policy(), task, "rl", reference=ref.path)
-    pids = {name: run_baseline(name, task, ref.path) for name in ("rrt-pid", "rrt-pid-unlimited")}
+    rl = evaluate_policy_method(res.policy(), task, "rl", reference=ref.path, plant=plant)
+    others = {name: run_baseline(name, task, ref.path, plant=plant) for name in BASELINES}
     first = next(
-        (e["step"] for e in res.evaluations if e["eval_success"] == 1.0 and e["step"] > 0), None
+        (e["step"] for e in res.evaluations if e.get("eval_verified") == 1.0 and e["step"] > 0),
+        None,
     )
-    m = rl.metrics
-    assert m is not None
     row: dict[str, Any] = {
         "task": task_name,
         "seed": seed,
         "variant": variant_name,
+        "plant": plant,
         "reward": {k: getattr(cfg.env.reward, k) for k in ("w5", "w9")},
         "steps": res.steps,
         "wall_time": wall,
         "steps_per_s": res.steps / wall,
         "curriculum_goals": res.env.curriculum.goals_reached,
         "curriculum_finished": res.env.curriculum.finished,
-        "success": m.success,
-        "time_to_goal": m.time_to_goal,
-        "max_acceleration": m.max_acceleration,
-        "rms_acceleration": m.rms_acceleration,
-        "reach_bound": m.reach_bound,
-        "frontier_acceleration": (
-            frontier_acceleration(task, m.time_to_goal) if m.time_to_goal is not None else None
-        ),
+        "rest_bound": task.rest_time_bound(0.0035),
+        "first_verified_step": first,
     }
-    for name, pid in pids.items():
-        key = "pid" if name == "rrt-pid" else "pid_unlimited"
-        p = pid.metrics
-        ok = p is not None and p.success
-        row[f"{key}_time_to_goal"] = p.time_to_goal if ok else None
-        row[f"{key}_max_acceleration"] = p.max_acceleration if ok else None
-        row[f"{key}_frontier_acceleration"] = (
-            frontier_acceleration(task, p.time_to_goal) if ok else None
-        )
-        row[f"faster_than_{key}"] = bool(
-            m.success and ok and m.time_to_goal is not None and m.time_to_goal < p.time_to_goal
-        )
-        row[f"smoother_than_{key}"] = bool(
-            m.success and ok and m.max_acceleration < p.max_acceleration
-        )
-    return {
-        **row,
-        "first_greedy_success_step": first,
-        "evaluations": res.evaluations,
-    }
+    for key, r in (("rl", rl), *((n, o) for n, o in others.items())):
+        m = r.metrics
+        row[f"{key}_verified"] = bool(m is not None and m.success)
+        row[f"{key}_time_to_rest"] = m.time_to_rest if m is not None and m.success else None
+        row[f"{key}_time_to_goal"] = m.time_to_goal if m is not None else None
+        row[f"{key}_acceleration_ratio"] = m.acceleration_ratio if m is not None else None
+        row[f"{key}_jerk_ratio"] = m.jerk_ratio if m is not None else None
+        row[f"{key}_violations"] = m.n_violations if m is not None else None
+        row[f"{key}_min_clearance"] = m.min_clearance if m is not None else None
+        row[f"{key}_error"] = r.details.get("error")
+    t_rl = row["rl_time_to_rest"]
+    for name in BASELINES:
+        t_b = row[f"{name}_time_to_rest"]
+        row[f"rl_le_{name}"] = bool(t_rl is not None and (t_b is None or t_rl <= t_b + 1e-9))
+    return {**row, "evaluations": res.evaluations}
+
+
+def _f(x: Any, digits: int = 3) -> str:
+    return "-" if x is None else f"{x:.{digits}f}"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -139,6 +112,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--budget", type=int, default=300_000)
     ap.add_argument("--max-time", type=float, default=600.0)
     ap.add_argument("--variant", default="full")
+    ap.add_argument("--plant", default="acceleration", choices=["acceleration", "velocity", "jerk"])
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument(
         "--eval-every",
@@ -163,7 +137,11 @@ def main(argv: list[str] | None = None) -> int:
         if not sep:
             ap.error(f"--reward expects W=VALUE, got {item!r}")
         reward[key] = float(value)
-    stem = args.variant + (f"_{args.tag}" if args.tag else "")
+    stem = f"{args.variant}_{args.plant}" + (f"_{args.tag}" if args.tag else "")
+    sys.path.insert(0, str(FsPath(__file__).resolve().parents[1]))
+    from reftraj.run import provenance
+
+    stamp = provenance()
     out = FsPath(args.out)
     out.mkdir(parents=True, exist_ok=True)
     jobs = [(t, s) for t in args.tasks for s in args.seeds]
@@ -171,7 +149,15 @@ def main(argv: list[str] | None = None) -> int:
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
         futs = {
             pool.submit(
-                run_one, t, s, args.budget, args.max_time, args.variant, args.eval_every, reward
+                run_one,
+                t,
+                s,
+                args.budget,
+                args.max_time,
+                args.variant,
+                args.eval_every,
+                reward,
+                args.plant,
             ): (
                 t,
                 s,
@@ -179,65 +165,54 @@ def main(argv: list[str] | None = None) -> int:
             for t, s in jobs
         }
         for fut in futs:
-            row = fut.result()
+            row = {**fut.result(), **stamp}
             rows.append(row)
             with (out / f"learning_{row['task']}_{stem}.jsonl").open("a") as fh:
                 fh.write(json.dumps(row) + "\n")
             print(
-                f"{row['task']} seed {row['seed']}: success {row['success']}, time to goal "
-                f"{row['time_to_goal']} s (PID {row['pid_time_to_goal']}, unlimited PID "
-                f"{row['pid_unlimited_time_to_goal']}), max acc {row['max_acceleration']:.0f} "
-                f"(PID {row['pid_max_acceleration']}, unlimited PID {row['pid_unlimited_max_acceleration']}), "
+                f"{row['task']} seed {row['seed']} ({row['plant']}): RL verified "
+                f"{row['rl_verified']}, time to rest {row['rl_time_to_rest']} s (PID "
+                f"{row['rrt-pid_time_to_rest']}, Ruckig stop {row['rrt-ruckig-stop_time_to_rest']},"
+                f" blend {row['rrt-ruckig-blend_time_to_rest']}; bound {row['rest_bound']:.4f}), "
                 f"{row['steps']} steps in {row['wall_time']:.0f} s, curriculum "
                 f"{row['curriculum_goals']} goals",
                 flush=True,
             )
     for task in args.tasks:
         rs = [r for r in rows if r["task"] == task]
+        bound = rs[0]["rest_bound"] if rs else float("nan")
         lines = [
-            f"# Learning: {task}, variant {args.variant} {reward or ''}, budget {args.budget} steps / {args.max_time} s",
+            f"# Learning: {task}, variant {args.variant}, plant {args.plant} {reward or ''}, "
+            f"budget {args.budget} steps / {args.max_time} s",
             "",
-            "| seed | success | time to goal [s] | PID [s] | unlimited PID [s] | max acc | PID max acc | unlimited PID max acc | steps | wall [s] | steps/s | curriculum goals |",
-            "|---|---|---|---|---|---|---|---|---|---|---|---|",
+            f"Made by `{stamp['command']}` at commit {stamp['commit']} on {stamp['date']}.",
+            "",
+            "Time to rest at the goal [s] of verified motions (rest to rest, within the plant's "
+            "limits, collision-free along the whole motion), and its ratio to the obstacle-free "
+            f"rest-to-rest bound {bound:.4f} s. '-': not verified (reason in the .jsonl).",
+            "",
+            "| seed | RL | RL / bound | PID | Ruckig stop | Ruckig blend | RL <= blend | RL max acc / limit "
+            "| RL max jerk / limit | RL clearance [mm] | time to goal radius RL / PID [s] | steps "
+            "| wall [s] | steps/s | curriculum goals | first verified eval step |",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
         ]
         for r in rs:
+            t = r["rl_time_to_rest"]
+            clear = r["rl_min_clearance"]
             lines.append(
-                f"| {r['seed']} | {r['success']} | {r['time_to_goal']} | {r['pid_time_to_goal']} | "
-                f"{r['pid_unlimited_time_to_goal']} | {r['max_acceleration']:.0f} | "
-                f"{r['pid_max_acceleration']} | {r['pid_unlimited_max_acceleration']} | {r['steps']} | "
-                f"{r['wall_time']:.0f} | {r['steps_per_s']:.0f} | {r['curriculum_goals']} |"
+                f"| {r['seed']} | {_f(t)} | {_f(None if t is None else t / bound, 2)} | "
+                f"{_f(r['rrt-pid_time_to_rest'])} | {_f(r['rrt-ruckig-stop_time_to_rest'])} | "
+                f"{_f(r['rrt-ruckig-blend_time_to_rest'])} | {r['rl_le_rrt-ruckig-blend']} | "
+                f"{_f(r['rl_acceleration_ratio'], 2)} | {_f(r['rl_jerk_ratio'], 2)} | "
+                f"{_f(None if clear is None else 1000 * clear, 1)} | {_f(r['rl_time_to_goal'])} / "
+                f"{_f(r['rrt-pid_time_to_goal'])} | {r['steps']} | {r['wall_time']:.0f} | "
+                f"{r['steps_per_s']:.0f} | {r['curriculum_goals']} | {r['first_verified_step']} |"
             )
-        ok = sum(r["success"] for r in rs)
-        lines += [
-            "",
-            f"{ok}/{len(rs)} seeds reach the goal without collision (curriculum finished).",
-        ]
-        for key, label in (
-            ("pid", "the PID tuned within the acceleration limits"),
-            ("pid_unlimited", "the unlimited PID"),
-        ):
-            fast = sum(r[f"faster_than_{key}"] for r in rs)
-            smooth = sum(r[f"smoother_than_{key}"] for r in rs)
-            both = sum(r[f"faster_than_{key}"] and r[f"smoother_than_{key}"] for r in rs)
-            lines.append(
-                f"Against {label}: {fast}/{len(rs)} faster, {smooth}/{len(rs)} lower maximum "
-                f"acceleration, {both}/{len(rs)} both."
-            )
-        lines += [
-            "",
-            "Trade-off frontier (obstacles ignored; `reach_time_bound`): the smallest acceleration "
-            "cap under which any controller reaches the goal radius as fast as the method did, "
-            f"and the velocity-only bound {rs[0]['reach_bound'] if rs else '-'} s:",
-            "",
-            "| seed | RL: max acc / needed | PID: max acc / needed | unlimited PID: max acc / needed |",
-            "|---|---|---|---|",
-        ]
-        for r in rs:
-            cells = []
-            for key in ("", "pid_", "pid_unlimited_"):
-                a, f = r[f"{key}max_acceleration"], r[f"{key}frontier_acceleration"]
-                cells.append("-" if a is None or f is None else f"{a:.0f} / {f:.0f}")
-            lines.append(f"| {r['seed']} | " + " | ".join(cells) + " |")
+        ok = sum(r["rl_verified"] and r["rl_violations"] == 0 for r in rs)
+        lines += ["", f"{ok}/{len(rs)} seeds: kept policy verified with 0 violations."]
+        for name in BASELINES:
+            n = sum(r[f"rl_le_{name}"] for r in rs)
+            lines.append(f"RL time to rest <= {name}: {n}/{len(rs)} seeds.")
         text = "\n".join(lines) + "\n"
         (out / f"learning_{task}_{stem}.md").write_text(text)
         print(text)

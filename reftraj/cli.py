@@ -77,6 +77,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
             variant_name=args.variant,
             progress=not args.no_progress,
             max_wall_time=args.max_time,
+            plant=args.plant,
         )
     except ReftrajError as exc:
         print(f"error: {exc}", file=sys.stderr)
@@ -85,7 +86,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         print(
             f"interrupted at step {rep.train.steps}; a checkpoint is in {out}/train. Resume with: "
             f"reftraj run {args.task} --out {out} --seed {args.seed} --budget {args.budget} "
-            "--resume",
+            f"--plant {args.plant} --resume",
             file=sys.stderr,
         )
         return 130
@@ -120,6 +121,14 @@ def build_parser() -> argparse.ArgumentParser:
         type=float,
         default=None,
         help="stop training after this many seconds, then evaluate",
+    )
+    r.add_argument(
+        "--plant",
+        default="acceleration",
+        choices=["acceleration", "velocity", "jerk"],
+        help="simulator plant: acceleration (default: the velocity follows the command within "
+        "the arm's acceleration limits), velocity (the paper's: commands applied exactly, not "
+        "executable on the arm), jerk (also jerk-limited)",
     )
     r.add_argument("--no-progress", action="store_true", help="no progress bar")
     r.set_defaults(func=_cmd_run)

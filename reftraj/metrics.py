@@ -1,7 +1,18 @@
-"""Metrics of a rollout: time to goal, collisions, acceleration and jerk, path length, clearance.
+"""Metrics of a rollout: time to rest and to goal, limit ratios, collisions, clearance, verdict.
 
 Every method (learned policy, PID tracker, trajectory player) is scored by the same function on
 the same :class:`~reftraj.rollout.Rollout`, so the numbers are comparable.
+
+Two times. The *executable* one, ``time_to_rest``: when the robot came to rest exactly at the
+goal, and ``verified``: the independent verifier (:func:`reftraj.verify.verify`) passed the whole
+executed motion (rest to rest, within the limits of the plant's constraint set, collision-free
+along the whole motion). ``success`` means exactly that. The *paper's* one, ``time_to_goal``: the
+first entry into the goal radius (``reached_clean``: reached without collision, what the paper
+counts as success, whatever the accelerations and the speed at the goal).
+
+Limit ratios (``acceleration_ratio``, ``jerk_ratio``, ``velocity_ratio``) are the verifier's:
+max |x_i| / limit_i over the whole motion and every joint, from the positions' finite
+differences.
 
 Which samples count. Let K be the rollout's number of steps and ``E = reached_step`` if the goal
 was reached, else ``E = K``. The *motion window* is samples ``1 .. E``: the accelerations and
@@ -16,6 +27,7 @@ the statistics over the empty window are 0.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, fields
 from typing import TYPE_CHECKING, Any
 
@@ -30,6 +42,7 @@ if TYPE_CHECKING:
     from reftraj.collision import CollisionChecker
     from reftraj.rollout import Rollout
     from reftraj.tasks.task import Task
+    from reftraj.verify import Verdict
 
 __all__ = ["Metrics", "metrics"]
 
@@ -45,7 +58,8 @@ class Metrics:
         steps: simulator steps K of the rollout.
         reached: the goal radius was reached.
         time_to_goal: ``reached_step * dt`` [s], None if not reached.
-        success: reached and no collision in the whole rollout.
+        success: the motion is executable: the verifier passed it (rest to rest at the goal,
+            within the plant's limits, collision-free along the whole motion).
         n_collisions: samples in collision (whole rollout).
         first_collision: first sample in collision, None if none.
         limit_hits: samples where a joint was clamped at a position limit (whole rollout).
@@ -69,6 +83,18 @@ class Metrics:
             to within the goal radius, obstacles ignored, velocity limits only
             (:func:`~reftraj.tasks.reach_time_bound`).
         reach_bound_acc: the same within the robot's acceleration limits [s].
+        plant: the simulator plant of the rollout.
+        reached_clean: the goal radius was reached and nothing collided (the paper's success).
+        time_to_rest: when the robot arrived at the goal to stay there at rest [s] (the
+            verifier's count when verified, else the rollout's), None if it did not.
+        verified: the verifier passed the whole motion (None when not verified).
+        verdict: the verifier's :class:`~reftraj.verify.Verdict` (None when skipped).
+        velocity_ratio, acceleration_ratio, jerk_ratio: max |x_i| / limit_i over the whole
+            motion and all joints (the verifier's; NaN when not verified).
+        n_violations: limit, collision and rest violations the verifier counted (0 when not
+            verified).
+        rest_bound: shortest time [s] from rest to rest at the goal within the velocity and
+            acceleration limits, obstacles ignored (:func:`~reftraj.tasks.rest_time_bound`).
     """
 
     task_name: str
@@ -94,13 +120,27 @@ class Metrics:
     velocity_bound_path: float
     reach_bound: float
     reach_bound_acc: float
+    plant: str = "acceleration"
+    reached_clean: bool = False
+    time_to_rest: float | None = None
+    verified: bool | None = None
+    verdict: Verdict | None = None
+    velocity_ratio: float = math.nan
+    acceleration_ratio: float = math.nan
+    jerk_ratio: float = math.nan
+    n_violations: int = 0
+    rest_bound: float = math.nan
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-python values (arrays as lists, None kept), e.g. for JSON or tables."""
         out: dict[str, Any] = {}
         for f in fields(self):
             v = getattr(self, f.name)
-            out[f.name] = v.tolist() if isinstance(v, np.ndarray) else v
+            if isinstance(v, np.ndarray):
+                v = v.tolist()
+            elif f.name == "verdict" and v is not None:
+                v = v.to_dict()
+            out[f.name] = v
         return out
 
 
@@ -110,6 +150,7 @@ def metrics(
     checker: CollisionChecker | None = None,
     reference: Path | None = None,
     clearance_stride: int | None = 1,
+    verify: bool = True,
 ) -> Metrics:
     """Score a rollout.
 
@@ -122,6 +163,9 @@ def metrics(
         clearance_stride: compute the clearance at every ``stride``-th position of 0..E (the
             last always included); 1 (default) checks every sample (~20 us each); None skips
             it (``min_clearance`` is None).
+        verify: run the independent verifier on the whole motion (judged by the rollout's
+            plant's constraint set); False skips it (``verdict`` None, ``success`` False), for
+            cheap screening such as PID tuning trials.
 
     Raises:
         ConfigError: a rollout, reference or stride that does not fit.
@@ -177,6 +221,12 @@ def metrics(
         idx = np.unique(np.append(np.arange(0, end + 1, int(clearance_stride)), end))
         min_clear = float(min(chk.clearance(q[i]) for i in idx))
     collisions = np.asarray(rollout.collisions)
+    reached_clean = reached is not None and collisions.size == 0
+    verdict = None
+    if verify:
+        from reftraj.verify import verify as _verify
+
+        verdict = _verify(traj, task, plant=rollout.plant, checker=checker)
     max_acc_j.setflags(write=False)
     rms_acc_j.setflags(write=False)
     return Metrics(
@@ -184,7 +234,7 @@ def metrics(
         steps=k_last,
         reached=reached is not None,
         time_to_goal=None if reached is None else reached * traj.dt,
-        success=reached is not None and collisions.size == 0,
+        success=verdict is not None and verdict.ok,
         n_collisions=int(collisions.size),
         first_collision=int(collisions.min()) if collisions.size else None,
         limit_hits=int(np.asarray(rollout.limit_hits).size),
@@ -205,4 +255,14 @@ def metrics(
         ),
         reach_bound=task.reach_time_bound(traj.dt),
         reach_bound_acc=task.reach_time_bound(traj.dt, acceleration_limited=True),
+        plant=rollout.plant,
+        reached_clean=reached_clean,
+        time_to_rest=rollout.time_to_rest if verdict is None else verdict.time_to_rest,
+        verified=None if verdict is None else verdict.ok,
+        verdict=verdict,
+        velocity_ratio=math.nan if verdict is None else verdict.ratios["velocity"],
+        acceleration_ratio=math.nan if verdict is None else verdict.ratios["acceleration"],
+        jerk_ratio=math.nan if verdict is None else verdict.ratios["jerk"],
+        n_violations=0 if verdict is None else int(sum(verdict.violations.values())),
+        rest_bound=task.rest_time_bound(traj.dt),
     )

@@ -559,6 +559,29 @@ class Robot:
         """Convert a configuration typed in degrees (revolute joints) to radians, shape (nq,)."""
         return np.radians(as_vector(values, self.nq, name))
 
+    def with_limits(self, limits: Limits) -> Robot:
+        """The same robot (shared model and geometry, treat them as read-only) with other joint
+        limits, e.g. ``robot.with_limits(robot.limits.scaled(acceleration=0.5))``.
+
+        Raises:
+            RobotError: the limits are for other joints.
+        """
+        if not isinstance(limits, Limits) or limits.names != self.limits.names:
+            raise RobotError(
+                f"limits must be a Limits for joints {list(self.limits.names)}",
+                input="limits",
+            )
+        return Robot(
+            self.name,
+            self.model,
+            self.collision_model,
+            self.visual_model,
+            limits,
+            self.tcp_frame,
+            self.disabled_pairs,
+            self.source,
+        )
+
     def __repr__(self) -> str:
         return f"Robot({self.name!r}, nq={self.nq}, joints={list(self.joint_names)})"
 

@@ -4,6 +4,12 @@ Sample ``k`` of a rollout is the state after ``k`` simulator steps: sample 0 is
 ``task.start`` at rest, and step ``k`` (``k = 0 .. K-1``) applies the controller's command for
 sample ``k`` and produces sample ``k + 1``. Every per-step record (collision, position-limit
 hit) is indexed by the sample it produced, so indices run from 1 to K.
+
+The simulator's plant decides how commands are executed (``"acceleration"`` by default: the
+velocity follows the command within the acceleration limits; ``"velocity"``: the paper's, applied
+exactly; ``"jerk"``). A rollout records both ends of a motion: the first entry into the goal
+radius (the paper's time to goal) and the first sample at rest exactly at the goal (the time to
+rest, what an executable motion is judged by).
 """
 
 from __future__ import annotations
@@ -16,13 +22,17 @@ from numpy.typing import NDArray
 
 from reftraj.control.controller import Controller
 from reftraj.errors import ConfigError
-from reftraj.sim import DEFAULT_DT, KinematicSim
+from reftraj.sim import DEFAULT_DT, DEFAULT_PLANT, KinematicSim
 from reftraj.timing.trajectory import Trajectory
 
 if TYPE_CHECKING:
     from reftraj.tasks.task import Task
 
-__all__ = ["Rollout", "rollout"]
+__all__ = ["REST_TOLERANCE", "Rollout", "rollout"]
+
+#: A sample is *at the goal* when every joint is within this distance of it [rad]; a step
+#: *holds still* when it moves every joint by at most this much [rad].
+REST_TOLERANCE = 1e-9
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
@@ -45,6 +55,10 @@ class Rollout:
         clipped: per joint, the number of steps whose command the simulator clipped to the
             velocity limit, shape (nq,).
         task_name: name of the task.
+        plant: the simulator's plant.
+        rest_step: the arrival at rest: the first sample from which the robot stayed exactly at
+            the goal (see :data:`REST_TOLERANCE`) until the end, provided the last step held still
+            there; None otherwise (never there, or still moving at the end).
     """
 
     trajectory: Trajectory
@@ -54,6 +68,8 @@ class Rollout:
     commands: FloatArray
     clipped: IntArray
     task_name: str
+    plant: str = DEFAULT_PLANT
+    rest_step: int | None = None
 
     @property
     def dt(self) -> float:
@@ -75,10 +91,17 @@ class Rollout:
         """``reached_step * dt`` [s], None if the goal was not reached."""
         return None if self.reached_step is None else self.reached_step * self.dt
 
+    @property
+    def time_to_rest(self) -> float | None:
+        """``rest_step * dt`` [s]: when the robot arrived at the goal to stay there at rest; None
+        if it did not."""
+        return None if self.rest_step is None else self.rest_step * self.dt
+
     def __repr__(self) -> str:
         return (
             f"Rollout(task={self.task_name!r}, steps={self.steps}, reached_step="
-            f"{self.reached_step}, collisions={len(self.collisions)}, "
+            f"{self.reached_step}, rest_step={self.rest_step}, plant={self.plant!r}, "
+            f"collisions={len(self.collisions)}, "
             f"limit_hits={len(self.limit_hits)})"
         )
 
@@ -91,6 +114,8 @@ def rollout(
     stop_on_goal: bool = True,
     on_collision: str | None = None,
     stop_on_collision: bool = False,
+    plant: str | None = None,
+    stop_at_rest: bool = False,
 ) -> Rollout:
     """Run ``controller`` on ``task`` from ``task.start`` at rest.
 
@@ -112,6 +137,13 @@ def rollout(
             simulator this function builds (default ``"pass"``); with a given ``sim``, None
             keeps its setting and a value must match it.
         stop_on_collision: stop at the first sample in collision (e.g. to cut failing trials).
+        plant: the plant of a simulator this function builds: None takes the controller's
+            ``plant`` attribute when it has one (a trained policy runs on the plant it was
+            trained for), else :data:`reftraj.sim.DEFAULT_PLANT`; with a given ``sim``, a value
+            must match its plant.
+        stop_at_rest: stop once the robot is at rest at the goal: it arrived there and held
+            still for one step (the trajectory then ends with that hold sample); what a motion
+            that ends at the goal needs (``stop_on_goal`` should then be False).
 
     Returns:
         The :class:`Rollout` (K <= max_steps steps).
@@ -140,7 +172,11 @@ def rollout(
             value=on_collision,
         )
     if sim is None:
-        sim = KinematicSim(task.robot, task.checker, DEFAULT_DT, on_collision or "pass")
+        if plant is None:
+            plant = str(getattr(controller, "plant", DEFAULT_PLANT))
+        sim = KinematicSim(
+            task.robot, task.checker, DEFAULT_DT, on_collision or "pass", plant=plant
+        )
     else:
         if sim.robot is not task.robot:
             raise ConfigError(
@@ -152,6 +188,10 @@ def rollout(
                 "sim has no collision checker, so collisions would go unreported; build it "
                 "with the task's checker",
                 input="sim",
+            )
+        if plant is not None and plant != sim.plant:
+            raise ConfigError(
+                f"plant={plant!r} but the given sim uses {sim.plant!r}", input="plant", value=plant
             )
         if on_collision is not None and on_collision != sim.on_collision:
             raise ConfigError(
@@ -191,9 +231,18 @@ def rollout(
         np.subtract(q, goal, out=diff)
         return float(diff @ diff) <= r2
 
+    tol = REST_TOLERANCE
+
+    def at_goal_exactly(k: int) -> bool:
+        np.subtract(q_rec[k], goal, out=diff)
+        return float(np.max(np.abs(diff))) <= tol
+
     reached: int | None = 0 if at_goal(q_rec[0]) else None
+    # arrival: first sample from which the robot has stayed exactly at the goal
+    arrival: int | None = 0 if at_goal_exactly(0) else None
     k = 0
-    if not (reached is not None and stop_on_goal):
+    stopped_early = (reached is not None and stop_on_goal) or (arrival is not None and stop_at_rest)
+    if not stopped_early:
         step = sim.step
         act = controller.act
         while k < max_steps:
@@ -211,8 +260,22 @@ def rollout(
                 reached = k
                 if stop_on_goal:
                     break
+            if at_goal_exactly(k):
+                if arrival is None:
+                    arrival = k
+                elif stop_at_rest and float(np.max(np.abs(qd_rec[k]))) * dt <= tol:
+                    break  # held still at the goal for a step: at rest
+            else:
+                arrival = None
             if stop_on_collision and info.collision:
                 break
+    # at rest: arrived, and the last step held still (or nothing moved at all)
+    rest = (
+        arrival
+        if arrival is not None
+        and (k == 0 or (k > arrival and float(np.max(np.abs(qd_rec[k]))) * dt <= tol))
+        else None
+    )
     qdd = qdd_rec[: k + 1]
     jerk = np.zeros_like(qdd)
     jerk[1:] = np.diff(qdd, axis=0) / dt
@@ -225,4 +288,4 @@ def rollout(
     )
     for arr in records:
         arr.setflags(write=False)
-    return Rollout(traj, reached, *records, task_name=task.name)
+    return Rollout(traj, reached, *records, task_name=task.name, plant=sim.plant, rest_step=rest)

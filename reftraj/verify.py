@@ -27,11 +27,11 @@ What is judged (each check reports a :class:`Violation` at its first sample):
   robot-scene clearance over the samples is reported with its sample;
 * start and goal: ``max |q[0] - start|`` and ``max |q[-1] - goal|`` must be <= ``atol``;
 * rest at the end: the velocity held during the last step must be no larger, per joint, than
-  the last step of a continuous stop within the limits leaves: ``a_max dt / 2`` (a stop at the
-  acceleration limit), and with a jerk-limited plant ``min(a_max dt / 2, j_max dt^2 / 6)`` (a
-  stop whose acceleration ramps to 0 at the jerk limit; a Ruckig rest-to-rest motion sampled
-  at dt leaves at most this), times ``1 + rtol``; ``rest_tol`` overrides it. Rest at the start
-  is the convention above.
+  what one step within the limits can stop: ``a_max dt`` (the acceleration plant's own stops
+  end so; a Ruckig rest-to-rest motion sampled at dt leaves at most ``a_max dt / 2``), and with a
+  jerk-limited plant ``min(a_max dt, j_max dt^2)``, times ``1 + rtol``; ``rest_tol`` overrides
+  it. The hold samples after the end are judged for acceleration and jerk as well, so stopping
+  from that speed must keep the limits too. Rest at the start is the convention above.
 
 The stored ``qd``, ``qdd`` and ``jerk`` of the trajectory are not used for judging; their largest
 deviation from the finite differences is reported as information (``stored_deviation``).
@@ -312,9 +312,9 @@ def _rest_tolerance(
                 f"rest_tol must be >= 0 [rad/s], got {rest_tol}", input="rest_tol", value=rest_tol
             )
         return arr
-    tol = limits.acceleration * dt / 2.0
+    tol = limits.acceleration * dt
     if jerk_judged:
-        tol = np.minimum(tol, limits.jerk * dt * dt / 6.0)
+        tol = np.minimum(tol, limits.jerk * dt * dt)
     return tol * (1.0 + rtol)
 
 

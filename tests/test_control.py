@@ -28,6 +28,9 @@ from reftraj.tasks.task import Task
 from reftraj.timing.trajectory import Trajectory
 
 DT = DEFAULT_DT
+#: The PID and player math below is written for the paper's plant (commands applied exactly);
+#: the acceleration plant's behaviour is tested at the end and in test_plants / test_finisher.
+VEL = "velocity"
 
 
 @pytest.fixture(scope="module")
@@ -145,7 +148,7 @@ def test_pid_feedforward_deadbeat_tracks_reference_exactly(task: Task, bent: Pat
     equal the reference samples (1e-9 rad) whatever kp."""
     for kp in (5.0, 1.0 / DT):
         pid = PIDTracker(bent, PIDConfig(kp=kp, speed=0.7, feedforward=True))
-        ro = rollout(pid, task, max_steps=2000, stop_on_goal=False)
+        ro = rollout(pid, task, max_steps=2000, stop_on_goal=False, plant=VEL)
         ref = pid.reference
         n = min(len(ref), len(ro.trajectory))
         np.testing.assert_allclose(ro.trajectory.q[:n], ref[:n], atol=1e-9)
@@ -156,7 +159,7 @@ def test_pid_without_feedforward_lags_by_v_over_kp(task: Task, line: Path) -> No
     (exact in discrete time); checked mid-line to 1e-6 rad."""
     kp, speed = 40.0, 0.3
     pid = PIDTracker(line, PIDConfig(kp=kp, speed=speed, feedforward=False))
-    ro = rollout(pid, task, max_steps=2000, stop_on_goal=False)
+    ro = rollout(pid, task, max_steps=2000, stop_on_goal=False, plant=VEL)
     ref = pid.reference
     v_ref = (ref[1] - ref[0]) / DT
     k = len(ref) // 2  # ~ 200 steps after the start: transient decayed by (1 - kp dt)^k
@@ -195,7 +198,7 @@ def test_pid_integral_clamped_and_command_clipped(task: Task, line: Path) -> Non
     np.testing.assert_allclose(u, np.minimum(1000.0 * lim, task.robot.limits.velocity), rtol=1e-9)
     # a huge gain saturates: commands stay within the velocity limits and are counted
     big = PIDTracker(line, PIDConfig(kp=1e5, speed=1.0, feedforward=False))
-    ro = rollout(big, task, max_steps=50, stop_on_goal=False)
+    ro = rollout(big, task, max_steps=50, stop_on_goal=False, plant=VEL)
     assert np.all(np.abs(ro.commands) <= task.robot.limits.velocity)
     assert big.saturated_steps > 0 and ro.clipped.sum() == 0
 
@@ -203,11 +206,11 @@ def test_pid_integral_clamped_and_command_clipped(task: Task, line: Path) -> Non
 def test_pid_reaches_goal_on_free_paths(task: Task, line: Path, bent: Path) -> None:
     for path in (line, bent):
         pid = PIDTracker(path)
-        ro = rollout(pid, task)
+        ro = rollout(pid, task, plant=VEL)
         m = metrics(ro, task, reference=path)
-        assert m.success, m.to_dict()
+        assert m.reached_clean, m.to_dict()
         assert m.max_velocity_ratio <= 1.0 + 1e-12
-        again = rollout(pid, task)  # reset restarts the episode
+        again = rollout(pid, task, plant=VEL)  # reset restarts the episode
         np.testing.assert_array_equal(again.trajectory.q, ro.trajectory.q)
 
 
@@ -215,17 +218,17 @@ def test_pid_reaches_goal_on_free_paths(task: Task, line: Path, bent: Path) -> N
 
 
 def test_tune_pid_no_slower_than_default(task: Task, bent: Path) -> None:
-    default = metrics(rollout(PIDTracker(bent), task), task)
-    assert default.success
-    res = tune_pid(task, bent)
+    default = metrics(rollout(PIDTracker(bent), task, plant=VEL), task)
+    assert default.reached_clean
+    res = tune_pid(task, bent, plant=VEL)
     assert isinstance(res, TuneResult)
-    assert res.metrics.success and res.metrics.min_clearance is not None
+    assert res.metrics.reached_clean and res.metrics.min_clearance is not None
     assert res.time_to_goal <= default.time_to_goal
     assert res.baseline_time == pytest.approx(default.time_to_goal)
     # default speed is 0.5 of the limits, so tuning must find something clearly faster
     assert res.time_to_goal < 0.8 * default.time_to_goal
     # the winner replays to the same time; it is one of the trials; budget respected
-    again = rollout(PIDTracker(bent, res.config), task)
+    again = rollout(PIDTracker(bent, res.config), task, plant=VEL)
     assert again.reached_step * DT == pytest.approx(res.time_to_goal)
     assert any(c == res.config for c, _ in res.trials)
     assert len(res.trials) <= PIDTuneConfig().max_trials
@@ -244,11 +247,11 @@ def test_tune_pid_acceleration_cap_and_determinism(task: Task, line: Path) -> No
         refine_iterations=5,
         random_trials=4,
     )
-    a = tune_pid(task, line, cfg, rng=np.random.default_rng(7))
-    b = tune_pid(task, line, cfg, rng=np.random.default_rng(7))
+    a = tune_pid(task, line, cfg, rng=np.random.default_rng(7), plant=VEL)
+    b = tune_pid(task, line, cfg, rng=np.random.default_rng(7), plant=VEL)
     assert a.config == b.config and a.time_to_goal == b.time_to_goal
     assert a.metrics.max_acceleration_ratio <= 3.0
-    assert a.metrics.success
+    assert a.metrics.reached_clean
 
 
 def test_tune_pid_bad_input_and_failure(task: Task) -> None:
@@ -278,13 +281,13 @@ def test_player_reproduces_trajectory_exactly(task: Task, bent: Path) -> None:
     s = 0.5 * (1.0 - np.cos(np.pi * np.arange(n + 1) / n)) * bent.length()
     traj = Trajectory.from_positions(bent.interpolate(s), DT)
     assert not traj.limit_violations(task.robot.limits.with_values(acceleration=1e3, jerk=1e6))
-    ro = rollout(TrajectoryPlayer(traj), task, max_steps=n + 30, stop_on_goal=False)
+    ro = rollout(TrajectoryPlayer(traj), task, max_steps=n + 30, stop_on_goal=False, plant=VEL)
     np.testing.assert_allclose(ro.trajectory.q[: n + 1], traj.q, atol=1e-9)
     np.testing.assert_allclose(ro.trajectory.qd[: n + 1], traj.qd, atol=1e-6)
     np.testing.assert_allclose(ro.trajectory.q[n:], np.broadcast_to(traj.q[-1], (31, 6)), atol=1e-9)
     np.testing.assert_allclose(ro.commands[n:], 0.0, atol=1e-9)
     assert ro.clipped.sum() == 0 and ro.collisions.size == 0
-    stopped = rollout(TrajectoryPlayer(traj), task)
+    stopped = rollout(TrajectoryPlayer(traj), task, plant=VEL)
     assert stopped.reached and stopped.reached_step < n
 
 
@@ -295,7 +298,7 @@ def test_player_infeasible_trajectory_is_clipped_and_catches_up(task: Task, line
     t_fast = line.time_bound(v) / 2.0
     n = math.ceil(t_fast / DT)
     traj = Trajectory.from_positions(line.interpolate(np.linspace(0, line.length(), n + 1)), DT)
-    ro = rollout(TrajectoryPlayer(traj), task, max_steps=3 * n, stop_on_goal=False)
+    ro = rollout(TrajectoryPlayer(traj), task, max_steps=3 * n, stop_on_goal=False, plant=VEL)
     assert ro.clipped.max() > 0
     assert np.all(np.abs(ro.trajectory.qd) <= v * (1 + 1e-12))
     np.testing.assert_allclose(ro.trajectory.q[-1], task.goal, atol=1e-9)
@@ -344,17 +347,29 @@ def references() -> dict[str, tuple[Task, Path]]:
 def test_tuned_pid_and_ruckig_player_reach_every_goal(
     name: str, references: dict[str, tuple[Task, Path]]
 ) -> None:
-    """On every task: the tuned PID and the Ruckig trajectory player reach the goal without
-    collision; the player respects every limit; the PID is faster than the untuned default."""
+    """On every task, on the default (acceleration) plant: the tuned PID reaches the goal radius
+    without collision within the acceleration limits (the plant keeps them) and is no slower
+    than the untuned default; the Ruckig trajectory player is applied exactly (no command
+    changed by the plant), ends at rest at the goal and passes the verifier."""
     task, path = references[name]
     res = tune_pid(task, path)
-    assert res.metrics.success, res.metrics.to_dict()
+    assert res.metrics.reached_clean, res.metrics.to_dict()
+    assert res.metrics.plant == "acceleration"
+    assert res.metrics.max_acceleration_ratio <= 1.0 + 1e-9  # up to the goal radius
     assert res.baseline_time is None or res.time_to_goal <= res.baseline_time
     timing = time_parameterize(path, task.robot.limits, TimingConfig(), checker=task.checker)
-    ro = rollout(TrajectoryPlayer(timing.trajectory), task, max_steps=3000)
+    ro = rollout(
+        TrajectoryPlayer(timing.trajectory),
+        task,
+        max_steps=3000,
+        stop_on_goal=False,
+        stop_at_rest=True,
+    )
     m = metrics(ro, task, reference=path)
-    assert m.success, m.to_dict()
+    assert m.success, m.verdict.summary() if m.verdict else m.to_dict()
     assert ro.clipped.sum() == 0 and m.limit_hits == 0
+    np.testing.assert_allclose(
+        ro.trajectory.q[: len(timing.trajectory)], timing.trajectory.q, atol=1e-9
+    )
+    assert m.time_to_rest == pytest.approx(timing.trajectory.duration)
     assert not ro.trajectory.limit_violations(task.robot.limits, tol=1e-6)
-    # ruckig respects accelerations, the tuned PID (velocity limits only) does not need to
-    assert m.time_to_goal >= res.time_to_goal - 1e-12

@@ -10,7 +10,15 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import reftraj  # noqa: F401  (registers the environments)
-from reftraj import CheckpointError, CommandError, ConfigError, UnknownNameError, _jit, make_task
+from reftraj import (
+    CheckpointError,
+    CommandError,
+    ConfigError,
+    ReftrajError,
+    UnknownNameError,
+    _jit,
+    make_task,
+)
 from reftraj.env import (
     Curriculum,
     CurriculumConfig,
@@ -338,8 +346,43 @@ def test_observation_normalised(task, line):
     obs, _ = env.reset(seed=0, options={"from_reference": False})
     np.testing.assert_allclose(obs[:6], env.normalize_q(task.start), atol=1e-6)
     obs, *_ = env.step(np.ones(6, dtype=np.float32))
-    np.testing.assert_allclose(obs[6:], 1.0, atol=1e-6)  # full speed on every joint
+    # the acceleration plant (default): one step gains a_max dt of speed
+    lim = task.robot.limits
+    np.testing.assert_allclose(obs[6:], lim.acceleration * env.sim.dt / lim.velocity, atol=1e-6)
     assert env.observation_space.contains(obs)
+    paper = ReachEnv(task, line, EnvConfig(plant="velocity"))
+    paper.reset(seed=0, options={"from_reference": False})
+    obs, *_ = paper.step(np.ones(6, dtype=np.float32))
+    np.testing.assert_allclose(obs[6:], 1.0, atol=1e-6)  # full speed on every joint at once
+
+
+def test_plants_and_their_observations(task, line):
+    assert ReachEnv(task, line).sim.plant == "acceleration"
+    jerk = ReachEnv(task, line, EnvConfig(plant="jerk"))
+    assert jerk.observes_acceleration and jerk.observation_space.shape == (18,)
+    jerk.reset(seed=0, options={"from_reference": False})
+    obs, *_ = jerk.step(np.ones(6, dtype=np.float32))
+    np.testing.assert_allclose(obs[12:], jerk.sim.qdd / task.robot.limits.acceleration, atol=1e-6)
+    assert np.all(obs[12:] > 0)
+    gc = ReachEnv(task, line, EnvConfig(plant="jerk", goal_conditioned=True))
+    obs, _ = gc.reset(seed=0)
+    np.testing.assert_allclose(obs[18:], gc.normalize_q(gc.goal), atol=1e-6)
+    with pytest.raises(ReftrajError, match="plant"):
+        EnvConfig(plant="torque")
+
+
+def test_arrival_speed_option(task, line):
+    """With arrival_speed the goal ball counts only at low speed: full speed through it does
+    not terminate the episode; without the option it does."""
+    with pytest.raises(ReftrajError, match="arrival_speed"):
+        EnvConfig(arrival_speed=0.0)
+    start = task.goal - 0.1 * (task.goal - task.start) / np.linalg.norm(task.goal - task.start)
+    for arrival, expect in ((None, True), (0.05, False)):
+        env = ReachEnv(task, line, EnvConfig(plant="velocity", arrival_speed=arrival))
+        env.reset(seed=0, options={"start": start})
+        a = np.sign(task.goal - start).astype(np.float32)
+        _, _, term, _, info = env.step(a)
+        assert info["goal_distance"] <= env.goal_radius and term is expect
 
 
 def test_collision_reported_not_terminal(task, line):

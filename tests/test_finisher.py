@@ -321,8 +321,9 @@ def test_finish_beats_the_goal_ball_rule_and_replays_exactly(task: Task, limits:
     assert res.replay is not None and len(res.replay.collisions) == 0
     q = res.replay.trajectory.q
     np.testing.assert_allclose(q[-2:], np.stack([task.goal, task.goal]), rtol=0, atol=1e-12)
-    assert res.time_to_rest == pytest.approx((len(q) - 1) * DT)
-    assert res.arrival_time == pytest.approx(res.time_to_rest - DT)
+    assert res.time_to_rest == pytest.approx((len(q) - 2) * DT)  # arrival; then one hold
+    assert res.arrival_time == pytest.approx(res.time_to_rest)
+    assert res.replay.rest_step == len(q) - 2
     r = ratios(q, limits, start=res.switch_step + 1)
     assert r["velocity"] <= 1 + REL and r["acceleration"] <= 1 + REL, r
     # the goal-ball rule, run on its own, gives the time the result reports for it
@@ -331,7 +332,7 @@ def test_finish_beats_the_goal_ball_rule_and_replays_exactly(task: Task, limits:
     assert ball.switch_step == res.entry_step
     q_ball = ro.trajectory.q
     at_goal = np.flatnonzero(np.all(np.abs(q_ball - task.goal) <= 1e-12, axis=1))
-    assert at_goal[0] * DT + DT == pytest.approx(res.entry_time_to_rest)
+    assert at_goal[0] * DT == pytest.approx(res.entry_time_to_rest)
     summary = res.summary()
     assert summary["switch_step"] == res.switch_step and summary["jerk_limited"] is False
 

@@ -65,7 +65,7 @@ def test_constant_acceleration(task: Task) -> None:
         np.max(a * k * DT / task.robot.limits.velocity), rel=1e-9
     )
     assert m.min_clearance is None and m.clearance_stride is None
-    assert m.steps == k and not m.reached and m.time_to_goal is None and not m.success
+    assert m.steps == k and not m.reached and m.time_to_goal is None and not m.reached_clean
 
 
 def test_sinusoid_rms_acceleration_analytic_arrays(task: Task) -> None:
@@ -151,11 +151,11 @@ def test_time_to_goal_constant_velocity_line(task: Task) -> None:
     x = (dist - task.goal_radius) / (s * DT)
     assert 0.05 < x - math.floor(x) < 0.95  # not at a rounding boundary
     k_expected = math.ceil(x)
-    ro = rollout(ConstantVelocity(u), task, max_steps=2000)
+    ro = rollout(ConstantVelocity(u), task, max_steps=2000, plant="velocity")
     m = metrics(ro, task)
     assert ro.reached_step == k_expected
     assert m.time_to_goal == pytest.approx(k_expected * DT, rel=1e-12)
-    assert m.success and m.n_collisions == 0
+    assert m.reached_clean and m.n_collisions == 0
     # constant velocity: the only acceleration is the first step from rest, |u| / dt
     np.testing.assert_allclose(m.max_acceleration_joint, np.abs(u) / DT, rtol=1e-9)
     np.testing.assert_allclose(
@@ -195,7 +195,7 @@ def test_full_speed_straight_meets_the_reach_bound(task: Task) -> None:
         def act(self, q, qd):  # each joint at full speed until its goal coordinate
             return np.clip((task.goal - q) / DT, -np.abs(u), np.abs(u))
 
-    m = metrics(rollout(Toward(u), task, max_steps=500), task)
+    m = metrics(rollout(Toward(u), task, max_steps=500, plant="velocity"), task)
     assert m.reached
     assert m.time_to_goal == pytest.approx(m.reach_bound, abs=1e-12)
 
@@ -211,7 +211,7 @@ def test_window_stops_at_reached_step(task: Task) -> None:
     assert m.max_acceleration == pytest.approx(1.0 / DT, rel=1e-9)
     assert m.path_length == pytest.approx(40 * DT, rel=1e-9)
     assert m.reached and m.time_to_goal == pytest.approx(40 * DT)
-    assert m.n_collisions == 1 and m.first_collision == 70 and not m.success
+    assert m.n_collisions == 1 and m.first_collision == 70 and not m.reached_clean
 
 
 def test_clearance_every_sample_and_stride(task: Task) -> None:
@@ -232,7 +232,7 @@ def test_clearance_every_sample_and_stride(task: Task) -> None:
 def test_start_in_goal_gives_empty_window(task: Task) -> None:
     traj = Trajectory.from_positions(task.start[None, :], DT)
     m = metrics(as_rollout(traj, reached_step=0), task)
-    assert m.time_to_goal == 0.0 and m.success
+    assert m.time_to_goal == 0.0 and m.reached_clean
     assert m.max_acceleration == 0.0 and m.rms_acceleration == 0.0 and m.path_length == 0.0
 
 

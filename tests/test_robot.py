@@ -325,3 +325,10 @@ def test_limits_profile_conservative_and_unknown() -> None:
         Robot.load("melfa_rv4frl", limits_profile="gentle")
     with pytest.raises(UnknownNameError, match="limits profile"):
         Robot.load("ur5", limits_profile="conservative")
+
+
+def test_with_limits_checks_the_joints(melfa: Robot, ur5: Robot) -> None:
+    r = melfa.with_limits(melfa.limits.with_values(jerk=100.0))
+    assert r.model is melfa.model and np.all(r.limits.jerk == 100.0)
+    with pytest.raises(RobotError, match="limits must be"):
+        melfa.with_limits(ur5.limits)

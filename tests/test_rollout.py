@@ -12,6 +12,8 @@ from reftraj.tasks import make_task
 from reftraj.tasks.task import Task
 
 TOL = 1e-9  # [rad], [rad/s] on recomputed records
+#: the tests that pin the paper's plant (commands applied exactly) name it
+VEL = "velocity"
 
 
 @pytest.fixture(scope="module")
@@ -79,8 +81,19 @@ def check_consistent(ro: Rollout, task: Task) -> None:
     assert ro.commands.shape == (ro.steps, task.robot.nq)
 
 
+def check_collision_flags(ro: Rollout, task: Task) -> None:
+    """Sample k is flagged exactly when the straight motion q[k-1] -> q[k] is not certified
+    free (continuous checking): every sample in collision is flagged, and so is every step
+    that passes through an obstacle between two free samples."""
+    q, chk = ro.trajectory.q, task.checker
+    expected = [k for k in range(1, len(q)) if not chk.motion_free(q[k - 1], q[k])]
+    np.testing.assert_array_equal(ro.collisions, expected)
+    hits = np.flatnonzero(chk.in_collision_batch(q))
+    assert set(hits.tolist()) <= set(ro.collisions.tolist())
+
+
 def test_records_consistent_with_sim_and_clipping(task: Task) -> None:
-    ro = rollout(RandomCommands(0), task, max_steps=150, stop_on_goal=False)
+    ro = rollout(RandomCommands(0), task, max_steps=150, stop_on_goal=False, plant=VEL)
     assert ro.steps == 150
     check_consistent(ro, task)
     v = task.robot.limits.velocity
@@ -93,16 +106,16 @@ def test_records_consistent_with_sim_and_clipping(task: Task) -> None:
     # executed velocity = clipped command where no position limit was hit
     free = np.setdiff1d(np.arange(1, 151), ro.limit_hits)
     np.testing.assert_allclose(ro.trajectory.qd[free], np.clip(cmds[free - 1], -v, v), atol=TOL)
-    # collision flags agree with the checker on every recorded sample
-    hits = task.checker.in_collision_batch(ro.trajectory.q)
-    np.testing.assert_array_equal(ro.collisions, np.flatnonzero(hits))
+    check_collision_flags(ro, task)
 
 
 def test_position_limit_hits_recorded(task: Task) -> None:
     """J3 driven up at full speed clamps at its upper limit after ~38 steps."""
     u = np.zeros(6)
     u[2] = task.robot.limits.velocity[2]
-    ro = rollout(Constant(u), task, max_steps=80, stop_on_goal=False, on_collision="pass")
+    ro = rollout(
+        Constant(u), task, max_steps=80, stop_on_goal=False, on_collision="pass", plant=VEL
+    )
     check_consistent(ro, task)
     upper = task.robot.limits.upper[2]
     k_hit = int(np.ceil((upper - task.start[2]) / (u[2] * DEFAULT_DT)))
@@ -113,29 +126,28 @@ def test_position_limit_hits_recorded(task: Task) -> None:
 
 
 def test_goal_reached_and_stop_rules(task: Task) -> None:
-    ro = rollout(TowardGoal(0.5), task)
+    ro = rollout(TowardGoal(0.5), task, plant=VEL)
     assert ro.reached and ro.steps == ro.reached_step
     assert np.linalg.norm(ro.trajectory.q[-1] - task.goal) <= task.goal_radius
     assert np.linalg.norm(ro.trajectory.q[-2] - task.goal) > task.goal_radius
     assert ro.time_to_goal == pytest.approx(ro.reached_step * DEFAULT_DT)
     check_consistent(ro, task)
-    longer = rollout(TowardGoal(0.5), task, max_steps=ro.steps + 20, stop_on_goal=False)
+    longer = rollout(TowardGoal(0.5), task, max_steps=ro.steps + 20, stop_on_goal=False, plant=VEL)
     assert longer.steps == ro.steps + 20 and longer.reached_step == ro.reached_step
     np.testing.assert_array_equal(longer.trajectory.q[: ro.steps + 1], ro.trajectory.q)
-    short = rollout(TowardGoal(0.5), task, max_steps=5)
+    short = rollout(TowardGoal(0.5), task, max_steps=5, plant=VEL)
     assert short.steps == 5 and not short.reached and short.time_to_goal is None
 
 
 def test_collisions_pass_block_and_stop(blocked_task: Task) -> None:
     task = blocked_task
-    ro = rollout(TowardGoal(0.5), task, max_steps=400, stop_on_goal=False)
+    ro = rollout(TowardGoal(0.5), task, max_steps=400, stop_on_goal=False, plant=VEL)
     assert ro.collisions.size > 0
-    hits = task.checker.in_collision_batch(ro.trajectory.q)
-    np.testing.assert_array_equal(ro.collisions, np.flatnonzero(hits))
+    check_collision_flags(ro, task)
     first = int(ro.collisions[0])
-    cut = rollout(TowardGoal(0.5), task, max_steps=400, stop_on_collision=True)
+    cut = rollout(TowardGoal(0.5), task, max_steps=400, stop_on_collision=True, plant=VEL)
     assert cut.steps == first and cut.collisions.tolist() == [first]
-    blocked = rollout(TowardGoal(0.5), task, max_steps=first + 5, on_collision="block")
+    blocked = rollout(TowardGoal(0.5), task, max_steps=first + 5, on_collision="block", plant=VEL)
     # the blocked motion stays at the last free sample, at rest
     stay = blocked.trajectory.q[first:]
     np.testing.assert_array_equal(
@@ -147,7 +159,7 @@ def test_collisions_pass_block_and_stop(blocked_task: Task) -> None:
 
 def test_start_within_goal_radius(task: Task) -> None:
     near = task.with_goal(task.start + 0.05, name="near")
-    ro = rollout(TowardGoal(0.5), near)
+    ro = rollout(TowardGoal(0.5), near, plant=VEL)
     assert ro.reached_step == 0 and ro.steps == 0 and len(ro.trajectory) == 1
     assert ro.commands.shape == (0, 6)
 
@@ -179,3 +191,43 @@ def test_bad_input(task: Task) -> None:
         rollout(Constant(np.zeros(5)), task)
     with pytest.raises(CommandError, match="finite"):
         rollout(Constant(np.full(6, np.nan)), task)
+
+
+def test_default_plant_is_acceleration_and_keeps_the_limits(task: Task) -> None:
+    ro = rollout(RandomCommands(0), task, max_steps=150, stop_on_goal=False)
+    assert ro.plant == "acceleration"
+    acc = np.abs(np.diff(ro.trajectory.qd, axis=0)) / DEFAULT_DT
+    assert np.all(acc <= task.robot.limits.acceleration * (1 + 1e-9))
+
+
+def test_plant_from_the_controller_and_mismatch(task: Task) -> None:
+    ctrl = TowardGoal(0.5)
+    ctrl.plant = "velocity"  # type: ignore[attr-defined]
+    assert rollout(ctrl, task, max_steps=3).plant == "velocity"
+    assert rollout(ctrl, task, max_steps=3, plant="acceleration").plant == "acceleration"
+    sim = KinematicSim(task.robot, task.checker, plant="velocity")
+    with pytest.raises(ConfigError, match="plant"):
+        rollout(TowardGoal(), task, sim=sim, plant="acceleration")
+
+
+def test_stop_at_rest_records_the_arrival(task: Task) -> None:
+    """A trajectory player that ends exactly at the goal: the rollout stops after one held step
+    and rest_step is the arrival sample (the verifier's time to rest)."""
+    from reftraj.control.player import TrajectoryPlayer
+    from reftraj.planning.path import Path
+    from reftraj.timing.ruckig import time_parameterize
+
+    traj = time_parameterize(Path([task.start, task.goal]), task.robot.limits).trajectory
+    ro = rollout(
+        TrajectoryPlayer(traj), task, max_steps=2000, stop_on_goal=False, stop_at_rest=True
+    )
+    n = len(traj) - 1
+    assert ro.rest_step == n and ro.steps == n + 1
+    assert ro.time_to_rest == pytest.approx(traj.duration)
+    assert ro.reached_step is not None and ro.reached_step < n
+    # without stopping: still at rest at the end, same arrival
+    more = rollout(TrajectoryPlayer(traj), task, max_steps=n + 10, stop_on_goal=False)
+    assert more.rest_step == n and more.steps == n + 10
+    # cut before the arrival: never at rest
+    cut = rollout(TrajectoryPlayer(traj), task, max_steps=n - 5, stop_on_goal=False)
+    assert cut.rest_step is None and cut.time_to_rest is None

@@ -176,7 +176,9 @@ def corner_ball(robot) -> tuple[Path, TimingResult, CollisionChecker]:
     assert deviation.max() > 0.05
     scene = Scene()
     corner_cut = free.trajectory.q[int(np.argmax(deviation))]
-    scene.add_sphere("ball", 0.03, robot.frame_position(corner_cut))
+    # 15 mm: with the published accelerations the blend cuts the corner by less than it did
+    # with the conservative ones; a 30 mm ball would touch the straight path or its extension
+    scene.add_sphere("ball", 0.015, robot.frame_position(corner_cut))
     return path, free, CollisionChecker(robot, scene)
 
 
@@ -224,7 +226,8 @@ def test_fallback_on_position_limit_overshoot(robot):
 
 
 def test_collisions_between_samples_are_found(robot):
-    """Two samples 0.4 rad apart, both free, a ball in between: the check interpolates."""
+    """Two samples 0.4 rad apart, both free, a ball in between: the certified check of the
+    motion between them finds it (reported at the start of that motion, t = 0)."""
     qa, qb = np.radians([-12.0, 10, 100, 0, 40, 0]), np.radians([12.0, 10, 100, 0, 40, 0])
     scene = Scene()
     scene.add_sphere("ball", 0.02, robot.frame_position(0.5 * (qa + qb)))
@@ -235,7 +238,7 @@ def test_collisions_between_samples_are_found(robot):
     _verify(seg, robot.limits, DT, None, None)
     assert seg.failure is None
     _verify(seg, robot.limits, DT, checker, None)
-    assert seg.failure is not None and 0.0 < seg.failure < DT
+    assert seg.failure == 0.0
 
 
 def test_zero_blend_fraction_equals_stop(robot):

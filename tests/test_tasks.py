@@ -246,7 +246,7 @@ def test_rest_time_bound_is_tight_for_one_joint() -> None:
     v, a, dt = np.array([2.0]), np.array([20.0]), 0.01
     # 1 rad: ramp 10 steps to 2 rad/s, cruise, ramp down, rest step; brute force over K
     t = rest_time_bound([0.0], [1.0], v, a, dt)
-    k = round(t / dt)
+    k = round(t / dt) + 1  # arrival at sample k - 1, held still at sample k
     prof = [min(2.0, j * 20.0 * dt, (k - j) * 20.0 * dt) for j in range(1, k + 1)]
     assert sum(prof) * dt >= 1.0 - 1e-12
     shorter = [min(2.0, j * 20.0 * dt, (k - 1 - j) * 20.0 * dt) for j in range(1, k)]
@@ -257,3 +257,13 @@ def test_rest_time_bound_is_tight_for_one_joint() -> None:
 def test_rest_bound_exceeds_reach_bounds(tasks: dict[str, Task]) -> None:
     for t in tasks.values():
         assert t.rest_time_bound(0.0035) > t.reach_time_bound(0.0035, acceleration_limited=True)
+
+
+def test_with_limits_scales_the_bounds(tasks: dict[str, Task]) -> None:
+    t = tasks["bookshelf-1"]
+    slow = t.with_limits(t.robot.limits.scaled(acceleration=0.25))
+    assert slow.robot is not t.robot and slow.scene is t.scene
+    np.testing.assert_allclose(slow.robot.limits.acceleration, 0.25 * t.robot.limits.acceleration)
+    np.testing.assert_array_equal(slow.goal, t.goal)
+    assert slow.rest_time_bound(0.0035) > t.rest_time_bound(0.0035)
+    assert t.robot.limits.acceleration[0] == pytest.approx(164.9)  # the original is untouched

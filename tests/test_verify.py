@@ -114,7 +114,7 @@ def test_ruckig_rest_to_rest_is_accepted(ruckig_bs1: tuple[Task, Trajectory], pl
         min(task.checker.clearance(q) for q in traj.q), abs=1e-12
     )
     assert 0 <= v.min_clearance_sample < len(traj)
-    # Ruckig's last step leaves at most min(a dt / 2, j dt^2 / 6) per joint
+    # Ruckig's last step leaves at most min(a dt / 2, j dt^2 / 6) per joint, within the tolerance
     last = np.abs(traj.q[-1] - traj.q[-2]) / DT
     assert np.all(last <= np.array(v.tolerances["rest"])) and v.final_speed == last.max()
     assert v.final_speed > 0.0  # so the tolerance is needed

@@ -1,20 +1,26 @@
 """Every method through the same simulator and the same metrics.
 
 A *method* turns a task and its reference path into a :class:`~reftraj.control.Controller`;
-:func:`evaluate` runs it with :func:`~reftraj.rollout.rollout` and scores it with
-:func:`~reftraj.metrics.metrics`. The baselines of the paper's Table I:
+:func:`evaluate` runs it with :func:`~reftraj.rollout.rollout` on one plant and scores it with
+:func:`~reftraj.metrics.metrics` (the independent verifier included). The baselines of the
+paper's Table I:
 
 * ``rrt-pid``: the RRT + shortcut path tracked by a PID controller whose gains and reference
   speed are tuned per task (:func:`~reftraj.control.pid.tune_pid`): the paper's "fine-tuned
-  PID". Tuning keeps only runs within the robot's acceleration limits, as a controller for the
-  real arm must (our simulator, like the paper's, enforces only positions and velocities);
-* ``rrt-pid-unlimited``: the same tuning without the acceleration limits - the fastest PID the
-  simulator allows, at accelerations the arm cannot make (for reference);
+  PID", tuned within the robot's acceleration limits; on an executable plant it hands over to
+  the finisher (:func:`~reftraj.control.finisher.finish`: Ruckig to rest at the goal);
+* ``rrt-pid-unlimited``: the same tuning without the acceleration limits - on the velocity
+  plant only (the paper's, which lets it exceed them; on the acceleration plant it would be
+  ``rrt-pid`` again);
 * ``rrt-ruckig-stop`` / ``rrt-ruckig-blend``: the same path time-parameterized by Ruckig under
   the velocity, acceleration and jerk limits (stopping at every waypoint / blending through
-  them), played as velocity commands;
+  them), played as velocity commands; they end at rest at the goal by construction;
 
-and ``rl``: a trained policy (any learner's :class:`~reftraj.learners.protocol.Policy`).
+and ``rl``: a trained policy (any learner's :class:`~reftraj.learners.protocol.Policy`), with the
+same finisher on an executable plant (:func:`evaluate_policy_method`).
+
+On the ``velocity`` plant (``paper=True``) methods run as in the paper: until the first entry
+into the goal radius, no finisher; those numbers are the paper's yardstick and labelled so.
 """
 
 from __future__ import annotations
@@ -28,18 +34,31 @@ from reftraj.control.controller import Controller
 from reftraj.metrics import Metrics, metrics
 from reftraj.planning.path import Path
 from reftraj.rollout import rollout
+from reftraj.sim import DEFAULT_PLANT
 from reftraj.tasks.task import Task
+from reftraj.timing.trajectory import Trajectory
 
 __all__ = [
     "BASELINES",
     "MethodResult",
     "baseline_controller",
+    "baselines_for",
     "evaluate",
+    "evaluate_policy_method",
+    "paper_table",
     "results_table",
     "run_baseline",
 ]
 
 BASELINES = ("rrt-pid", "rrt-pid-unlimited", "rrt-ruckig-stop", "rrt-ruckig-blend")
+
+
+def baselines_for(plant: str) -> tuple[str, ...]:
+    """The baselines that make sense on ``plant``: all four on the velocity plant, the three
+    that differ on a plant that enforces the acceleration limits."""
+    if plant == "velocity":
+        return BASELINES
+    return tuple(b for b in BASELINES if b != "rrt-pid-unlimited")
 
 
 @dataclass(frozen=True)
@@ -53,6 +72,8 @@ class MethodResult:
             (e.g. no PID gains reached the goal within the limits): ``details["error"]`` says why.
         setup_time: seconds spent building the controller (tuning, time-parameterization).
         details: method-specific facts (PID gains, Ruckig fallbacks, ...).
+        trajectory: the executed motion (the rollout's trajectory), None when the method
+            failed to set up.
     """
 
     method: str
@@ -60,10 +81,12 @@ class MethodResult:
     metrics: Metrics | None
     setup_time: float = 0.0
     details: dict[str, Any] = field(default_factory=dict)
+    trajectory: Trajectory | None = field(default=None, repr=False, compare=False)
 
     @property
     def success(self) -> bool:
-        """Reached the goal without collision (False when the method failed to set up)."""
+        """The motion is executable: verified rest to rest within the plant's limits, without
+        collision (False when the method failed to set up)."""
         return self.metrics is not None and self.metrics.success
 
     def row(self) -> dict[str, Any]:
@@ -76,10 +99,23 @@ class MethodResult:
                 "error": self.details.get("error"),
                 "setup_time": self.setup_time,
             }
+        v = m.verdict
         return {
             "method": self.method,
             "task": self.task,
+            "plant": m.plant,
             "success": m.success,
+            "verified": m.verified,
+            "time_to_rest": m.time_to_rest,
+            "rest_bound": m.rest_bound,
+            "velocity_ratio": m.velocity_ratio,
+            "acceleration_ratio": m.acceleration_ratio,
+            "jerk_ratio": m.jerk_ratio,
+            "violations": m.n_violations,
+            "first_violation": None
+            if v is None or v.first_violation is None
+            else v.first_violation.message,
+            "reached_clean": m.reached_clean,
             "time_to_goal": m.time_to_goal,
             "max_acceleration": m.max_acceleration,
             "rms_acceleration": m.rms_acceleration,
@@ -95,11 +131,24 @@ class MethodResult:
         }
 
 
-def baseline_controller(method: str, task: Task, path: Path) -> tuple[Controller, dict[str, Any]]:
+def baseline_controller(
+    method: str, task: Task, path: Path, plant: str = DEFAULT_PLANT, paper: bool = False
+) -> tuple[Controller, dict[str, Any]]:
     """Build a baseline's controller for ``task`` along ``path`` (shortcut RRT path).
+
+    Args:
+        method: one of :data:`BASELINES`.
+        task: the task.
+        path: the reference path.
+        plant: the simulator plant the controller is tuned and finished for.
+        paper: run as in the paper (no finisher: the PID stops at the goal radius).
 
     Returns:
         The controller and details of its construction.
+
+    Raises:
+        PlanningError: the method cannot be set up (no PID trial reached the goal, no
+            collision-free hand-over to the finisher, ...).
     """
     from reftraj.control.pid import PIDTracker, PIDTuneConfig, tune_pid
     from reftraj.control.player import TrajectoryPlayer
@@ -108,19 +157,30 @@ def baseline_controller(method: str, task: Task, path: Path) -> tuple[Controller
 
     if method in ("rrt-pid", "rrt-pid-unlimited"):
         ratio = 1.0 if method == "rrt-pid" else None
-        tuned = tune_pid(task, path, PIDTuneConfig(max_acceleration_ratio=ratio))
-        return PIDTracker(path, tuned.config), {
-            "pid": tuned.config.to_dict(),
-            "trials": len(tuned.trials),
-        }
+        tuned = tune_pid(task, path, PIDTuneConfig(max_acceleration_ratio=ratio), plant=plant)
+        pid = PIDTracker(path, tuned.config)
+        details: dict[str, Any] = {"pid": tuned.config.to_dict(), "trials": len(tuned.trials)}
+        if paper:
+            return pid, details
+        return _finished(pid, task, plant, details)
     if method in ("rrt-ruckig-stop", "rrt-ruckig-blend"):
         mode = method.rsplit("-", 1)[1]
         res = time_parameterize(
             path, task.robot.limits, TimingConfig(mode=mode), checker=task.checker
         )
-        details = {"duration": res.trajectory.duration, "fallbacks": res.fallbacks}
-        return TrajectoryPlayer(res.trajectory), details
+        info = {"duration": res.trajectory.duration, "fallbacks": res.fallbacks}
+        return TrajectoryPlayer(res.trajectory), info
     raise UnknownNameError("baseline", method, list(BASELINES), input="method")
+
+
+def _finished(
+    controller: Controller, task: Task, plant: str, details: dict[str, Any]
+) -> tuple[Controller, dict[str, Any]]:
+    """``controller`` handed over to the finisher (Ruckig to rest at the goal)."""
+    from reftraj.control.finisher import finish
+
+    fin = finish(controller, task, plant=plant)
+    return fin.controller, {**details, "finisher": fin.summary()}
 
 
 def evaluate(
@@ -131,26 +191,84 @@ def evaluate(
     max_steps: int = 1000,
     setup_time: float = 0.0,
     details: dict[str, Any] | None = None,
+    plant: str = DEFAULT_PLANT,
+    paper: bool = False,
 ) -> MethodResult:
-    """Roll ``controller`` out on ``task`` and score it (clearance at every sample)."""
-    r = rollout(controller, task, max_steps=max_steps)
+    """Roll ``controller`` out on ``task`` on ``plant`` and score it (clearance at every
+    sample, the verifier on the whole motion).
+
+    The rollout runs until the robot is at rest at the goal (or ``max_steps``); with ``paper``
+    it stops at the first entry into the goal radius, as the paper's evaluation does.
+    """
+    r = rollout(
+        controller,
+        task,
+        max_steps=max_steps,
+        plant=plant,
+        stop_on_goal=paper,
+        stop_at_rest=not paper,
+    )
     return MethodResult(
-        method, task.name, metrics(r, task, reference=reference), setup_time, details or {}
+        method,
+        task.name,
+        metrics(r, task, reference=reference),
+        setup_time,
+        details or {},
+        r.trajectory,
     )
 
 
-def run_baseline(method: str, task: Task, path: Path, max_steps: int = 1000) -> MethodResult:
-    """Build and evaluate one baseline. A baseline that cannot be set up on this path (e.g. no
-    tuned PID reaches the goal within the limits, a PlanningError) is a failed result with the
-    reason in ``details["error"]``, not an exception."""
+def run_baseline(
+    method: str,
+    task: Task,
+    path: Path,
+    max_steps: int = 1000,
+    plant: str = DEFAULT_PLANT,
+    paper: bool = False,
+) -> MethodResult:
+    """Build and evaluate one baseline on ``plant``. A baseline that cannot be set up on this
+    path (e.g. no tuned PID reaches the goal within the limits, no collision-free hand-over: a
+    PlanningError) is a failed result with the reason in ``details["error"]``, not an
+    exception."""
     from reftraj.errors import PlanningError
 
     t0 = time.perf_counter()
     try:
-        ctrl, details = baseline_controller(method, task, path)
+        ctrl, details = baseline_controller(method, task, path, plant=plant, paper=paper)
     except PlanningError as exc:
         return MethodResult(method, task.name, None, time.perf_counter() - t0, {"error": str(exc)})
-    return evaluate(ctrl, task, method, path, max_steps, time.perf_counter() - t0, details)
+    return evaluate(
+        ctrl, task, method, path, max_steps, time.perf_counter() - t0, details, plant, paper
+    )
+
+
+def evaluate_policy_method(
+    policy: Controller,
+    task: Task,
+    method: str,
+    reference: Path | None = None,
+    max_steps: int = 1000,
+    details: dict[str, Any] | None = None,
+    plant: str | None = None,
+    paper: bool = False,
+) -> MethodResult:
+    """Evaluate a trained policy: on an executable plant handed over to the finisher (a
+    hand-over that cannot be made collision-free is a failed result), as in the paper with
+    ``paper``. ``plant`` defaults to the policy's own (``policy.plant``)."""
+    from reftraj.errors import PlanningError
+
+    plant = plant or str(getattr(policy, "plant", DEFAULT_PLANT))
+    info = dict(details or {})
+    t0 = time.perf_counter()
+    ctrl: Controller = policy
+    if not paper:
+        try:
+            ctrl, info = _finished(policy, task, plant, info)
+        except PlanningError as exc:
+            return MethodResult(method, task.name, None, 0.0, {**info, "error": str(exc)})
+    return evaluate(
+        ctrl, task, method, reference, max_steps, time.perf_counter() - t0, info, plant, paper
+    )
 
 
 def _fmt(x: Any, digits: int = 3) -> str:
@@ -164,14 +282,47 @@ def _fmt(x: Any, digits: int = 3) -> str:
 
 
 def results_table(results: list[MethodResult]) -> str:
-    """A markdown table: time to goal, accelerations, success per method and task.
+    """The executable yardstick as a markdown table: verdict, time to rest at the goal (and its
+    ratio to the obstacle-free rest-to-rest bound), limit ratios, violations, clearance.
 
-    The last column is :func:`~reftraj.tasks.reach_time_bound`: no controller reaches the goal
-    radius sooner (obstacles ignored), with velocity limits only / within acceleration limits.
+    Every number comes from the rollout on the result's plant and the independent verifier; a
+    motion that breaks a limit of its plant's constraint set is "no" in the verified column.
     """
     head = (
-        "| task | method | success | time to goal [s] | max acc [rad/s^2] | RMS acc [rad/s^2] "
-        "| RMS jerk [rad/s^3] | min clearance [mm] | velocity bound, line / path [s] "
+        "| task | method | plant | verified | time to rest [s] | / rest bound | "
+        "time to goal radius [s] | max vel / limit | max acc / limit | max jerk / limit | "
+        "violations | min clearance [mm] | first violation |\n"
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|\n"
+    )
+    rows = []
+    for r in results:
+        m = r.metrics
+        if m is None:
+            rows.append(
+                f"| {r.task} | {r.method} | | failed: {r.details.get('error', '?')} ||||||||||"
+            )
+            continue
+        clear = None if m.min_clearance is None else 1000 * m.min_clearance
+        ratio = None if m.time_to_rest is None else m.time_to_rest / m.rest_bound
+        fv = m.verdict.first_violation if m.verdict is not None else None
+        rows.append(
+            f"| {r.task} | {r.method} | {m.plant} | {_fmt(m.success)} | {_fmt(m.time_to_rest)} "
+            f"| {_fmt(ratio, 2)} | {_fmt(m.time_to_goal)} | {_fmt(m.velocity_ratio, 2)} | "
+            f"{_fmt(m.acceleration_ratio, 2)} | {_fmt(m.jerk_ratio, 2)} | {m.n_violations} | "
+            f"{_fmt(clear, 1)} | {'-' if fv is None else fv.message} |"
+        )
+    return head + "\n".join(rows) + "\n"
+
+
+def paper_table(results: list[MethodResult]) -> str:
+    """The paper's yardstick as a markdown table: time to the first entry into the goal radius
+    (whatever the speed there), reached without collision, accelerations in rad/s^2, and the
+    lower bounds on that time. Label it as such wherever it is shown: these motions need not
+    stop, and on the velocity plant need not respect the acceleration limits.
+    """
+    head = (
+        "| task | method | plant | reached w/o collision | time to goal radius [s] "
+        "| max acc [rad/s^2] | max acc / limit | RMS jerk [rad/s^3] | min clearance [mm] "
         "| any controller >=, vel / acc limits [s] |\n"
         "|---|---|---|---|---|---|---|---|---|---|\n"
     )
@@ -179,14 +330,14 @@ def results_table(results: list[MethodResult]) -> str:
     for r in results:
         m = r.metrics
         if m is None:
-            rows.append(f"| {r.task} | {r.method} | failed: {r.details.get('error', '?')} ||||||||")
+            err = r.details.get("error", "?")
+            rows.append(f"| {r.task} | {r.method} | | failed: {err} |||||||")
             continue
         clear = None if m.min_clearance is None else 1000 * m.min_clearance
         rows.append(
-            f"| {r.task} | {r.method} | {_fmt(m.success)} | {_fmt(m.time_to_goal)} | "
-            f"{_fmt(m.max_acceleration, 1)} | {_fmt(m.rms_acceleration, 1)} | "
-            f"{_fmt(m.rms_jerk, 0)} | "
-            f"{_fmt(clear, 1)} | {_fmt(m.velocity_bound_line)} / {_fmt(m.velocity_bound_path)} | "
+            f"| {r.task} | {r.method} | {m.plant} | {_fmt(m.reached_clean)} | "
+            f"{_fmt(m.time_to_goal)} | {_fmt(m.max_acceleration, 1)} | "
+            f"{_fmt(m.max_acceleration_ratio, 2)} | {_fmt(m.rms_jerk, 0)} | {_fmt(clear, 1)} | "
             f"{_fmt(m.reach_bound, 4)} / {_fmt(m.reach_bound_acc, 4)} |"
         )
     return head + "\n".join(rows) + "\n"

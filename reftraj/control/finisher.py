@@ -644,10 +644,11 @@ class FinishResult:
         controller: a :class:`Handover` that reproduces the chosen motion: the inner controller
             until ``switch_step``, then the finisher (run it with the same plant).
         switch_step: the step at which the finisher takes over.
-        time_to_rest: ``(switch_step + n + 1) dt`` [s], with ``T = n dt`` the finisher's
-            duration: the first sample at rest at the goal (at the goal, reached by a step that
-            moved nothing), as :attr:`reftraj.rollout.Rollout.time_to_rest` counts it.
-        arrival_time: ``switch_step dt + T`` [s], when the goal is reached (and held).
+        time_to_rest: ``switch_step dt + T`` [s], with ``T`` the finisher's duration: the
+            arrival at the goal, where the robot stays at rest (the trajectory holds it one
+            more sample), as :attr:`reftraj.rollout.Rollout.time_to_rest` and the verifier
+            count it.
+        arrival_time: the same (kept for callers that name it so).
         candidates: switch steps for which Ruckig found a motion to rest.
         candidates_tried: how many of them were checked (limits, collisions) before one passed,
             in increasing total time.
@@ -845,7 +846,7 @@ def finish(
             else:
                 res = _check_finisher(planner, task.checker, entry, history, goal)
         if isinstance(res, Trajectory):
-            entry_time = (entry + len(res) - 1) * dt
+            entry_time = (entry + len(res) - 2) * dt
         else:
             entry_failure = res
     if chosen is None:
@@ -884,7 +885,7 @@ def finish(
     return FinishResult(
         controller=handover,
         switch_step=k,
-        time_to_rest=(len(expected) - 1) * dt,
+        time_to_rest=(len(expected) - 2) * dt,
         arrival_time=(len(expected) - 2) * dt,
         candidates=len(totals),
         candidates_tried=tried,

@@ -329,7 +329,8 @@ class PIDTuneConfig:
         max_trials: maximum rollouts in all, >= 1.
         max_steps: step budget of one rollout, >= 1.
         max_acceleration_ratio: reject trials with |qdd_i| > ratio * a_i on some joint
-            (the simulator does not enforce acceleration limits); None accepts any.
+            (the velocity plant does not enforce acceleration limits; the acceleration plant
+            keeps every trial within them); None accepts any.
         time_budget: wall-clock limit [s] of the search (makes the result depend on the
             machine); None: only the trial limits apply.
     """
@@ -420,6 +421,7 @@ def tune_pid(
     config: PIDTuneConfig | None = None,
     rng: np.random.Generator | None = None,
     sim: KinematicSim | None = None,
+    plant: str | None = None,
 ) -> TuneResult:
     """Search PID gains and reference speed for the fastest collision-free run to the goal.
 
@@ -429,6 +431,9 @@ def tune_pid(
         config: search space and budget (see :class:`PIDTuneConfig`).
         rng: enables the final random perturbations; None keeps the search deterministic.
         sim: simulator to reuse (built from the task if None).
+        plant: the plant of a simulator built here (default
+            :data:`reftraj.sim.DEFAULT_PLANT`, the acceleration-limited one); with a ``sim``,
+            None or its plant.
 
     Returns:
         The best configuration, its time and metrics, and every trial.
@@ -439,7 +444,7 @@ def tune_pid(
     """
     from reftraj.metrics import metrics
     from reftraj.rollout import rollout
-    from reftraj.sim import KinematicSim
+    from reftraj.sim import DEFAULT_PLANT, KinematicSim
 
     cfg = config if config is not None else PIDTuneConfig()
     if not isinstance(cfg, PIDTuneConfig):
@@ -447,7 +452,11 @@ def tune_pid(
     check_nq(task.robot.nq, path.nq, "path", task)
     base = cfg.base if cfg.base is not None else PIDConfig()
     if sim is None:
-        sim = KinematicSim(task.robot, task.checker, dt=base.dt)
+        sim = KinematicSim(task.robot, task.checker, dt=base.dt, plant=plant or DEFAULT_PLANT)
+    elif plant is not None and plant != sim.plant:
+        raise ConfigError(
+            f"plant={plant!r} but the given sim uses {sim.plant!r}", input="plant", value=plant
+        )
     t0 = time.perf_counter()
     trials: list[tuple[PIDConfig, Metrics]] = []
     seen: dict[tuple[Any, ...], tuple[int, float] | None] = {}
@@ -468,9 +477,9 @@ def tune_pid(
         limit = cfg.max_steps if best[0] is None else min(cfg.max_steps, best[0][0])
         limit = max(limit, 1)
         ro = rollout(PIDTracker(path, c), task, sim=sim, max_steps=limit, stop_on_collision=True)
-        m = metrics(ro, task, clearance_stride=None)
+        m = metrics(ro, task, clearance_stride=None, verify=False)
         trials.append((c, m))
-        ok = m.success
+        ok = m.reached_clean
         if ok and cfg.max_acceleration_ratio is not None:
             ok = bool(np.all(m.max_acceleration_joint <= cfg.max_acceleration_ratio * acc_lim))
         score = (int(ro.reached_step), m.rms_acceleration) if ok else None  # type: ignore[arg-type]

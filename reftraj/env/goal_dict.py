@@ -64,10 +64,11 @@ class GoalDictWrapper(gym.Wrapper[dict[str, NDArray[np.float32]], NDArray[np.flo
         self._reach = base
         n = base.task.robot.nq
         self._n = n
+        self._state_dim = state_dim = (3 if base.observes_acceleration else 2) * n
         box = gym.spaces.Box
         self.observation_space = gym.spaces.Dict(
             {
-                "observation": box(-1.0, 1.0, shape=(2 * n,), dtype=np.float32),
+                "observation": box(-1.0, 1.0, shape=(state_dim,), dtype=np.float32),
                 "achieved_goal": box(-1.0, 1.0, shape=(n,), dtype=np.float32),
                 "desired_goal": box(-1.0, 1.0, shape=(n,), dtype=np.float32),
             }
@@ -81,7 +82,7 @@ class GoalDictWrapper(gym.Wrapper[dict[str, NDArray[np.float32]], NDArray[np.flo
         n = self._n
         goal = self._reach.normalize_q(self._reach.goal).astype(np.float32)
         return {
-            "observation": flat[: 2 * n].copy(),
+            "observation": flat[: self._state_dim].copy(),
             "achieved_goal": flat[:n].copy(),
             "desired_goal": goal,
         }

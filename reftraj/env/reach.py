@@ -1,8 +1,12 @@
 """ReachEnv: the paper's reaching environment as a Gymnasium environment.
 
 State: joint angles and velocities (R^12 for six joints), normalised by the limits to [-1, 1],
-plus the goal (normalised like the angles) when goal-conditioned. Action: [-1, 1]^nq, scaled to
-the joint velocity limits and held for dt = 3.5 ms in the :class:`~reftraj.sim.KinematicSim`.
+plus, on the jerk-limited plant (whose state includes it), the joint accelerations over their
+limits, plus the goal (normalised like the angles) when goal-conditioned. Action: [-1, 1]^nq,
+scaled to the joint velocity limits: the velocity command of one dt = 3.5 ms step of the
+:class:`~reftraj.sim.KinematicSim`, whose plant (``EnvConfig.plant``) decides how it is executed:
+``"acceleration"`` (the default: the velocity follows the command within the acceleration
+limits), ``"velocity"`` (the paper's: applied exactly), ``"jerk"``.
 An episode ends (terminated) when ||q - goal|| <= the goal radius, or is truncated after
 ``max_steps`` (300) steps. Collisions do not end an episode: they are penalised (once the
 curriculum says so) and recorded.
@@ -31,7 +35,7 @@ from reftraj.env.reward import PathProgress, RewardWeights, reward_terms, step_m
 from reftraj.errors import CommandError, ConfigError
 from reftraj.limits import as_vector
 from reftraj.planning.path import Path
-from reftraj.sim import DEFAULT_DT, KinematicSim
+from reftraj.sim import DEFAULT_DT, DEFAULT_PLANT, PLANTS, KinematicSim
 from reftraj.tasks.task import Task
 
 __all__ = ["EnvConfig", "ReachEnv"]
@@ -55,6 +59,12 @@ class EnvConfig:
         start_tolerance: a reference must start this close to the start [rad].
         end_tolerance: a reference must end this close to its goal [rad] (the goal is then
             appended to it); default: the curriculum's largest goal radius.
+        plant: the simulator's plant (:data:`reftraj.sim.PLANTS`): ``"acceleration"`` (default),
+            ``"velocity"`` (the paper's) or ``"jerk"``.
+        arrival_speed: None (the paper's): the goal counts as reached at the first step within
+            the goal radius, whatever the speed. A value in (0, 1]: it counts only when also
+            every joint's speed is at most this fraction of its velocity limit - the agent
+            itself learns to arrive slowly (what the finisher then has to stop is small).
     """
 
     max_steps: int = 300
@@ -66,8 +76,19 @@ class EnvConfig:
     goal_conditioned: bool = False
     start_tolerance: float = 1e-3
     end_tolerance: float | None = None
+    plant: str = DEFAULT_PLANT
+    arrival_speed: float | None = None
 
     def __post_init__(self) -> None:
+        a = self.arrival_speed
+        if a is not None and not (math.isfinite(a) and 0.0 < a <= 1.0):
+            raise ConfigError(
+                f"arrival_speed must be None or in (0, 1], got {a!r}", input="arrival_speed"
+            )
+        if self.plant not in PLANTS:
+            from reftraj.errors import UnknownNameError
+
+            raise UnknownNameError("plant", str(self.plant), list(PLANTS), input="plant")
         if int(self.max_steps) != self.max_steps or self.max_steps < 1:
             raise ConfigError(
                 f"max_steps must be an integer >= 1, got {self.max_steps}", input="max_steps"
@@ -119,7 +140,9 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self._vmax = lim.velocity.copy()
         self._q_mid = 0.5 * (lim.upper + lim.lower)
         self._q_half = 0.5 * (lim.upper - lim.lower)
-        self.sim = KinematicSim(robot, task.checker, dt=cfg.dt)
+        self.sim = KinematicSim(robot, task.checker, dt=cfg.dt, plant=cfg.plant)
+        #: the observation carries the accelerations (the jerk plant's state)
+        self.observes_acceleration = cfg.plant == "jerk"
         self.curriculum = Curriculum(cfg.curriculum)
         if goals is None:
             if reference is None:
@@ -137,7 +160,8 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             g = as_vector(goal, n, f"goals[{k}] goal")
             self.goals.append(g)
             self._progress.append(self._make_progress(ref, g, f"goals[{k}] reference"))
-        obs_dim = 2 * n + (n if cfg.goal_conditioned else 0)
+        self._goal_at = (3 if self.observes_acceleration else 2) * n  # goal slice start
+        obs_dim = self._goal_at + (n if cfg.goal_conditioned else 0)
         self.observation_space = gym.spaces.Box(-1.0, 1.0, shape=(obs_dim,), dtype=np.float32)
         self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(n,), dtype=np.float32)
         self._cmd = np.zeros(n)
@@ -155,6 +179,7 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self._episode_return = 0.0
         self._start_from_reference = False
         self._weights = cfg.reward
+        self._arrival = cfg.arrival_speed
         self._uses_reference = cfg.reward.uses_reference
         self._refresh_schedule()
 
@@ -264,7 +289,7 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             )
         self._goal_index = k
         if self.config.goal_conditioned:
-            self._obs[2 * self._n :] = (self.goals[k] - self._q_mid) * self._inv_half
+            self._obs[self._goal_at :] = (self.goals[k] - self._q_mid) * self._inv_half
         prog = self._progress[k]
         self._goal, self._prog = self.goals[k], prog
         from_ref = bool(options.get("from_reference", u_reset < self.config.p_reset))
@@ -300,6 +325,8 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         np.subtract(self.sim.q, self._q_mid, out=diff)
         np.multiply(diff, self._inv_half, out=obs[: self._n])
         np.multiply(self.sim.qd, self._inv_vmax, out=obs[self._n : 2 * self._n])
+        if self.observes_acceleration:
+            np.multiply(self.sim.qdd, self._inv_amax, out=obs[2 * self._n : 3 * self._n])
         return obs.astype(np.float32)
 
     def step(
@@ -339,6 +366,8 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             self._inv_amax,
         )
         reached = d_goal <= self._radius
+        if reached and self._arrival is not None:
+            reached = float(np.max(np.abs(self.sim.qd) * self._inv_vmax)) <= self._arrival
         if nni < 0:
             nni = self._nni
         progress = nni - self._nni

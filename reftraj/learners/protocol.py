@@ -19,6 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from reftraj.errors import UnknownNameError
+from reftraj.sim import DEFAULT_DT, DEFAULT_PLANT
 
 if TYPE_CHECKING:
     from reftraj.env.reach import ReachEnv
@@ -127,6 +128,12 @@ class Policy:
         act_fn: observation (obs_dim,) float32 -> action (act_dim,) in [-1, 1].
         goal_conditioned: append the goal to the observation.
         name: label for reports.
+        observe_acceleration: the observation carries the joint accelerations over their limits
+            (an env on the jerk plant); the policy computes them as the env's plant reports them,
+            ``(qd - qd_previous) / dt``, from the velocities it is given.
+        dt: control period [s] (used with ``observe_acceleration``).
+        plant: the simulator plant the policy was trained on (:data:`reftraj.sim.PLANTS`);
+            evaluations run it on that plant.
     """
 
     def __init__(
@@ -134,10 +141,18 @@ class Policy:
         act_fn: Callable[[NDArray[np.float32]], NDArray[np.float32]],
         goal_conditioned: bool = False,
         name: str = "policy",
+        observe_acceleration: bool = False,
+        dt: float = DEFAULT_DT,
+        plant: str = DEFAULT_PLANT,
     ) -> None:
         self.act_fn = act_fn
         self.goal_conditioned = goal_conditioned
         self.name = name
+        self.observe_acceleration = bool(observe_acceleration)
+        self.dt = float(dt)
+        self.plant = plant
+        self._qd_prev: FloatArray | None = None
+        self._inv_a: FloatArray | None = None
         self._mid: FloatArray | None = None
         self._inv_half: FloatArray | None = None
         self._inv_v: FloatArray | None = None
@@ -152,13 +167,20 @@ class Policy:
         self._vmax = lim.velocity.copy()
         self._inv_v = 1.0 / lim.velocity
         self._goal_obs = (task.goal - self._mid) * self._inv_half
+        self._inv_a = 1.0 / lim.acceleration
+        self._qd_prev = np.zeros(task.robot.nq)
 
     def observation(self, q: FloatArray, qd: FloatArray) -> NDArray[np.float32]:
-        """The env's observation for state (q [rad], qd [rad/s])."""
+        """The env's observation for state (q [rad], qd [rad/s]); with
+        ``observe_acceleration`` each call also advances the previous-velocity record."""
         if self._mid is None:
             raise RuntimeError("Policy.reset(task) must be called before act()")
         assert self._inv_half is not None and self._inv_v is not None and self._goal_obs is not None
         parts = [(q - self._mid) * self._inv_half, qd * self._inv_v]
+        if self.observe_acceleration:
+            assert self._qd_prev is not None and self._inv_a is not None
+            parts.append((qd - self._qd_prev) / self.dt * self._inv_a)
+            self._qd_prev[:] = qd
         if self.goal_conditioned:
             parts.append(self._goal_obs)
         return np.clip(np.concatenate(parts), -1.0, 1.0).astype(np.float32)

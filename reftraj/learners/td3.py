@@ -82,10 +82,21 @@ from reftraj.learners.protocol import (
 from reftraj.learners.replay import Batch, PrioritizedReplay, UniformReplay
 from reftraj.learners.td3_config import TD3Config
 from reftraj.learners.topk import GoalTopK, TopKEpisodes
+from reftraj.sim import DEFAULT_PLANT
 
 __all__ = ["TD3", "TD3Config"]
 
 _STATE_VERSION = 1
+
+
+def _policy(act: Any, goal_conditioned: bool, plant: str) -> Policy:
+    return Policy(
+        act,
+        goal_conditioned=goal_conditioned,
+        name="td3",
+        observe_acceleration=plant == "jerk",
+        plant=plant,
+    )
 
 
 class TD3:
@@ -102,6 +113,9 @@ class TD3:
             (exploration, target noise, replay, top-K sampling); the global generators are
             never touched. Same seed, same config, same calls: same weights.
         goal_conditioned: the observation ends with the goal (passed on to :meth:`policy`).
+        plant: the simulator plant the env ran on (:data:`reftraj.sim.PLANTS`); the policy
+            carries it, so that it is evaluated on the plant it was trained for; on ``"jerk"``
+            the observation carries the accelerations.
 
     Attributes:
         actor: the :class:`~reftraj.learners.networks.Actor`.
@@ -122,6 +136,7 @@ class TD3:
         seed: int = 0,
         *,
         goal_conditioned: bool = False,
+        plant: str = DEFAULT_PLANT,
     ) -> None:
         obs_dim, act_dim = check_int(obs_dim, "obs_dim"), check_int(act_dim, "act_dim")
         seed = check_int(seed, "seed", 0)
@@ -133,6 +148,7 @@ class TD3:
         self.config = cfg
         self.obs_dim, self.act_dim = obs_dim, act_dim
         self.goal_conditioned = bool(goal_conditioned)
+        self.plant = str(plant)
         self.seed = seed
         self.device = torch.device(cfg.device)
         dev = self.device
@@ -186,7 +202,8 @@ class TD3:
             cfg = replace(cfg, n_goals=len(goals))
         env_cfg = getattr(base, "config", None)
         goal_conditioned = bool(getattr(env_cfg, "goal_conditioned", False))
-        return cls(obs_dim, act_dim, cfg, seed, goal_conditioned=goal_conditioned)
+        plant = str(getattr(env_cfg, "plant", DEFAULT_PLANT))
+        return cls(obs_dim, act_dim, cfg, seed, goal_conditioned=goal_conditioned, plant=plant)
 
     def _new_replay(self, rng: np.random.Generator) -> UniformReplay:
         c = self.config
@@ -358,7 +375,7 @@ class TD3:
         """The current greedy actor as a :class:`~reftraj.learners.protocol.Policy` (a snapshot:
         later training does not change it)."""
         act = numpy_actor(self._actor_p.detach().cpu().numpy().copy(), self.actor.layout.sizes)
-        return Policy(act, goal_conditioned=self.goal_conditioned, name="td3")
+        return _policy(act, self.goal_conditioned, self.plant)
 
     def policy_state(self) -> dict[str, Any]:
         """The greedy actor as plain data (float32 weights, layer sizes, goal conditioning):
@@ -367,6 +384,7 @@ class TD3:
             "actor": self._actor_p.detach().cpu().numpy().copy(),
             "sizes": [int(s) for s in self.actor.layout.sizes],
             "goal_conditioned": bool(self.goal_conditioned),
+            "plant": self.plant,
         }
 
     @staticmethod
@@ -380,6 +398,7 @@ class TD3:
             sizes = tuple(int(s) for s in state["sizes"])
             flat = np.ascontiguousarray(state["actor"], dtype=np.float32)
             goal_conditioned = bool(state["goal_conditioned"])
+            plant = str(state.get("plant", "velocity"))  # files before plants: the paper's
         except (KeyError, TypeError, ValueError) as exc:
             raise CheckpointError(f"policy state is malformed: {exc!r}", input="policy") from exc
         n = sum(i * o + o for i, o in itertools.pairwise(sizes))
@@ -388,7 +407,7 @@ class TD3:
                 f"policy weights have shape {flat.shape}, layer sizes {sizes} need ({n},)",
                 input="policy",
             )
-        return Policy(numpy_actor(flat, sizes), goal_conditioned=goal_conditioned, name="td3")
+        return _policy(numpy_actor(flat, sizes), goal_conditioned, plant)
 
     # ------------------------------------------------------------------ updating
     @property

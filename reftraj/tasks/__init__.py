@@ -31,8 +31,8 @@ __all__ = [
     "make_task",
     "open_computer_scene",
     "reach_time_bound",
-    "rest_time_bound",
     "register_task",
+    "rest_time_bound",
     "sample_goals",
     "velocity_time_bound",
 ]

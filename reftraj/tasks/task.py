@@ -13,6 +13,7 @@ from reftraj.errors import ConfigError, TaskError
 from reftraj.limits import as_vector
 
 if TYPE_CHECKING:
+    from reftraj.limits import Limits
     from reftraj.robot import Robot
     from reftraj.scene import Scene
 
@@ -88,13 +89,15 @@ def rest_time_bound(
     """Shortest time [s] in which *any* motion brings the robot from rest at ``start`` to rest
     exactly at ``goal`` within the velocity and acceleration limits, obstacles ignored, in the
     discrete model every plant and the verifier use (the velocity ``qd_k`` held during step k,
-    ``|qd_k| <= v``, ``|qd_k - qd_{k-1}| <= a dt``, ``qd_0 = 0``, at rest = the last step's
-    velocity is 0).
+    ``|qd_k| <= v``, ``|qd_k - qd_{k-1}| <= a dt``, ``qd_0 = 0``, and held still after the
+    arrival, so the last moving step's velocity is at most ``a dt``).
 
-    Each joint is independent: in K steps ending at rest joint i covers at most
-    ``D_i(K) = dt * sum_{k=1..K} min(v_i, k a_i dt, (K - k) a_i dt)`` (and any shorter distance,
-    by scaling), so the bound is the first ``K dt`` with ``D_i(K) >= |goal_i - start_i|`` for
-    every joint: the time-to-rest yardstick of an executable motion on the acceleration plant.
+    Each joint is independent: arriving at sample K - 1 and holding still at sample K, joint i
+    covers at most ``D_i(K) = dt * sum_{k=1..K} min(v_i, k a_i dt, (K - k) a_i dt)`` (and any
+    shorter distance, by scaling), so the bound is ``(K - 1) dt`` for the first K with
+    ``D_i(K) >= |goal_i - start_i|`` for every joint: the time-to-rest yardstick of an
+    executable motion on the acceleration plant (time to rest = the arrival at the goal, as the
+    verifier counts it).
 
     Args:
         start, goal: configurations [rad], shape (nq,).
@@ -114,8 +117,8 @@ def rest_time_bound(
         j = np.arange(1, k + 1)[:, None]
         reach = dt * np.minimum(np.minimum(v, j * a * dt), (k - j) * a * dt).sum(axis=0)
         if np.all(reach >= d - 1e-12):
-            return k * dt
-    return k_max * dt  # pragma: no cover - k_max always suffices
+            return (k - 1) * dt
+    return (k_max - 1) * dt  # pragma: no cover - k_max always suffices
 
 
 @dataclass(eq=False)
@@ -226,6 +229,21 @@ class Task:
             self.description,
         )
         return t
+
+    def with_limits(self, limits: Limits, name: str | None = None) -> Task:
+        """The same task for the robot with other joint limits (:meth:`Robot.with_limits`,
+        e.g. ``task.with_limits(task.robot.limits.scaled(acceleration=0.5))``); shares the
+        scene, builds its own checker. Start and goal are validated against the new limits."""
+        return Task(
+            name or self.name,
+            self.robot.with_limits(limits),
+            self.scene,
+            self.start,
+            self.goal,
+            self.goal_radius,
+            self.margin,
+            self.description,
+        )
 
     def reached(self, q: ArrayLike) -> bool:
         """Whether ``q`` [rad] is within the goal radius of the goal."""

@@ -22,10 +22,11 @@ Two modes:
   it can be reached (jerk- and acceleration-limited) within half of each adjacent segment. The
   motion then leaves the straight lines near the waypoints, so every blended segment is verified:
   position extrema (Ruckig ignores position limits), velocity, acceleration and jerk of every
-  sample, and, with a checker, collisions at every sample and between samples at the checker's
-  resolution. A failing segment makes the waypoint nearer its first failure stop (the other end
-  if that one already stops) and the affected segments are recomputed, until all pass; in the
-  worst case every waypoint stops, which is the always-valid ``"stop"`` trajectory.
+  sample, and, with a checker, collisions along the whole motion between consecutive samples
+  (certified, :meth:`~reftraj.collision.CollisionChecker.first_collision`). A failing segment
+  makes the waypoint nearer its first failure stop (the other end if that one already stops)
+  and the affected segments are recomputed, until all pass; in the worst case every waypoint
+  stops, which is the always-valid ``"stop"`` trajectory.
 """
 
 from __future__ import annotations
@@ -70,8 +71,9 @@ class TimingConfig:
         blend_velocity_fraction: waypoint speed in blend mode as a fraction of the (scaled)
             velocity limits for a straight pass-through, in [0, 1]; multiplied by
             cos(turn angle / 2), so a reversal stops. 0 makes blend mode equal to stop mode.
-        check_resolution: largest joint-space step [rad] (Euclidean) between configurations
-            checked for collision along a blended segment; None uses the checker's resolution.
+        check_resolution: the first subdivision [rad] of the certified collision check between
+            the samples of a blended segment (:meth:`CollisionChecker.first_collision`: it sets
+            the cost, not the answer); None uses the checker's resolution.
     """
 
     mode: str = "blend"
@@ -282,14 +284,11 @@ def _verify(
     if bad.any():
         times.append(float(np.argmax(bad)) * dt)
     if checker is not None and len(seg.q) > 1:
-        res = checker.resolution if resolution is None else resolution
-        step = np.diff(seg.q, axis=0)
-        m = max(1, math.ceil(float(np.linalg.norm(step, axis=1).max()) / res))
-        frac = (np.arange(m) / m)[None, :, None]
-        dense = (seg.q[:-1, None, :] + frac * step[:, None, :]).reshape(-1, seg.q.shape[1])
-        hits = checker.in_collision_batch(np.concatenate([dense, seg.q[-1:]]))
-        if hits.any():
-            times.append(float(np.argmax(hits)) / m * dt)
+        # certified: the whole straight motion between consecutive samples (what the
+        # simulator and the verifier check), not a sampling of it
+        k = checker.first_collision(seg.q, resolution)
+        if k is not None:
+            times.append(float(k) * dt)
     if times:
         seg.failure = min(times + ([seg.failure] if seg.failure is not None else []))
 
