@@ -41,6 +41,7 @@ def run_one(
     eval_every: int = 10_000,
     reward: dict[str, float] | None = None,
     plant: str = "acceleration",
+    arrival_speed: float | None = None,
 ) -> dict[str, Any]:
     from dataclasses import replace
 
@@ -56,7 +57,7 @@ def run_one(
     task = make_task(task_name)
     ref = plan_reference(task, np.random.default_rng(seed))
     base = TrainConfig(total_steps=budget, seed=seed, max_wall_time=max_time, eval_every=eval_every)
-    env_cfg = replace(base.env, plant=plant)
+    env_cfg = replace(base.env, plant=plant, arrival_speed=arrival_speed)
     if reward:
         env_cfg = replace(env_cfg, reward=replace(env_cfg.reward, **reward))
     cfg = variant(variant_name, replace(base, env=env_cfg))
@@ -75,6 +76,7 @@ def run_one(
         "seed": seed,
         "variant": variant_name,
         "plant": plant,
+        "arrival_speed": arrival_speed,
         "reward": {k: getattr(cfg.env.reward, k) for k in ("w5", "w9")},
         "steps": res.steps,
         "wall_time": wall,
@@ -94,6 +96,9 @@ def run_one(
         row[f"{key}_violations"] = m.n_violations if m is not None else None
         row[f"{key}_min_clearance"] = m.min_clearance if m is not None else None
         row[f"{key}_error"] = r.details.get("error")
+        fin = r.details.get("finisher") or {}
+        row[f"{key}_switch_step"] = fin.get("switch_step")
+        row[f"{key}_entry_time_to_rest"] = fin.get("entry_time_to_rest")
     t_rl = row["rl_time_to_rest"]
     for name in BASELINES:
         t_b = row[f"{name}_time_to_rest"]
@@ -113,6 +118,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--max-time", type=float, default=600.0)
     ap.add_argument("--variant", default="full")
     ap.add_argument("--plant", default="acceleration", choices=["acceleration", "velocity", "jerk"])
+    ap.add_argument(
+        "--arrival-speed",
+        type=float,
+        default=None,
+        help="EnvConfig.arrival_speed: the goal counts only below this fraction of the speed "
+        "limits (the agent learns to arrive slowly); default None, the paper's",
+    )
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument(
         "--eval-every",
@@ -138,6 +150,8 @@ def main(argv: list[str] | None = None) -> int:
             ap.error(f"--reward expects W=VALUE, got {item!r}")
         reward[key] = float(value)
     stem = f"{args.variant}_{args.plant}" + (f"_{args.tag}" if args.tag else "")
+    if args.arrival_speed is not None:
+        stem += f"_arrival{args.arrival_speed:g}"
     sys.path.insert(0, str(FsPath(__file__).resolve().parents[1]))
     from reftraj.run import provenance
 
@@ -158,6 +172,7 @@ def main(argv: list[str] | None = None) -> int:
                 args.eval_every,
                 reward,
                 args.plant,
+                args.arrival_speed,
             ): (
                 t,
                 s,
@@ -192,9 +207,10 @@ def main(argv: list[str] | None = None) -> int:
             f"rest-to-rest bound {bound:.4f} s. '-': not verified (reason in the .jsonl).",
             "",
             "| seed | RL | RL / bound | PID | Ruckig stop | Ruckig blend | RL <= blend | RL max acc / limit "
-            "| RL max jerk / limit | RL clearance [mm] | time to goal radius RL / PID [s] | steps "
+            "| RL max jerk / limit | RL clearance [mm] | time to goal radius RL / PID [s] "
+            "| RL switch step (goal-ball-entry rule [s]) | steps "
             "| wall [s] | steps/s | curriculum goals | first verified eval step |",
-            "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
         ]
         for r in rs:
             t = r["rl_time_to_rest"]
@@ -205,7 +221,8 @@ def main(argv: list[str] | None = None) -> int:
                 f"{_f(r['rrt-ruckig-blend_time_to_rest'])} | {r['rl_le_rrt-ruckig-blend']} | "
                 f"{_f(r['rl_acceleration_ratio'], 2)} | {_f(r['rl_jerk_ratio'], 2)} | "
                 f"{_f(None if clear is None else 1000 * clear, 1)} | {_f(r['rl_time_to_goal'])} / "
-                f"{_f(r['rrt-pid_time_to_goal'])} | {r['steps']} | {r['wall_time']:.0f} | "
+                f"{_f(r['rrt-pid_time_to_goal'])} | {r['rl_switch_step']} "
+                f"({_f(r['rl_entry_time_to_rest'])}) | {r['steps']} | {r['wall_time']:.0f} | "
                 f"{r['steps_per_s']:.0f} | {r['curriculum_goals']} | {r['first_verified_step']} |"
             )
         ok = sum(r["rl_verified"] and r["rl_violations"] == 0 for r in rs)

@@ -355,7 +355,7 @@ def test_finish_jerk_limited_keeps_the_jerk_limit_after_the_switch(
 
 def test_finish_fails_cleanly(task: Task) -> None:
     with pytest.raises(PlanningError, match="no switch step") as exc:
-        finish(pid(task), task, max_steps=300, search_radius=1e-6)
+        finish(pid(task), task, max_steps=300, search_radius=1e-6, stop_on_goal=True)
     assert "0 candidate steps" in str(exc.value)
     for kw, name in (
         ({"min_step": -1}, "min_step"),
@@ -366,3 +366,17 @@ def test_finish_fails_cleanly(task: Task) -> None:
         with pytest.raises(ConfigError) as cexc:
             finish(pid(task), task, max_steps=50, **kw)
         assert cexc.value.input == name
+
+
+def test_finisher_only_takes_over_inside_the_goal_ball(task: Task) -> None:
+    """By default the hand-over happens within the task's goal radius: the inner controller
+    must bring the robot there itself; ``search_radius=math.inf`` lets the finisher start
+    anywhere (on this straight, free task: from the first steps)."""
+    import math
+
+    res = finish(pid(task), task, max_steps=600)
+    q = res.inner.trajectory.q
+    assert np.linalg.norm(q[res.switch_step] - task.goal) <= task.goal_radius
+    anywhere = finish(pid(task), task, max_steps=600, search_radius=math.inf)
+    assert anywhere.switch_step < res.switch_step
+    assert anywhere.time_to_rest <= res.time_to_rest + 1e-12

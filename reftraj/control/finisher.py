@@ -720,7 +720,7 @@ def finish(
     sim: KinematicSim | None = None,
     plant: str | None = None,
     max_steps: int = 1000,
-    stop_on_goal: bool = True,
+    stop_on_goal: bool = False,
     jerk_limited: bool | None = None,
     velocity_scale: float = 1.0,
     acceleration_scale: float = 1.0,
@@ -734,8 +734,11 @@ def finish(
 
     The controller is rolled out once (:func:`reftraj.rollout.rollout`). Every sample ``k``
     from ``min_step`` to the last one (the goal-ball entry with ``stop_on_goal``, else the end
-    of the rollout), before the rollout's first collision and, with ``search_radius``, within
-    that distance of the goal, is a candidate; Ruckig gives its duration ``T_k`` from the state
+    of the rollout), before the rollout's first collision and within ``search_radius`` of the
+    goal (by default the task's goal radius: the controller must itself bring the robot into
+    the goal ball - around the obstacles - and the finisher only stops it there; a larger
+    radius lets the finisher replace more of the controller's motion, ``math.inf`` all of it),
+    is a candidate; Ruckig gives its duration ``T_k`` from the state
     at ``k`` (velocity, acceleration, jerk: backward differences of the rollout's positions).
     Candidates are tried in increasing total time ``k dt + T_k`` (ties: earlier k first), and the
     fastest whose finisher stays within the limits (positions, and every finite difference across
@@ -754,13 +757,14 @@ def finish(
         plant: the plant of a simulator built here (None: rollout's default); with ``sim``,
             None or its plant.
         max_steps: the inner rollout's step budget.
-        stop_on_goal: end the inner rollout at the goal-ball entry (the last candidate).
+        stop_on_goal: end the inner rollout at the goal-ball entry (the last candidate); by
+            default the later steps inside the ball are candidates too.
         jerk_limited: plan and check within the jerk limits; None: when the plant is
             ``"jerk"``.
         velocity_scale, acceleration_scale, jerk_ramp: see :class:`RestPlanner`.
         min_step: the first candidate step, >= 0.
         search_radius: only states within this joint-space distance [rad] of the goal are
-            candidates; None: all.
+            candidates; None: the task's goal radius; ``math.inf``: every state.
         max_candidates: check at most this many candidates (the fastest ones); None: all.
         replay: roll the returned controller out and report how closely it reproduces the
             expected motion.
@@ -780,7 +784,9 @@ def finish(
             continue
         if isinstance(val, bool) or not isinstance(val, int | np.integer) or val < low:
             raise ConfigError(f"{name} must be an int >= {low}, got {val!r}", input=name, value=val)
-    if search_radius is not None and not (
+    if search_radius is None:
+        search_radius = float(task.goal_radius)
+    if isinstance(search_radius, bool) or not (
         isinstance(search_radius, int | float) and search_radius > 0
     ):
         raise ConfigError(
@@ -810,7 +816,7 @@ def finish(
     if len(inner.collisions):
         last = min(last, int(inner.collisions[0]) - 1)
     steps = np.arange(min_step, last + 1)
-    if search_radius is not None and len(steps):
+    if math.isfinite(search_radius) and len(steps):
         dist = np.linalg.norm(history.q[steps] - goal, axis=1)
         steps = steps[dist <= search_radius]
     totals: list[tuple[float, int]] = []
