@@ -1,15 +1,25 @@
 """reftraj: smooth, fast, collision-free joint trajectories for robot arms.
 
 A planner (RRT + shortcutting) gives a reference path; a reinforcement-learning agent learns,
-inside a kinematic simulator built on Pinocchio and Coal, a velocity policy that follows and
-then improves on it. Baselines run through the same simulator and metrics.
+inside a kinematic simulator built on Pinocchio and Coal (by default an acceleration-limited
+plant), a velocity policy that follows and then improves on it; a finisher brings every motion
+to rest at the goal, and an independent verifier checks it. Baselines run through the same
+simulator, metrics and verifier.
 
 The names a user needs are exported here; see ``docs/`` for tutorials.
 """
 
 from reftraj import env as env  # registers the Gymnasium environments
 from reftraj.collision import CollisionChecker, Distance
-from reftraj.control import Controller, PIDConfig, PIDTracker, TrajectoryPlayer
+from reftraj.control import (
+    Controller,
+    FinishResult,
+    PIDConfig,
+    PIDTracker,
+    TrajectoryPlayer,
+    finish,
+    ruckig_to_rest,
+)
 from reftraj.env import CurriculumConfig, EnvConfig, ReachEnv, RewardWeights
 from reftraj.errors import (
     CheckpointError,
@@ -31,7 +41,7 @@ from reftraj.planning import Path
 from reftraj.robot import Robot, available_robots
 from reftraj.rollout import Rollout, rollout
 from reftraj.scene import Box, Capsule, Cylinder, Mesh, Obstacle, Pose, Scene, Sphere
-from reftraj.sim import DEFAULT_DT, KinematicSim, StepInfo
+from reftraj.sim import DEFAULT_DT, DEFAULT_PLANT, PLANTS, KinematicSim, StepInfo
 from reftraj.tasks import (
     GoalRegion,
     GoalSet,
@@ -51,6 +61,8 @@ __version__ = "0.1.0"
 
 __all__ = [
     "DEFAULT_DT",
+    "DEFAULT_PLANT",
+    "PLANTS",
     "Box",
     "Capsule",
     "CheckpointError",
@@ -63,6 +75,7 @@ __all__ = [
     "Cylinder",
     "Distance",
     "EnvConfig",
+    "FinishResult",
     "GoalRegion",
     "GoalSet",
     "IKConfig",
@@ -101,12 +114,14 @@ __all__ = [
     "available_robots",
     "available_tasks",
     "env",
+    "finish",
     "make_task",
     "metrics",
     "reach_time_bound",
     "register_task",
     "rest_time_bound",
     "rollout",
+    "ruckig_to_rest",
     "sample_goals",
     "time_parameterize",
     "velocity_time_bound",
