@@ -152,18 +152,18 @@ def bench_sim(n: int) -> dict[str, float]:
     return interleaved_us({"step": step, "check": check, "step_no_checker": step_no_checker}, n=n)
 
 
-def bench_env(n: int) -> dict[str, float]:
-    """ReachEnv.step (sim step + collision check + reward with the reference terms + info)
-    against the collision check alone, median over ``n`` steps of random actions; with the
-    compiled reward kernels (numba, when installed) and with the numpy path
-    (``REFTRAJ_NO_JIT=1``) in the same run."""
+def bench_env(n: int, task_name: str = "bookshelf-2") -> dict[str, float]:
+    """ReachEnv.step (sim step on the default acceleration plant + continuous collision check +
+    reward with the reference terms + info) against the collision check alone, median over
+    ``n`` steps of random actions; with the compiled kernels (numba, when installed) and with
+    the numpy path (``REFTRAJ_NO_JIT=1``) in the same run."""
     import os
 
     from reftraj import _jit
     from reftraj.env import EnvConfig, ReachEnv
     from reftraj.planning.reference import plan_reference
 
-    task = make_task("bookshelf-2")
+    task = make_task(task_name)
     ref = plan_reference(task, np.random.default_rng(0))
     envs = {}
     for name, no_jit in (("env_step", False), ("env_step_numpy", True)):
@@ -288,6 +288,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--quick", action="store_true", help="fewer repetitions")
     args = parser.parse_args(argv)
     n = 3000 if args.quick else 20000
+    from reftraj.run import provenance
+
+    stamp = provenance()
+    print(f"# {stamp['command']} at commit {stamp['commit']} on {stamp['date']}")
 
     c = bench_collision(n)
     print(f"collision check, BookShelf scene ({c['pairs']} pairs), per call [us]:")
@@ -311,18 +315,23 @@ def main(argv: list[str] | None = None) -> int:
         f"overhead {s['step'] - s['check']:5.2f}  (target <= 5)   step without checker "
         f"{s['step_no_checker']:5.2f}"
     )
-    e = bench_env(14000 if args.quick else 100000)
-    print("ReachEnv.step per call [us] (sim + collision + reward + info):")
     print(
-        f"  env.step {e['env_step']:6.2f}   in_collision {e['in_collision']:6.2f}   overhead "
-        f"{e['env_step'] - e['in_collision']:5.2f}  (target <= 20, continuous checking on)   "
-        f"{1e6 / e['env_step']:,.0f} steps/s per core"
+        "ReachEnv.step per call [us] (acceleration plant + continuous collision + reward + info), "
+        "target: overhead over in_collision <= 20 us median:"
     )
-    if "env_step_numpy" in e:
-        print(
-            f"  numpy path (REFTRAJ_NO_JIT=1): env.step {e['env_step_numpy']:6.2f}   overhead "
-            f"{e['env_step_numpy'] - e['in_collision']:5.2f}"
+    for k in range(1, 7):
+        e = bench_env(7000 if args.quick else 35000, f"bookshelf-{k}")
+        line = (
+            f"  bookshelf-{k}: env.step {e['env_step']:6.2f}   in_collision "
+            f"{e['in_collision']:6.2f}   overhead {e['env_step'] - e['in_collision']:5.2f}   "
+            f"{1e6 / e['env_step']:,.0f} steps/s per core"
         )
+        if "env_step_numpy" in e:
+            line += (
+                f"   | numpy path (REFTRAJ_NO_JIT=1): env.step {e['env_step_numpy']:6.2f}, "
+                f"overhead {e['env_step_numpy'] - e['in_collision']:5.2f}"
+            )
+        print(line)
     b = bench_batch(20000 if args.quick else 100000)
     print(
         "batch collision throughput [configurations/s] "
