@@ -845,8 +845,10 @@ def finish(
     entry_time: float | None = None
     entry_failure = ""
     if entry is not None:
-        res = checked.get(entry)
-        if res is None:
+        found = checked.get(entry)
+        if found is not None:
+            res = found
+        else:
             if entry > last:
                 res = f"the inner rollout collides at sample {int(inner.collisions[0])}"
             else:
