@@ -23,7 +23,7 @@ from pathlib import Path as FsPath
 
 import numpy as np
 
-from reftraj.bench.methods import BASELINES, run_baseline
+from reftraj.bench.methods import baselines_for, run_baseline
 from reftraj.errors import PlanningError
 from reftraj.planning.reference import plan_reference
 from reftraj.tasks import available_tasks, make_task
@@ -45,9 +45,15 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=20, help="planner seeds per task (default 20)")
     parser.add_argument("--tasks", nargs="*", default=list(available_tasks()))
-    parser.add_argument("--methods", nargs="*", default=list(BASELINES))
+    parser.add_argument(
+        "--plant", default="acceleration", choices=["acceleration", "velocity", "jerk"]
+    )
+    parser.add_argument("--methods", nargs="*", default=None, help="default: the plant's baselines")
     parser.add_argument("--out", default=None, help="also write the markdown here")
     args = parser.parse_args(argv)
+    if args.methods is None:
+        args.methods = list(baselines_for(args.plant))
+    paper = args.plant == "velocity"  # the paper's yardstick: until the goal radius
 
     rows: dict[tuple[str, str], dict[str, list[float]]] = {}
     plan: dict[str, dict[str, list[float]]] = {}
@@ -68,30 +74,48 @@ def main(argv: list[str] | None = None) -> int:
             p["short"].append(ref.path.length())
             path_bounds.append(ref.path.time_bound(task.robot.limits.velocity))
             for m in args.methods:
-                r = run_baseline(m, task, ref.path)
+                r = run_baseline(m, task, ref.path, plant=args.plant, paper=paper)
                 d = rows.setdefault((name, m), {"t": [], "amax": [], "arms": [], "ok": []})
-                d["ok"].append(float(r.success))
+                ok = r.metrics is not None and (r.metrics.reached_clean if paper else r.success)
+                d["ok"].append(float(ok))
                 if r.metrics is None:
                     continue
-                if r.metrics.success:
-                    d["t"].append(r.metrics.time_to_goal)
+                if ok:
+                    d["t"].append(r.metrics.time_to_goal if paper else r.metrics.time_to_rest)
                 d["amax"].append(r.metrics.max_acceleration)
                 d["arms"].append(r.metrics.rms_acceleration)
         bounds[name] = (task.time_bound(), path_bounds)
         print(f"{name}: done ({time.perf_counter() - t_all:.0f} s)", file=sys.stderr)
 
+    from reftraj.run import provenance
+
+    stamp = provenance()
     out = [f"# Baselines in the reftraj simulator ({args.seeds} planner seeds per task)", ""]
+    what = (
+        "Time to goal [s]: first entry into the goal radius (0.26 rad), the paper's yardstick on "
+        "its velocity plant (not executable motions); success = reached without collision"
+        if paper
+        else f"Time to rest [s] at the goal of verified motions ({args.plant} plant: rest to rest, "
+        "within the plant's limits, collision-free along the whole motion); success = verified"
+    )
     out += [
-        "Time to goal [s] (mean ± sd over seeds, successful runs), max and RMS joint acceleration "
-        "[rad/s^2]. Goal radius 0.26 rad, dt = 3.5 ms.",
+        f"Made by `{stamp['command']}` at commit {stamp['commit']} on {stamp['date']}.",
         "",
-        "| task | method | success | time to goal [s] | max acc | RMS acc |",
+        f"{what}; mean ± sd over seeds of the successful runs; max and RMS joint acceleration "
+        "[rad/s^2] up to the goal radius. dt = 3.5 ms.",
+        "",
+        "| task | method | success | time [s] | max acc | RMS acc |",
         "|---|---|---|---|---|---|",
     ]
     for name in args.tasks:
         line, pb = bounds[name]
         out.append(f"| {name} | velocity-only bound, straight line | - | {line:.3f} | - | - |")
         out.append(f"| {name} | velocity-only bound, planned path | - | {_mean_sd(pb)} | - | - |")
+        if not paper:
+            rb = make_task(name).rest_time_bound(0.0035)
+            out.append(
+                f"| {name} | rest-to-rest bound (velocity + acceleration) | - | {rb:.4f} | - | - |"
+            )
         for m in args.methods:
             d = rows.get((name, m))
             if d is None:
