@@ -95,6 +95,8 @@ class Metrics:
             verified).
         rest_bound: shortest time [s] from rest to rest at the goal within the velocity and
             acceleration limits, obstacles ignored (:func:`~reftraj.tasks.rest_time_bound`).
+        clearance_bound: the verifier's certified lower bound [m] on the robot-scene clearance
+            along the whole motion, between the samples too (None when not verified).
     """
 
     task_name: str
@@ -130,6 +132,7 @@ class Metrics:
     jerk_ratio: float = math.nan
     n_violations: int = 0
     rest_bound: float = math.nan
+    clearance_bound: float | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-python values (arrays as lists, None kept), e.g. for JSON or tables."""
@@ -265,4 +268,5 @@ def metrics(
         jerk_ratio=math.nan if verdict is None else verdict.ratios["jerk"],
         n_violations=0 if verdict is None else int(sum(verdict.violations.values())),
         rest_bound=task.rest_time_bound(traj.dt),
+        clearance_bound=None if verdict is None else verdict.min_clearance_bound,
     )

@@ -206,6 +206,12 @@ class Verdict:
         min_clearance: smallest robot-scene signed distance [m] over the samples (inf without
             obstacles; None when not computed).
         min_clearance_sample: the sample where it occurs (None when not computed).
+        min_clearance_bound: a certified lower bound [m] on the robot-scene clearance along the
+            whole motion, between the samples too: on the motion from sample k to k + 1 no
+            point of the robot moves more than ``b_k = checker.motion_bound(q[k+1] - q[k])``,
+            so the clearance there is at least ``min(d_k, d_k+1, (d_k + d_k+1 - b_k) / 2)``
+            with ``d`` the clearances at the samples (None when not computed, or when the
+            checker cannot bound the motion).
         start_error: ``max |q[0] - start|`` [rad].
         goal_error: ``max |q[-1] - goal|`` [rad].
         final_speed: largest joint speed held during the last step [rad/s].
@@ -241,6 +247,7 @@ class Verdict:
     n_samples: int
     stored_deviation: Mapping[str, float]
     tolerances: Mapping[str, Any]
+    min_clearance_bound: float | None = None
 
     def __bool__(self) -> bool:
         return self.ok
@@ -267,6 +274,7 @@ class Verdict:
             "collision_segment": self.collision_segment,
             "min_clearance": _finite(self.min_clearance),
             "min_clearance_sample": self.min_clearance_sample,
+            "min_clearance_bound": _finite(self.min_clearance_bound),
             "start_error": self.start_error,
             "goal_error": self.goal_error,
             "final_speed": self.final_speed,
@@ -296,6 +304,21 @@ class Verdict:
             failed = ", ".join(f"{k} {n}" for k, n in self.violations.items() if n)
             out += f"; first violation: {self.first_violation.message}; failing: {failed}"
         return out
+
+
+def _clearance_bound(
+    checker: CollisionChecker, q: FloatArray, clearances: FloatArray | None
+) -> float | None:
+    """Certified lower bound on the clearance between the samples (see ``Verdict``)."""
+    reach = getattr(checker, "joint_reach", None)
+    if clearances is None or reach is None or len(q) == 0:
+        return None
+    if len(q) == 1 or not np.isfinite(clearances).any():
+        return float(np.min(clearances))
+    b = (np.abs(np.diff(q, axis=0)) @ reach).max(axis=1) if reach.size else np.zeros(len(q) - 1)
+    d0, d1 = clearances[:-1], clearances[1:]
+    per_segment = np.minimum(np.minimum(d0, d1), 0.5 * (d0 + d1 - b))
+    return float(per_segment.min())
 
 
 def _finite(x: float | None) -> float | None:
@@ -522,6 +545,7 @@ def verify(
         min_sample: int | None = k_min
     else:
         min_clear, min_sample = None, None
+    clear_bound = _clearance_bound(chk, q, clearances)
 
     at_goal = np.abs(q - task.goal).max(axis=1) <= atol
     time_to_rest = None
@@ -548,6 +572,7 @@ def verify(
         collision_segment=collision_segment,
         min_clearance=min_clear,
         min_clearance_sample=min_sample,
+        min_clearance_bound=clear_bound,
         start_error=float(np.abs(start_err).max()),
         goal_error=float(np.abs(goal_err).max()),
         final_speed=float(np.abs(qd[m - 1]).max()),

@@ -361,3 +361,24 @@ def test_bad_inputs(free: Task) -> None:
         verify(traj, free, rest_tol=-1.0)
     with pytest.raises(ConfigError, match="dt"):
         executed_derivatives(np.zeros((3, 2)), 0.0)
+
+
+def test_clearance_bound_is_a_lower_bound_between_samples(
+    ruckig_bs1: tuple[Task, Trajectory],
+) -> None:
+    """The certified clearance bound never exceeds the clearance at the samples nor at dense
+    sub-samples between them, and is not vacuous on a motion 38 mm from the shelf."""
+    task, traj = ruckig_bs1
+    v = verify(traj, task)
+    assert v.min_clearance is not None and v.min_clearance_bound is not None
+    assert v.min_clearance_bound <= v.min_clearance
+    chk = task.checker
+    s = np.linspace(0.0, 1.0, 9)[:, None]
+    dense = min(
+        chk.clearance(x)
+        for k in range(len(traj) - 1)
+        for x in traj.q[k] + s * (traj.q[k + 1] - traj.q[k])
+    )
+    assert v.min_clearance_bound <= dense + 1e-12
+    assert v.min_clearance_bound > 0.5 * v.min_clearance
+    assert verify(traj, task, clearance=False).min_clearance_bound is None

@@ -122,6 +122,7 @@ class MethodResult:
             "rms_jerk": m.rms_jerk,
             "collisions": m.n_collisions,
             "min_clearance": m.min_clearance,
+            "clearance_bound": m.clearance_bound,
             "path_length": m.path_length,
             "velocity_bound_line": m.velocity_bound_line,
             "velocity_bound_path": m.velocity_bound_path,
@@ -291,7 +292,7 @@ def results_table(results: list[MethodResult]) -> str:
     head = (
         "| task | method | plant | verified | time to rest [s] | / rest bound | "
         "time to goal radius [s] | max vel / limit | max acc / limit | max jerk / limit | "
-        "violations | min clearance [mm] | first violation |\n"
+        "violations | min clearance, samples / certified [mm] | first violation |\n"
         "|---|---|---|---|---|---|---|---|---|---|---|---|---|\n"
     )
     rows = []
@@ -303,13 +304,14 @@ def results_table(results: list[MethodResult]) -> str:
             )
             continue
         clear = None if m.min_clearance is None else 1000 * m.min_clearance
+        cert = None if m.clearance_bound is None else 1000 * m.clearance_bound
         ratio = None if m.time_to_rest is None else m.time_to_rest / m.rest_bound
         fv = m.verdict.first_violation if m.verdict is not None else None
         rows.append(
             f"| {r.task} | {r.method} | {m.plant} | {_fmt(m.success)} | {_fmt(m.time_to_rest)} "
             f"| {_fmt(ratio, 2)} | {_fmt(m.time_to_goal)} | {_fmt(m.velocity_ratio, 2)} | "
             f"{_fmt(m.acceleration_ratio, 2)} | {_fmt(m.jerk_ratio, 2)} | {m.n_violations} | "
-            f"{_fmt(clear, 1)} | {'-' if fv is None else fv.message} |"
+            f"{_fmt(clear, 1)} / {_fmt(cert, 1)} | {'-' if fv is None else fv.message} |"
         )
     return head + "\n".join(rows) + "\n"
 
