@@ -210,8 +210,9 @@ class Verdict:
             whole motion, between the samples too: on the motion from sample k to k + 1 no
             point of the robot moves more than ``b_k = checker.motion_bound(q[k+1] - q[k])``,
             so the clearance there is at least ``min(d_k, d_k+1, (d_k + d_k+1 - b_k) / 2)``
-            with ``d`` the clearances at the samples (None when not computed, or when the
-            checker cannot bound the motion).
+            with ``d`` the clearances at the samples; pieces whose bound is lowest are halved
+            (branch and bound) until the bound is within 0.5 mm of the smallest clearance seen
+            (None when not computed, or when the checker cannot bound the motion).
         start_error: ``max |q[0] - start|`` [rad].
         goal_error: ``max |q[-1] - goal|`` [rad].
         final_speed: largest joint speed held during the last step [rad/s].
@@ -306,19 +307,61 @@ class Verdict:
         return out
 
 
+#: The certified clearance bound is refined until it is within this much of the smallest
+#: clearance found at the samples and between them [m] (or the query budget is spent).
+CLEARANCE_BOUND_TOL = 5e-4
+_CLEARANCE_QUERIES = 2000
+
+
 def _clearance_bound(
     checker: CollisionChecker, q: FloatArray, clearances: FloatArray | None
 ) -> float | None:
-    """Certified lower bound on the clearance between the samples (see ``Verdict``)."""
+    """Certified lower bound on the clearance between the samples (see ``Verdict``).
+
+    On a piece of motion from ``a`` to ``b`` (clearances ``d_a``, ``d_b``) no point moves more
+    than ``m = motion_bound(b - a)``, so the clearance on it is at least
+    ``min(d_a, d_b, (d_a + d_b - m) / 2)``. Branch and bound: the piece with the lowest bound
+    is halved (one distance query at its middle) until every piece's bound is within
+    :data:`CLEARANCE_BOUND_TOL` of the smallest clearance seen, or the query budget is spent;
+    the result is the lowest bound left (always a valid lower bound)."""
+    import heapq
+
     reach = getattr(checker, "joint_reach", None)
     if clearances is None or reach is None or len(q) == 0:
         return None
-    if len(q) == 1 or not np.isfinite(clearances).any():
-        return float(np.min(clearances))
-    b = (np.abs(np.diff(q, axis=0)) @ reach).max(axis=1) if reach.size else np.zeros(len(q) - 1)
-    d0, d1 = clearances[:-1], clearances[1:]
-    per_segment = np.minimum(np.minimum(d0, d1), 0.5 * (d0 + d1 - b))
-    return float(per_segment.min())
+    best = float(np.min(clearances))
+    if len(q) == 1 or not math.isfinite(best):
+        return best
+
+    def lower(a: FloatArray, b: FloatArray, da: float, db: float) -> float:
+        m = float((np.abs(b - a) @ reach).max()) if reach.size else 0.0
+        return min(da, db, 0.5 * (da + db - m))
+
+    heap = [
+        (
+            lower(q[k], q[k + 1], clearances[k], clearances[k + 1]),
+            k,
+            q[k],
+            q[k + 1],
+            clearances[k],
+            clearances[k + 1],
+        )
+        for k in range(len(q) - 1)
+    ]
+    heapq.heapify(heap)
+    count = len(heap)
+    for _ in range(_CLEARANCE_QUERIES):
+        lb, _, a, b, da, db = heap[0]
+        if lb >= best - CLEARANCE_BOUND_TOL:
+            break
+        heapq.heappop(heap)
+        mid = 0.5 * (a + b)
+        dm = float(checker.clearance(mid))
+        best = min(best, dm)
+        for lo, hi, dlo, dhi in ((a, mid, da, dm), (mid, b, dm, db)):
+            count += 1
+            heapq.heappush(heap, (lower(lo, hi, dlo, dhi), count, lo, hi, dlo, dhi))
+    return float(heap[0][0])
 
 
 def _finite(x: float | None) -> float | None:

@@ -380,5 +380,7 @@ def test_clearance_bound_is_a_lower_bound_between_samples(
         for x in traj.q[k] + s * (traj.q[k + 1] - traj.q[k])
     )
     assert v.min_clearance_bound <= dense + 1e-12
-    assert v.min_clearance_bound > 0.5 * v.min_clearance
+    from reftraj.verify import CLEARANCE_BOUND_TOL
+
+    assert v.min_clearance_bound >= dense - CLEARANCE_BOUND_TOL - 1e-12  # refined: tight
     assert verify(traj, task, clearance=False).min_clearance_bound is None
