@@ -1,0 +1,73 @@
+"""The main job (reftraj.run.run_task) end to end on a tiny budget: report, trajectories,
+verdicts."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from reftraj.cli import build_parser
+from reftraj.run import run_task
+from reftraj.timing.trajectory import Trajectory
+
+
+@pytest.fixture(scope="module")
+def report(tmp_path_factory: pytest.TempPathFactory):  # type: ignore[no-untyped-def]
+    out = tmp_path_factory.mktemp("run") / "bs1"
+    rep = run_task(
+        "bookshelf-1",
+        out,
+        budget=600,
+        seed=0,
+        progress=False,
+        baselines=("rrt-ruckig-stop", "rrt-pid"),
+    )
+    return out, rep
+
+
+def test_report_leads_with_the_executable_table(report) -> None:  # type: ignore[no-untyped-def]
+    out, rep = report
+    text = (out / "report.md").read_text()
+    exe = text.index("## Executable motions (plant `acceleration`")
+    paper = text.index("## The paper's yardstick (velocity plant")
+    assert exe < paper
+    assert "| time to rest [s] |" in text[exe:paper]
+    # the untrained policy cannot be finished: a failed row, never a success
+    rl = next(r for r in rep.results if r.method == "rl-full")
+    assert not rl.success
+    ok = next(r for r in rep.results if r.method == "rrt-ruckig-stop")
+    assert ok.success and ok.metrics is not None and ok.metrics.verdict is not None
+    rows = json.loads((out / "results.json").read_text())
+    assert {r["method"] for r in rows if r.get("yardstick") == "paper"} >= {"rrt-pid-unlimited"}
+    exe_rows = [r for r in rows if r.get("yardstick") != "paper"]
+    assert all(r["success"] == bool(r.get("verified")) for r in exe_rows)
+    assert json.loads((out / "config.json").read_text())["plant"] == "acceleration"
+
+
+def test_trajectories_and_verdicts_are_written(report) -> None:  # type: ignore[no-untyped-def]
+    out, rep = report
+    folder = Path(out) / "trajectories"
+    for r in rep.results:
+        if r.trajectory is None:
+            assert not (folder / f"{r.method}.npz").exists()
+            continue
+        loaded = Trajectory.load(folder / f"{r.method}.npz")
+        np.testing.assert_array_equal(loaded.q, r.trajectory.q)
+        meta = Trajectory.load_metadata(folder / f"{r.method}.npz")
+        assert meta["method"] == r.method and meta["plant"] == "acceleration"
+        assert {"commit", "date", "command"} <= set(meta)
+        csv = Trajectory.read_csv(folder / f"{r.method}.csv")
+        np.testing.assert_array_equal(csv.q, r.trajectory.q)
+        verdict = json.loads((folder / f"{r.method}.verdict.json").read_text())
+        assert verdict["verdict"]["ok"] == r.success
+
+
+def test_cli_plant_option() -> None:
+    args = build_parser().parse_args(["run", "bookshelf-1", "--plant", "velocity"])
+    assert args.plant == "velocity"
+    assert build_parser().parse_args(["run", "bookshelf-1"]).plant == "acceleration"
+    with pytest.raises(SystemExit):
+        build_parser().parse_args(["run", "bookshelf-1", "--plant", "torque"])
