@@ -77,7 +77,7 @@ def run_one(
         "variant": variant_name,
         "plant": plant,
         "arrival_speed": arrival_speed,
-        "reward": {k: getattr(cfg.env.reward, k) for k in ("w5", "w9")},
+        "reward": {k: getattr(cfg.env.reward.resolved(plant), k) for k in ("w5", "w9")},
         "steps": res.steps,
         "wall_time": wall,
         "steps_per_s": res.steps / wall,
@@ -194,13 +194,21 @@ def main(argv: list[str] | None = None) -> int:
                 flush=True,
             )
     for task in args.tasks:
-        rs = [r for r in rows if r["task"] == task]
+        # every row of the result file (runs of other seeds appended earlier included), so
+        # seeds run as separate invocations still give one table
+        path = out / f"learning_{task}_{stem}.jsonl"
+        rs = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+        rs.sort(key=lambda r: r["seed"])
         bound = rs[0]["rest_bound"] if rs else float("nan")
         lines = [
             f"# Learning: {task}, variant {args.variant}, plant {args.plant} {reward or ''}, "
             f"budget {args.budget} steps / {args.max_time} s",
             "",
-            f"Made by `{stamp['command']}` at commit {stamp['commit']} on {stamp['date']}.",
+            "Made by: "
+            + "; ".join(
+                sorted({f"`{r['command']}` at commit {r['commit']} on {r['date']}" for r in rs})
+            )
+            + ".",
             "",
             "Time to rest at the goal [s] of verified motions (rest to rest, within the plant's "
             "limits, collision-free along the whole motion), and its ratio to the obstacle-free "
@@ -216,9 +224,9 @@ def main(argv: list[str] | None = None) -> int:
             t = r["rl_time_to_rest"]
             clear = r["rl_min_clearance"]
             lines.append(
-                f"| {r['seed']} | {_f(t)} | {_f(None if t is None else t / bound, 2)} | "
-                f"{_f(r['rrt-pid_time_to_rest'])} | {_f(r['rrt-ruckig-stop_time_to_rest'])} | "
-                f"{_f(r['rrt-ruckig-blend_time_to_rest'])} | {r['rl_le_rrt-ruckig-blend']} | "
+                f"| {r['seed']} | {_f(t, 4)} | {_f(None if t is None else t / bound, 2)} | "
+                f"{_f(r['rrt-pid_time_to_rest'], 4)} | {_f(r['rrt-ruckig-stop_time_to_rest'], 4)} | "
+                f"{_f(r['rrt-ruckig-blend_time_to_rest'], 4)} | {r['rl_le_rrt-ruckig-blend']} | "
                 f"{_f(r['rl_acceleration_ratio'], 2)} | {_f(r['rl_jerk_ratio'], 2)} | "
                 f"{_f(None if clear is None else 1000 * clear, 1)} | {_f(r['rl_time_to_goal'])} / "
                 f"{_f(r['rrt-pid_time_to_goal'])} | {r['rl_switch_step']} "
