@@ -41,10 +41,10 @@ seed 2 kept a 0.4235 s motion with w5 = -1e-3; with w5 = 0 both were verified, a
 
 Chosen by experiment on BookShelf task 1, velocity plant (100k steps, full variant, exploration
 noise 0.2; greedy evaluation of the best policy): w5 = -5e-4 reached the goal at 0.245 s with a
-maximum acceleration of 1100-2600 rad/s^2; -1e-3 at 0.2415-0.245 s with 660-970 rad/s^2
-(seeds 1 and 3); -2e-3 at 0.2555 s with 615; -5e-3 at 0.2975 s with 535 but reached only 95 goals (the curriculum did not
-finish). w1 = -1 instead of -0.5 and w8 = 0.1 instead of 0.05 learnt much slower (4 goals in 60k
-steps), and w8 = 0.5 did not give a working greedy policy in 60k steps.
+maximum acceleration of 1100-2600 rad/s^2; -1e-3 at 0.2415-0.245 s with 660-970 rad/s^2 (seeds 1 and
+3); -2e-3 at 0.2555 s with 615; -5e-3 at 0.2975 s with 535 but reached only 95 goals (the curriculum
+did not finish). w1 = -1 instead of -0.5 and w8 = 0.1 instead of 0.05 learnt much slower (4 goals in
+60k steps), and w8 = 0.5 did not give a working greedy policy in 60k steps.
 """
 
 from __future__ import annotations
