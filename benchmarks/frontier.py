@@ -189,7 +189,8 @@ def main(argv: list[str] | None = None) -> int:
     stamp = provenance()
     out = FsPath(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    stem = "frontier_" + "_".join(args.tasks) + (f"_{args.tag}" if args.tag else "")
+    names = "_".join(args.tasks) if len(args.tasks) <= 2 else f"{len(args.tasks)}tasks"
+    stem = "frontier_" + names + (f"_{args.tag}" if args.tag else "")
     rows: list[dict[str, Any]] = []
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
         futs = [
@@ -235,7 +236,7 @@ def main(argv: list[str] | None = None) -> int:
                 cells.append("-" if t is None else f"{t:.4f}")
             lines.append(f"| {cap:g} | " + " | ".join(cells) + " |")
         png = out / f"{stem}_{task}.png"
-        if _plot(rows, png, task):
+        if len(args.caps) > 1 and _plot(rows, png, task):
             lines += ["", f"![{task}]({png.name})"]
         lines.append("")
     (out / f"{stem}.md").write_text("\n".join(lines))
