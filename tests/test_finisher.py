@@ -356,7 +356,7 @@ def test_finish_jerk_limited_keeps_the_jerk_limit_after_the_switch(
 def test_finish_fails_cleanly(task: Task) -> None:
     with pytest.raises(PlanningError, match="no switch step") as exc:
         finish(pid(task), task, max_steps=300, search_radius=1e-6, stop_on_goal=True)
-    assert "0 candidate steps" in str(exc.value)
+    assert "never came within the search radius 0.000 rad" in str(exc.value)
     for kw, name in (
         ({"min_step": -1}, "min_step"),
         ({"max_candidates": 0}, "max_candidates"),

@@ -10,7 +10,7 @@ import tempfile
 import numpy as np
 
 import reftraj
-from reftraj.bench import evaluate, results_table, run_baseline
+from reftraj.bench import evaluate_policy_method, results_table, run_baseline
 from reftraj.learners import TrainConfig, make_env_for_task, train, variant
 from reftraj.planning.reference import plan_reference
 
@@ -31,9 +31,13 @@ with tempfile.TemporaryDirectory() as out:
     print(f"finished at step {result.steps}; {len(result.history)} episodes")
     print("log columns:", sorted(result.history[-1])[:8], "...")
 
-# The trained policy is a Controller: same rollout, same metrics as the baselines.
+# The trained policy is a Controller: handed over to the finisher (Ruckig to rest at the goal,
+# inside the goal ball), it goes through the same rollout, metrics and verifier as the
+# baselines. After this short budget it does not reach the goal ball yet: its row says
+# "failed" (the main job's 300k steps give verified motions, see README.md).
 rows = [
-    evaluate(result.policy(), task, "rl-full", reference=ref.path),
+    evaluate_policy_method(result.policy(), task, "rl-full", reference=ref.path),
     run_baseline("rrt-ruckig-blend", task, ref.path),
 ]
 print(results_table(rows))
+assert rows[1].success  # Ruckig's motion is verified

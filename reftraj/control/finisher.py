@@ -862,6 +862,20 @@ def finish(
         for res in checked.values():
             key = str(res).split(" from ")[0].split(" at sample")[0] if isinstance(res, str) else ""
             reasons[key] = reasons.get(key, 0) + 1
+        if not len(steps):
+            closest = float(np.min(np.linalg.norm(history.q[: last + 1] - goal, axis=1)))
+            where = (
+                f"before its first collision (sample {int(inner.collisions[0])})"
+                if len(inner.collisions)
+                else f"in {len(history) - 1} steps"
+            )
+            raise PlanningError(
+                f"no switch step on task {task.name!r}: the controller never came within the "
+                f"search radius {search_radius:.3f} rad of the goal {where} (closest "
+                f"{closest:.3f} rad)",
+                input="controller",
+                value=closest,
+            )
         raise PlanningError(
             f"no switch step gives a valid motion to rest on task {task.name!r}: "
             f"{len(steps)} candidate steps, {len(totals)} with a Ruckig solution, "
