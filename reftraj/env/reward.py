@@ -32,12 +32,15 @@ the values here while it runs).
 
 w5 depends on the plant (``w5 = None``, the default, resolves by :meth:`RewardWeights.resolved`):
 -1e-3 on the paper's velocity plant, where a command can jump the velocity and only this term
-discourages it; 0 on plants that keep the acceleration limits themselves (acceleration, jerk).
-There, ramping to full speed at the limit takes ~20 steps at ||qdd|| ~ 480 rad/s^2, and
--1e-3 charged ~10 for it - as much as the goal bonus - so the agent hesitated: on BookShelf
-task 1 (acceleration plant, 300k steps) seed 0 did not finish the curriculum (185 goals) and
-seed 2 kept a 0.4235 s motion with w5 = -1e-3; with w5 = 0 both were verified, at 0.308 s and
-0.3465 s (``benchmarks/results/w5_choice/``).
+discourages it; 0 on plants that keep the acceleration limits themselves (acceleration, jerk),
+where the term no longer guards a limit and only taxes the ramp to speed (~20 steps at ||qdd||
+~ 480 rad/s^2 cost ~10 with -1e-3, as much as the goal bonus). Measured on BookShelf task 1
+(acceleration plant, 300k steps, seeds 0-4; ``benchmarks/results/w5_choice/`` and
+``learning_bookshelf-1_full_acceleration``): no clear difference. Both give 4/5 seeds verified
+and 3/5 at or below Ruckig (blend); the failing seed, whose curriculum stalls at 185-194 goals
+while the collision penalty is phased in, is seed 0 with -1e-3 and seed 1 with 0. The verified
+times are 0.3045-0.4235 s with -1e-3 and 0.308-0.6265 s with 0. The 0 default follows the
+argument, not a measured gain.
 
 Chosen by experiment on BookShelf task 1, velocity plant (100k steps, full variant, exploration
 noise 0.2; greedy evaluation of the best policy): w5 = -5e-4 reached the goal at 0.245 s with a
@@ -105,7 +108,7 @@ class RewardWeights:
     def resolved(self, plant: str) -> RewardWeights:
         """These weights with ``w5`` set for ``plant`` when it is None: -1e-3 on the velocity
         plant (the paper's; chosen by experiment), 0 on the acceleration and jerk plants (they
-        keep the acceleration limits; -1e-3 made the agent hesitate to accelerate)."""
+        keep the acceleration limits themselves; see the module docstring)."""
         if self.w5 is not None:
             return self
         return replace(self, w5=W5_VELOCITY_PLANT if plant == "velocity" else 0.0)
