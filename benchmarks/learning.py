@@ -77,7 +77,7 @@ def run_one(
         "variant": variant_name,
         "plant": plant,
         "arrival_speed": arrival_speed,
-        "reward": {k: getattr(cfg.env.reward.resolved(plant), k) for k in ("w5", "w9")},
+        "reward": {k: getattr(cfg.env.reward, k) for k in ("w5", "w9")},
         "steps": res.steps,
         "wall_time": wall,
         "steps_per_s": res.steps / wall,
@@ -141,6 +141,11 @@ def main(argv: list[str] | None = None) -> int:
         help="reward weight overrides, e.g. w9=-1e-3 (RewardWeights fields)",
     )
     ap.add_argument("--tag", default="", help="suffix of the result file names")
+    ap.add_argument(
+        "--render",
+        action="store_true",
+        help="train nothing: only write the tables again from the rows already in the files",
+    )
     ap.add_argument("--out", default=str(FsPath(__file__).resolve().parent / "results"))
     args = ap.parse_args(argv)
     reward: dict[str, float] = {}
@@ -158,7 +163,7 @@ def main(argv: list[str] | None = None) -> int:
     stamp = provenance()
     out = FsPath(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    jobs = [(t, s) for t in args.tasks for s in args.seeds]
+    jobs = [] if args.render else [(t, s) for t in args.tasks for s in args.seeds]
     rows: list[dict[str, Any]] = []
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
         futs = {

@@ -134,7 +134,7 @@ def test_path_progress_by_hand(kernels):
 
 
 def test_env_reward_matches_terms(task, line, kernels):
-    env = _env(task, line, p_reset=0.0, reward=RewardWeights(w5=-1e-3, w9=-1e-3))
+    env = _env(task, line, p_reset=0.0, reward=RewardWeights(w9=-1e-3))
     env.curriculum.load_state_dict({"goals_reached": 300})  # w9 in full
     env.reset(seed=0)
     q0 = env.sim.q.copy()
@@ -545,22 +545,3 @@ def test_goal_dict_wrapper_bad_input(task, line):
         env.compute_reward(obs["achieved_goal"], obs["desired_goal"], {"r_goal": 0.0})
     with pytest.raises(ConfigError, match="2 dicts"):
         env.compute_reward(np.zeros((2, 6)), np.zeros((2, 6)), [info])
-
-
-def test_w5_resolves_by_plant(task, line):
-    """w5 = None (default): -1e-3 on the velocity plant, 0 on plants that keep the acceleration
-    limits; an explicit value is kept on every plant."""
-    from reftraj.env.reward import W5_VELOCITY_PLANT, reward_terms
-
-    w = RewardWeights()
-    assert w.w5 is None
-    assert w.resolved("velocity").w5 == W5_VELOCITY_PLANT == -1e-3
-    assert w.resolved("acceleration").w5 == 0.0 and w.resolved("jerk").w5 == 0.0
-    assert RewardWeights(w5=-2e-3).resolved("acceleration").w5 == -2e-3
-    for plant, expect_zero in (("acceleration", True), ("velocity", False)):
-        env = _env(task, line, p_reset=0.0, plant=plant)
-        env.reset(seed=0)
-        _, _, _, _, info = env.step(np.full(6, 0.5, dtype=np.float32))
-        assert (info["r_acceleration"] == 0.0) is expect_zero
-    with pytest.raises(ConfigError, match="resolved"):
-        reward_terms(w, 1.0, False, False, False, 1.0, 0.0, 0.0, 0)

@@ -178,7 +178,7 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self._episode_collision = False
         self._episode_return = 0.0
         self._start_from_reference = False
-        self._weights = cfg.reward.resolved(cfg.plant)
+        self._weights = cfg.reward
         self._arrival = cfg.arrival_speed
         self._uses_reference = cfg.reward.uses_reference
         self._refresh_schedule()

@@ -30,30 +30,25 @@ limit in one step (~2000 rad/s^2) cost about as much as a collision while a smoo
 (~50 rad/s^2) costs little. w3 and w9 are the curriculum's business (it overrides or scales
 the values here while it runs).
 
-w5 depends on the plant (``w5 = None``, the default, resolves by :meth:`RewardWeights.resolved`):
--1e-3 on the paper's velocity plant, where a command can jump the velocity and only this term
-discourages it; 0 on plants that keep the acceleration limits themselves (acceleration, jerk),
-where the term no longer guards a limit and only taxes the ramp to speed (~20 steps at ||qdd||
-~ 480 rad/s^2 cost ~10 with -1e-3, as much as the goal bonus). Measured on BookShelf task 1
-(acceleration plant, 300k steps, seeds 0-4; ``benchmarks/results/w5_choice/`` and
-``learning_bookshelf-1_full_acceleration``): no clear difference. Both give 4/5 seeds verified
-and 3/5 at or below Ruckig (blend); the failing seed, whose curriculum stalls at 185-194 goals
-while the collision penalty is phased in, is seed 0 with -1e-3 and seed 1 with 0. The verified
-times are 0.3045-0.4235 s with -1e-3 and 0.308-0.6265 s with 0. The 0 default follows the
-argument, not a measured gain.
+On the acceleration plant, where the plant keeps the acceleration limits itself, w5 = 0 was
+tried against -1e-3 (300k steps on BookShelf 1, 1M on BookShelf 5 and 6; seed 0 unless noted;
+``benchmarks/results/w5_choice/``): BookShelf 1 (seeds 0-4) measured alike, 4/5 verified either
+way (0.3045-0.4235 s with -1e-3, 0.308-0.6265 s with 0); BookShelf 5 and 6 were verified at
+0.5285 s each with -1e-3 and not at all with 0 (their curricula stalled at 279 and 161 goals).
+-1e-3 stays on every plant.
 
-Chosen by experiment on BookShelf task 1, velocity plant (100k steps, full variant, exploration
-noise 0.2; greedy evaluation of the best policy): w5 = -5e-4 reached the goal at 0.245 s with a
-maximum acceleration of 1100-2600 rad/s^2; -1e-3 at 0.2415-0.245 s with 660-970 rad/s^2 (seeds 1 and
-3); -2e-3 at 0.2555 s with 615; -5e-3 at 0.2975 s with 535 but reached only 95 goals (the curriculum
-did not finish). w1 = -1 instead of -0.5 and w8 = 0.1 instead of 0.05 learnt much slower (4 goals in
-60k steps), and w8 = 0.5 did not give a working greedy policy in 60k steps.
+Chosen by experiment on BookShelf task 1 (100k steps, full variant, exploration noise 0.2; greedy
+evaluation of the best policy): w5 = -5e-4 reached the goal at 0.245 s with a maximum acceleration
+of 1100-2600 rad/s^2; -1e-3 at 0.2415-0.245 s with 660-970 rad/s^2 (seeds 1 and 3); -2e-3 at
+0.2555 s with 615; -5e-3 at 0.2975 s with 535 but reached only 95 goals (the curriculum did not
+finish). w1 = -1 instead of -0.5 and w8 = 0.1 instead of 0.05 learnt much slower (4 goals in 60k
+steps), and w8 = 0.5 did not give a working greedy policy in 60k steps.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
@@ -70,10 +65,6 @@ __all__ = ["PathProgress", "RewardTerms", "RewardWeights", "reward_terms", "step
 FloatArray = NDArray[np.float64]
 
 
-#: w5 on the velocity plant (chosen by experiment there; see the module docstring).
-W5_VELOCITY_PLANT = -1e-3
-
-
 @dataclass(frozen=True)
 class RewardWeights:
     """Weights of the reward terms (signs included) and the path subdivision.
@@ -83,9 +74,7 @@ class RewardWeights:
         w2: bonus for reaching the goal (>= 0).
         w3: collision penalty (<= 0); the curriculum overrides it while it runs.
         w4: joint-limit penalty (<= 0).
-        w5: per rad/s^2 of acceleration norm (<= 0); None (default): by plant,
-            :meth:`resolved` (-1e-3 on the velocity plant, 0 where the plant keeps the
-            acceleration limits).
+        w5: per rad/s^2 of acceleration norm (<= 0).
         w6: constant per step (<= 0): rewards reaching the goal in fewer steps.
         w7: per rad of distance to the reference path (<= 0); 0 = no reference.
         w8: per reference point of progress (>= 0); 0 = no reference.
@@ -98,20 +87,12 @@ class RewardWeights:
     w2: float = 10.0
     w3: float = -10.0
     w4: float = -1.0
-    w5: float | None = None
+    w5: float = -1e-3
     w6: float = -0.1
     w7: float = -2.0
     w8: float = 0.05
     w9: float = 0.0
     path_step: float = 0.02
-
-    def resolved(self, plant: str) -> RewardWeights:
-        """These weights with ``w5`` set for ``plant`` when it is None: -1e-3 on the velocity
-        plant (the paper's; chosen by experiment), 0 on the acceleration and jerk plants (they
-        keep the acceleration limits themselves; see the module docstring)."""
-        if self.w5 is not None:
-            return self
-        return replace(self, w5=W5_VELOCITY_PLANT if plant == "velocity" else 0.0)
 
     def __post_init__(self) -> None:
         signs = {
@@ -127,8 +108,6 @@ class RewardWeights:
         }
         for name, sign in signs.items():
             v = getattr(self, name)
-            if name == "w5" and v is None:
-                continue  # resolved by plant
             if not math.isfinite(v) or v * sign < 0:
                 want = ">= 0" if sign > 0 else "<= 0"
                 raise ConfigError(
@@ -362,19 +341,12 @@ def reward_terms(
     """
     w3 = weights.w3 if collision_weight is None else collision_weight
     w9 = weights.w9 if smoothing_weight is None else smoothing_weight
-    w5 = weights.w5
-    if w5 is None:
-        raise ConfigError(
-            "reward weights with w5 = None must be resolved for a plant first "
-            "(RewardWeights.resolved(plant))",
-            input="w5",
-        )
     return RewardTerms(
         goal_distance=weights.w1 * goal_distance,
         goal=weights.w2 if reached else 0.0,
         collision=w3 if collision else 0.0,
         angle_limit=weights.w4 if limit_hit else 0.0,
-        acceleration=w5 * acceleration_norm,
+        acceleration=weights.w5 * acceleration_norm,
         step=weights.w6,
         path_distance=weights.w7 * path_distance,
         progress=weights.w8 * progress,
