@@ -105,7 +105,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--budget",
         type=_positive_int,
         default=None,
-        help="training env steps (default: reftraj.run.DEFAULT_BUDGET = 300k, ~6 min on 2 cores)",
+        help="training env steps (default: reftraj.run.DEFAULT_BUDGET = 300k, about 5-7 minutes "
+        "of training on 2 cores)",
     )
     r.add_argument("--seed", type=int, default=0, help="the one seed of the run (default 0)")
     r.add_argument("--out", help="report folder (default runs/<task>-seed<seed>)")

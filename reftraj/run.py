@@ -49,9 +49,9 @@ from reftraj.tasks import make_task
 
 __all__ = ["DEFAULT_BUDGET", "RunReport", "run_task"]
 
-#: Default training budget [env steps] of the main job: 300k steps took 320-390 s per seed on
-#: BookShelf task 1 on a 2-core machine, two seeds at a time (benchmarks/learning.py), and every
-#: seed's greedy policy reached the goal without collision.
+#: Default training budget [env steps] of the main job: 300k steps, the issue's budget for
+#: BookShelf task 1 on the acceleration plant (training alone takes about 5-7 minutes on 2 cores;
+#: the measured figures and how many seeds learn a verified motion are in README.md).
 DEFAULT_BUDGET = 300_000
 
 
