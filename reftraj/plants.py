@@ -646,10 +646,10 @@ def _ok(
 
 
 @_jit.njit
-def _largest_ok(
+def _extreme_ok(
     mode: int,
-    a_lo: float,
-    a_hi: float,
+    near: float,
+    far: float,
     q: float,
     v: float,
     target: float,
@@ -660,46 +660,16 @@ def _largest_ok(
     lower: float,
     upper: float,
 ) -> float:
-    """Largest a in [a_lo, a_hi] satisfying the decreasing predicate ``mode`` (bisection);
-    a_lo when none does."""
-    if _ok(mode, q, v, a_hi, target, vmax, amax, jd, dt, lower, upper):
-        return a_hi
-    if not _ok(mode, q, v, a_lo, target, vmax, amax, jd, dt, lower, upper):
-        return a_lo
-    good, bad = a_lo, a_hi
-    for _ in range(_BISECT):
-        mid = 0.5 * (good + bad)
-        if mid == good or mid == bad:  # noqa: SIM109 (numba: plain comparisons)
-            break
-        if _ok(mode, q, v, mid, target, vmax, amax, jd, dt, lower, upper):
-            good = mid
-        else:
-            bad = mid
-    return good
-
-
-@_jit.njit
-def _smallest_ok(
-    mode: int,
-    a_lo: float,
-    a_hi: float,
-    q: float,
-    v: float,
-    target: float,
-    vmax: float,
-    amax: float,
-    jd: float,
-    dt: float,
-    lower: float,
-    upper: float,
-) -> float:
-    """Smallest a in [a_lo, a_hi] satisfying the increasing predicate ``mode`` (bisection);
-    a_hi when none does."""
-    if _ok(mode, q, v, a_lo, target, vmax, amax, jd, dt, lower, upper):
-        return a_lo
-    if not _ok(mode, q, v, a_hi, target, vmax, amax, jd, dt, lower, upper):
-        return a_hi
-    bad, good = a_lo, a_hi
+    """The acceleration between ``near`` and ``far`` farthest from ``near`` that satisfies the
+    predicate ``mode``, which is monotone and holds on the ``near`` side (bisection): ``far``
+    when it holds there, ``near`` when it holds nowhere. With ``near`` the lower end this is the
+    largest acceptable value of a decreasing predicate, with ``near`` the upper end the smallest
+    of an increasing one."""
+    if _ok(mode, q, v, far, target, vmax, amax, jd, dt, lower, upper):
+        return far
+    if not _ok(mode, q, v, near, target, vmax, amax, jd, dt, lower, upper):
+        return near
+    good, bad = near, far
     for _ in range(_BISECT):
         mid = 0.5 * (good + bad)
         if mid == good or mid == bad:  # noqa: SIM109 (numba: plain comparisons)
@@ -763,16 +733,16 @@ def _jerk_kernel(
         if exact:
             vn = target
         else:
-            a_up = _largest_ok(0, lo, hi, x, v, target, vmax, amax, jd, dt, lower, upper)
-            a_dn = _smallest_ok(1, lo, hi, x, v, target, vmax, amax, jd, dt, lower, upper)
+            a_up = _extreme_ok(0, lo, hi, x, v, target, vmax, amax, jd, dt, lower, upper)
+            a_dn = _extreme_ok(1, hi, lo, x, v, target, vmax, amax, jd, dt, lower, upper)
             if a_dn > a_up:  # no acceleration keeps both: brake against the motion
                 an = a_up if v > 0.0 else a_dn
             else:
                 an = min(max(a_cmd, a_dn), a_up)
                 if target > v:
-                    an = _largest_ok(2, a_dn, an, x, v, target, vmax, amax, jd, dt, lower, upper)
+                    an = _extreme_ok(2, a_dn, an, x, v, target, vmax, amax, jd, dt, lower, upper)
                 elif target < v:
-                    an = _smallest_ok(3, an, a_up, x, v, target, vmax, amax, jd, dt, lower, upper)
+                    an = _extreme_ok(3, a_up, an, x, v, target, vmax, amax, jd, dt, lower, upper)
             vn = min(max(v + an * dt, -vmax), vmax)
         qn = x + vn * dt
         lim = False
