@@ -131,6 +131,30 @@ class Limits:
                 out.append(f"{name}={qa[i]:.4f} > upper {self.upper[i]:.4f}")
         return out
 
+    def excess(self, kind: str, x: ArrayLike, name: str, rtol: float = 0.0) -> str | None:
+        """A message for the first joint whose ``|x_i|`` exceeds its ``kind`` limit
+        (``"velocity"``, ``"acceleration"`` or ``"jerk"``) by more than ``rtol``, else None.
+
+        Args:
+            kind: which derivative limit.
+            x: values per joint (qd [rad/s], qdd [rad/s^2] or jerk [rad/s^3]), shape (n,).
+            name: the input's name, for the message.
+            rtol: relative tolerance on the limit.
+        """
+        units = {"velocity": "rad/s", "acceleration": "rad/s^2", "jerk": "rad/s^3"}
+        if kind not in units:
+            raise ConfigError(f"unknown limit {kind!r}", input="kind", value=kind)
+        xa = np.asarray(x, dtype=np.float64)
+        lim = getattr(self, kind)
+        over = np.flatnonzero(np.abs(xa) > lim * (1.0 + rtol))
+        if not over.size:
+            return None
+        i = int(over[0])
+        return (
+            f"{name} of joint {self.names[i]!r} is {xa[i]:.6g} {units[kind]}, beyond its {kind} "
+            f"limit {lim[i]:.6g} {units[kind]}"
+        )
+
     def with_values(self, **values: ArrayLike | float) -> Limits:
         """A copy with some arrays replaced; a scalar applies to every joint.
 

@@ -201,25 +201,14 @@ class KinematicSim:
             raise CommandError(
                 f"q is outside the position limits: {'; '.join(bad)}", input="q", value=qa.tolist()
             )
-        over = np.flatnonzero(np.abs(qda) > self._vmax)
-        if over.size:
-            i = int(over[0])
-            raise CommandError(
-                f"qd of joint {self.robot.joint_names[i]!r} is {qda[i]} rad/s, beyond the velocity "
-                f"limit {self._vmax[i]}",
-                input="qd",
-                value=qda.tolist(),
-            )
-        if self.plant != "velocity":
-            amax = self.robot.limits.acceleration
-            over = np.flatnonzero(np.abs(qdda) > amax)
-            if over.size:
-                i = int(over[0])
+        lim = self.robot.limits
+        for kind, x, name in (("velocity", qda, "qd"), ("acceleration", qdda, "qdd")):
+            if kind == "acceleration" and self.plant == "velocity":
+                continue  # the velocity plant takes any acceleration
+            msg = lim.excess(kind, x, name)
+            if msg is not None:
                 raise CommandError(
-                    f"qdd of joint {self.robot.joint_names[i]!r} is {qdda[i]} rad/s^2, beyond the "
-                    f"acceleration limit {amax[i]} of the {self.plant!r} plant",
-                    input="qdd",
-                    value=qdda.tolist(),
+                    f"{msg} ({self.plant!r} plant)", input=name, value=np.asarray(x).tolist()
                 )
         self._q[:] = qa
         self._qd[:] = qda

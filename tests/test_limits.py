@@ -208,3 +208,15 @@ def test_limits_object_given_to_from_urdf(melfa: Robot) -> None:
     wrong = make()
     with pytest.raises(RobotError, match="limits are for joints"):
         Robot.from_urdf(MELFA_DIR / "rv4frl.urdf", limits=wrong)
+
+
+def test_excess_names_the_first_joint_over_its_limit() -> None:
+    from reftraj.robot import Robot
+
+    lim = Robot.load("melfa_rv4frl").limits
+    assert lim.excess("velocity", lim.velocity, "qd") is None
+    msg = lim.excess("acceleration", [0, 0, 1.5 * lim.acceleration[2], 0, 0, 0], "qdd")
+    assert msg is not None and "'J3'" in msg and "acceleration limit" in msg
+    assert lim.excess("velocity", 1.0000001 * lim.velocity, "qd", rtol=1e-6) is None
+    with pytest.raises(ConfigError, match="unknown limit"):
+        lim.excess("snap", lim.velocity, "x")

@@ -204,15 +204,9 @@ class RestPlanner:
                 raise ConfigError(
                     f"{name} is outside the position limits: {'; '.join(bad)}", input=name
                 )
-        fast = np.flatnonzero(np.abs(qda) > self.limits.velocity * (1 + _TOL))
-        if fast.size:
-            i = int(fast[0])
-            raise ConfigError(
-                f"qd of joint {self.limits.names[i]!r} is {qda[i]:.6g} rad/s, beyond its "
-                f"velocity limit {self.limits.velocity[i]:.6g} rad/s",
-                input="qd",
-                value=float(qda[i]),
-            )
+        msg = self.limits.excess("velocity", qda, "qd", rtol=_TOL)
+        if msg is not None:
+            raise ConfigError(msg, input="qd", value=qda.tolist())
         return qa, qda, qdda, ga, ja
 
     def initial_state(
