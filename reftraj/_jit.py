@@ -19,6 +19,7 @@ __all__ = ["available", "enabled", "njit"]
 
 F = TypeVar("F", bound=Callable[..., Any])
 
+_numba: Any
 try:  # pragma: no cover - depends on the installed extras
     import numba as _numba
 except ImportError:  # pragma: no cover
@@ -41,4 +42,5 @@ def njit(fn: F) -> F:
     (callers use the numpy path then, never the slow interpreted loop)."""
     if _numba is None:  # pragma: no cover
         return fn
-    return _numba.njit(cache=True, nogil=True)(fn)  # type: ignore[no-any-return]
+    compiled: F = _numba.njit(cache=True, nogil=True)(fn)
+    return compiled

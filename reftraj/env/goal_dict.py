@@ -66,7 +66,7 @@ class GoalDictWrapper(gym.Wrapper[dict[str, NDArray[np.float32]], NDArray[np.flo
         self._n = n
         self._state_dim = state_dim = (3 if base.observes_acceleration else 2) * n
         box = gym.spaces.Box
-        self.observation_space = gym.spaces.Dict(
+        self.observation_space = gym.spaces.Dict(  # type: ignore[assignment]
             {
                 "observation": box(-1.0, 1.0, shape=(state_dim,), dtype=np.float32),
                 "achieved_goal": box(-1.0, 1.0, shape=(n,), dtype=np.float32),
@@ -92,17 +92,24 @@ class GoalDictWrapper(gym.Wrapper[dict[str, NDArray[np.float32]], NDArray[np.flo
     ) -> tuple[dict[str, NDArray[np.float32]], dict[str, Any]]:
         """As :meth:`ReachEnv.reset`, with a dict observation."""
         flat, info = self.env.reset(seed=seed, options=options)
-        return self._dict_obs(flat), info
+        return self._dict_obs(np.asarray(flat, dtype=np.float32)), info
 
     def step(
         self, action: ArrayLike
     ) -> tuple[dict[str, NDArray[np.float32]], float, bool, bool, dict[str, Any]]:
         """As :meth:`ReachEnv.step`, with a dict observation; ``info`` also carries
         ``r_goal_free`` (the reward less its goal terms) and ``goal_radius`` (of this step)."""
-        flat, reward, terminated, truncated, info = self.env.step(action)
+        flat, r, terminated, truncated, info = self.env.step(np.asarray(action))
+        reward = float(r)
         info["r_goal_free"] = reward - info["r_goal_distance"] - info["r_goal"]
         info["goal_radius"] = self._reach.goal_radius
-        return self._dict_obs(flat), reward, terminated, truncated, info
+        return (
+            self._dict_obs(np.asarray(flat, dtype=np.float32)),
+            reward,
+            bool(terminated),
+            bool(truncated),
+            info,
+        )
 
     def compute_reward(
         self,
