@@ -39,6 +39,7 @@ from reftraj.planning.path import Path
 from reftraj.tasks.task import Task
 
 __all__ = [
+    "RESUME_FREE_KEYS",
     "VARIANTS",
     "ReferenceRecord",
     "TrainConfig",
@@ -51,6 +52,15 @@ __all__ = [
 ]
 
 CHECKPOINT_KIND = "train"
+
+
+#: TrainConfig fields that cannot change the numbers of a run: they may differ on resume.
+RESUME_FREE_KEYS: tuple[str, ...] = (
+    "progress",
+    "max_wall_time",
+    "checkpoint_every",
+    "checkpoint_seconds",
+)
 
 
 @dataclass(frozen=True)
@@ -74,6 +84,8 @@ class TrainConfig:
             over to the finisher, rest to rest within the limits, see :func:`evaluate_policy`).
         eval_max_steps: step budget of an evaluation rollout.
         checkpoint_every: checkpoint every this many env steps (0: only at the end).
+        checkpoint_seconds: also checkpoint when this many seconds of wall time have passed
+            since the last checkpoint (None: by steps alone).
         seed: the one seed of the run.
         progress: show a progress bar (tqdm when installed, else a line per evaluation).
     """
@@ -87,6 +99,7 @@ class TrainConfig:
     eval_every: int = 2_000
     eval_max_steps: int = 300
     checkpoint_every: int = 50_000
+    checkpoint_seconds: float | None = 60.0
     seed: int = 0
     progress: bool = False
 
@@ -97,6 +110,11 @@ class TrainConfig:
         for name in ("eval_every", "checkpoint_every"):
             if int(getattr(self, name)) < 0:
                 raise ConfigError(f"{name} must be >= 0, got {getattr(self, name)}", input=name)
+        if self.checkpoint_seconds is not None and not self.checkpoint_seconds > 0:
+            raise ConfigError(
+                f"checkpoint_seconds must be > 0 [s] or None, got {self.checkpoint_seconds}",
+                input="checkpoint_seconds",
+            )
         if self.max_wall_time is not None and not self.max_wall_time > 0:
             raise ConfigError(
                 f"max_wall_time must be > 0 [s], got {self.max_wall_time}", input="max_wall_time"
