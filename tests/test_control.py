@@ -8,15 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from reftraj.control import (
-    Controller,
-    PIDConfig,
-    PIDTracker,
-    PIDTuneConfig,
-    TrajectoryPlayer,
-    TuneResult,
-    tune_pid,
-)
+from reftraj.bench.pid_tuning import PIDTuneConfig, TuneResult, tune_pid
+from reftraj.control import Controller, PIDConfig, PIDTracker, TrajectoryPlayer
 from reftraj.control.pid import reference_samples
 from reftraj.errors import ConfigError, PlanningError, ReftrajError
 from reftraj.metrics import metrics

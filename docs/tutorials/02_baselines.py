@@ -10,8 +10,8 @@ import numpy as np
 
 import reftraj
 from reftraj.bench import evaluate, results_table
+from reftraj.bench.pid_tuning import PIDTuneConfig, tune_pid
 from reftraj.control import PIDTracker, TrajectoryPlayer, finish
-from reftraj.control.pid import PIDTuneConfig, tune_pid
 from reftraj.planning.reference import plan_reference
 
 task = reftraj.make_task("bookshelf-2")

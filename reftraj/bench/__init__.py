@@ -11,10 +11,13 @@ from reftraj.bench.methods import (
     results_table,
     run_baseline,
 )
+from reftraj.bench.pid_tuning import PIDTuneConfig, TuneResult, tune_pid
 
 __all__ = [
     "BASELINES",
     "MethodResult",
+    "PIDTuneConfig",
+    "TuneResult",
     "baseline_controller",
     "baselines_for",
     "evaluate",
@@ -22,4 +25,5 @@ __all__ = [
     "paper_table",
     "results_table",
     "run_baseline",
+    "tune_pid",
 ]

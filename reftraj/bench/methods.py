@@ -6,7 +6,7 @@ A *method* turns a task and its reference path into a :class:`~reftraj.control.C
 paper's Table I:
 
 * ``rrt-pid``: the RRT + shortcut path tracked by a PID controller whose gains and reference
-  speed are tuned per task (:func:`~reftraj.control.pid.tune_pid`): the paper's "fine-tuned
+  speed are tuned per task (:func:`~reftraj.bench.pid_tuning.tune_pid`): the paper's "fine-tuned
   PID", tuned within the robot's acceleration limits; on an executable plant it hands over to
   the finisher (:func:`~reftraj.control.finisher.finish`: Ruckig to rest at the goal);
 * ``rrt-pid-unlimited``: the same tuning without the acceleration limits - on the velocity
@@ -151,7 +151,8 @@ def baseline_controller(
         PlanningError: the method cannot be set up (no PID trial reached the goal, no
             collision-free hand-over to the finisher, ...).
     """
-    from reftraj.control.pid import PIDTracker, PIDTuneConfig, tune_pid
+    from reftraj.bench.pid_tuning import PIDTuneConfig, tune_pid
+    from reftraj.control.pid import PIDTracker
     from reftraj.control.player import TrajectoryPlayer
     from reftraj.errors import UnknownNameError
     from reftraj.timing.ruckig import TimingConfig, time_parameterize

@@ -2,7 +2,7 @@
 
 from reftraj.control.controller import Controller
 from reftraj.control.finisher import FinishResult, Handover, RestPlanner, finish, ruckig_to_rest
-from reftraj.control.pid import PIDConfig, PIDTracker, PIDTuneConfig, TuneResult, tune_pid
+from reftraj.control.pid import PIDConfig, PIDTracker
 from reftraj.control.player import TrajectoryPlayer
 
 __all__ = [
@@ -11,11 +11,8 @@ __all__ = [
     "Handover",
     "PIDConfig",
     "PIDTracker",
-    "PIDTuneConfig",
     "RestPlanner",
     "TrajectoryPlayer",
-    "TuneResult",
     "finish",
     "ruckig_to_rest",
-    "tune_pid",
 ]

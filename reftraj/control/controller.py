@@ -12,12 +12,10 @@ from typing import TYPE_CHECKING, Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import NDArray
 
-from reftraj.errors import ConfigError
-
 if TYPE_CHECKING:
     from reftraj.tasks.task import Task
 
-__all__ = ["Controller", "check_nq"]
+__all__ = ["Controller"]
 
 FloatArray = NDArray[np.float64]
 
@@ -52,15 +50,3 @@ class Controller(Protocol):
             overwrites: copy it to keep it.
         """
         ...
-
-
-def check_nq(n_expected: int, n_given: int, what: str, task: Task) -> None:
-    """Raise a ConfigError when ``what`` has ``n_given`` joints but ``task``'s robot has
-    ``n_expected``."""
-    if n_given != n_expected:
-        raise ConfigError(
-            f"{what} has {n_given} joints but task {task.name!r} (robot {task.robot.name!r}) "
-            f"has {n_expected}",
-            input=what,
-            value=n_given,
-        )

@@ -63,7 +63,8 @@ import numpy as np
 import ruckig
 from numpy.typing import ArrayLike, NDArray
 
-from reftraj.control.controller import Controller, check_nq
+from reftraj._validate import check_nq
+from reftraj.control.controller import Controller
 from reftraj.errors import ConfigError, PlanningError
 from reftraj.limits import as_vector
 from reftraj.sim import DEFAULT_DT

@@ -7,7 +7,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
-from reftraj.control.controller import check_nq
+from reftraj._validate import check_nq
 from reftraj.errors import ConfigError
 from reftraj.timing.trajectory import Trajectory
 
