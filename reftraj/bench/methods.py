@@ -16,6 +16,11 @@ paper's Table I:
   the velocity, acceleration and jerk limits (stopping at every waypoint / blending through
   them), played as velocity commands; they end at rest at the goal by construction;
 
+``optimal``: the time-optimal rest-to-rest motion around the obstacles
+(:func:`~reftraj.optimize.optimal_motion`, CasADi + IPOPT), warm-started from the
+``rrt-ruckig-blend`` trajectory of the same path, played as velocity commands: the yardstick
+(the fastest verified of the optimized and the Ruckig motion, so never slower than Ruckig);
+
 and ``rl``: a trained policy (any learner's :class:`~reftraj.learners.protocol.Policy`), with the
 same finisher on an executable plant (:func:`evaluate_policy_method`).
 
@@ -40,6 +45,7 @@ from reftraj.timing.trajectory import Trajectory
 
 __all__ = [
     "BASELINES",
+    "OPTIMAL",
     "MethodResult",
     "baseline_controller",
     "baselines_for",
@@ -51,6 +57,8 @@ __all__ = [
 ]
 
 BASELINES = ("rrt-pid", "rrt-pid-unlimited", "rrt-ruckig-stop", "rrt-ruckig-blend")
+#: The optimizer as a method (:func:`baseline_controller` builds it like a baseline).
+OPTIMAL = "optimal"
 
 
 def baselines_for(plant: str) -> tuple[str, ...]:
@@ -138,7 +146,7 @@ def baseline_controller(
     """Build a baseline's controller for ``task`` along ``path`` (shortcut RRT path).
 
     Args:
-        method: one of :data:`BASELINES`.
+        method: one of :data:`BASELINES` or :data:`OPTIMAL`.
         task: the task.
         path: the reference path.
         plant: the simulator plant the controller is tuned and finished for.
@@ -172,7 +180,27 @@ def baseline_controller(
         )
         info = {"duration": res.trajectory.duration, "fallbacks": res.fallbacks}
         return TrajectoryPlayer(res.trajectory), info
-    raise UnknownNameError("baseline", method, list(BASELINES), input="method")
+    if method == OPTIMAL:
+        return _optimal(task, path, plant)
+    raise UnknownNameError("baseline", method, [*BASELINES, OPTIMAL], input="method")
+
+
+def _optimal(task: Task, path: Path, plant: str) -> tuple[Controller, dict[str, Any]]:
+    """The optimizer warm-started from Ruckig (blend) along ``path``."""
+    from reftraj.control.player import TrajectoryPlayer
+    from reftraj.errors import PlanningError
+    from reftraj.optimize import optimal_motion
+    from reftraj.timing.ruckig import TimingConfig, time_parameterize
+
+    res = time_parameterize(
+        path, task.robot.limits, TimingConfig(mode="blend"), checker=task.checker
+    )
+    opt = optimal_motion(task, seeds=(), initial=[res.trajectory], plant=plant)
+    info = opt.summary()
+    if opt.trajectory is None:
+        statuses = "; ".join(f"{s.source}: {s.status}" for s in opt.starts)
+        raise PlanningError(f"no verified optimal motion on {task.name} ({statuses})")
+    return TrajectoryPlayer(opt.trajectory), info
 
 
 def _finished(

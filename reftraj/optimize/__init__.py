@@ -1,0 +1,36 @@
+"""Time-optimal rest-to-rest motions around the obstacles: the yardstick every method is
+measured against (CasADi + IPOPT on the simulator's own model).
+
+* :mod:`~reftraj.optimize.kinematics`: covering balls of the robot's capsules, their centres
+  as CasADi expressions;
+* :mod:`~reftraj.optimize.collision`: smooth distances of ball pairs and of balls to the
+  scene's primitives;
+* :mod:`~reftraj.optimize.problem`: the NLP (:class:`MinTimeProblem`) and how its solution is
+  played on the control grid;
+* :mod:`~reftraj.optimize.solve`: starts, active constraints, verification
+  (:func:`optimize`, :func:`optimal_motion`).
+
+See ``docs/optimum.md``.
+"""
+
+from reftraj.optimize.problem import Knots, MinTimeProblem, OptimizeConfig
+from reftraj.optimize.solve import (
+    SUPPORTED_PLANTS,
+    OptimumResult,
+    StartResult,
+    optimal_motion,
+    optimize,
+    ruckig_start,
+)
+
+__all__ = [
+    "SUPPORTED_PLANTS",
+    "Knots",
+    "MinTimeProblem",
+    "OptimizeConfig",
+    "OptimumResult",
+    "StartResult",
+    "optimal_motion",
+    "optimize",
+    "ruckig_start",
+]

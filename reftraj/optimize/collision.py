@@ -1,0 +1,200 @@
+"""Smooth distance constraints between the robot's covering balls and the scene's primitives.
+
+Every pair the task's :class:`~reftraj.collision.CollisionChecker` checks becomes ball pairs:
+a self pair of two robot geometries gives every pair of their balls
+(``|c_a - c_b| - r_a - r_b``), a robot-obstacle pair gives each ball of the geometry against the
+obstacle (``sdf(c) - r``). The obstacles' signed distances are exact or lower bounds:
+
+* box (half sides ``h``, ``u = |x_local| - h``): ``|max(u, 0)| + min(max_i u_i, 0)``, the exact
+  signed distance, C1 wherever it is positive (the feasible side of every constraint);
+* sphere: ``|x - p| - r``; capsule: the distance to its segment minus ``r``; cylinder: the box
+  formula in (radial, axial) coordinates.
+
+Norms are smoothed as ``sqrt(|x|^2 + e^2) - e`` (at most ``e`` below the norm: conservative)
+so that their derivatives exist at zero. Meshes and other shapes cannot be expressed:
+:func:`scene_primitives` raises a :class:`~reftraj.errors.CollisionModelError` naming them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import coal
+import numpy as np
+import pinocchio as pin
+from numpy.typing import NDArray
+
+from reftraj.errors import CollisionModelError
+from reftraj.optimize.kinematics import RobotSpheres
+
+__all__ = [
+    "BallPairs",
+    "Primitive",
+    "ball_pairs",
+    "pair_distances",
+    "scene_primitives",
+]
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.intp]
+
+_EPS = 1e-5  # [m] smoothing of the norms (conservative: at most this much below the norm)
+
+
+def _snorm(x: ca.SX) -> ca.SX:
+    return ca.sqrt(ca.sumsqr(x) + _EPS**2) - _EPS
+
+
+@dataclass(frozen=True)
+class Primitive:
+    """One obstacle in a form the optimizer can express.
+
+    Attributes:
+        name: the obstacle's name (as the checker names it, ``scene/<name>``).
+        kind: ``"box"``, ``"sphere"``, ``"capsule"`` or ``"cylinder"``.
+        rotation: world rotation of the obstacle frame, shape (3, 3).
+        position: world position of its centre [m], shape (3,).
+        size: box: half sides (3,); sphere: (radius,); capsule, cylinder: (radius, half length).
+    """
+
+    name: str
+    kind: str
+    rotation: FloatArray
+    position: FloatArray
+    size: FloatArray
+
+    def sdf(self, c: ca.SX) -> ca.SX:
+        """Signed distance (or a lower bound) [m] from point ``c`` (3, 1) to the obstacle."""
+        return _sdf(self.family, c, ca.DM(self.params()))
+
+    @property
+    def family(self) -> str:
+        """The formula: ``"box"``, ``"capsule"`` (a sphere is a capsule of length 0) or
+        ``"cylinder"``."""
+        return "capsule" if self.kind == "sphere" else self.kind
+
+    def params(self) -> FloatArray:
+        """The obstacle as numbers: its rotation's transpose (9, column-major), its centre (3)
+        and its sizes (3): box half sides; capsule/cylinder radius, half length, 0."""
+        size = np.zeros(3)
+        if self.kind == "sphere":
+            size[0] = self.size[0]
+        else:
+            size[: self.size.shape[0]] = self.size
+        return np.concatenate([self.rotation.T.ravel(order="F"), self.position, size])
+
+
+def _sdf(family: str, c: ca.SX, par: ca.SX | ca.DM) -> ca.SX:
+    """Signed distance of ``c`` (3, 1) to the obstacle whose :meth:`Primitive.params` is
+    ``par`` (15, 1)."""
+    rt = ca.reshape(par[:9], 3, 3)
+    x = ca.mtimes(rt, c - par[9:12])
+    size = par[12:15]
+    if family == "capsule":
+        z = ca.fmin(ca.fmax(x[2], -size[1]), size[1])
+        return _snorm(ca.vertcat(x[0], x[1], x[2] - z)) - size[0]
+    if family == "cylinder":
+        radial = ca.sqrt(x[0] ** 2 + x[1] ** 2 + _EPS**2) - _EPS
+        u = ca.vertcat(radial - size[0], ca.fabs(x[2]) - size[1])
+    else:
+        u = ca.fabs(x) - size
+    return _snorm(ca.fmax(u, 0)) + ca.fmin(ca.mmax(u), 0)
+
+
+def scene_primitives(geom_model: pin.GeometryModel, n_robot: int) -> list[Primitive]:
+    """The obstacles of ``geom_model`` (the objects after the first ``n_robot``) as primitives.
+
+    Raises:
+        CollisionModelError: an obstacle is a mesh, convex hull or another shape the optimizer
+            cannot express (names it and its type).
+    """
+    out = []
+    for i in range(n_robot, geom_model.ngeoms):
+        obj = geom_model.geometryObjects[i]
+        g = obj.geometry
+        rot = np.asarray(obj.placement.rotation, dtype=float).copy()
+        pos = np.asarray(obj.placement.translation, dtype=float).copy()
+        swept = float(g.getSweptSphereRadius())
+        if isinstance(g, coal.Box) and swept == 0.0:
+            out.append(Primitive(obj.name, "box", rot, pos, np.asarray(g.halfSide, dtype=float)))
+        elif isinstance(g, coal.Sphere):
+            out.append(Primitive(obj.name, "sphere", rot, pos, np.array([g.radius + swept])))
+        elif isinstance(g, coal.Capsule):
+            size = np.array([g.radius + swept, g.halfLength])
+            out.append(Primitive(obj.name, "capsule", rot, pos, size))
+        elif isinstance(g, coal.Cylinder) and swept == 0.0:
+            out.append(
+                Primitive(obj.name, "cylinder", rot, pos, np.array([g.radius, g.halfLength]))
+            )
+        else:
+            raise CollisionModelError(
+                f"obstacle {obj.name!r} is a {type(g).__name__}; the optimizer expresses "
+                "boxes, spheres, capsules and cylinders only (replace it by primitives)",
+                input=obj.name,
+                value=type(g).__name__,
+            )
+    return out
+
+
+@dataclass(frozen=True)
+class BallPairs:
+    """The ball pairs the optimizer keeps apart, in two groups.
+
+    Attributes:
+        self_a, self_b: ball indices of the self pairs, shape (Ps,).
+        scene_ball, scene_obstacle: ball index and primitive index of the scene pairs (Po,).
+        margin, self_margin: the checker's margins [m] of the two groups.
+    """
+
+    self_a: IntArray
+    self_b: IntArray
+    scene_ball: IntArray
+    scene_obstacle: IntArray
+    margin: float
+    self_margin: float
+
+    def __len__(self) -> int:
+        return int(self.self_a.shape[0] + self.scene_ball.shape[0])
+
+
+def ball_pairs(
+    geom_model: pin.GeometryModel,
+    n_robot: int,
+    spheres: RobotSpheres,
+    margin: float,
+    self_margin: float,
+) -> BallPairs:
+    """Expand the checker's geometry pairs into ball pairs (see the module notes)."""
+    sa: list[int] = []
+    sb: list[int] = []
+    ob: list[int] = []
+    oo: list[int] = []
+    for cp in geom_model.collisionPairs:
+        a, b = int(cp.first), int(cp.second)
+        if b < n_robot:
+            for i in spheres.of(a):
+                for j in spheres.of(b):
+                    sa.append(int(i))
+                    sb.append(int(j))
+        else:
+            for i in spheres.of(a):
+                ob.append(int(i))
+                oo.append(b - n_robot)
+    a_, b_, c_, d_ = (np.asarray(x, dtype=np.intp) for x in (sa, sb, ob, oo))
+    return BallPairs(a_, b_, c_, d_, float(margin), float(self_margin))
+
+
+def pair_distances(
+    centres: ca.SX, spheres: RobotSpheres, prims: list[Primitive], pairs: BallPairs
+) -> ca.SX:
+    """Clearances [m] of every ball pair minus its margin (>= 0 means apart by the margin), in
+    the order self pairs then scene pairs; ``centres`` of shape (3, S)."""
+    r = spheres.radii
+    out = []
+    for a, b in zip(pairs.self_a, pairs.self_b, strict=True):
+        d = _snorm(centres[:, int(a)] - centres[:, int(b)])
+        out.append(d - float(r[a] + r[b]) - pairs.self_margin)
+    for s, o in zip(pairs.scene_ball, pairs.scene_obstacle, strict=True):
+        out.append(prims[int(o)].sdf(centres[:, int(s)]) - float(r[s]) - pairs.margin)
+    return ca.vertcat(*out) if out else ca.SX(0, 1)

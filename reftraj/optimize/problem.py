@@ -1,0 +1,381 @@
+"""The minimum-time rest-to-rest problem as an NLP, and its solution as a played trajectory.
+
+Transcription (multiple shooting on ``N`` equal segments of free duration ``h``, total time
+``T = N h``): knots ``q_i, v_i`` (i = 0..N), one constant acceleration ``a_i`` per segment, and
+the exact integration ``q_{i+1} = q_i + v_i h + a_i h^2 / 2``, ``v_{i+1} = v_i + a_i h`` as
+equality constraints. Bounds: ``|a_i| <= a_max``, ``|v_i| <= v_max`` (the velocity is linear in
+a segment, so its extremes are at the knots), positions inside the limits at the knots,
+``q_0 = start``, ``q_N = goal``, and ``|v_0|, |v_N| <= a_max dt / 2``.
+
+Why that boundary condition: the simulator and the verifier use the discrete model in which the
+robot rests before sample 0, holds the velocity ``qd_k = (q_k - q_{k-1}) / dt`` during step k
+and may change it by ``a_max dt`` per step. Sampling the continuous motion every ``dt`` gives
+``qd_k`` = the mean of ``v`` over step k, so a step's velocity change is the mean of ``a``
+under a triangular window (``<= a_max``), and the first step's velocity is at most
+``|v_0| + a_max dt / 2 = a_max dt`` (the discrete model's first step); the same at the end, where
+the last step's velocity ``<= a_max dt`` is exactly what the verifier accepts as a stop. With
+``v_0 = v_N = 0`` every motion would be one step slower than the discrete optimum: the jump
+lets the transcription reach the obstacle-free bound :func:`~reftraj.tasks.task.rest_time_bound`
+(the bang-bang discrete motion ``qd_k = k a dt`` is the sampled ``v(t) = a dt / 2 + a t``).
+
+The optimal ``T`` is then rounded up to ``K dt`` by slowing the whole motion by
+``lambda = K dt / T >= 1`` (velocities / lambda, accelerations / lambda^2, the same path), which
+keeps every constraint, and the motion is sampled at ``k dt``; so what is played is exactly what
+the NLP's constraints allow, within IPOPT's tolerances (far below the verifier's).
+
+Collision avoidance: at ``samples_per_segment`` points of every segment (fractions of ``h``)
+the positions are the segment's polynomial; there, each active ball pair
+(:mod:`reftraj.optimize.collision`) must be apart by its margin plus ``OptimizeConfig.margin``.
+Which (point, pair) constraints are active is decided outside (:mod:`reftraj.optimize.solve`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import casadi as ca
+import numpy as np
+from numpy.typing import NDArray
+
+from reftraj.errors import ConfigError
+from reftraj.optimize.collision import (
+    BallPairs,
+    Primitive,
+    ball_pairs,
+    pair_distances,
+    scene_primitives,
+)
+from reftraj.optimize.kinematics import (
+    DEFAULT_INFLATION,
+    RobotSpheres,
+    fit_spheres,
+    sphere_centres_function,
+)
+from reftraj.timing.trajectory import Trajectory
+
+__all__ = ["Knots", "MinTimeProblem", "OptimizeConfig", "knots_from_trajectory"]
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.intp]
+
+
+@dataclass(frozen=True)
+class OptimizeConfig:
+    """Settings of the trajectory optimizer (all defaults documented).
+
+    Attributes:
+        segments: number of segments ``N``; None: ``duration of the warm start / (4 dt)``,
+            clipped to [min_segments, max_segments].
+        min_segments, max_segments: the range of the automatic ``N``.
+        samples_per_segment: collision evaluation points per segment (>= 1), default 2.
+        margin: clearance [m] the NLP keeps beyond the checker's margins (covers the motion
+            between evaluation points), >= 0. Default 5 mm.
+        inflation: largest excess [m] of a covering ball over its capsule, > 0. Default 3 mm.
+        activation: a ball pair enters the NLP at an evaluation point where its clearance
+            (minus margins) is below this [m], > 0. Default 0.1 m.
+        rounds: active-set rounds per start (solve, add the pairs that came close, re-solve).
+        max_iter: IPOPT iterations per solve.
+        max_cpu_time: IPOPT CPU seconds per solve.
+        tol: IPOPT tolerance.
+        regularization: weight of the acceleration effort ``mean((a / a_max)^2) T`` beside the
+            time (keeps the non-critical joints well-posed), >= 0. Default 1e-4.
+        dt: the control period [s] the solution is played at.
+    """
+
+    segments: int | None = None
+    min_segments: int = 30
+    max_segments: int = 100
+    samples_per_segment: int = 2
+    margin: float = 0.005
+    inflation: float = DEFAULT_INFLATION
+    activation: float = 0.1
+    rounds: int = 3
+    max_iter: int = 500
+    max_cpu_time: float = 20.0
+    tol: float = 1e-7
+    regularization: float = 1e-4
+    dt: float = 0.0035
+
+    def __post_init__(self) -> None:
+        ints: dict[str, int] = {
+            "min_segments": self.min_segments,
+            "max_segments": self.max_segments,
+            "samples_per_segment": self.samples_per_segment,
+            "rounds": self.rounds,
+            "max_iter": self.max_iter,
+        }
+        if self.segments is not None:
+            ints["segments"] = self.segments
+        for name, val in ints.items():
+            if not isinstance(val, int) or isinstance(val, bool) or val < 1:
+                raise ConfigError(f"{name} must be an integer >= 1, got {val!r}", input=name)
+        if self.min_segments > self.max_segments:
+            raise ConfigError(
+                f"min_segments ({self.min_segments}) must be <= max_segments ({self.max_segments})",
+                input="min_segments",
+            )
+        pos: dict[str, float] = {
+            "inflation": self.inflation,
+            "activation": self.activation,
+            "max_cpu_time": self.max_cpu_time,
+            "tol": self.tol,
+            "dt": self.dt,
+        }
+        for name, x in pos.items():
+            if not (math.isfinite(x) and x > 0):
+                raise ConfigError(f"{name} must be > 0, got {x!r}", input=name, value=x)
+        for name, y in (("margin", self.margin), ("regularization", self.regularization)):
+            if not (math.isfinite(y) and y >= 0):
+                raise ConfigError(f"{name} must be >= 0, got {y!r}", input=name, value=y)
+
+    def n_segments(self, duration: float) -> int:
+        """``N`` for a warm start of ``duration`` [s]."""
+        if self.segments is not None:
+            return self.segments
+        n = math.ceil(duration / (4.0 * self.dt))
+        return int(min(max(n, self.min_segments), self.max_segments))
+
+
+@dataclass(frozen=True)
+class Knots:
+    """A point of the transcription: ``h`` [s], ``q`` (N+1, nq) [rad], ``v`` (N+1, nq)
+    [rad/s], ``a`` (N, nq) [rad/s^2]."""
+
+    h: float
+    q: FloatArray
+    v: FloatArray
+    a: FloatArray
+
+    @property
+    def n(self) -> int:
+        """Number of segments."""
+        return int(self.a.shape[0])
+
+    @property
+    def duration(self) -> float:
+        """``N h`` [s]."""
+        return self.n * self.h
+
+    def positions(self, points: FloatArray) -> FloatArray:
+        """Positions [rad] at normalized times ``points`` (in segments: i + f), shape (P, nq)."""
+        i = np.minimum(np.floor(points).astype(np.intp), self.n - 1)
+        tau = (points - i)[:, None] * self.h
+        return self.q[i] + self.v[i] * tau + 0.5 * self.a[i] * tau**2
+
+    def to_trajectory(self, start: FloatArray, goal: FloatArray, dt: float) -> Trajectory:
+        """The motion slowed to the next multiple ``K dt`` of its duration and sampled every
+        ``dt`` (module notes); integrated forward from ``start`` with the knots' accelerations
+        (no jumps at the knots), and the rounding residue at the end (IPOPT's tolerance, ~1e-9
+        rad) spread linearly over the motion, so that it starts and ends exactly."""
+        n, h = self.n, self.h
+        qf = np.empty_like(self.q)
+        vf = np.empty_like(self.v)
+        qf[0], vf[0] = start, self.v[0]
+        for i in range(n):
+            qf[i + 1] = qf[i] + vf[i] * h + 0.5 * self.a[i] * h * h
+            vf[i + 1] = vf[i] + self.a[i] * h
+        total = n * h
+        k = max(1, math.ceil(total / dt - 1e-9))
+        t = np.arange(k + 1) * (total / k)  # solution time of the samples k dt / lambda
+        seg = np.minimum((t / h).astype(np.intp), n - 1)
+        tau = (t - seg * h)[:, None]
+        q = qf[seg] + vf[seg] * tau + 0.5 * self.a[seg] * tau**2
+        q += (t / total)[:, None] * (goal - qf[n])
+        q[0], q[-1] = start, goal
+        return Trajectory.from_positions(q, dt)
+
+
+def knots_from_trajectory(traj: Trajectory, n: int) -> Knots:
+    """A warm start for ``n`` segments from a sampled motion: positions interpolated at
+    ``n + 1`` equally spaced times, velocities and accelerations by differences (not exactly
+    consistent with the integration: IPOPT makes them so)."""
+    total = max(traj.duration, traj.dt)
+    h = total / n
+    q = np.stack([traj.sample(i * h) for i in range(n + 1)])
+    v = np.gradient(q, h, axis=0)
+    v[0] = 0.0
+    v[-1] = 0.0
+    a = np.diff(v, axis=0) / h
+    return Knots(h, q, v, a)
+
+
+class MinTimeProblem:
+    """The NLP of one task: covering balls, primitives, ball pairs and limits, built once; each
+    :meth:`solve` transcribes it with a given set of active collision constraints.
+
+    Args:
+        task: the task (robot, scene, start, goal, checker margins).
+        config: settings (default :class:`OptimizeConfig()`).
+
+    Raises:
+        CollisionModelError: a robot geometry or an obstacle the optimizer cannot express.
+    """
+
+    def __init__(self, task: object, config: OptimizeConfig | None = None) -> None:
+        from reftraj.tasks.task import Task
+
+        if not isinstance(task, Task):
+            raise ConfigError(f"task must be a Task, got {type(task).__name__}", input="task")
+        self.task = task
+        self.config = config or OptimizeConfig()
+        checker = task.checker
+        gm = checker.geom_model
+        n_robot = task.robot.collision_model.ngeoms
+        self.spheres: RobotSpheres = fit_spheres(gm, n_robot, self.config.inflation)
+        self.primitives: list[Primitive] = scene_primitives(gm, n_robot)
+        extra = self.config.margin
+        self.pairs: BallPairs = ball_pairs(
+            gm, n_robot, self.spheres, checker.margin + extra, checker.self_margin + extra
+        )
+        self.centres = sphere_centres_function(task.robot.model, self.spheres)
+        q = ca.SX.sym("q", task.robot.nq)
+        self._dist = ca.Function("dist", [q], [pair_distances(self.centres(q), *self._parts())])
+        self._batch: dict[int, ca.Function] = {}
+
+        lim = task.robot.limits
+        self.nq = task.robot.nq
+        self.lower, self.upper = lim.lower, lim.upper
+        # a hair inside the limits, so that IPOPT's bound tolerance never shows in the verifier
+        self.vmax = lim.velocity * (1.0 - 1e-7)
+        self.amax = lim.acceleration * (1.0 - 1e-7)
+
+    def _parts(
+        self, idx: IntArray | None = None
+    ) -> tuple[RobotSpheres, list[Primitive], BallPairs]:
+        p = self.pairs
+        if idx is None:
+            return self.spheres, self.primitives, p
+        ns = p.self_a.shape[0]
+        s, o = idx[idx < ns], idx[idx >= ns] - ns
+        sub = BallPairs(
+            p.self_a[s], p.self_b[s], p.scene_ball[o], p.scene_obstacle[o], p.margin, p.self_margin
+        )
+        return self.spheres, self.primitives, sub
+
+    def clearances(self, qs: FloatArray) -> FloatArray:
+        """Every ball pair's clearance minus its margin [m] at configurations ``qs`` (P, nq):
+        shape (P, n_pairs)."""
+        m = qs.shape[0]
+        f = self._batch.get(m)
+        if f is None:
+            f = self._dist.map(m)
+            self._batch[m] = f
+        return np.asarray(f(qs.T), dtype=float).T.reshape(m, -1)
+
+    def pair_name(self, k: int) -> str:
+        """Human-readable name of ball pair ``k`` (geometry names)."""
+        p, s = self.pairs, self.spheres
+        ns = p.self_a.shape[0]
+        names = s.geometry_names
+        if k < ns:
+            return f"{names[s.geometry[p.self_a[k]]]} <-> {names[s.geometry[p.self_b[k]]]}"
+        j = k - ns
+        return (
+            f"{names[s.geometry[p.scene_ball[j]]]} <-> {self.primitives[p.scene_obstacle[j]].name}"
+        )
+
+    def evaluation_points(self, n: int) -> FloatArray:
+        """Normalized times (segment index + fraction) of the collision evaluation points."""
+        m = self.config.samples_per_segment
+        return np.concatenate([np.arange(n * m) / m, [float(n)]])
+
+    def solve(
+        self, guess: Knots, active: dict[int, IntArray], h_max: float
+    ) -> tuple[Knots, str, bool, int]:
+        """One IPOPT solve from ``guess`` with the collision constraints ``active`` (evaluation
+        point index -> ball pair indices), ``h`` in (0, h_max].
+
+        Returns:
+            The solution, IPOPT's return status, its success flag and iteration count.
+        """
+        cfg, nq, n = self.config, self.nq, guess.n
+        task = self.task
+        dt = cfg.dt
+        # scaled unknowns (order 1): h = h_max hs, v = v_max vs, a = a_max as
+        hs = ca.SX.sym("h")
+        qs = ca.SX.sym("q", nq, n + 1)
+        vs = ca.SX.sym("v", nq, n + 1)
+        as_ = ca.SX.sym("a", nq, n)
+        h = h_max * hs
+        q = qs
+        v = vs * ca.repmat(ca.DM(self.vmax), 1, n + 1)
+        a = as_ * ca.repmat(ca.DM(self.amax), 1, n)
+        vscale = ca.repmat(ca.DM(self.vmax), 1, n)
+        g_parts = [
+            ca.vec(q[:, 1:] - q[:, :-1] - v[:, :-1] * h - 0.5 * a * h**2),
+            ca.vec((v[:, 1:] - v[:, :-1] - a * h) / vscale),
+        ]
+        lbg = [np.zeros(2 * nq * n)]
+        points = self.evaluation_points(n)
+        seg = np.minimum(np.floor(points).astype(np.intp), n - 1)
+        frac = points - seg
+        qps = []
+        for p in range(points.size):
+            i = int(seg[p])
+            tau = float(frac[p]) * h
+            qps.append(q[:, i] + v[:, i] * tau + 0.5 * a[:, i] * tau**2)
+        for p, idx in sorted(active.items()):
+            if idx.size == 0:
+                continue
+            g_parts.append(pair_distances(self.centres(qps[p]), *self._parts(idx)))
+            lbg.append(np.zeros(idx.size))
+        # positions inside the limits at every evaluation point, tightened by the most a
+        # quadratic piece of length h / m can bulge past its ends (a_max (h / m)^2 / 8)
+        m = cfg.samples_per_segment
+        bulge = ca.DM(self.amax) * (h / m) ** 2 / 8.0
+        for qp in qps:
+            g_parts.append(qp - ca.DM(self.lower) - bulge)
+            g_parts.append(ca.DM(self.upper) - qp - bulge)
+        lbg.append(np.zeros(2 * nq * len(qps)))
+        gg = ca.vertcat(*g_parts)
+        eff = ca.sumsqr(as_) / (n * nq)
+        f = n * h * (1.0 + cfg.regularization * eff)
+        xs = ca.vertcat(hs, ca.vec(qs), ca.vec(vs), ca.vec(as_))
+        opts: dict[str, Any] = {
+            "print_time": False,
+            "ipopt": {
+                "print_level": 0,
+                "sb": "yes",
+                "max_iter": cfg.max_iter,
+                "max_cpu_time": cfg.max_cpu_time,
+                "tol": cfg.tol,
+                "constr_viol_tol": 1e-9,
+                "mu_strategy": "adaptive",
+            },
+        }
+        solver = ca.nlpsol("mintime", "ipopt", {"x": xs, "f": f, "g": gg}, opts)
+        lo_q = np.repeat(self.lower[:, None], n + 1, axis=1)
+        hi_q = np.repeat(self.upper[:, None], n + 1, axis=1)
+        lo_q[:, 0] = hi_q[:, 0] = task.start
+        lo_q[:, -1] = hi_q[:, -1] = task.goal
+        # scaled bounds: |v| <= 1 (the ends: a_max dt / 2 / v_max), |a| <= 1, h in (0, 1]
+        hi_v = np.ones((nq, n + 1))
+        hi_v[:, 0] = hi_v[:, -1] = np.minimum(1.0, 0.5 * self.amax * dt / self.vmax)
+        one_a = np.ones(nq * n)
+        lbx = np.concatenate([[1e-6], lo_q.T.ravel(), -hi_v.T.ravel(), -one_a])
+        ubx = np.concatenate([[1.0], hi_q.T.ravel(), hi_v.T.ravel(), one_a])
+        x0 = np.concatenate(
+            [
+                [guess.h / h_max],
+                guess.q.ravel(),
+                (guess.v / self.vmax).ravel(),
+                (guess.a / self.amax).ravel(),
+            ]
+        )
+        x0 = np.clip(x0, lbx, ubx)
+        lbg_all = np.concatenate(lbg)
+        n_eq = 2 * nq * n
+        ubg_all = np.concatenate([np.zeros(n_eq), np.full(lbg_all.size - n_eq, np.inf)])
+        sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg_all, ubg=ubg_all)
+        st = solver.stats()
+        xv = np.asarray(sol["x"], dtype=float).ravel()
+        k = 1
+        qv = xv[k : k + nq * (n + 1)].reshape(n + 1, nq)
+        k += nq * (n + 1)
+        vv = xv[k : k + nq * (n + 1)].reshape(n + 1, nq) * self.vmax
+        k += nq * (n + 1)
+        av = xv[k:].reshape(n, nq) * self.amax
+        out = Knots(float(xv[0]) * h_max, qv, vv, av)
+        return out, str(st["return_status"]), bool(st["success"]), int(st.get("iter_count", 0))

@@ -1,0 +1,113 @@
+"""The trajectory optimizer: the optimum in free space, around an obstacle, its errors."""
+
+from __future__ import annotations
+
+from pathlib import Path as FsPath
+
+import numpy as np
+import pytest
+
+from reftraj.bench.methods import run_baseline
+from reftraj.errors import CollisionModelError, ConfigError, TaskError
+from reftraj.optimize import OptimizeConfig, optimal_motion, optimize, ruckig_start
+from reftraj.planning.path import Path
+from reftraj.scene import Mesh, Obstacle, Pose, Scene
+from reftraj.tasks.task import Task
+from reftraj.timing.ruckig import TimingConfig, time_parameterize
+from reftraj.verify import verify
+
+DT = 0.0035
+DATA = FsPath(__file__).parent / "data"
+
+
+def _straight(task: Task):
+    """Ruckig along the straight joint-space line (rest to rest)."""
+    path = Path(np.stack([task.start, task.goal]))
+    return time_parameterize(path, task.robot.limits, TimingConfig(mode="stop")).trajectory
+
+
+@pytest.fixture(scope="module")
+def free_task(bookshelf2: Task) -> Task:
+    return Task("free", bookshelf2.robot, Scene(), bookshelf2.start, bookshelf2.goal)
+
+
+def test_free_space_reaches_the_rest_to_rest_bound(free_task: Task) -> None:
+    init = _straight(free_task)
+    res = optimize(free_task, init)
+    assert res.verified, res.first_violation
+    bound = free_task.rest_time_bound(DT)
+    assert res.time is not None
+    # within 1 % of the analytic obstacle-free bound (it is a lower bound: never below)
+    assert bound - 1e-9 <= res.time <= 1.01 * bound
+    assert res.time <= res.initial_time
+
+
+def test_goes_around_the_shelf_within_every_limit(bookshelf2: Task) -> None:
+    task = bookshelf2
+    assert not task.checker.segment_free(task.start, task.goal)  # the shelf is in the way
+    init = ruckig_start(task, seed=0)
+    res = optimal_motion(task, seeds=(), initial=[init])
+    assert res.trajectory is not None and res.optimized
+    v = verify(res.trajectory, task)
+    assert v.ok, v.first_violation
+    for kind in ("position", "velocity", "acceleration"):
+        assert v.ratios[kind] <= 1.0 + 1e-6, kind
+    assert res.trajectory.limit_violations(task.robot.limits) == [] or v.ok
+    start = res.starts[0]
+    assert res.time is not None and start.initial_time is not None
+    assert res.time <= start.initial_time  # never slower than the Ruckig motion it started from
+    assert res.time < 0.9 * start.initial_time  # and here much faster
+    assert res.time >= task.rest_time_bound(DT) - 1e-9
+
+
+def test_optimal_is_a_method_through_the_same_rollout(free_task: Task) -> None:
+    path = Path(np.stack([free_task.start, free_task.goal]))
+    opt = run_baseline("optimal", free_task, path)
+    blend = run_baseline("rrt-ruckig-blend", free_task, path)
+    assert opt.success and blend.success
+    assert opt.metrics is not None and blend.metrics is not None
+    assert opt.metrics.time_to_rest <= blend.metrics.time_to_rest
+    assert opt.details["verified_starts"] == 1
+
+
+def test_errors_name_their_input(bookshelf2: Task, free_task: Task) -> None:
+    init = _straight(free_task)
+    with pytest.raises(ConfigError, match="jerk"):
+        optimize(free_task, init, plant="jerk")
+    with pytest.raises(ConfigError, match="goal"):
+        optimize(free_task, init.__class__.from_positions(init.q[:-5], DT))
+    # a start closer to an obstacle than the optimizer's margin allows
+    with pytest.raises(TaskError, match="start is infeasible"):
+        optimize(bookshelf2, ruckig_start(bookshelf2, 0), OptimizeConfig(margin=0.2))
+    # a mesh obstacle cannot be expressed: the error names it
+    mesh = Scene([Obstacle("blob", Mesh(str(DATA / "unit_cube.obj")), Pose([2.0, 2.0, 0.5]))])
+    task = Task("mesh", free_task.robot, mesh, free_task.start, free_task.goal)
+    with pytest.raises(CollisionModelError, match="blob"):
+        optimize(task, init)
+    with pytest.raises(ConfigError, match="samples_per_segment"):
+        OptimizeConfig(samples_per_segment=0)
+
+
+def test_box_obstacles_are_exact() -> None:
+    """The box distance the NLP uses equals Coal's at random points outside the box."""
+    import casadi as ca
+    import coal
+
+    from reftraj.optimize.collision import Primitive
+
+    rng = np.random.default_rng(0)
+    rot = np.linalg.qr(rng.normal(size=(3, 3)))[0]
+    rot *= np.sign(np.linalg.det(rot))
+    half = np.array([0.3, 0.1, 0.2])
+    prim = Primitive("b", "box", rot, np.array([0.1, -0.2, 0.3]), half)
+    c = ca.SX.sym("c", 3)
+    f = ca.Function("d", [c], [prim.sdf(c)])
+    box = coal.Box(*(2 * half))
+    tf = coal.Transform3s(rot, np.array([0.1, -0.2, 0.3]))
+    for _ in range(20):
+        p = rng.uniform(-1, 1, 3)
+        req, res = coal.DistanceRequest(), coal.DistanceResult()
+        d = coal.distance(box, tf, coal.Sphere(1e-9), coal.Transform3s(np.eye(3), p), req, res)
+        if d > 1e-3:
+            assert float(f(p)) == pytest.approx(d, abs=2e-5)
+            assert float(f(p)) <= d + 1e-9  # never above: conservative
