@@ -1,0 +1,126 @@
+"""The optimum as a yardstick: time-optimal rest-to-rest motions on the paper's 7 tasks.
+
+Run: ``python benchmarks/optimum.py [--tasks ...] [--seeds 0 1 2] [--jobs 2] [--tag T]``.
+
+For every task: the optimizer (:func:`reftraj.optimize.optimal_motion`) from the Ruckig (blend)
+motion of each RRT seed; the fastest verified motion, its solve time, how many starts were
+verified; beside it Ruckig (stop, blend) along the seed-0 path (rerun here), the obstacle-free
+rest-to-rest bound, and the PID and learnt-policy figures of seed 0 quoted from
+``benchmarks/results/summary_acceleration.md`` (the previous session's runs). Writes
+``benchmarks/results/optimum_<tag>.jsonl`` (one row per task, stamped) and ``.md``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path as FsPath
+from typing import Any
+
+RESULTS = FsPath(__file__).resolve().parent / "results"
+SUMMARY = RESULTS / "summary_acceleration.md"
+
+
+def _quoted() -> dict[str, dict[str, str]]:
+    """Seed-0 rows of the learning summary: task -> {"rl": ..., "pid": ...} as printed."""
+    out: dict[str, dict[str, str]] = {}
+    if not SUMMARY.is_file():
+        return out
+    for line in SUMMARY.read_text().splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if len(cells) >= 6 and cells[2] == "0" and cells[0] not in out:
+            out[cells[0]] = {"rl": cells[4], "pid": cells[5]}
+    return out
+
+
+def _one(name: str, seeds: list[int]) -> dict[str, Any]:
+    import numpy as np
+
+    from reftraj.bench.methods import run_baseline
+    from reftraj.optimize import optimal_motion
+    from reftraj.planning.reference import plan_reference
+    from reftraj.tasks import make_task
+
+    task = make_task(name)
+    ref = plan_reference(task, np.random.default_rng(seeds[0]))
+    ruckig = {}
+    for m in ("rrt-ruckig-stop", "rrt-ruckig-blend"):
+        r = run_baseline(m, task, ref.path)
+        ruckig[m] = r.metrics.time_to_rest if r.success and r.metrics else None
+    res = optimal_motion(task, seeds=seeds)
+    return {
+        "task": name,
+        "rest_bound": task.rest_time_bound(0.0035),
+        "ruckig_stop": ruckig["rrt-ruckig-stop"],
+        "ruckig_blend": ruckig["rrt-ruckig-blend"],
+        **res.summary(),
+    }
+
+
+def _f(x: float | None) -> str:
+    return "-" if x is None else f"{x:.4f}"
+
+
+def main(argv: list[str] | None = None) -> int:
+    from reftraj.run import provenance
+    from reftraj.tasks import available_tasks
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--tasks", nargs="*", default=list(available_tasks()))
+    parser.add_argument("--seeds", nargs="*", type=int, default=[0, 1, 2])
+    parser.add_argument("--jobs", type=int, default=2, help="processes (at most 2 here)")
+    parser.add_argument("--tag", default="7tasks")
+    args = parser.parse_args(argv)
+    stamp = provenance()
+    with ProcessPoolExecutor(max_workers=max(1, min(args.jobs, 2))) as ex:
+        rows = list(ex.map(_one, args.tasks, [args.seeds] * len(args.tasks)))
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    jl = RESULTS / f"optimum_{args.tag}.jsonl"
+    with jl.open("w") as fh:
+        for r in rows:
+            fh.write(json.dumps({**r, **stamp}) + "\n")
+    quoted = _quoted()
+    md = [
+        "# The optimum: time to rest at the goal [s] (ratio to the obstacle-free bound), "
+        "acceleration plant",
+        "",
+        f"Made by `{stamp['command']}` at commit {stamp['commit']} on {stamp['date']}.",
+        "",
+        "Optimal: the fastest verified motion of `reftraj.optimize.optimal_motion` over the RRT "
+        f"seeds {args.seeds} (each a Ruckig-blend warm start); solve time = all starts, "
+        "planning included, on the shared 2-core machine. Ruckig: along the seed-"
+        f"{args.seeds[0]} path, rerun here. PID and RL (seed 0): quoted from "
+        "`benchmarks/results/summary_acceleration.md` (the previous session's runs; '-': not "
+        "verified). RL / optimal: how far the learnt policy is from the optimum.",
+        "",
+        "| task | bound | optimal | Ruckig stop | Ruckig blend | PID (quoted) | RL (quoted) | "
+        "RL / optimal | verified starts | solve time [s] | kept |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        b, t = r["rest_bound"], r["time"]
+        q = quoted.get(r["task"], {})
+        rl = q.get("rl", "-")
+        gap = "-"
+        if t and rl not in ("-", ""):
+            gap = f"{float(rl.split()[0]) / t:.2f}"
+        opt = "-" if t is None else f"{t:.4f} ({t / b:.2f})"
+        md.append(
+            f"| {r['task']} | {b:.4f} | {opt} | {_f(r['ruckig_stop'])} | "
+            f"{_f(r['ruckig_blend'])} | {q.get('pid', '-')} | {rl} | {gap} | "
+            f"{r['verified_starts']}/{r['starts']} | {r['solve_time']:.1f} | {r['source']} |"
+        )
+    md += [
+        "",
+        "The UR5 / Panda bookshelf tasks of issue 10 do not exist yet: not benchmarked.",
+        "",
+    ]
+    (RESULTS / f"optimum_{args.tag}.md").write_text("\n".join(md))
+    print("\n".join(md))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
