@@ -30,9 +30,11 @@ step overwrites (copy what you keep).
 
 from __future__ import annotations
 
+import math
+import numbers
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -45,13 +47,110 @@ if TYPE_CHECKING:
     from reftraj.collision import CollisionChecker
     from reftraj.robot import Robot
 
-__all__ = ["DEFAULT_DT", "DEFAULT_PLANT", "PLANTS", "KinematicSim", "StepInfo"]
+__all__ = [
+    "DEFAULT_DT",
+    "DEFAULT_PLANT",
+    "PLANTS",
+    "KinematicSim",
+    "StepInfo",
+    "real_number",
+    "real_vector",
+]
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 
 #: Control period of the MELFA controller in the paper [s].
 DEFAULT_DT = 0.0035
+
+_F64 = np.dtype(np.float64)
+#: what numpy would convert to float64 but is no real number: its kind letter -> what it is
+_NOT_REAL = {
+    "b": "booleans",
+    "c": "complex numbers",
+    "U": "strings",
+    "S": "bytes",
+    "M": "datetimes",
+    "m": "timedeltas",
+    "V": "raw records",
+}
+
+
+def _short(value: Any, limit: int = 120) -> str:
+    text = repr(value)
+    return text if len(text) <= limit else f"{text[: limit - 5]} ...)"
+
+
+def real_number(value: Any, name: str, error: type[ConfigError] = ConfigError) -> float:
+    """``value`` as a finite float: a real number (int, float, numpy real scalar), not a bool
+    (nor a string, a complex number, an array), or ``error`` naming ``name``."""
+    if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Real):
+        raise error(
+            f"{name} must be a real finite number, got {type(value).__name__} {_short(value)}",
+            input=name,
+            value=value,
+        )
+    try:
+        f = float(value)
+    except OverflowError:  # an integer beyond the float64 range
+        f = math.inf
+    if not math.isfinite(f):
+        raise error(f"{name} must be finite, got {_short(value)}", input=name, value=value)
+    return f
+
+
+def real_vector(
+    value: ArrayLike, n: int, name: str, error: type[ConfigError] = CommandError
+) -> FloatArray:
+    """``value`` as a new float64 vector of ``n`` real finite numbers, or ``error`` naming it.
+
+    Stricter than :func:`reftraj.limits.as_vector` (which it ends with, for the shape and the
+    finiteness): it refuses what numpy would silently turn into numbers, booleans (True = 1),
+    complex numbers (the imaginary part dropped), strings (``"1.5"``), ``None`` and other
+    objects, and it names integers too large for a float64 instead of an ``OverflowError``.
+
+    Args:
+        value: array-like of ints and floats (any real numpy dtype, or Python numbers), shape
+            ``(n,)`` (a scalar when ``n == 1``).
+        n: expected length.
+        name: the input's name, for the message and the error's ``input``.
+        error: the :class:`~reftraj.errors.ConfigError` subclass to raise.
+
+    Raises:
+        error: naming ``name``, what was given and what was expected.
+    """
+    expected = f"{name} must be real finite numbers, shape ({n},)"
+    try:
+        arr = np.asarray(value)
+    except (TypeError, ValueError, OverflowError) as exc:  # ragged nesting, odd objects
+        raise error(f"{expected}; got {_short(value)} ({exc})", input=name, value=value) from None
+    kind = arr.dtype.kind
+    if kind in _NOT_REAL:
+        raise error(f"{expected}; got {_NOT_REAL[kind]} {_short(value)}", input=name, value=value)
+    if kind == "O":
+        for i, x in enumerate(arr.flat):
+            if isinstance(x, bool | np.bool_) or not isinstance(x, numbers.Real):
+                where = f"entry {i} is" if arr.ndim else "got"
+                raise error(
+                    f"{expected}; {where} {type(x).__name__} {_short(x, 40)}",
+                    input=name,
+                    value=value,
+                )
+            try:
+                float(x)
+            except OverflowError:
+                what = (
+                    f"a {len(str(abs(x)))}-digit integer" if isinstance(x, int) else _short(x, 40)
+                )
+                raise error(
+                    f"{expected}; entry {i} ({what}) is too large for a float64",
+                    input=name,
+                    value=value,
+                ) from None
+    try:
+        return as_vector(arr, n, name)
+    except ConfigError as exc:
+        raise error(str(exc), input=name, value=value) from None
 
 
 @dataclass
@@ -105,7 +204,7 @@ class KinematicSim:
         on_collision: str = "pass",
         plant: str = DEFAULT_PLANT,
     ) -> None:
-        if not (np.isfinite(dt) and dt > 0.0):
+        if not real_number(dt, "dt") > 0.0:
             raise ConfigError(f"dt must be a finite number > 0 [s], got {dt}", input="dt", value=dt)
         if on_collision not in ("pass", "block"):
             raise ConfigError(
@@ -193,9 +292,10 @@ class KinematicSim:
         Raises:
             CommandError: wrong shape, NaN, or outside the limits (the state is left as it was).
         """
-        qa = self._vector(q, "q")
-        qda = np.zeros(self._n) if qd is None else self._vector(qd, "qd")
-        qdda = np.zeros(self._n) if qdd is None else self._vector(qdd, "qdd")
+        n = self._n
+        qa = real_vector(q, n, "q")
+        qda = np.zeros(n) if qd is None else real_vector(qd, n, "qd")
+        qdda = np.zeros(n) if qdd is None else real_vector(qdd, n, "qdd")
         bad = self.robot.limits.violations(qa)
         if bad:
             raise CommandError(
@@ -216,12 +316,6 @@ class KinematicSim:
         self.plant_model.reset(qdda)
         self.steps = 0
 
-    def _vector(self, value: ArrayLike, name: str) -> FloatArray:
-        try:
-            return as_vector(value, self._n, name)
-        except ConfigError as exc:
-            raise CommandError(str(exc), input=name, value=value) from None
-
     def in_collision(self) -> bool:
         """Whether the current configuration is in collision (False without a checker)."""
         return bool(self._collides(self._q)) if self._collides is not None else False
@@ -240,23 +334,15 @@ class KinematicSim:
             CommandError: the command has the wrong shape or a NaN/infinite entry; the state
                 is left untouched.
         """
-        if type(command) is np.ndarray:
-            cmd = command
-        else:
-            try:
-                cmd = np.asarray(command, dtype=np.float64)
-            except (TypeError, ValueError):
-                raise CommandError(
-                    f"command must be numeric, shape ({self._n},), got {command!r}",
-                    input="command",
-                    value=command,
-                ) from None
-        if cmd.shape != self._shape:
-            raise CommandError(
-                f"command must have shape ({self._n},), got shape {np.shape(command)}",
-                input="command",
-                value=command,
-            )
+        cmd = command
+        # fast path: a float64 ndarray of the right shape (its finiteness is the plant's check;
+        # the identity test is the cheap one, equality catches unpickled float64 dtypes)
+        if not (
+            type(cmd) is np.ndarray
+            and (cmd.dtype is _F64 or cmd.dtype == _F64)
+            and cmd.shape == self._shape
+        ):
+            cmd = real_vector(command, self._n, "command")
         q, qn, qd_new, qd_old, acc, clipped, lim, info, advance = self._bufs
         res = advance(q, qd_old, cmd, qn, qd_new, acc, clipped, lim)
         if res < 0:

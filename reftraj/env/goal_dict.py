@@ -30,7 +30,7 @@ With Stable-Baselines3 (not a dependency)::
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import Any, cast
 
 import gymnasium as gym
 import numpy as np
@@ -98,8 +98,15 @@ class GoalDictWrapper(gym.Wrapper[dict[str, NDArray[np.float32]], NDArray[np.flo
         self, action: ArrayLike
     ) -> tuple[dict[str, NDArray[np.float32]], float, bool, bool, dict[str, Any]]:
         """As :meth:`ReachEnv.step`, with a dict observation; ``info`` also carries
-        ``r_goal_free`` (the reward less its goal terms) and ``goal_radius`` (of this step)."""
-        flat, r, terminated, truncated, info = self.env.step(np.asarray(action))
+        ``r_goal_free`` (the reward less its goal terms) and ``goal_radius`` (of this step).
+
+        Raises:
+            CommandError, ConfigError: as :meth:`ReachEnv.step` (a bad action, or a step after
+                the episode ended); nothing changes.
+        """
+        flat, r, terminated, truncated, info = self.env.step(
+            cast("NDArray[np.float32]", action)  # any array-like: ReachEnv.step checks it
+        )
         reward = float(r)
         info["r_goal_free"] = reward - info["r_goal_distance"] - info["r_goal"]
         info["goal_radius"] = self._reach.goal_radius
@@ -131,8 +138,15 @@ class GoalDictWrapper(gym.Wrapper[dict[str, NDArray[np.float32]], NDArray[np.flo
             ConfigError: shapes that do not match, or an info without ``r_goal_free`` (not from
                 this wrapper's :meth:`step`).
         """
-        ag = np.asarray(achieved_goal, dtype=np.float64)
-        dg = np.asarray(desired_goal, dtype=np.float64)
+        try:
+            ag = np.asarray(achieved_goal, dtype=np.float64)
+            dg = np.asarray(desired_goal, dtype=np.float64)
+        except (TypeError, ValueError, OverflowError) as exc:
+            raise ConfigError(
+                f"achieved_goal and desired_goal must be real numbers, shape ({self._n},) or "
+                f"(B, {self._n}) ({exc})",
+                input="achieved_goal",
+            ) from None
         if ag.shape != dg.shape or ag.shape[-1:] != (self._n,) or ag.ndim > 2:
             raise ConfigError(
                 f"achieved_goal and desired_goal must both have shape ({self._n},) or "

@@ -22,7 +22,7 @@ Goal conditioning: give ``goals`` = [(goal, reference), ...]; each reset draws o
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -33,14 +33,17 @@ from numpy.typing import ArrayLike, NDArray
 from reftraj.env.curriculum import Curriculum, CurriculumConfig
 from reftraj.env.reward import PathProgress, RewardWeights, reward_terms, step_measures
 from reftraj.errors import CommandError, ConfigError
-from reftraj.limits import as_vector
 from reftraj.planning.path import Path
-from reftraj.sim import DEFAULT_DT, DEFAULT_PLANT, PLANTS, KinematicSim
+from reftraj.sim import DEFAULT_DT, DEFAULT_PLANT, PLANTS, KinematicSim, real_vector
 from reftraj.tasks.task import Task
 
-__all__ = ["EnvConfig", "ReachEnv"]
+__all__ = ["RESET_OPTIONS", "EnvConfig", "ReachEnv"]
 
 FloatArray = NDArray[np.float64]
+
+#: the keys :meth:`ReachEnv.reset` takes in ``options``
+RESET_OPTIONS = ("goal_index", "start", "from_reference")
+_ACTION_DTYPES = (np.dtype(np.float32), np.dtype(np.float64))
 
 
 @dataclass(frozen=True)
@@ -157,7 +160,7 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         max_step = float(np.linalg.norm(self._vmax)) * cfg.dt
         self._max_step = max_step
         for k, (goal, ref) in enumerate(goals):
-            g = as_vector(goal, n, f"goals[{k}] goal")
+            g = real_vector(goal, n, f"goals[{k}] goal", ConfigError)
             self.goals.append(g)
             self._progress.append(self._make_progress(ref, g, f"goals[{k}] reference"))
         self._goal_at = (3 if self.observes_acceleration else 2) * n  # goal slice start
@@ -165,6 +168,8 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self.observation_space = gym.spaces.Box(-1.0, 1.0, shape=(obs_dim,), dtype=np.float32)
         self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(n,), dtype=np.float32)
         self._cmd = np.zeros(n)
+        self._shape = (n,)
+        self._ended: str | None = "no episode has started"  # why step() must wait for reset()
         self._diff = np.zeros(n)
         self._inv_half = 1.0 / self._q_half
         self._inv_vmax = 1.0 / self._vmax
@@ -273,28 +278,30 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             goal_index: which goal of the goal set (default: drawn uniformly).
             start: an explicit start configuration [rad] (no reset to the reference).
             from_reference: force (True) or forbid (False) a start on the reference.
+
+        Raises:
+            ConfigError: ``seed`` is not None or an int >= 0, ``options`` has a key not in
+                :data:`RESET_OPTIONS` or a bad value (CommandError for ``start``: not nq real
+                finite numbers inside the position limits). A refused reset changes nothing
+                (the random generator included).
         """
+        opts = self._reset_options(seed, options)  # before anything changes
         super().reset(seed=seed)
         self._refresh_schedule()  # the curriculum may have been loaded from a checkpoint
-        options = dict(options or {})
         rng = self.np_random
         # draw in a fixed order so the same seed gives the same episode whatever the options
         k_draw = int(rng.integers(len(self.goals)))
         u_reset = float(rng.random())
         u_point = float(rng.random())
-        k = int(options.get("goal_index", k_draw))
-        if not 0 <= k < len(self.goals):
-            raise ConfigError(
-                f"goal_index must be in [0, {len(self.goals)}), got {k}", input="goal_index"
-            )
+        k = int(opts.get("goal_index", k_draw))
         self._goal_index = k
         if self.config.goal_conditioned:
             self._obs[self._goal_at :] = (self.goals[k] - self._q_mid) * self._inv_half
         prog = self._progress[k]
         self._goal, self._prog = self.goals[k], prog
-        from_ref = bool(options.get("from_reference", u_reset < self.config.p_reset))
-        if "start" in options:
-            start = as_vector(options["start"], self._n, "options['start']")
+        from_ref = bool(opts.get("from_reference", u_reset < self.config.p_reset))
+        if "start" in opts:
+            start = opts["start"]
             from_ref = False
         elif from_ref:
             start = self._reference_point(prog, u_point)
@@ -308,7 +315,72 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self._traj[0] = q
         self._episode_collision = self.sim.in_collision()
         self._episode_return = 0.0
+        self._ended = None
         return self._observe(), {"from_reference": from_ref, "goal_index": k}
+
+    def _reset_options(self, seed: Any, options: Any) -> dict[str, Any]:
+        """The checked ``seed`` and ``options`` of :meth:`reset`: ``options`` with a valid
+        ``goal_index`` (an int), ``start`` (a float64 configuration inside the position limits)
+        and ``from_reference`` (a bool); a ConfigError (CommandError for ``start``) otherwise."""
+        if seed is not None and (
+            isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0
+        ):
+            raise ConfigError(
+                f"seed must be None or an int >= 0, got {type(seed).__name__} {seed!r}",
+                input="seed",
+                value=seed,
+            )
+        if options is None:
+            return {}
+        if not isinstance(options, Mapping):
+            raise ConfigError(
+                f"options must be a dict with keys among {list(RESET_OPTIONS)}, got "
+                f"{type(options).__name__}",
+                input="options",
+            )
+        unknown = [key for key in options if key not in RESET_OPTIONS]
+        if unknown:
+            raise ConfigError(
+                f"unknown reset option(s) {', '.join(map(repr, unknown))}; valid options are: "
+                f"{', '.join(RESET_OPTIONS)}",
+                input="options",
+                value=unknown,
+            )
+        opts = dict(options)
+        if "goal_index" in opts:
+            k = opts["goal_index"]
+            m = len(self.goals)
+            if isinstance(k, bool | np.bool_) or not isinstance(k, int | np.integer):
+                raise ConfigError(
+                    f"options['goal_index'] must be an int in [0, {m}), got "
+                    f"{type(k).__name__} {k!r}",
+                    input="goal_index",
+                    value=k,
+                )
+            if not 0 <= k < m:
+                raise ConfigError(
+                    f"options['goal_index'] must be in [0, {m}), got {k}",
+                    input="goal_index",
+                    value=k,
+                )
+        if "from_reference" in opts and not isinstance(opts["from_reference"], bool | np.bool_):
+            v = opts["from_reference"]
+            raise ConfigError(
+                f"options['from_reference'] must be True or False, got {type(v).__name__} {v!r}",
+                input="from_reference",
+                value=v,
+            )
+        if "start" in opts:
+            start = real_vector(opts["start"], self._n, "options['start']")
+            bad = self.robot.limits.violations(start)
+            if bad:
+                raise CommandError(
+                    f"options['start'] is outside the position limits: {'; '.join(bad)}",
+                    input="options['start']",
+                    value=start.tolist(),
+                )
+            opts["start"] = start
+        return opts
 
     def _reference_point(self, prog: PathProgress, u: float) -> FloatArray:
         pts = prog.points
@@ -338,23 +410,32 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             action: shape (nq,), in [-1, 1] (values outside are clipped).
 
         Raises:
-            CommandError: wrong shape or NaN/inf entries (the state is left as it was).
+            CommandError: not real finite numbers of shape (nq,) (the state is left as it was).
+            ConfigError: the episode has ended (terminated or truncated) or not started: call
+                :meth:`reset` first (nothing changes, the curriculum included).
         """
-        if np.shape(action) != (self._n,):
-            raise CommandError(
-                f"action must have shape ({self._n},), got {np.shape(action)}",
-                input="action",
-                value=action,
+        if self._ended is not None:
+            raise ConfigError(
+                f"ReachEnv.step: {self._ended}; call reset() first", input="step", value=None
             )
+        a = action
+        if not (type(a) is np.ndarray and a.dtype in _ACTION_DTYPES and a.shape == self._shape):
+            a = real_vector(action, self._n, "action")
         cmd = self._cmd
         try:
             # the simulator clips |a * v_max| to v_max, which is clipping a to [-1, 1]
-            np.multiply(action, self._vmax, out=cmd)
+            np.multiply(a, self._vmax, out=cmd)
             info_sim = self.sim.step(cmd)
-        except (CommandError, TypeError, ValueError) as exc:
-            raise CommandError(
-                f"action must be finite numbers, got {action!r}", input="action", value=action
-            ) from exc
+        except (CommandError, RuntimeWarning):  # the warning: overflow, under -W error
+            if not np.isfinite(a).all():
+                raise CommandError(
+                    f"action must be finite, got {np.asarray(a).tolist()}",
+                    input="action",
+                    value=action,
+                ) from None
+            # finite, but a * v_max overflows: clip first (the same command)
+            np.multiply(np.clip(a, -1.0, 1.0), self._vmax, out=cmd)
+            info_sim = self.sim.step(cmd)
         q = self.sim.q
         # the previous configuration is the last row of the episode record
         d_goal, acc_norm, acc_sq, d_path, nni = step_measures(
@@ -393,6 +474,10 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self._episode_return += reward
         terminated = reached
         truncated = not terminated and self._steps >= self.config.max_steps
+        if terminated:
+            self._ended = f"the episode terminated (goal reached) at step {self._steps}"
+        elif truncated:
+            self._ended = f"the episode was truncated after max_steps = {self._steps} steps"
         if reached and self.config.training:
             self.curriculum.record_goal()
             self._refresh_schedule()

@@ -2,15 +2,16 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from reftraj.collision import CollisionChecker
 from reftraj.errors import ConfigError, TaskError
-from reftraj.limits import as_vector
+from reftraj.sim import real_number, real_vector
 
 if TYPE_CHECKING:
     from reftraj.limits import Limits
@@ -152,26 +153,53 @@ class Task:
     _checker: CollisionChecker | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
+        from reftraj.robot import Robot
+        from reftraj.scene import Scene
+
+        if not isinstance(self.name, str):
+            raise TaskError(
+                f"task name must be a string, got {type(self.name).__name__} {self.name!r}",
+                input="name",
+                value=self.name,
+            )
+        for attr, kind in (("robot", Robot), ("scene", Scene)):
+            if not isinstance(getattr(self, attr), kind):
+                raise TaskError(
+                    f"task {self.name!r}: {attr} must be a {kind.__name__}, got "
+                    f"{type(getattr(self, attr)).__name__}",
+                    input=attr,
+                )
         n = self.robot.nq
         for attr in ("start", "goal"):
             try:
-                arr = as_vector(getattr(self, attr), n, attr)
+                arr = real_vector(getattr(self, attr), n, attr, ConfigError)
             except ConfigError as exc:
                 raise TaskError(f"task {self.name!r}: {exc}", input=attr, value=exc.value) from None
             arr.setflags(write=False)
             setattr(self, attr, arr)
-        if not (np.isfinite(self.goal_radius) and self.goal_radius > 0):
+        if not isinstance(self.description, str):
             raise TaskError(
-                f"task {self.name!r}: goal_radius must be > 0 [rad], got {self.goal_radius}",
-                input="goal_radius",
-                value=self.goal_radius,
+                f"task {self.name!r}: description must be a string, got "
+                f"{type(self.description).__name__}",
+                input="description",
             )
-        if not (np.isfinite(self.margin) and self.margin >= 0):
-            raise TaskError(
-                f"task {self.name!r}: margin must be >= 0 [m], got {self.margin}",
-                input="margin",
-                value=self.margin,
-            )
+        for attr, rule, ok in (
+            ("goal_radius", "> 0 [rad]", lambda x: x > 0.0),
+            ("margin", ">= 0 [m]", lambda x: x >= 0.0),
+        ):
+            value = getattr(self, attr)
+            try:
+                x = real_number(value, attr)
+            except ConfigError:
+                x = math.nan
+            if not ok(x):
+                raise TaskError(
+                    f"task {self.name!r}: {attr} must be {rule}, a real finite number; got "
+                    f"{type(value).__name__} {value!r}",
+                    input=attr,
+                    value=value,
+                )
+            setattr(self, attr, x)
         checker = self.checker
         for attr in ("start", "goal"):
             q = getattr(self, attr)
@@ -203,8 +231,8 @@ class Task:
     ) -> Task:
         """Build a task from start and goal angles typed in degrees."""
         try:
-            start = np.radians(as_vector(start_deg, robot.nq, "start_deg"))
-            goal = np.radians(as_vector(goal_deg, robot.nq, "goal_deg"))
+            start = np.radians(real_vector(start_deg, robot.nq, "start_deg", ConfigError))
+            goal = np.radians(real_vector(goal_deg, robot.nq, "goal_deg", ConfigError))
         except ConfigError as exc:
             raise TaskError(f"task {name!r}: {exc}", input=exc.input, value=exc.value) from None
         return cls(name, robot, scene, start, goal, **kwargs)
@@ -217,13 +245,18 @@ class Task:
         return self._checker
 
     def with_goal(self, goal: ArrayLike, name: str | None = None) -> Task:
-        """The same task with another goal [rad] (validated); shares robot and scene."""
+        """The same task with another goal [rad] (validated); shares robot and scene.
+
+        Raises:
+            TaskError: the goal is not nq real finite numbers, is outside the limits or in
+                collision (the message says which).
+        """
         t = Task(
             name or self.name,
             self.robot,
             self.scene,
             self.start,
-            np.asarray(goal, dtype=float),
+            cast("FloatArray", goal),  # any array-like: __post_init__ checks and converts it
             self.goal_radius,
             self.margin,
             self.description,
@@ -233,7 +266,12 @@ class Task:
     def with_limits(self, limits: Limits, name: str | None = None) -> Task:
         """The same task for the robot with other joint limits (:meth:`Robot.with_limits`,
         e.g. ``task.with_limits(task.robot.limits.scaled(acceleration=0.5))``); shares the
-        scene, builds its own checker. Start and goal are validated against the new limits."""
+        scene, builds its own checker. Start and goal are validated against the new limits.
+
+        Raises:
+            RobotError: ``limits`` is not a Limits for this robot's joints.
+            TaskError: start or goal is outside the new limits.
+        """
         return Task(
             name or self.name,
             self.robot.with_limits(limits),
