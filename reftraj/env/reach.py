@@ -30,11 +30,12 @@ import gymnasium as gym
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from reftraj._validate import real_vector
 from reftraj.env.curriculum import Curriculum, CurriculumConfig
 from reftraj.env.reward import PathProgress, RewardWeights, reward_terms, step_measures
 from reftraj.errors import CommandError, ConfigError
 from reftraj.planning.path import Path
-from reftraj.sim import DEFAULT_DT, DEFAULT_PLANT, PLANTS, KinematicSim, real_vector
+from reftraj.sim import DEFAULT_DT, DEFAULT_PLANT, PLANTS, KinematicSim
 from reftraj.tasks.task import Task
 
 __all__ = ["RESET_OPTIONS", "EnvConfig", "ReachEnv"]

@@ -9,9 +9,9 @@ from typing import TYPE_CHECKING, Any, cast
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from reftraj._validate import real_number, real_vector
 from reftraj.collision import CollisionChecker
 from reftraj.errors import ConfigError, TaskError
-from reftraj.sim import real_number, real_vector
 
 if TYPE_CHECKING:
     from reftraj.limits import Limits
