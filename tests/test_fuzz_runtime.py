@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 import os
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -101,6 +102,23 @@ small_any = st.one_of(
 )
 
 
+REFUSED = object()
+
+
+def attempt(call: Callable[[], Any], state: Callable[[], dict[str, Any]]) -> Any:
+    """``call()``'s result, or REFUSED if it raised a ReftrajError, after checking that
+    ``state()`` did not change then. Any other exception fails the test."""
+    before = state()
+    try:
+        out = call()
+    except ReftrajError:
+        event("refused")
+        assert state() == before, "a refused input changed the state"
+        return REFUSED
+    event("accepted")
+    return out
+
+
 def _as_float(value: Any) -> np.ndarray | None:
     """What an accepted input must mean: its float64 values (None if numpy cannot say)."""
     try:
@@ -147,14 +165,9 @@ def _start_state(sim: KinematicSim, task: Task) -> None:
 def test_sim_step_accepts_or_refuses(sims: Any, task: Task, command: Any, plant: str) -> None:
     sim, ref = sims[plant]
     _start_state(sim, task)
-    before = sim_state(sim)
-    try:
-        info = sim.step(command)
-    except ReftrajError:
-        event("refused")
-        assert sim_state(sim) == before
+    info = attempt(lambda: sim.step(command), lambda: sim_state(sim))
+    if info is REFUSED:
         return
-    event("accepted")
     # accepted: real finite numbers of shape (nq,), which acted as their float64 values
     values = _as_float(command)
     assert values is not None and values.shape == (N,) and np.isfinite(values).all()
@@ -175,14 +188,8 @@ def test_sim_step_accepts_or_refuses(sims: Any, task: Task, command: Any, plant:
 def test_sim_reset_accepts_or_refuses(sims: Any, task: Task, q: Any, qd: Any, qdd: Any) -> None:
     sim, _ = sims["jerk"]
     _start_state(sim, task)
-    before = sim_state(sim)
-    try:
-        sim.reset(q, qd, qdd)
-    except ReftrajError:
-        event("refused")
-        assert sim_state(sim) == before
+    if attempt(lambda: sim.reset(q, qd, qdd), lambda: sim_state(sim)) is REFUSED:
         return
-    event("accepted")
     assert sim.steps == 0
     assert sim.q.tolist() == _as_float(q).tolist()  # type: ignore[union-attr]
     lim = task.robot.limits
@@ -208,14 +215,9 @@ def test_env_step_accepts_or_refuses(
     if ended:
         env.reset(seed=2, options={"start": task.goal + 0.01})
         assert env.step(np.zeros(N))[2]  # terminated
-    before = env_state(env)
-    try:
-        out = env.step(action)
-    except ReftrajError:
-        event("refused")
-        assert env_state(env) == before
+    out = attempt(lambda: env.step(action), lambda: env_state(env))
+    if out is REFUSED:
         return
-    event("accepted")
     assert not ended
     values = _as_float(action)
     assert values is not None and values.shape == (N,) and np.isfinite(values).all()
@@ -258,14 +260,10 @@ def test_env_reset_accepts_or_refuses(task: Task, line: Path, options: Any, seed
     env = ReachEnv(task, line, EnvConfig())
     env.reset(seed=0)
     env.step(np.full(N, 0.3, dtype=np.float32))
-    before = env_state(env)
-    try:
-        _, info = env.reset(seed=seed, options=options)
-    except ReftrajError:
-        event("refused")
-        assert env_state(env) == before
+    out = attempt(lambda: env.reset(seed=seed, options=options), lambda: env_state(env))
+    if out is REFUSED:
         return
-    event("accepted")
+    info = out[1]
     assert env.episode_steps == 0 and env.sim.steps == 0
     assert task.robot.limits.within(env.sim.q)
     if isinstance(options, dict) and "start" in options:
