@@ -149,8 +149,8 @@ def rollout(
         The :class:`Rollout` (K <= max_steps steps).
 
     Raises:
-        ConfigError: bad max_steps, a controller that is not one, a simulator for another
-            robot or without a checker, mismatched dt or on_collision; whatever
+        ConfigError: bad max_steps, a controller, task or sim that is not one, a simulator
+            for another robot or without a checker, mismatched dt or on_collision; whatever
             ``controller.reset`` raises.
         CommandError: the controller returned a command of the wrong shape or a NaN.
     """
@@ -160,6 +160,12 @@ def rollout(
             f"{type(controller).__name__}",
             input="controller",
         )
+    from reftraj.tasks.task import Task
+
+    if not isinstance(task, Task):
+        raise ConfigError(f"task must be a Task, got {type(task).__name__}", input="task")
+    if sim is not None and not isinstance(sim, KinematicSim):
+        raise ConfigError(f"sim must be a KinematicSim, got {type(sim).__name__}", input="sim")
     if isinstance(max_steps, bool) or not isinstance(max_steps, int | np.integer) or max_steps < 1:
         raise ConfigError(
             f"max_steps must be an int >= 1, got {max_steps!r}", input="max_steps", value=max_steps

@@ -272,6 +272,7 @@ def test_bad_actions_change_nothing(task: Task, line: Path, label: str) -> None:
     assert env_state(env) == before
 
 
+@pytest.mark.filterwarnings("ignore:overflow encountered in multiply")  # numpy's, expected
 def test_huge_finite_actions_are_clipped_not_refused(task: Task, line: Path) -> None:
     env, ref = _env(task, line), _env(task, line)
     env.step(np.full(N, 1e308))  # a * v_max overflows to inf: same as a = 1
@@ -334,3 +335,26 @@ def test_goal_dict_wrapper_refuses_alike(task: Task, line: Path) -> None:
     assert env_state(env) == before
     with pytest.raises(ConfigError, match="must be real numbers"):
         env.compute_reward(["a"] * N, np.zeros(N), {"r_goal_free": 0.0, "goal_radius": 0.1})
+
+
+# ----------------------------------------------------------------------------- rollout
+
+
+class Still:
+    """A controller that holds the robot still."""
+
+    def reset(self, task: Task) -> None:
+        pass
+
+    def act(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        return np.zeros(N)
+
+
+def test_rollout_checks_task_and_sim(task: Task) -> None:
+    from reftraj.rollout import rollout
+
+    with pytest.raises(ConfigError, match="task must be a Task, got str"):
+        rollout(Still(), "bookshelf-1")  # type: ignore[arg-type]  # an AttributeError before
+    with pytest.raises(ConfigError, match="sim must be a KinematicSim, got dict"):
+        rollout(Still(), task, sim={})  # type: ignore[arg-type]
+    assert rollout(Still(), task, max_steps=3).steps == 3
