@@ -2,15 +2,19 @@
 
 Subcommands:
     run     plan, train the paper's TD3 variant, evaluate it against the baselines and write a
-            report folder (``reftraj run bookshelf-1``).
+            report folder (``reftraj run bookshelf-1``); ``--resume`` continues an interrupted
+            run, ``--json`` prints the results as JSON.
     tasks   list every registered task: robot, validity of start and goal, their clearance
             and the velocity-only time bound.
+
+``reftraj --version`` prints the version. Exit status: 0 done, 2 bad input (a one-line
+``error:`` message on stderr, never a traceback), 130 interrupted (the message says how to
+resume).
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 from collections.abc import Sequence
@@ -19,6 +23,7 @@ __all__ = ["main"]
 
 
 def _cmd_tasks(args: argparse.Namespace) -> int:
+    from reftraj._io import json_dumps
     from reftraj.errors import ReftrajError
     from reftraj.tasks import available_tasks, make_task
 
@@ -34,7 +39,7 @@ def _cmd_tasks(args: argparse.Namespace) -> int:
             continue
         rows.append(s)
     if args.json:
-        print(json.dumps(rows, indent=2, default=list))
+        print(json_dumps(rows, indent=2, default=list))
         return status
     header = (
         f"{'task':<15} {'robot':<13} {'obst':>4} {'start':>6} {'clear[mm]':>9} {'goal':>6} "
@@ -61,35 +66,44 @@ def _cmd_tasks(args: argparse.Namespace) -> int:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
+    from reftraj._io import json_dumps
     from reftraj.errors import ReftrajError
     from reftraj.run import DEFAULT_BUDGET, run_task
 
     out = args.out or f"runs/{args.task}-seed{args.seed}"
-    if args.budget is None:
-        args.budget = DEFAULT_BUDGET
     try:
         rep = run_task(
             args.task,
             out,
-            budget=args.budget,
+            budget=DEFAULT_BUDGET if args.budget is None else args.budget,
             seed=args.seed,
             resume=args.resume,
             variant_name=args.variant,
             progress=not args.no_progress,
             max_wall_time=args.max_time,
             plant=args.plant,
+            checkpoint_every=args.checkpoint_every,
+            checkpoint_seconds=args.checkpoint_seconds,
+            force=args.force,
         )
     except ReftrajError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    except OSError as exc:  # e.g. the folder changed under the run, or the disk is full
+        where = f" {exc.filename}" if exc.filename else f" in {out}"
+        print(f"error: cannot write{where}: {exc.strerror or exc}", file=sys.stderr)
+        return 2
     if rep.interrupted:
         print(
             f"interrupted at step {rep.train.steps}; a checkpoint is in {out}/train. Resume with: "
-            f"reftraj run {args.task} --out {out} --seed {args.seed} --budget {args.budget} "
-            f"--plant {args.plant} --resume",
+            f"{rep.resume_command}",
             file=sys.stderr,
         )
         return 130
+    if args.json:
+        print(json_dumps(rep.payload(), indent=2))
+        print(f"report written to {out}/report.md", file=sys.stderr)
+        return 0
     print(rep.markdown)
     print(f"report written to {out}/report.md")
     return 0
@@ -97,7 +111,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``reftraj`` command."""
+    from reftraj.run import DEFAULT_BUDGET, DEFAULT_BUDGET_DURATION, package_version
+
     parser = argparse.ArgumentParser(prog="reftraj", description=__doc__.splitlines()[0])
+    parser.add_argument("--version", action="version", version=f"reftraj {package_version()}")
     sub = parser.add_subparsers(dest="command", required=True)
     r = sub.add_parser("run", help="plan, train, evaluate against the baselines, write a report")
     r.add_argument("task", help="registered task name, e.g. bookshelf-1 (see `reftraj tasks`)")
@@ -105,12 +122,29 @@ def build_parser() -> argparse.ArgumentParser:
         "--budget",
         type=_positive_int,
         default=None,
-        help="training env steps (default: reftraj.run.DEFAULT_BUDGET = 300k, about 5-7 minutes "
-        "of training on 2 cores)",
+        help=f"training env steps (default: reftraj.run.DEFAULT_BUDGET = {DEFAULT_BUDGET:_}; "
+        f"{DEFAULT_BUDGET_DURATION})",
     )
-    r.add_argument("--seed", type=int, default=0, help="the one seed of the run (default 0)")
-    r.add_argument("--out", help="report folder (default runs/<task>-seed<seed>)")
-    r.add_argument("--resume", action="store_true", help="continue an interrupted run in --out")
+    r.add_argument(
+        "--seed", type=int, default=0, help="the one seed of the run, 0 <= seed < 2**64 (default 0)"
+    )
+    r.add_argument(
+        "--out",
+        help="run folder (default runs/<task>-seed<seed>): missing, empty, or a run folder "
+        "(one whose config.json reftraj wrote) with --resume",
+    )
+    r.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue the interrupted run in --out, with its settings (the command printed when "
+        "it stopped); progress, --max-time and the checkpoint cadence may differ",
+    )
+    r.add_argument(
+        "--force",
+        action="store_true",
+        help="write into --out even if it holds other files (those named like the run's are "
+        "overwritten) or a run (started afresh)",
+    )
     r.add_argument(
         "--variant",
         default="full",
@@ -131,7 +165,29 @@ def build_parser() -> argparse.ArgumentParser:
         "the arm's acceleration limits), velocity (the paper's: commands applied exactly, not "
         "executable on the arm), jerk (also jerk-limited)",
     )
+    r.add_argument(
+        "--checkpoint-every",
+        type=int,
+        default=None,
+        metavar="STEPS",
+        help="checkpoint every STEPS env steps (default: TrainConfig.checkpoint_every; 0: by "
+        "time and at the end only)",
+    )
+    r.add_argument(
+        "--checkpoint-seconds",
+        type=float,
+        default=None,
+        metavar="S",
+        help="also checkpoint after S seconds of wall time since the last checkpoint (default: "
+        "TrainConfig.checkpoint_seconds, about once a minute; 0: by steps only)",
+    )
     r.add_argument("--no-progress", action="store_true", help="no progress bar")
+    r.add_argument(
+        "--json",
+        action="store_true",
+        help="print the results (the rows of results.json) as strict JSON on stdout instead of "
+        "the report",
+    )
     r.set_defaults(func=_cmd_run)
     p = sub.add_parser("tasks", help="list the registered tasks and check them")
     p.add_argument("names", nargs="*", help="task names (default: all)")
