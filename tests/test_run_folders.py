@@ -13,7 +13,7 @@ import shlex
 import shutil
 import signal
 import threading
-import time
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -127,20 +127,26 @@ def test_resume_ignores_exactly_the_free_keys() -> None:
 
 
 # ------------------------------------------------------------------ the printed resume command
-def _interrupt_once_training_starts() -> threading.Thread:
-    """Send SIGINT (Ctrl-C) to this process as soon as training has installed its handler."""
+@contextlib.contextmanager
+def _interrupt_once_training_starts() -> Iterator[None]:
+    """Send SIGINT (Ctrl-C) to this process as soon as training has installed its handler
+    (within the block; the watcher stops when the block ends)."""
     default = signal.getsignal(signal.SIGINT)
+    done = threading.Event()
 
     def fire() -> None:
-        deadline = time.monotonic() + 60.0
-        while signal.getsignal(signal.SIGINT) is default and time.monotonic() < deadline:
-            time.sleep(0.002)
-        if signal.getsignal(signal.SIGINT) is not default:
-            os.kill(os.getpid(), signal.SIGINT)
+        while signal.getsignal(signal.SIGINT) is default:
+            if done.wait(0.002):
+                return
+        os.kill(os.getpid(), signal.SIGINT)
 
     thread = threading.Thread(target=fire, daemon=True)
     thread.start()
-    return thread
+    try:
+        yield
+    finally:
+        done.set()
+        thread.join()
 
 
 def test_the_printed_resume_command_resumes(
@@ -149,9 +155,8 @@ def test_the_printed_resume_command_resumes(
     out = tmp_path / "it's a run"  # quoting matters
     argv = ["run", "bookshelf-1", "--out", str(out), "--budget", "900", "--seed", "3"]
     argv += ["--variant", "reference", "--no-progress", "--max-time", "120"]
-    thread = _interrupt_once_training_starts()
-    assert main(argv) == 130
-    thread.join()
+    with _interrupt_once_training_starts():
+        assert main(argv) == 130
     err = capsys.readouterr().err
     printed = err.split("Resume with: ", 1)[1].strip()
     assert f"`{printed}`" in (out / "report.md").read_text()  # the report says the same
@@ -331,6 +336,7 @@ def test_bad_out_exits_2_with_one_line(
         (["--seed", str(2**64)], "seed"),
         (["--max-time", "nan"], "max_wall_time"),
         (["--checkpoint-every", "-5"], "checkpoint_every"),
+        (["--checkpoint-seconds", "-1"], "checkpoint_seconds"),
         (["--variant", "best"], "variant"),
     ],
 )
