@@ -1,25 +1,30 @@
 """Speed of the TD3 learner: one gradient step, and training throughput on BookShelf task 1.
 
-Run: ``python benchmarks/perf_learner.py`` (``--quick`` for a short run, ``--threads 1 2`` to
-compare torch thread counts, ``--no-training`` to skip the env benchmark). Prints, in one run
-and one process:
+Run: ``python benchmarks/perf_learner.py`` (``--quick`` for a short run, ``--baseline REV`` to
+measure another revision's learner beside this one, ``--no-training`` to skip the env
+benchmark, ``--out FILE`` to write the report too). Prints, in one run and one process:
 
 * ms per TD3 gradient step (batch 100, the paper's 128-64 networks, twin critics, delayed actor:
-  the mean over a critic step and half an actor step) for
+  the mean over a critic step and half an actor step), the replay sampling (and for
+  prioritized replay the priority update) included, for plain TD3 (uniform replay, no
+  self-imitation) and the full variant (prioritized replay, Q-filtered BC on a ready top-K
+  buffer), of
 
   - ``naive``: a plain autograd implementation of the same math written here (``nn.Linear``
-    layers, two separate critics, ``torch.optim.Adam``, Polyak loop over parameters), the
-    reference every ratio is taken against (run on 1 thread and with denormals flushed, as
-    the TD3 class runs, so that the ratios compare implementations only);
-  - ``ours``: :class:`reftraj.learners.td3.TD3` (hand-written gradients, fused flat Adam);
+    layers, two separate critics, ``torch.optim.Adam``, a Polyak loop over parameters), on the
+    same buffers, run on 1 thread with denormals flushed as the learner runs, so that the
+    ratios compare implementations only; the issue's yardstick: engine >= 3.5x naive;
+  - ``engine``: :class:`reftraj.learners.td3.TD3` with its default (fast) engine;
+  - ``reference``: the same learner with ``TD3Config(engine="reference")``, the autograd step
+    of :mod:`reftraj.learners.td3`;
+  - ``baseline`` (with ``--baseline``, default ``main``): that revision's TD3, loaded from
+    ``git archive`` into a temporary package ``reftraj_baseline`` (its imports rewritten) and
+    timed in the same process, interleaved; the issue's yardstick: engine within 10% of it.
 
-  each for plain TD3 (uniform replay, no self-imitation) and the full variant (prioritized
-  replay, Q-filtered BC on a ready top-K buffer), with the replay sampling excluded (the same
-  pre-drawn minibatch every step) and included (sampling, and for PER the priority update).
-  Target: ours <= 0.6 ms per step on a 2-core machine.
-* training throughput: env steps per second on ``reftraj/BookShelf-1-v0`` (``gymnasium.make``)
-  for ~5000 env steps, updates included (one gradient step per env step at each episode end, as
-  :func:`reftraj.learners.train.train` does), and the share of time in env, act and update.
+* training throughput: env steps per second on ``reftraj/BookShelf-1-v0`` (``gymnasium.make``:
+  the acceleration plant, the default) for ~5000 env steps, updates included (one gradient
+  step per env step at each episode end, as :func:`reftraj.learners.train.train` does), with
+  this learner and with the baseline's on the same env, interleaved.
 
 Timings are medians of interleaved repeats, so a change of machine load hits all alike; the
 load average is printed before and after (other processes on a 2-core machine show up directly
@@ -30,9 +35,16 @@ from __future__ import annotations
 
 import argparse
 import copy
+import importlib
+import io
+import itertools
 import os
+import re
 import statistics
+import subprocess
 import sys
+import tarfile
+import tempfile
 import time
 from pathlib import Path
 from typing import Any
@@ -43,18 +55,16 @@ from torch import Tensor, nn
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-import itertools
-
-from reftraj.learners.protocol import Episode
 from reftraj.learners.replay import Batch, PrioritizedReplay, UniformReplay
-from reftraj.learners.td3 import TD3
 from reftraj.learners.td3_config import TD3Config
 from reftraj.learners.topk import TopKEpisodes
+
+ROOT = Path(__file__).resolve().parent.parent
 
 OBS, ACT = 12, 6  # BookShelf: 6 joint positions + 6 velocities, 6 velocity commands
 
 
-# ------------------------------------------------------------------------------ the reference
+# ------------------------------------------------------------------------------ the naive step
 class _Critic(nn.Module):
     def __init__(self, o: int, a: int, hidden: tuple[int, ...]) -> None:
         super().__init__()
@@ -131,54 +141,43 @@ class NaiveTD3:
         return prio
 
 
-# ------------------------------------------------------------------------------ helpers
-class _FixedReplay:
-    """Hands out the same minibatch every time (sampling excluded from the timing); a request
-    for k minibatches at once gets k copies."""
-
-    def __init__(self, batch: Batch) -> None:
-        self.batch = batch
-        self._tiled: dict[int, Batch] = {}
-
-    def sample(self, batch_size: int) -> Batch:
-        k = batch_size // len(self.batch.rewards)
-        if k not in self._tiled:
-            b = self.batch
-            self._tiled[k] = Batch(
-                *(np.concatenate([getattr(b, f)] * k) for f in Batch.__dataclass_fields__)
-            )
-        return self._tiled[k]
-
-    def __len__(self) -> int:
-        return 10**9
-
-
-class _FixedTopK:
-    ready = True
-
-    def __init__(self, obs: np.ndarray, act: np.ndarray) -> None:
-        self.pair = (obs, act)
-
-    def sample(self, batch_size: int) -> tuple[np.ndarray, np.ndarray]:
-        k = batch_size // len(self.pair[0])
-        return np.concatenate([self.pair[0]] * k), np.concatenate([self.pair[1]] * k)
+# ------------------------------------------------------------------------------ the baseline
+def load_baseline(rev: str) -> Any:
+    """The ``reftraj`` package of git revision ``rev`` as the module ``reftraj_baseline`` (its
+    absolute imports rewritten), importable beside this one."""
+    data = subprocess.run(
+        ["git", "-C", str(ROOT), "archive", rev, "reftraj"], check=True, capture_output=True
+    ).stdout
+    tmp = Path(tempfile.mkdtemp(prefix="reftraj_baseline_"))
+    with tarfile.open(fileobj=io.BytesIO(data)) as tar:
+        tar.extractall(tmp, filter="data")
+    pkg = tmp / "reftraj"
+    for path in pkg.rglob("*.py"):  # only the imports: its env registrations stay this one's
+        text = re.sub(
+            r"^(\s*)(from|import) reftraj\b", r"\1\2 reftraj_baseline", path.read_text(), flags=re.M
+        )
+        path.write_text(text)
+    pkg.rename(tmp / "reftraj_baseline")
+    sys.path.insert(0, str(tmp))
+    return importlib.import_module("reftraj_baseline.learners.td3")
 
 
-def _fill(replay: UniformReplay, top_k: TopKEpisodes | None, rng: np.random.Generator) -> None:
+# ------------------------------------------------------------------------------ the steps
+def _fill(replay: Any, top_k: Any, rng: np.random.Generator) -> None:
     n = 20_000
     obs = rng.uniform(-1, 1, (n + 1, OBS)).astype(np.float32)
     act = rng.uniform(-1, 1, (n, ACT)).astype(np.float32)
     rew = rng.normal(size=n)
     done = rng.random(n) < 0.01
     replay.add_batch(obs[:-1], act, rew, obs[1:], done)
-    if isinstance(replay, PrioritizedReplay):  # realistic, spread priorities
-        idx = np.arange(n)
-        replay.update_priorities(idx, np.abs(rng.normal(size=n)))
-    if top_k is not None:
+    if hasattr(replay, "update_priorities"):  # realistic, spread priorities
+        replay.update_priorities(np.arange(n), np.abs(rng.normal(size=n)))
+    if top_k is not None:  # the top-K buffer's own package's Episode
+        ep_cls = sys.modules[type(top_k).__module__.replace(".topk", ".protocol")].Episode
         for k in range(top_k.k):
             t = 250
             top_k.offer(
-                Episode(
+                ep_cls(
                     obs[k * t : k * t + t + 1],
                     act[k * t : k * t + t],
                     rew[:t] + k,
@@ -189,23 +188,18 @@ def _fill(replay: UniformReplay, top_k: TopKEpisodes | None, rng: np.random.Gene
             )
 
 
-def _variant(full: bool, **extra: Any) -> TD3Config:
-    return TD3Config(prioritized=full, self_imitation=full, start_steps=0, **extra)
+def _variant(full: bool, **extra: Any) -> dict[str, Any]:
+    return {"prioritized": full, "self_imitation": full, "start_steps": 0, **extra}
 
 
-def _ours(cfg: TD3Config, fixed: bool, seed: int = 0) -> TD3:
-    learner = TD3(OBS, ACT, cfg, seed=seed)
-    rng = np.random.default_rng(seed)
-    _fill(learner.replay, learner.top_k, rng)
-    if fixed:
-        batch = learner.replay.sample(cfg.batch_size)
-        learner.replay = _FixedReplay(batch)  # type: ignore[assignment]
-        if learner.top_k is not None:
-            learner.top_k = _FixedTopK(*learner.top_k.sample(cfg.batch_size))  # type: ignore[assignment]
-    return learner
+def _learner_step(td3_module: Any, kw: dict[str, Any], seed: int = 0) -> Any:
+    learner = td3_module.TD3(OBS, ACT, td3_module.TD3Config(**kw), seed=seed)
+    _fill(learner.replay, learner.top_k, np.random.default_rng(seed))
+    return learner.update
 
 
-def _naive(cfg: TD3Config, fixed: bool, seed: int = 0) -> Any:
+def _naive_step(kw: dict[str, Any], seed: int = 0) -> Any:
+    cfg = TD3Config(**kw)
     rng = np.random.default_rng(seed)
     replay: UniformReplay = (
         PrioritizedReplay(cfg.buffer_size, OBS, ACT, np.random.default_rng(1))
@@ -218,66 +212,56 @@ def _naive(cfg: TD3Config, fixed: bool, seed: int = 0) -> Any:
     _fill(replay, top_k, rng)
     net = NaiveTD3(cfg, seed)
     b = cfg.batch_size
-    batch = replay.sample(b)
-    pair = top_k.sample(b) if top_k is not None else None
 
     def run(n: int) -> None:
         torch.set_flush_denormal(True)  # as the TD3 class does: a fair comparison
         try:
-            steps(n)
+            for _ in range(n):
+                bt = replay.sample(b)
+                pr = net.step(bt, top_k.sample(b) if top_k is not None else None)
+                replay.update_priorities(bt.indices, pr)
         finally:
             torch.set_flush_denormal(False)
-
-    def steps(n: int) -> None:
-        for _ in range(n):
-            if fixed:
-                net.step(batch, pair)
-                continue
-            bt = replay.sample(b)
-            pr = net.step(bt, top_k.sample(b) if top_k is not None else None)
-            if isinstance(replay, PrioritizedReplay):
-                replay.update_priorities(bt.indices, pr)
 
     return run
 
 
-def bench_steps(n: int, repeats: int, threads: list[int]) -> dict[tuple[str, str, str], float]:
-    """ms per gradient step: (variant, sampling, implementation) -> median."""
-    out: dict[tuple[str, str, str], float] = {}
+def bench_steps(n: int, repeats: int, baseline: Any) -> dict[tuple[str, str], float]:
+    """ms per gradient step: (variant, implementation) -> median over interleaved repeats."""
+    import reftraj.learners.td3 as ours
+
+    out: dict[tuple[str, str], float] = {}
+    torch.set_num_threads(1)
     for full in (False, True):
         vname = "full (PER + BC)" if full else "plain TD3"
-        for fixed in (True, False):
-            sname = "excluded" if fixed else "included"
-            runs: dict[str, Any] = {}
-            torch.set_num_threads(1)
-            runs["naive"] = _naive(_variant(full), fixed)
-            for nt in threads:
-                lab = "ours" if len(threads) == 1 else f"ours ({nt} thr)"
-                learner = _ours(_variant(full, num_threads=nt), fixed)
-                runs[lab] = learner.update
-            for fn in runs.values():
-                fn(20)  # warm up
-            times: dict[str, list[float]] = {k: [] for k in runs}
-            for _ in range(repeats):
-                for k, fn in runs.items():
-                    t0 = time.perf_counter()
-                    fn(n)
-                    times[k].append((time.perf_counter() - t0) / n * 1e3)
-            for k, v in times.items():
-                out[(vname, sname, k)] = statistics.median(v)
+        runs: dict[str, Any] = {"naive": _naive_step(_variant(full))}
+        if baseline is not None:
+            runs["baseline"] = _learner_step(baseline, _variant(full))
+        runs["engine"] = _learner_step(ours, _variant(full))
+        runs["reference"] = _learner_step(ours, _variant(full, engine="reference"))
+        for fn in runs.values():
+            fn(20)  # warm up (and compile)
+        times: dict[str, list[float]] = {k: [] for k in runs}
+        for _ in range(repeats):
+            for k, fn in runs.items():
+                t0 = time.perf_counter()
+                fn(n)
+                times[k].append((time.perf_counter() - t0) / n * 1e3)
+        for k, v in times.items():
+            out[(vname, k)] = statistics.median(v)
     return out
 
 
-def bench_training(env_steps: int, seed: int = 0) -> dict[str, float]:
-    """Env steps/s on BookShelf-1 with the default TD3 (updates at each episode end)."""
+def bench_training(td3_module: Any, env_steps: int, seed: int = 0) -> dict[str, float]:
+    """Env steps/s on BookShelf-1 with the default TD3 of ``td3_module`` (updates at each
+    episode end)."""
     import gymnasium
 
     import reftraj  # noqa: F401  (registers the envs)
 
-    t0 = time.perf_counter()
     env = gymnasium.make("reftraj/BookShelf-1-v0")
-    t_make = time.perf_counter() - t0
-    learner = TD3.from_env(env, TD3Config(), seed=seed)
+    learner = td3_module.TD3.from_env(env, td3_module.TD3Config(), seed=seed)
+    episode_cls = sys.modules[td3_module.__name__.replace(".td3", ".protocol")].Episode
     obs, _ = env.reset(seed=seed)
     n_obs = env.observation_space.shape[0]  # type: ignore[index]
     max_t = 1000
@@ -285,7 +269,7 @@ def bench_training(env_steps: int, seed: int = 0) -> dict[str, float]:
     act_buf = np.zeros((max_t, learner.act_dim), dtype=np.float32)
     rew_buf = np.zeros(max_t)
     t_env = t_act = t_upd = 0.0
-    steps = episodes = updates = successes = 0
+    steps = episodes = updates = 0
     t_start = time.perf_counter()
     while steps < env_steps:
         obs_buf[0] = obs
@@ -307,9 +291,8 @@ def bench_training(env_steps: int, seed: int = 0) -> dict[str, float]:
             obs = nxt
         steps += t
         episodes += 1
-        successes += int(bool(info.get("is_success", False)))
         base = env.unwrapped
-        ep = Episode(
+        ep = episode_cls(
             obs_buf[: t + 1].copy(),
             act_buf[:t].copy(),
             rew_buf[:t].copy(),
@@ -325,12 +308,9 @@ def bench_training(env_steps: int, seed: int = 0) -> dict[str, float]:
         obs, _ = env.reset()
     wall = time.perf_counter() - t_start
     return {
-        "make_s": t_make,
         "steps": steps,
         "episodes": episodes,
-        "successes": successes,
         "updates": updates,
-        "wall_s": wall,
         "steps_per_s": steps / wall,
         "env_us": t_env / steps * 1e6,
         "act_us": t_act / steps * 1e6,
@@ -341,35 +321,58 @@ def bench_training(env_steps: int, seed: int = 0) -> dict[str, float]:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer repetitions, 2000 env steps")
-    parser.add_argument("--threads", type=int, nargs="+", default=[1], help="torch threads")
+    parser.add_argument("--baseline", default="main", help="git revision to compare ('' : none)")
     parser.add_argument("--env-steps", type=int, default=None, help="training benchmark steps")
     parser.add_argument("--no-training", action="store_true", help="skip the env benchmark")
+    parser.add_argument("--out", type=Path, default=None, help="also write the report here")
     args = parser.parse_args(argv)
     n, repeats = (100, 5) if args.quick else (300, 9)
-    print(
+    from reftraj.run import provenance
+
+    stamp = provenance()
+    lines: list[str] = []
+
+    def say(text: str = "") -> None:
+        print(text, flush=True)
+        lines.append(text)
+
+    say(f"# {stamp['command']} at commit {stamp['commit']} on {stamp['date']}")
+    baseline = load_baseline(args.baseline) if args.baseline else None
+    say(
         f"torch {torch.__version__}, {os.cpu_count()} CPUs, load average "
-        f"{os.getloadavg()[0]:.2f} (1 min)"
+        f"{os.getloadavg()[0]:.2f} (1 min); baseline: {args.baseline or 'none'}"
     )
-    res = bench_steps(n, repeats, args.threads)
-    print("\nms per TD3 gradient step (batch 100, 128-64, twin critics, policy delay 2):")
-    print(f"  {'variant':<17} {'sampling':<9} {'implementation':<16} {'ms':>7} {'vs naive':>9}")
-    for (v, s, k), ms in res.items():
-        ref = res[(v, s, "naive")]
-        print(f"  {v:<17} {s:<9} {k:<16} {ms:7.3f} {ref / ms:8.2f}x")
+    res = bench_steps(n, repeats, baseline)
+    say("\nms per TD3 gradient step, sampling included (batch 100, 128-64, policy delay 2):")
+    say(
+        f"  {'variant':<17} {'implementation':<10} {'ms':>7} {'naive/this':>11} {'this/baseline':>14}"
+    )
+    for (v, k), ms in res.items():
+        rel = f"{ms / res[(v, 'baseline')]:13.3f}" if (v, "baseline") in res else ""
+        say(f"  {v:<17} {k:<10} {ms:7.3f} {res[(v, 'naive')] / ms:10.2f}x {rel}")
     if not args.no_training:
+        import reftraj.learners.td3 as ours
+
         steps = args.env_steps or (2000 if args.quick else 5000)
-        tr = bench_training(steps)
-        print(f"\ntraining throughput, reftraj/BookShelf-1-v0 (make: {tr['make_s']:.2f} s):")
-        print(
-            f"  {tr['steps']} env steps, {tr['episodes']} episodes, {tr['updates']} gradient "
-            f"steps in {tr['wall_s']:.1f} s: {tr['steps_per_s']:.0f} env steps/s "
-            f"({tr['successes']} clean successes)"
+        mods = {"engine": ours, **({"baseline": baseline} if baseline is not None else {})}
+        runs: dict[str, list[dict[str, float]]] = {k: [] for k in mods}
+        for _ in range(1 if args.quick else 3):
+            for k, mod in mods.items():
+                runs[k].append(bench_training(mod, steps))
+        say(
+            f"\ntraining throughput, reftraj/BookShelf-1-v0 (acceleration plant), {steps} env steps:"
         )
-        print(
-            f"  per env step: env {tr['env_us']:.0f} us, act {tr['act_us']:.0f} us; "
-            f"per gradient step (incl. sampling): {tr['update_ms']:.3f} ms"
-        )
-    print(f"\nload average after: {os.getloadavg()[0]:.2f} (1 min)")
+        for k, rs in runs.items():
+            med = {key: statistics.median(r[key] for r in rs) for key in rs[0]}
+            each = ", ".join(f"{r['steps_per_s']:.0f}" for r in rs)
+            say(
+                f"  {k:<9} {med['steps_per_s']:5.0f} env steps/s (runs: {each}); per env step: env "
+                f"{med['env_us']:.0f} us, act {med['act_us']:.0f} us; per gradient step "
+                f"(incl. sampling): {med['update_ms']:.3f} ms"
+            )
+    say(f"\nload average after: {os.getloadavg()[0]:.2f} (1 min)")
+    if args.out is not None:
+        args.out.write_text("\n".join(lines) + "\n")
     return 0
 
 

@@ -16,7 +16,6 @@ from typing import Any
 import numpy as np
 import pytest
 
-from reftraj import _jit
 from reftraj.errors import CheckpointError, ConfigError
 from reftraj.learners.replay import Batch, PrioritizedReplay, UniformReplay
 from reftraj.learners.sumtree import SumTree
@@ -307,75 +306,40 @@ def test_same_seed_same_samples(cls: type[UniformReplay]) -> None:
 
 
 # ------------------------------------------------------------------------------------------
-# the learner's fast paths, compiled and NumPy
+# the learner's sampling methods (draw, slots, update_from_td, columns)
 
 
-def per_pair(monkeypatch: pytest.MonkeyPatch, capacity: int, seed: int, **kw: Any) -> list[Any]:
-    """The same prioritized buffer (same generator seed) compiled and NumPy."""
-    if not _jit.available():
-        pytest.skip("numba is not installed")
-    out = []
-    for flag in ("0", "1"):
-        monkeypatch.setenv("REFTRAJ_NO_JIT", flag)
-        out.append(PrioritizedReplay(capacity, OBS, ACT, rng(seed), **kw))
-    assert out[0]._jit and out[0].tree._jit and not (out[1]._jit or out[1].tree._jit)
-    return out
+@pytest.mark.parametrize("cls", [UniformReplay, PrioritizedReplay])
+def test_chunked_draws_select_what_sample_draws(cls: type[UniformReplay]) -> None:
+    """``sample(b)`` is ``gather(*slots(draw(b)))``, and one ``draw`` for several batches
+    gives the batches that consecutive ``sample`` calls give (the priorities unchanged)."""
+    a, b = cls(400, OBS, ACT, rng(8)), cls(400, OBS, ACT, rng(8))
+    for buf in (a, b):
+        fill(buf, 300)
+        if isinstance(buf, PrioritizedReplay):
+            buf.update_priorities(np.arange(300), np.linspace(0.1, 3.0, 300))
+    draws = a.draw(3 * 16)
+    out = (np.zeros(16, np.int64), np.zeros(16))
+    for j in range(3):
+        idx, w = a.slots(draws[j * 16 : (j + 1) * 16], out)
+        batch = b.sample(16)
+        np.testing.assert_array_equal(idx, batch.indices)
+        np.testing.assert_allclose(w, batch.weights, rtol=1e-7)
+    obs, act, rew, next_obs, dones = a.columns()
+    assert obs.shape == next_obs.shape == (400, OBS) and act.shape == (400, ACT)
+    assert dones.shape == (400,)
+    np.testing.assert_array_equal(rew[:300], np.arange(300.0))
+    np.testing.assert_array_equal(a.gather(idx, w.astype(np.float32)).obs, obs[idx])
 
 
-@pytest.mark.parametrize(("alpha", "beta"), [(0.6, 0.4), (1.0, 1.0), (0.0, 0.0)])
-def test_compiled_sampling_and_priority_updates_match_numpy(
-    monkeypatch: pytest.MonkeyPatch, alpha: float, beta: float
-) -> None:
-    bufs = per_pair(monkeypatch, 3000, 5, alpha=alpha, beta=beta)
-    g = rng(6)
-    for buf in bufs:
-        fill(buf, 2500)
-    for step in range(40):
-        td = (g.normal(size=(2, 64)) * 3).astype(np.float32)
-        if step % 5 == 0:
-            td[:, :4] = 1e4  # a few heavy transitions: repeated indices in the next batches
-        got = []
-        for buf in bufs:
-            b = buf.sample(64) if step % 2 else None
-            out = (np.zeros(64, np.int64), np.zeros(64)) if step % 4 == 1 else None
-            idx, w = buf._sample_weights(64, out) if b is None else (b.indices, b.weights)
-            buf._update_max_abs(idx, td)
-            got.append((idx.copy(), w.copy(), buf.priorities(), buf.max_priority))
-            fill(buf, 3, start=3000 + 3 * step)  # new transitions: the maximum priority
-        for x, y in zip(*got, strict=True):
-            np.testing.assert_array_equal(x, y)
-        for x, y in zip(bufs[0].tree.levels(), bufs[1].tree.levels(), strict=True):
-            assert x.tobytes() == y.tobytes()
-    assert bufs[0].rng.bit_generator.state == bufs[1].rng.bit_generator.state
-
-
-def test_stratified_kernel_draws_the_numpy_prefixes(monkeypatch: pytest.MonkeyPatch) -> None:
-    from reftraj.learners.replay import _stratified_kernel
-
-    if not _jit.available():
-        pytest.skip("numba is not installed")
-    monkeypatch.delenv("REFTRAJ_NO_JIT", raising=False)
-    tree = SumTree(5000, fanout=8, top_size=50)
-    g = rng(4)
-    tree.update(np.arange(5000), g.exponential(size=5000))
-    u = g.random(100)
-    expected = (u + np.arange(100.0)) * (tree.total / 100)  # as the NumPy path computes it
-    prefix, idx, w = u.copy(), np.zeros(100, np.int64), np.zeros(100)
-    assert _stratified_kernel(tree._nodes, tree._offsets, 8, tree._prefix(), prefix, idx, w)
-    assert prefix.tobytes() == expected.tobytes()
-    j, p = tree._find(expected)
-    np.testing.assert_array_equal(idx, j)
-    assert w.tobytes() == np.divide(p.min(), p).tobytes()
-
-
-def test_update_max_abs_is_update_priorities_of_the_largest_error(kernels: str) -> None:
+def test_update_from_td_is_update_priorities_of_the_largest_error() -> None:
     a = PrioritizedReplay(64, OBS, ACT, rng(1))
     b = PrioritizedReplay(64, OBS, ACT, rng(1))
     for buf in (a, b):
         fill(buf, 50)
     td = rng(2).normal(size=(2, 16)).astype(np.float32)
     idx = np.array([3, 3, 9, 0, 49, 12, 3, 7, 8, 9, 10, 11, 1, 2, 4, 5])  # with repeats
-    a._update_max_abs(idx, td)
+    a.update_from_td(idx, td)
     b.update_priorities(idx, np.abs(td).max(axis=0))
     np.testing.assert_array_equal(a.priorities(), b.priorities())
     assert a.max_priority == b.max_priority
@@ -383,34 +347,22 @@ def test_update_max_abs_is_update_priorities_of_the_largest_error(kernels: str) 
         before = a.priorities()
         td[1, 5] = bad
         with pytest.raises(ConfigError, match="td_errors"):
-            a._update_max_abs(idx, td)
+            a.update_from_td(idx, td)
         np.testing.assert_array_equal(a.priorities(), before)
 
 
-def test_sampling_repairs_a_descent_onto_an_empty_leaf(kernels: str) -> None:
-    """Rounding can steer the descent onto a zero-priority leaf; both paths then fall back to
-    an exact prefix scan. Forced here by overstating an internal node."""
+def test_sampling_repairs_a_descent_onto_an_empty_leaf() -> None:
+    """Rounding can steer the descent onto a zero-priority leaf; the search then falls back
+    to an exact prefix scan. Forced here by overstating an internal node."""
     buf = PrioritizedReplay(64, OBS, ACT, rng(3))
     tree = buf._tree = SumTree(64, fanout=32, top_size=2)  # leaves below a top of 2 nodes
-    assert tree._jit == buf._jit
     fill(buf, 2)  # leaves 0 and 1 hold priority 1, the rest 0
-    tree._levels[1][0] = 10.0  # claims 10 instead of 2
+    tree._nodes[64] = 10.0  # the first node of the top claims 10 instead of 2
     tree._dirty = True
-    idx, w = buf._sample_weights(8)
+    idx, w = buf.slots(buf.draw(8))
     assert set(idx.tolist()) <= {0, 1}
     assert idx[-1] == 1  # prefixes beyond the real mass of node 0: the last positive leaf
     np.testing.assert_array_equal(w, 1.0)
-
-
-def test_uniform_fast_draw_is_what_sample_draws() -> None:
-    a, b = UniformReplay(40, OBS, ACT, rng(8)), UniformReplay(40, OBS, ACT, rng(8))
-    for buf in (a, b):
-        fill(buf, 30)
-    np.testing.assert_array_equal(a._draw_indices(50), b.sample(50).indices)
-    obs, act, rew, next_obs, dones = a._columns()
-    assert obs.shape == next_obs.shape == (40, OBS) and act.shape == (40, ACT)
-    assert dones.shape == (40,)
-    np.testing.assert_array_equal(rew[:30], np.arange(30.0))
 
 
 # ------------------------------------------------------------------------------------------

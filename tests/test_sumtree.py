@@ -1,10 +1,8 @@
 """Tests of reftraj.learners.sumtree: the vectorized sum tree of prioritized replay.
 
 Tolerances: sums of float64 priorities are compared with a relative tolerance of 1e-12
-(they are recomputed from the children, so only the summation order differs).
-
-Every test runs twice, with the compiled kernels (numba) and with the NumPy path; the two are
-also compared with each other bit for bit.
+(they are recomputed from the children, so only the summation order differs); a tree rebuilt
+from its leaves equals the incrementally updated one bit for bit.
 """
 
 from __future__ import annotations
@@ -14,47 +12,13 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from reftraj import _jit
 from reftraj.errors import ConfigError
 from reftraj.learners.sumtree import SumTree
 
-# the kernel-mode fixture only sets an environment variable, which every example shares
-SETTINGS = settings(
-    max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
-)
-
-
-@pytest.fixture(autouse=True)
-def both_paths(kernels: str) -> str:
-    """Every test here runs with the compiled kernels and with the NumPy path (conftest's
-    ``kernels``; trees built inside the test follow it)."""
-    assert SumTree(3)._jit == (kernels == "jit")
-    return kernels
-
-
-def tree_pair(
-    monkeypatch: pytest.MonkeyPatch, capacity: int, fanout: int, top_size: int
-) -> tuple[SumTree, SumTree]:
-    """The same tree with the compiled kernels and with the NumPy path."""
-    if not _jit.available():
-        pytest.skip("numba is not installed")
-    monkeypatch.delenv("REFTRAJ_NO_JIT", raising=False)
-    compiled = SumTree(capacity, fanout=fanout, top_size=top_size)
-    monkeypatch.setenv("REFTRAJ_NO_JIT", "1")
-    plain = SumTree(capacity, fanout=fanout, top_size=top_size)
-    assert compiled._jit and not plain._jit
-    return compiled, plain
-
-
-def assert_same_tree(a: SumTree, b: SumTree) -> None:
-    """Every node, the prefix sums of the top and the maximum agree bit for bit."""
-    for x, y in zip(a.levels(), b.levels(), strict=True):
-        assert x.tobytes() == y.tobytes()
-    assert a._prefix().tobytes() == b._prefix().tobytes()
-    assert a.max_priority == b.max_priority
+SETTINGS = settings(max_examples=60, deadline=None)
 
 
 def rng(seed: int = 0) -> np.random.Generator:
@@ -202,43 +166,40 @@ def test_restore_replaces_all_leaves_and_the_maximum() -> None:
     tree = SumTree(40, fanout=4, top_size=3)
     tree.update(np.arange(40), np.full(40, 9.0))
     new = rng(2).random(25) + 0.1
-    tree._restore(new)
+    tree.restore(new)
     expected = np.concatenate([new, np.zeros(15)])
     check_tree(tree, expected)
     assert tree.max_priority == new.max()
     np.testing.assert_array_equal(tree.find(np.array([tree.total])), [24])
-    tree._restore(np.zeros(0))
+    tree.restore(np.zeros(0))
     check_tree(tree, np.zeros(40))
     assert tree.max_priority == 0.0
 
 
 @pytest.mark.parametrize(
     ("capacity", "fanout", "top_size"),
-    [(1, 2, 1), (37, 3, 2), (300, 2, 4), (1000, 7, 10), (5000, 32, 64), (100_000, 32, 4096)],
+    [(1, 2, 1), (37, 3, 2), (300, 2, 4), (1000, 7, 10), (100_000, 32, 4096)],
 )
-def test_compiled_kernels_match_the_numpy_path_bit_for_bit(
-    monkeypatch: pytest.MonkeyPatch, capacity: int, fanout: int, top_size: int
+def test_a_rebuilt_tree_is_the_updated_tree_bit_for_bit(
+    capacity: int, fanout: int, top_size: int
 ) -> None:
-    compiled, plain = tree_pair(monkeypatch, capacity, fanout, top_size)
+    """Every node is its children's sum added in order, after updates as after a rebuild
+    from the leaves (what a resumed run's sampling relies on), and so is every search."""
     g = rng(capacity)
-    for step in range(12):
+    tree = SumTree(capacity, fanout=fanout, top_size=top_size)
+    for _ in range(6):
         k = int(g.integers(1, 200))
         idx = g.integers(0, capacity, k)
-        if step % 3 == 1:
-            idx = np.unique(idx)  # strictly increasing: the compiled leaf writes
-        pri = g.exponential(size=idx.size) ** 3 * (g.random(idx.size) < 0.8)  # some zeros
-        for tree in (compiled, plain):
-            tree.update(idx, pri)
-        assert_same_tree(compiled, plain)
-        total = compiled.total
-        if total == 0.0:
-            continue
-        stratified = (g.random(100) + np.arange(100)) * (total / 100)
-        unsorted = np.concatenate([g.random(60) * total, [0.0, total, total * (1 - 1e-16)]])
-        for prefix in (stratified, unsorted):
-            a, b = compiled._find(prefix), plain._find(prefix)
-            np.testing.assert_array_equal(a[0], b[0])
-            assert a[1].tobytes() == b[1].tobytes()
+        tree.update(idx, g.exponential(size=k) ** 3 * (g.random(k) < 0.8))  # some zeros
+    pri = tree.leaf_values(capacity)
+    rebuilt = SumTree(capacity, fanout=fanout, top_size=top_size)
+    rebuilt.restore(pri[: int(np.flatnonzero(pri)[-1]) + 1] if pri.any() else pri[:0])
+    for x, y in zip(tree.levels(), rebuilt.levels(), strict=True):
+        assert x.tobytes() == y.tobytes()
+    assert tree.prefix_sums().tobytes() == rebuilt.prefix_sums().tobytes()
+    if tree.total > 0:
+        prefix = g.random(100) * tree.total
+        np.testing.assert_array_equal(tree.find(prefix), rebuilt.find(prefix))
 
 
 def test_update_finite_refuses_nan_and_inf_and_changes_nothing() -> None:
@@ -246,10 +207,10 @@ def test_update_finite_refuses_nan_and_inf_and_changes_nothing() -> None:
     tree.update(np.arange(50), np.linspace(0.1, 5.0, 50))
     before = [lv.copy() for lv in tree.levels()]
     for bad in (np.nan, np.inf):
-        assert not tree._update_finite(np.array([3, 4, 4]), np.array([1.0, bad, 2.0]))
+        assert not tree.assign(np.array([3, 4, 4]), np.array([1.0, bad, 2.0]))
         for x, y in zip(tree.levels(), before, strict=True):
             np.testing.assert_array_equal(x, y)
         assert tree.max_priority == 5.0
-    assert tree._update_finite(np.array([7, 3, 7]), np.array([9.0, 1.0, 6.0]))  # repeats
+    assert tree.assign(np.array([7, 3, 7]), np.array([9.0, 1.0, 6.0]))  # repeats
     assert tree.leaves(np.array([3, 7])).tolist() == [1.0, 6.0]
     assert tree.max_priority == 6.0

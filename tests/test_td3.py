@@ -1,7 +1,9 @@
-"""Tests of the TD3 learner (reftraj.learners.td3) and its networks (reftraj.learners.networks).
+"""Tests of the TD3 learner (reftraj.learners.td3), its networks (reftraj.learners.networks)
+and the fast engine's hand-written passes (reftraj.learners.engine.passes).
 
 Numerical tolerances: float32 networks; hand-written gradients agree with autograd to 1e-5
-(relative to the gradient's scale), whole update steps with ``torch.optim.Adam`` to 1e-5.
+(relative to the gradient's scale). The fast engine against the reference over whole updates:
+tests/test_learner_engine.py.
 """
 
 from __future__ import annotations
@@ -14,21 +16,14 @@ import numpy as np
 import pytest
 import torch
 
-from reftraj import _jit
 from reftraj.errors import CheckpointError, ConfigError
 from reftraj.learners.checkpoint import load_checkpoint, save_checkpoint
-from reftraj.learners.networks import (
-    Actor,
-    ActorPass,
-    FlatAdam,
-    Q1Pass,
-    TwinCritic,
-    TwinPass,
-    numpy_actor,
-)
+from reftraj.learners.engine.kernels import _bc_grad_kernel
+from reftraj.learners.engine.passes import ActorPass, Q1Pass, TwinPass
+from reftraj.learners.networks import Actor, FlatAdam, TwinCritic, numpy_actor
 from reftraj.learners.protocol import Episode, Learner, Policy, make_learner
 from reftraj.learners.replay import PrioritizedReplay, UniformReplay
-from reftraj.learners.td3 import TD3
+from reftraj.learners.td3 import TD3, q_filtered_bc_loss, td_target
 from reftraj.learners.td3_config import TD3Config
 from reftraj.learners.topk import GoalTopK, TopKEpisodes
 
@@ -90,10 +85,10 @@ def np_mlp(x: np.ndarray, layers: list[tuple[np.ndarray, np.ndarray]], tanh: boo
 
 def flats(learner: TD3) -> list[torch.Tensor]:
     return [
-        learner._actor_p.clone(),
-        learner._critic_p.clone(),
-        learner._actor_t.clone(),
-        learner._critic_t.clone(),
+        learner.actor.flat.detach().clone(),
+        learner.critic.flat.detach().clone(),
+        learner.actor_target.clone(),
+        learner.critic_target.clone(),
         learner.actor_opt.exp_avg.clone(),
         learner.critic_opt.exp_avg_sq.clone(),
     ]
@@ -251,14 +246,16 @@ def _set(view: torch.Tensor, values: Any) -> None:
     view.copy_(torch.as_tensor(np.asarray(values, dtype=np.float32)).reshape(view.shape))
 
 
-def test_target_matches_hand_calculation() -> None:
-    """y = r + gamma (1 - d) min_k Q_k'(s', clip(pi'(s') + clip(noise, -c, c), -1, 1))."""
-    cfg = small_config(hidden=(2,), batch_size=4, gamma=0.9, noise_clip=0.5)
+@pytest.mark.parametrize("engine", ["fast", "reference"])
+def test_target_matches_hand_calculation(engine: str) -> None:
+    """y = r + gamma (1 - d) min_k Q_k'(s', clip(pi'(s') + clip(noise, -c, c), -1, 1)): the
+    pure function, and what a critic step of either engine computes."""
+    cfg = small_config(hidden=(2,), batch_size=4, gamma=0.9, noise_clip=0.5, engine=engine)
     learner = TD3(2, 1, cfg, seed=0)
     # target actor: pi'(s) = tanh(relu(s W1 + b1) W2 + b2)
     aw1, ab1 = np.array([[1.0, -1.0], [0.5, 2.0]]), np.array([0.0, 0.1])
     aw2, ab2 = np.array([[2.0], [-1.0]]), np.array([0.3])
-    (w1, b1), (w2, b2) = learner.actor.layout.views(learner._actor_t)
+    (w1, b1), (w2, b2) = learner.actor.layout.views(learner.actor_target)
     for v, val in ((w1, aw1), (b1, ab1), (w2, aw2), (b2, ab2)):
         _set(v, val)
     # target critics: Q_k'(s, a) = relu([s, a] C1_k + c1_k) C2_k + c2_k
@@ -266,22 +263,13 @@ def test_target_matches_hand_calculation() -> None:
     cb1 = np.array([[[0.1, 0.2]], [[0.0, 0.5]]])
     cw2 = np.array([[[1.0], [2.0]], [[-1.0], [3.0]]])
     cb2 = np.array([[[0.0]], [[0.25]]])
-    (v1, u1), (v2, u2) = learner.critic.layout.views(learner._critic_t)
+    (v1, u1), (v2, u2) = learner.critic.layout.views(learner.critic_target)
     for v, val in ((v1, cw1), (u1, cb1), (v2, cw2), (u2, cb2)):
         _set(v, val)
     s2 = np.array([[0.5, 0.5], [-1.0, 0.2], [0.9, -0.3], [0.0, 1.0]])
     r = np.array([1.0, -0.5, 0.25, 2.0])
     d = np.array([0.0, 1.0, 0.0, 0.0])
     noise = np.array([[0.9], [-0.2], [-0.7], [0.1]])  # 0.9 and -0.7 are clipped to +-0.5
-    st = learner._st
-    st.np["xn"][:, :2] = s2
-    st.np["r"][:, 0] = r
-    st.np["disc"][:, 0] = 0.9 * (1 - d)
-    st.np["noise"][:] = np.clip(noise, -0.5, 0.5)  # what _step stages
-    st.np["x"][:] = 0.0
-    st.np["w2"][:] = 0.5
-    t = st.t
-    learner._critic_math(t["x"], t["xn"], t["r"], t["disc"], t["w2"], t["noise"])
     # by hand
     pi = np.tanh(np.maximum(s2 @ aw1 + ab1, 0) @ aw2 + ab2)
     a2 = np.clip(pi + np.clip(noise, -0.5, 0.5), -1, 1)
@@ -289,157 +277,53 @@ def test_target_matches_hand_calculation() -> None:
     q = [np.maximum(xin @ cw1[k] + cb1[k], 0) @ cw2[k] + cb2[k] for k in range(2)]
     y = r[:, None] + 0.9 * (1 - d[:, None]) * np.minimum(q[0], q[1])
     assert np.any(pi + 0.5 > 1)  # the action clip is exercised
-    np.testing.assert_allclose(learner._y.numpy(), y, rtol=0, atol=1e-5)
-    # the target with the min of the two critics differs from either alone
-    assert not np.allclose(q[0], q[1])
+    assert not np.allclose(q[0], q[1])  # the min of the two critics differs from either alone
 
+    def f32(x: np.ndarray) -> torch.Tensor:
+        return torch.from_numpy(x.astype(np.float32))
 
-def _monotone_critic(learner: TD3) -> None:
-    """Critic 1 := Q1(s, a) = sum_j (sum(a) + 2) * 0.5 for every hidden unit: increasing in a."""
-    o = learner.obs_dim
-    layers = learner.critic.layout.views(learner._critic_p)
-    (w1, b1) = layers[0]
-    w1[0].zero_()
-    w1[0, o:, :] = 1.0
-    b1[0].fill_(2.0)
-    for w, b in layers[1:-1]:
-        w[0].fill_(0.5 / w.shape[1])
-        b[0].zero_()
-    w, b = layers[-1]
-    w[0].fill_(0.5)
-    b[0].zero_()
-
-
-def test_q_filtered_bc_loss_and_gradients() -> None:
-    b = 4
-    cfg = small_config(hidden=(8, 4), batch_size=b, bc_weight=2.0, self_imitation=True)
-    learner = TD3(3, 1, cfg, seed=1)
-    _monotone_critic(learner)
-    with torch.no_grad():
-        learner._actor_p.mul_(0.1)  # pi(s) close to 0
-    rng = np.random.default_rng(0)
-    s = rng.uniform(-1, 1, (b, 3)).astype(np.float32)
-    s_bc = rng.uniform(-1, 1, (b, 3)).astype(np.float32)
-    a_bc = np.array([[0.9], [-0.9], [0.8], [-0.7]], dtype=np.float32)  # rows 0, 2 pass
-
-    def run(a_bc: np.ndarray) -> tuple[torch.Tensor, list[float]]:
-        lrn = TD3(3, 1, cfg, seed=1)
-        lrn.load_state_dict(learner.state_dict())
-        xa = lrn._st.np["xa"]
-        xa[:b, :3], xa[b : 2 * b, :3], xa[2 * b :, :3], xa[2 * b :, 3:] = s, s_bc, s_bc, a_bc
-        lrn._sums[:] = [0.0] * 5
-        lrn._actor_math(lrn._st.t["xa"], True)
-        # the step's statistics: sum Q1(s, pi(s)), sum of masked squared errors, n passing
-        return lrn.actor_opt.grad.clone(), lrn._sums[2:]
-
-    grad, row = run(a_bc)
-    # by hand: pi and the filter
-    layers = [(w.numpy(), b_.numpy()) for w, b_ in learner.actor.layout.views(learner._actor_p)]
-    pi_bc = np_mlp(s_bc, layers, tanh=True)
-    assert np.all(np.abs(pi_bc) < 0.5)
-    passing = (a_bc > pi_bc)[:, 0]
-    assert passing.tolist() == [True, False, True, False]
-    bc_loss = float(np.sum(passing[:, None] * (pi_bc - a_bc) ** 2) / b)
-    assert row[2] == 2.0  # samples passing the filter
-    assert row[1] / b == pytest.approx(bc_loss, rel=1e-5)
-    # gradients: autograd of -mean Q1(s, pi(s)) + lambda * L_BC over the passing samples only
-    actor = Actor(3, 1, cfg.hidden)
-    critic = TwinCritic(3, 1, cfg.hidden)
-    with torch.no_grad():
-        actor.flat.copy_(learner._actor_p)
-        critic.flat.copy_(learner._critic_p)
-    st, sbt, abt = torch.from_numpy(s), torch.from_numpy(s_bc), torch.from_numpy(a_bc)
-    mask = torch.from_numpy(passing[:, None].astype(np.float32))
-
-    def q_term() -> torch.Tensor:
-        return -critic.q1(st, actor(st)).mean()
-
-    bc_term = (mask * (actor(sbt) - abt) ** 2).sum() / b
-    ref = _autograd_flat_grad(q_term() + 2.0 * bc_term, actor.flat)
-    _close(grad, ref)
-    unfiltered = _autograd_flat_grad(
-        q_term() + 2.0 * ((actor(sbt) - abt) ** 2).sum() / b, actor.flat
+    got = td_target(
+        lambda s: learner.actor(s, flat=learner.actor_target),
+        lambda s, a: learner.critic(s, a, flat=learner.critic_target),
+        f32(s2),
+        f32(r[:, None]),
+        f32(d[:, None]),
+        f32(np.clip(noise, -0.5, 0.5)),
+        0.9,
     )
-    assert float((grad - unfiltered).abs().max()) > 1e-3
-    # a failing sample moved (still failing) changes nothing; a passing one does
-    moved = a_bc.copy()
-    moved[1] = -0.5
-    torch.testing.assert_close(run(moved)[0], grad, rtol=0, atol=0)
-    moved = a_bc.copy()
-    moved[0] = 0.6
-    assert float((run(moved)[0] - grad).abs().max()) > 1e-4
-
-
-def test_update_matches_autograd_reference() -> None:
-    """Two update() steps (critic; critic + delayed actor with Q-filtered BC + targets) equal
-    the same math written with autograd and torch.optim.Adam."""
-    learner = ready_learner(seed=2, bc_weight=1.5)
-    rng = np.random.default_rng(7)
-    replay = learner.replay
-    assert isinstance(replay, PrioritizedReplay)
-    replay.update_priorities(np.arange(len(replay)), rng.uniform(0.1, 2.0, len(replay)))
-    batch = replay.sample(100)
-    assert float(batch.weights.min()) < 0.9  # non-trivial importance weights
-    s_bc, a_bc = learner.top_k.sample(100)  # type: ignore[union-attr]
-    replay.sample = lambda n: batch  # type: ignore[method-assign]
-    learner.top_k.sample = lambda n: (s_bc, a_bc)  # type: ignore[union-attr, method-assign]
-    cfg = learner.config
-    actor, critic = Actor(OBS, ACT, cfg.hidden), TwinCritic(OBS, ACT, cfg.hidden)
+    np.testing.assert_allclose(got.numpy(), y, rtol=0, atol=1e-5)
+    # a critic step on these transitions: its TD errors are Q(s, a) - y
+    replay = UniformReplay(8, 2, 1, np.random.default_rng(0))
+    s, a = np.zeros((4, 2)), np.full((4, 1), 0.3)
+    replay.add_batch(s, a, r, s2, d)
     with torch.no_grad():
-        actor.flat.copy_(learner._actor_p)
-        critic.flat.copy_(learner._critic_p)
-    actor_t, critic_t = learner._actor_t.clone(), learner._critic_t.clone()
-    a_opt = torch.optim.Adam([actor.flat], lr=cfg.actor_lr, eps=cfg.adam_eps)
-    c_opt = torch.optim.Adam([critic.flat], lr=cfg.critic_lr, eps=cfg.adam_eps)
-    t = {k: torch.from_numpy(getattr(batch, k)) for k in ("obs", "actions", "next_obs")}
-    r = torch.from_numpy(batch.rewards)[:, None]
-    d = torch.from_numpy(batch.dones)[:, None]
-    w = torch.from_numpy(batch.weights)[:, None]
+        q_sa = learner.critic(f32(s), f32(a)).numpy()[:, :, 0]
+    idx = np.arange(4)
+    td, _, _ = learner.engine.critic_step(replay, idx, np.ones(4), np.clip(noise, -0.5, 0.5))
+    np.testing.assert_allclose(td, q_sa - y[:, 0], rtol=0, atol=1e-5)
 
-    def critic_step(noise: torch.Tensor) -> torch.Tensor:
-        with torch.no_grad():
-            a2 = (actor(t["next_obs"], flat=actor_t) + noise).clamp(-1, 1)
-            qn = critic(t["next_obs"], a2, flat=critic_t)
-            y = r + cfg.gamma * (1 - d) * torch.min(qn[0], qn[1])
-        q = critic(t["obs"], t["actions"])
-        loss = (w * (q[0] - y) ** 2).mean() + (w * (q[1] - y) ** 2).mean()
-        c_opt.zero_grad()
-        loss.backward()
-        c_opt.step()
-        return (q - y).detach()
 
-    losses = learner.update(1)
-    td_ref = critic_step(torch.from_numpy(learner._st.np["noise"].copy()))
-    _close(learner._critic_p, critic.flat.detach())
-    _close(learner._actor_p, actor.flat.detach(), tol=0)  # the actor waits (policy delay 2)
-    assert losses["critic_loss"] > 0 and math.isnan(losses["actor_loss"])
-    # priorities: (max_k |TD_k| + eps) ** alpha at the batch's slots
-    prio = (td_ref.abs().amax(0)[:, 0].numpy().astype(np.float64) + cfg.per_eps) ** cfg.per_alpha
-    last = {int(i): k for k, i in enumerate(batch.indices)}  # duplicates: the last write wins
-    idx, pos = np.array(list(last)), np.array(list(last.values()))
-    np.testing.assert_allclose(replay.priorities()[idx], prio[pos], rtol=1e-4)
+def test_q_filtered_bc_loss_by_hand() -> None:
+    """The Q-filter keeps the samples whose stored action the critic rates higher; the loss
+    is their mean squared action error (filtered-out samples count as zero) and only they
+    carry a gradient."""
+    s = torch.zeros(4, 1)
+    a = torch.tensor([[0.9], [-0.9], [0.8], [-0.7]])
+    pi = torch.tensor([[0.1], [0.2], [-0.1], [0.0]], requires_grad=True)
 
-    losses = learner.update(1)
-    critic_step(torch.from_numpy(learner._st.np["noise"].copy()))
-    st, sb, ab = t["obs"], torch.from_numpy(s_bc), torch.from_numpy(a_bc)
-    pi_b = actor(sb)
-    with torch.no_grad():
-        mask = (critic.q1(sb, ab) > critic.q1(sb, pi_b)).float()
-    bc = (mask * (pi_b - ab) ** 2).sum() / 100
-    a_loss = -critic.q1(st, actor(st)).mean() + cfg.bc_weight * bc
-    a_opt.zero_grad()
-    a_loss.backward()
-    a_opt.step()
-    with torch.no_grad():
-        actor_t.lerp_(actor.flat, cfg.tau)
-        critic_t.lerp_(critic.flat, cfg.tau)
-    _close(learner._critic_p, critic.flat.detach())
-    _close(learner._actor_p, actor.flat.detach())
-    _close(learner._actor_t, actor_t)
-    _close(learner._critic_t, critic_t)
-    assert losses["actor_loss"] == pytest.approx(float(a_loss.detach()), rel=1e-4, abs=1e-5)
-    assert losses["bc_loss"] == pytest.approx(float(bc.detach()), rel=1e-4, abs=1e-6)
-    assert losses["q_filter_fraction"] == pytest.approx(float(mask.mean()), abs=1e-6)
+    def q1(obs: torch.Tensor, act: torch.Tensor) -> torch.Tensor:
+        return act + obs  # increasing in the action: rows 0 and 2 pass
+
+    loss, kept = q_filtered_bc_loss(q1, s, a, pi, q_filter=True)
+    assert float(kept) == 0.5
+    assert float(loss.detach()) == pytest.approx((0.8**2 + 0.9**2) / 4, rel=1e-6)
+    (grad,) = torch.autograd.grad(loss, pi)
+    np.testing.assert_allclose(grad.numpy()[:, 0], [2 * -0.8 / 4, 0.0, 2 * -0.9 / 4, 0.0], 1e-6)
+    loss_all, kept_all = q_filtered_bc_loss(q1, s, a, pi, q_filter=False)
+    assert float(kept_all) == 1.0
+    assert float(loss_all.detach()) == pytest.approx(
+        float(((pi - a) ** 2).mean().detach()), rel=1e-6
+    )
 
 
 # ------------------------------------------------------------------------------ the learner
@@ -559,61 +443,8 @@ def test_same_seed_same_weights() -> None:
     assert not all_equal(runs[0], runs[2])
 
 
-@pytest.mark.parametrize(
-    "kw",
-    [
-        {},  # the paper's: prioritized replay + Q-filtered BC
-        {"prioritized": False, "self_imitation": False},
-        {"self_imitation": False, "policy_delay": 3, "per_alpha": 1.0, "per_beta": 1.0},
-        {"prioritized": False, "q_filter": False, "batch_size": 20, "gamma": 0.97},
-        {"n_goals": 3, "goal_top_k": 2, "per_beta": 0.0},
-    ],
-)
-def test_compiled_plumbing_gives_the_numpy_path_numbers(
-    monkeypatch: pytest.MonkeyPatch, kw: dict[str, Any]
-) -> None:
-    """Same seed and calls, numba kernels or NumPy: the same weights, optimiser states,
-    statistics, priorities and generator states, bit for bit (a top-K buffer becoming
-    ready on the way, chunks of 16 steps and a remainder, heavy transitions whose indices
-    repeat within a prioritized batch)."""
-    if not _jit.available():
-        pytest.skip("numba is not installed")
-    runs = []
-    for flag in ("0", "1"):
-        monkeypatch.setenv("REFTRAJ_NO_JIT", flag)
-        learner = TD3(OBS, ACT, small_config(**kw), seed=7)
-        assert learner._compiled_plumbing() == (flag == "0")
-        rng = np.random.default_rng(8)
-        fill(learner, 400, rng)
-        stats = []
-        for ep in range(5):
-            goal = ep % learner.config.n_goals
-            learner.end_episode(clean_episode(rng, OBS, ACT, ret=float(ep), goal=goal))
-            if isinstance(learner.replay, PrioritizedReplay) and ep == 2:
-                learner.replay.update_priorities(np.array([3, 50]), np.array([1e5, 3e4]))
-            stats.append(learner.update(23 + ep))
-            fill(learner, 30, rng)
-        runs.append((learner, stats))
-    (a, stats_a), (b, stats_b) = runs
-    assert a.self_imitating == (a.top_k is not None)
-    assert all_equal(flats(a), flats(b))
-    assert all_equal(
-        [a.actor_opt.exp_avg_sq, a.critic_opt.exp_avg],
-        [b.actor_opt.exp_avg_sq, b.critic_opt.exp_avg],
-    )
-    assert repr(stats_a) == repr(stats_b)  # the floats, exactly (NaN where no actor step)
-    if isinstance(a.replay, PrioritizedReplay) and isinstance(b.replay, PrioritizedReplay):
-        np.testing.assert_array_equal(a.replay.priorities(), b.replay.priorities())
-    for ga, gb in ((a._rng, b._rng), (a._replay_rng, b._replay_rng), (a._topk_rng, b._topk_rng)):
-        assert ga.bit_generator.state == gb.bit_generator.state
-
-
 @pytest.mark.parametrize("q_filter", [True, False])
 def test_bc_gradient_kernel_matches_the_torch_ops(q_filter: bool) -> None:
-    from reftraj.learners.td3 import _bc_grad_kernel
-
-    if not _jit.available():
-        pytest.skip("numba is not installed")
     g = np.random.default_rng(5)
     b, a = 64, 3
     pi = g.uniform(-1, 1, (b, a)).astype(np.float32)
@@ -623,39 +454,27 @@ def test_bc_gradient_kernel_matches_the_torch_ops(q_filter: bool) -> None:
     q_spi = g.normal(size=(b, 1)).astype(np.float32)
     q_spi[::5] = q_sa[::5]  # ties: filtered out (strictly greater passes)
     scale = np.float32(2.0 * 2.5 / b)
-    diff, g_raw, grad = (np.zeros((b, a), np.float32) for _ in range(3))
-    mask = np.zeros((b, 1), dtype=bool)
-    n = _bc_grad_kernel(pi, act, q_sa, q_spi, q_filter, scale, diff, mask, g_raw, grad)
+    grad = np.zeros((b, a), np.float32)
+    n, sq = _bc_grad_kernel(pi, act, q_sa, q_spi, q_filter, scale, grad)
     t_diff = torch.sub(torch.from_numpy(pi), torch.from_numpy(act))
-    t_mask = torch.gt(torch.from_numpy(q_sa), torch.from_numpy(q_spi))
-    t_raw = torch.mul(t_diff, t_mask) if q_filter else t_diff.clone()
-    t_grad = t_raw.clone().mul_(2.0 * 2.5 / b)
-    for mine, theirs in ((diff, t_diff), (g_raw, t_raw), (grad, t_grad)):
-        assert mine.tobytes() == theirs.numpy().tobytes()  # signed zeros included
+    t_mask = torch.gt(torch.from_numpy(q_sa), torch.from_numpy(q_spi)) | (not q_filter)
+    t_raw = torch.mul(t_diff, t_mask)
+    np.testing.assert_allclose(grad, (t_raw * (2.0 * 2.5 / b)).numpy(), rtol=1e-6, atol=0)
+    assert sq == pytest.approx(float((t_raw.double() ** 2).sum()), rel=1e-6)
     if q_filter:
-        np.testing.assert_array_equal(mask, t_mask.numpy())
         assert n == int(t_mask.sum()) < b
     else:
         assert n == b
 
 
-def test_stand_in_buffers_take_the_generic_path() -> None:
-    learner = ready_learner()
-    assert learner._compiled_plumbing() == _jit.enabled()
-    sample = learner.replay.sample
-    learner.replay.sample = sample  # type: ignore[method-assign]  # an instance attribute
-    assert not learner._compiled_plumbing()
-    learner.replay = SimpleNamespace(sample=sample)  # type: ignore[assignment]
-    assert not learner._compiled_plumbing()
-
-
-def test_state_dict_round_trip_continues_bit_identically(tmp_path: Any) -> None:
-    a = ready_learner(seed=3)
+@pytest.mark.parametrize("engine", ["fast", "reference"])
+def test_state_dict_round_trip_continues_bit_identically(tmp_path: Any, engine: str) -> None:
+    a = ready_learner(seed=3, engine=engine)
     rng = np.random.default_rng(11)
     _drive(a, rng, 5)
     save_checkpoint(tmp_path / "td3.pt", "td3-test", a.state_dict())
     state = load_checkpoint(tmp_path / "td3.pt", "td3-test")
-    b = TD3(OBS, ACT, small_config(), seed=99)
+    b = TD3(OBS, ACT, small_config(engine=engine), seed=99)
     b.load_state_dict(state)
     assert all_equal(flats(a), flats(b))
     assert (b.env_steps, b.grad_steps) == (a.env_steps, a.grad_steps)
@@ -712,6 +531,18 @@ def test_corrupted_state_dict_is_refused_and_changes_nothing() -> None:
     state = src.state_dict()
     state["counters"] = [1, 2]
     refused(state, "counters")
+    state = src.state_dict()
+    state["critic_opt"]["exp_avg_sq"][3] = float("nan")
+    refused(state, "critic_opt.exp_avg_sq")
+    state = src.state_dict()
+    state["counters"]["bogus"] = 1  # an unexpected key is named, not ignored
+    refused(state, "counters.bogus")
+    state = src.state_dict()
+    state["top_k"]["returns"] = state["top_k"]["returns"][::-1].copy()  # not sorted
+    refused(state, "top_k.returns")
+    state = src.state_dict()
+    state["replay"]["pos"] = 7
+    refused(state, "replay.pos")
     plain = TD3(OBS, ACT, small_config(self_imitation=False), seed=0)
     with pytest.raises(CheckpointError, match="top_k"):
         plain.load_state_dict(src.state_dict())

@@ -3,10 +3,8 @@
 Two families, both raising errors that name the offending input:
 
 * ``check_*``: constructor and call arguments, :class:`~reftraj.errors.ConfigError`;
-* ``ckpt_*``: entries of a ``state_dict`` being loaded, :class:`~reftraj.errors.CheckpointError`.
-  ``where`` names the owner in the message ("UniformReplay", "TD3"); ``prefix`` is the dotted
-  path of the sub-dict that holds the key (``"counters."``), prepended to the key both in the
-  message and in the error's ``input``.
+* :func:`check_state`: a ``state_dict`` being loaded, checked against the object's own, one
+  generic pass for every learner class (:class:`~reftraj.errors.CheckpointError`).
 """
 
 from __future__ import annotations
@@ -17,7 +15,9 @@ from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
+import torch
 from numpy.typing import ArrayLike, NDArray
+from torch import Tensor
 
 from reftraj.errors import CheckpointError, ConfigError
 
@@ -95,104 +95,115 @@ def check_array(value: ArrayLike, name: str, shape: tuple[int, ...], dtype: type
 # checkpoints
 
 
-def ckpt_get(state: Any, key: str, where: str, prefix: str = "") -> Any:
-    """``state[key]``, or a CheckpointError if ``state`` is not a dict or lacks ``key``."""
-    if not isinstance(state, Mapping):
-        container = prefix.rstrip(".") or "state"
-        raise CheckpointError(
-            f"{where} checkpoint {container} must be a dict, got {type(state).__name__}",
-            input=container,
-        )
-    if key not in state:
-        raise CheckpointError(
-            f"{where} checkpoint is missing key {prefix + key!r} (has {sorted(map(str, state))})",
-            input=prefix + key,
-        )
-    return state[key]
-
-
-def ckpt_int(
+def check_state(
     state: Any,
-    key: str,
+    template: Mapping[str, Any],
     where: str,
-    expected: int | None = None,
-    lo: int = 0,
-    prefix: str = "",
-) -> int:
-    """``state[key]`` as an int >= ``lo`` (and == ``expected`` if given)."""
-    value = ckpt_get(state, key, where, prefix)
-    name = prefix + key
-    if isinstance(value, bool) or not isinstance(value, int | np.integer):
-        raise CheckpointError(
-            f"{where} checkpoint key {name!r} must be an integer, got {value!r}", input=name
-        )
-    value = int(value)
-    if expected is not None and value != expected:
-        raise CheckpointError(
-            f"{where} checkpoint key {name!r} is {value}, this {where} has {expected}",
-            input=name,
-        )
-    if value < lo:
-        raise CheckpointError(
-            f"{where} checkpoint key {name!r} must be >= {lo}, got {value}", input=name
-        )
-    return value
+    *,
+    equal: tuple[str, ...] = (),
+    opaque: tuple[str, ...] = (),
+) -> None:
+    """Check a ``state_dict`` being loaded against ``template``, a fresh object's own
+    ``state_dict()``; change nothing, raise a CheckpointError naming the first bad key.
+
+    Recursively, by the template's value at each key:
+
+    * a dict: a dict with exactly the same keys (a missing or an unexpected key is named);
+      a NumPy generator state (a dict with ``"bit_generator"``): one that generator accepts;
+    * a NumPy array or a torch tensor: the same kind, dtype and number of dimensions, each
+      dimension equal to the template's except where that is 0 (an empty buffer: any length;
+      the owner checks the lengths against each other), finite if floating;
+    * a bool: a bool; an int: an integer >= 0 (counts and sizes); a float: a finite number; a
+      str: a str; None: None; a list: a list of the same length, item by item.
+
+    Args:
+        state: what was loaded.
+        template: what this object's ``state_dict()`` returns (the types and shapes it expects).
+        where: the owner, for the message ("TD3", "UniformReplay").
+        equal: dotted keys whose value must equal the template's (sizes, hyperparameters).
+        opaque: dotted keys that must be present but are checked by the caller.
+
+    Raises:
+        CheckpointError: the first key that does not fit; ``input`` is its dotted path.
+    """
+
+    def fail(name: str, why: str) -> CheckpointError:
+        return CheckpointError(f"{where} checkpoint key {name!r} {why}", input=name)
+
+    def check(value: Any, like: Any, name: str) -> None:
+        if name in opaque:
+            return
+        kind = type(value).__name__
+        if isinstance(like, Mapping) and "bit_generator" in like:
+            bits = getattr(np.random, str(like["bit_generator"]))()
+            try:
+                bits.state = value
+            except (TypeError, ValueError, KeyError) as exc:
+                raise fail(name, f"is not a valid {type(bits).__name__} state: {exc}") from exc
+        elif isinstance(like, Mapping):
+            if not isinstance(value, Mapping):
+                raise fail(name or "state", f"must be a dict, got {kind}")
+            missing, extra = sorted(set(like) - set(value)), sorted(set(value) - set(like), key=str)
+            if missing or extra:
+                key = (missing or extra)[0]
+                why = "is missing" if missing else "is unexpected"
+                raise fail(
+                    f"{name}.{key}" if name else str(key), f"{why} (has {sorted(map(str, value))})"
+                )
+            for key, sub in like.items():
+                check(value[key], sub, f"{name}.{key}" if name else key)
+        elif isinstance(like, np.ndarray | Tensor):
+            if not isinstance(value, type(like)):
+                raise fail(name, f"must be a {type(like).__name__}, got {kind}")
+            shape, want = tuple(value.shape), tuple(like.shape)
+            fits = len(shape) == len(want) and all(
+                w in (0, s) for s, w in zip(shape, want, strict=True)
+            )
+            if value.dtype != like.dtype or not fits:
+                raise fail(
+                    name,
+                    f"has shape {shape} and dtype {value.dtype}, expected {want} (0: any "
+                    f"length) and {like.dtype}",
+                )
+            if isinstance(value, Tensor):
+                bad = value.dtype.is_floating_point and not bool(torch.isfinite(value).all())
+            else:
+                arr: NDArray[Any] = value
+                bad = arr.dtype.kind == "f" and not bool(np.isfinite(arr).all())
+            if bad:
+                raise fail(name, "contains NaN or inf")
+        elif isinstance(like, bool | str) or like is None:
+            if type(value) is not type(like):
+                raise fail(name, f"must be a {type(like).__name__}, got {value!r}")
+        elif isinstance(like, int | np.integer):
+            if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 0:
+                raise fail(name, f"must be an integer >= 0, got {value!r}")
+        elif isinstance(like, float):
+            if isinstance(value, bool) or not isinstance(value, int | float | np.floating):
+                raise fail(name, f"must be a number, got {value!r}")
+            if not math.isfinite(value):
+                raise fail(name, f"must be finite, got {value!r}")
+        elif isinstance(like, list | tuple):
+            if not isinstance(value, list | tuple) or len(value) != len(like):
+                raise fail(name, f"must be a list of {len(like)} items, got {kind}")
+            for i, (v, sub) in enumerate(zip(value, like, strict=True)):
+                check(v, sub, f"{name}[{i}]")
+        if name in equal and not _same(value, like):
+            raise fail(name, f"is {value!r}, this {where} has {like!r}")
+
+    check(state, template, "")
 
 
-def ckpt_float(state: Any, key: str, where: str, prefix: str = "") -> float:
-    """``state[key]`` as a finite float."""
-    value = ckpt_get(state, key, where, prefix)
-    name = prefix + key
+def _same(a: Any, b: Any) -> bool:
+    return bool(a == b) if not isinstance(b, np.ndarray | Tensor) else False
+
+
+def torch_generator_state(value: Any, where: str, name: str) -> None:
+    """Check that ``value`` is a state a CPU ``torch.Generator`` accepts (else a
+    CheckpointError naming ``name``)."""
     try:
-        fvalue = float(value)
-    except (TypeError, ValueError):
+        torch.Generator().set_state(value)
+    except (TypeError, RuntimeError, ValueError) as exc:
         raise CheckpointError(
-            f"{where} checkpoint key {name!r} must be a number, got {value!r}", input=name
-        ) from None
-    if not math.isfinite(fvalue):
-        raise CheckpointError(f"{where} checkpoint key {name!r} must be finite", input=name)
-    return fvalue
-
-
-def ckpt_array(
-    state: Any, key: str, where: str, shape: tuple[int, ...], dtype: type
-) -> NDArray[Any]:
-    """``state[key]``: a numpy array of exactly ``shape``, copied as ``dtype``, finite."""
-    value = ckpt_get(state, key, where)
-    if not isinstance(value, np.ndarray):
-        raise CheckpointError(
-            f"{where} checkpoint key {key!r} must be a numpy array, got {type(value).__name__}",
-            input=key,
-        )
-    if value.shape != shape:
-        raise CheckpointError(
-            f"{where} checkpoint key {key!r} has shape {value.shape}, expected {shape}",
-            input=key,
-        )
-    try:
-        arr: NDArray[Any] = value.astype(dtype, copy=True)
-    except (TypeError, ValueError):
-        raise CheckpointError(
-            f"{where} checkpoint key {key!r} has dtype {value.dtype}, expected {np.dtype(dtype)}",
-            input=key,
-        ) from None
-    if arr.dtype.kind == "f" and not np.all(np.isfinite(arr)):
-        raise CheckpointError(f"{where} checkpoint key {key!r} contains NaN or inf", input=key)
-    return arr
-
-
-def ckpt_rng(
-    state: Any, key: str, where: str, like: np.random.Generator, prefix: str = ""
-) -> np.random.Generator:
-    """A new Generator with ``like``'s kind of bit generator, in the state ``state[key]``."""
-    value = ckpt_get(state, key, where, prefix)
-    name = prefix + key
-    bits = type(like.bit_generator)()
-    try:
-        bits.state = value
-    except (TypeError, ValueError, KeyError) as exc:
-        raise CheckpointError(
-            f"{where} checkpoint key {name!r} is not a valid {type(bits).__name__} state: {exc}",
-            input=name,
+            f"{where} checkpoint key {name!r} is not a torch generator state: {exc}", input=name
         ) from exc
-    return np.random.Generator(bits)

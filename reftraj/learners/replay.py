@@ -22,11 +22,11 @@ samples as the original. ``load_state_dict`` validates the whole dict before cha
 anything and raises :class:`~reftraj.errors.CheckpointError` naming the offending key.
 
 Hot paths (``add``, ``sample``, ``update_priorities``) check shapes and scalars but not
-every array entry for NaN; ``add_batch`` checks everything. The learner uses the unchecked
-underscored fast paths (``_draw_indices``, ``_sample_weights``, ``_update_max_abs``); where
-numba is installed (:mod:`reftraj._jit`) prioritized sampling and the priority update run as
-compiled kernels with the NumPy path's results (the power ``x ** alpha`` / ``x ** beta``
-stays NumPy's in both, as NumPy's vectorized ``power`` need not round like libm's ``pow``).
+every array entry for NaN; ``add_batch`` checks everything. The learner samples through
+:meth:`UniformReplay.draw` (the randomness of many minibatches in one generator call),
+:meth:`UniformReplay.slots` (the slots and importance weights those draws select now) and
+:meth:`UniformReplay.update_from_td`, which both buffers implement, so that its update loop
+treats them alike; prioritized sampling and the priority update are numba kernels.
 """
 
 from __future__ import annotations
@@ -49,12 +49,9 @@ from reftraj.learners._state import (
     check_float,
     check_generator,
     check_int,
-    ckpt_array,
-    ckpt_float,
-    ckpt_int,
-    ckpt_rng,
+    check_state,
 )
-from reftraj.learners.sumtree import SumTree, _descend_kernel
+from reftraj.learners.sumtree import SumTree
 
 __all__ = ["Batch", "PrioritizedReplay", "UniformReplay"]
 
@@ -112,7 +109,7 @@ class UniformReplay:
         self._dones = np.zeros(n, dtype=np.float32)
         self._size = 0
         self._pos = 0  # next slot to write
-        self._ones: dict[int, F32] = {}
+        self._ones: dict[int, F64] = {}
 
     # -- properties ---------------------------------------------------------------------------
 
@@ -245,38 +242,58 @@ class UniformReplay:
             )
         return batch_size
 
-    def _gather(self, idx: I64, weights: F32) -> Batch:
+    def gather(self, indices: I64, weights: F32) -> Batch:
+        """The :class:`Batch` of the slots ``indices`` (int64, filled slots; unchecked) with
+        the importance weights ``weights`` (shape like ``indices``)."""
         return Batch(
-            obs=self._obs.take(idx, axis=0),
-            actions=self._actions.take(idx, axis=0),
-            rewards=self._rewards.take(idx),
-            next_obs=self._next_obs.take(idx, axis=0),
-            dones=self._dones.take(idx),
+            obs=self._obs.take(indices, axis=0),
+            actions=self._actions.take(indices, axis=0),
+            rewards=self._rewards.take(indices),
+            next_obs=self._next_obs.take(indices, axis=0),
+            dones=self._dones.take(indices),
             weights=weights,
-            indices=idx,
+            indices=indices,
         )
 
-    def _columns(self) -> tuple[F32, F32, F32, F32, F32]:
+    def columns(self) -> tuple[F32, F32, F32, F32, F32]:
         """The storage arrays ``(obs, actions, rewards, next_obs, dones)`` over the whole
-        capacity (rows past ``len(self)`` are zero); for the learner's gather (read only)."""
+        capacity (rows past ``len(self)`` are zero), for a learner that gathers the rows of
+        :meth:`slots` itself; read only."""
         return self._obs, self._actions, self._rewards, self._next_obs, self._dones
 
-    def _draw_indices(self, n: int) -> I64:
-        """Unchecked: the slots :meth:`sample` (``n``) would draw (buffer not empty)."""
+    def draw(self, n: int) -> Any:
+        """Unchecked (``n`` >= 1, buffer not empty): the randomness of ``n`` sampled slots in
+        one generator call, for :meth:`slots` in chunks of the batch size: here the slots
+        themselves, uniform in ``[0, len(self))``, shape (n,), int64. ``sample(b)`` is
+        ``gather(*slots(draw(b)))``."""
         return self._rng.integers(0, self._size, size=n)
 
+    def slots(self, draws: Any, out: tuple[I64, F64] | None = None) -> tuple[I64, F64]:
+        """The slots and the importance weights (float64, here all 1) that ``draws`` (a slice
+        of :meth:`draw`'s output, shape (b,)) select from the buffer as it is now. ``out`` is
+        for :class:`PrioritizedReplay` (ignored here)."""
+        b = draws.shape[0]
+        ones = self._ones.get(b)
+        if ones is None:
+            ones = self._ones[b] = np.ones(b)
+        return draws, ones
+
     def sample(self, batch_size: int) -> Batch:
-        """Draw ``batch_size`` transitions uniformly with replacement.
+        """Draw ``batch_size`` transitions (uniformly with replacement here).
 
         Returns:
-            A :class:`Batch` with all weights 1.
+            A :class:`Batch`; its ``weights`` are all 1 for uniform replay.
 
         Raises:
             ConfigError: ``batch_size`` is not a positive integer, or the buffer is empty.
         """
-        b = self._check_sample(batch_size)
-        idx = self._draw_indices(b)
-        return self._gather(idx, np.ones(b, dtype=np.float32))
+        idx, w = self.slots(self.draw(self._check_sample(batch_size)))
+        return self.gather(idx, w.astype(np.float32))
+
+    def update_from_td(self, indices: I64, td: F32) -> None:
+        """Unchecked :meth:`update_priorities` of sampled ``indices`` with the TD error
+        ``max_k |td[k, i]|`` of ``td`` (shape (K, B), float32: the twin critics' errors).
+        No-op here."""
 
     def update_priorities(self, indices: ArrayLike, td_errors: ArrayLike) -> None:
         """No-op (uniform replay has no priorities); present so learners need not care."""
@@ -305,53 +322,57 @@ class UniformReplay:
             "rng": self._rng.bit_generator.state,
         }
 
-    def _validate_state(self, state: dict[str, Any]) -> dict[str, Any]:
-        """Check ``state`` fully; return the converted values (nothing is changed yet)."""
+    _EQUAL: tuple[str, ...] = ("capacity", "obs_dim", "act_dim")
+    _ROWS: tuple[str, ...] = ("obs", "actions", "rewards", "next_obs", "dones")
+
+    def _like(self) -> UniformReplay:
+        """A fresh, empty buffer with this one's settings (its state is the template)."""
+        rng = np.random.Generator(type(self._rng.bit_generator)())
+        return UniformReplay(self._capacity, self.obs_dim, self.act_dim, rng)
+
+    def _check_state(self, state: dict[str, Any]) -> None:
+        """Check ``state`` fully against a fresh buffer's own (nothing is changed)."""
         w = self._KIND
-        ckpt_int(state, "capacity", w, self._capacity)
-        ckpt_int(state, "obs_dim", w, self.obs_dim)
-        ckpt_int(state, "act_dim", w, self.act_dim)
-        size = ckpt_int(state, "size", w)
-        if size > self._capacity:
+        check_state(state, self._like().state_dict(), w, equal=self._EQUAL)
+        size, pos, cap = state["size"], state["pos"], self._capacity
+        if size > cap:
             raise CheckpointError(
-                f"{w} checkpoint key 'size' is {size}, more than the capacity {self._capacity}",
+                f"{w} checkpoint key 'size' is {size}, more than the capacity {cap}",
                 input="size",
             )
-        pos = ckpt_int(state, "pos", w)
-        expected_pos = size % self._capacity if size < self._capacity else None
-        if pos >= self._capacity or (expected_pos is not None and pos != expected_pos):
+        if pos >= cap or (size < cap and pos != size):
             raise CheckpointError(
                 f"{w} checkpoint key 'pos' is {pos}, inconsistent with size {size} and "
-                f"capacity {self._capacity}",
+                f"capacity {cap}",
                 input="pos",
             )
-        out: dict[str, Any] = {"size": size, "pos": pos}
-        out["obs"] = ckpt_array(state, "obs", w, (size, self.obs_dim), np.float32)
-        out["actions"] = ckpt_array(state, "actions", w, (size, self.act_dim), np.float32)
-        out["rewards"] = ckpt_array(state, "rewards", w, (size,), np.float32)
-        out["next_obs"] = ckpt_array(state, "next_obs", w, (size, self.obs_dim), np.float32)
-        out["dones"] = ckpt_array(state, "dones", w, (size,), np.float32)
-        out["rng"] = ckpt_rng(state, "rng", w, self._rng).bit_generator.state
-        return out
+        for key in self._ROWS:
+            if state[key].shape[0] != size:
+                raise CheckpointError(
+                    f"{w} checkpoint key {key!r} has {state[key].shape[0]} rows, expected "
+                    f"the size {size}",
+                    input=key,
+                )
 
-    def _apply_state(self, v: dict[str, Any]) -> None:
-        n = v["size"]
+    def _apply_state(self, state: dict[str, Any]) -> None:
+        n = state["size"]
         for name in ("obs", "actions", "rewards", "next_obs", "dones"):
             arr = getattr(self, "_" + name)
-            arr[:n] = v[name]
+            arr[:n] = state[name]
             arr[n:] = 0.0
         self._size = n
-        self._pos = v["pos"]
-        self._rng.bit_generator.state = v["rng"]
+        self._pos = int(state["pos"])
+        self._rng.bit_generator.state = state["rng"]
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         """Restore :meth:`state_dict` output (validated first; nothing changes on error).
 
         Raises:
-            CheckpointError: a key is missing, has the wrong shape or type, or does not match
-                this buffer's capacity and sizes; the message names the key.
+            CheckpointError: a key is missing, unexpected, has the wrong shape or type, or
+                does not match this buffer's capacity and sizes; the message names the key.
         """
-        self._apply_state(self._validate_state(state))
+        self._check_state(state)
+        self._apply_state(state)
 
 
 # --------------------------------------------------------------------------------------------
@@ -399,9 +420,7 @@ class PrioritizedReplay(UniformReplay):
         self.beta = beta
         self._tree = SumTree(self._capacity)
         self._max_priority = 1.0  # Schaul et al.: p_1 = 1, then the largest priority seen
-        self._strata = np.arange(1 << 10, dtype=np.float64)
-        self._jit = _jit.enabled()
-        self._pbuf = np.zeros(0, dtype=np.float64)  # priorities of the compiled update
+        self._pbuf = np.zeros(0, dtype=np.float64)  # the priorities of update_from_td
 
     @property
     def alpha(self) -> float:
@@ -437,13 +456,13 @@ class PrioritizedReplay(UniformReplay):
 
     def priorities(self) -> F64:
         """Stored priorities of the filled slots, shape (len(self),); a copy."""
-        return self._tree._leaves[: self._size].copy()
+        return self._tree.leaf_values(self._size)
 
     def _added_one(self, slot: int) -> None:
-        self._tree._set_one(slot, self._max_priority)
+        self._tree.set(slot, self._max_priority)
 
     def _added_many(self, slots: I64) -> None:
-        self._tree._update(slots, np.full(slots.size, self._max_priority), unique=True)
+        self._tree.assign(slots.astype(np.int64), np.full(slots.size, self._max_priority))
 
     def sample(self, batch_size: int) -> Batch:
         """Draw ``batch_size`` transitions with probability proportional to their priority.
@@ -459,48 +478,31 @@ class PrioritizedReplay(UniformReplay):
         Raises:
             ConfigError: ``batch_size`` is not a positive integer, or the buffer is empty.
         """
-        b = self._check_sample(batch_size)
-        idx, w = self._sample_weights(b)
-        return self._gather(idx, w.astype(np.float32))
+        return super().sample(batch_size)
 
-    def _draw_uniforms(self, n: int) -> F64:
-        """Unchecked: the uniform draws of the next ``n / b`` calls ``_sample_weights(b)``, in
-        one generator call (the same numbers), for ``_sample_weights(b, out, u)``."""
+    def draw(self, n: int) -> Any:
+        """Unchecked (``n`` >= 1): the uniform draws in [0, 1) of ``n`` sampled slots, float64,
+        shape (n,), in one generator call; :meth:`slots` turns a batch's share of them into
+        slots with the priorities of that moment."""
         return self._rng.random(n)
 
-    def _sample_weights(
-        self, b: int, out: tuple[I64, F64] | None = None, u: F64 | None = None
-    ) -> tuple[I64, F64]:
-        """Unchecked :meth:`sample` (``b`` >= 1, buffer not empty) without the gather: the
-        slots and their importance-sampling weights (float64; :meth:`sample` rounds them to
-        float32). ``out``: arrays of shape (b,) to write them into (new arrays otherwise);
-        ``u``: this call's share of :meth:`_draw_uniforms` (overwritten), instead of drawing."""
+    def slots(self, draws: Any, out: tuple[I64, F64] | None = None) -> tuple[I64, F64]:
+        """The slots and importance weights (float64; :meth:`sample` rounds them to float32)
+        that the uniform ``draws`` (shape (b,), overwritten) select by stratified sampling
+        from the current priorities. ``out``: arrays of shape (b,) to write them into (new
+        arrays otherwise).
+
+        Raises:
+            ConfigError: all priorities are 0 (only if ``(|td| + eps) ** alpha`` underflowed
+                everywhere).
+        """
         tree = self._tree
-        excl = tree._prefix()
-        if not excl[-1] > 0.0:  # only if (|td| + eps) ** alpha underflowed everywhere
+        if not tree.total > 0.0:
             raise ConfigError("all priorities are 0; cannot sample", input="batch_size")
-        prefix = self._rng.random(b) if u is None else u
-        if self._jit:
-            idx, w = out if out is not None else (np.empty(b, np.int64), np.empty(b, np.float64))
-            if not _stratified_kernel(
-                tree._nodes, tree._offsets, tree.fanout, excl, prefix, idx, w
-            ):  # rounding landed on an empty leaf: w holds the leaves' priorities
-                j, p = tree._repair(prefix, idx, w)
-                idx[:] = j
-                np.divide(p.min(), p, out=w)
-        else:
-            if b > self._strata.size:
-                self._strata = np.arange(b, dtype=np.float64)
-            prefix += self._strata[:b]
-            prefix *= tree.total / b
-            idx, p = tree._find(prefix)
-            w = np.divide(p.min(), p)
-            if out is not None:
-                out[0][:] = idx
-                out[1][:] = w
-                idx, w = out
-        if self._beta != 1.0:
-            np.power(w, self._beta, out=w)
+        b = draws.shape[0]
+        idx, w = out if out is not None else (np.empty(b, np.int64), np.empty(b, np.float64))
+        tree.search(draws, idx, w)
+        _weights_kernel(w, self._beta)
         return idx, w
 
     def update_priorities(self, indices: ArrayLike, td_errors: ArrayLike) -> None:
@@ -540,38 +542,23 @@ class PrioritizedReplay(UniformReplay):
                 f"[{idx.min()}, {idx.max()}]",
                 input="indices",
             )
-        p = np.abs(td)
-        p += self._eps
-        if self._alpha != 1.0:
-            np.power(p, self._alpha, out=p)
-        m = p.max()
-        if not math.isfinite(m):
-            raise ConfigError("td_errors must be finite (no NaN or inf)", input="td_errors")
-        self._tree._update(idx, p, unique=False, pmax=m)
-        if self._tree.max_priority > self._max_priority:
-            self._max_priority = self._tree.max_priority
+        self.update_from_td(idx, td[None, :])
 
-    def _update_max_abs(self, indices: I64, td: F32) -> None:
+    def update_from_td(self, indices: I64, td: Any) -> None:
         """Unchecked :meth:`update_priorities` for sampled ``indices`` (shape (B,), filled
-        slots) with the TD error ``max_k |td[k, i]|`` of ``td`` (shape (K, B), float32; e.g.
-        twin critics' errors), as ``update_priorities(indices, np.abs(td).max(axis=0))``.
+        slots) with the TD error ``max_k |td[k, i]|`` of ``td`` (shape (K, B), float32 or
+        float64; e.g. the twin critics' errors): the same as
+        ``update_priorities(indices, np.abs(td).max(axis=0))``.
 
         Raises:
             ConfigError: a TD error (or a priority) is not finite; nothing changes then.
         """
         b = indices.size
-        if self._jit:
-            if self._pbuf.size < b:
-                self._pbuf = np.zeros(b, dtype=np.float64)
-            p = self._pbuf[:b]
-            finite = _max_abs_kernel(td, self._eps, p)
-        else:
-            p = np.abs(td).max(axis=0).astype(np.float64)
-            p += self._eps
-            finite = True
-        if finite and self._alpha != 1.0:
-            np.power(p, self._alpha, out=p)
-        if not (finite and self._tree._update_finite(indices, p)):
+        if self._pbuf.size < b:
+            self._pbuf = np.zeros(b, dtype=np.float64)
+        p = self._pbuf[:b]
+        ok = _priorities_kernel(td, self._eps, self._alpha, p) and self._tree.assign(indices, p)
+        if not ok:
             raise ConfigError("td_errors must be finite (no NaN or inf)", input="td_errors")
         if self._tree.max_priority > self._max_priority:
             self._max_priority = self._tree.max_priority
@@ -586,6 +573,15 @@ class PrioritizedReplay(UniformReplay):
         d["eps"] = self._eps
         return d
 
+    _EQUAL = (*UniformReplay._EQUAL, "alpha", "eps")
+    _ROWS = (*UniformReplay._ROWS, "priorities")
+
+    def _like(self) -> PrioritizedReplay:
+        rng = np.random.Generator(type(self._rng.bit_generator)())
+        return PrioritizedReplay(
+            self._capacity, self.obs_dim, self.act_dim, rng, self._alpha, self._beta, self._eps
+        )
+
     def load_state_dict(self, state: dict[str, Any]) -> None:
         """Restore :meth:`state_dict` output; ``beta`` is restored (it may be annealed).
 
@@ -595,70 +591,44 @@ class PrioritizedReplay(UniformReplay):
                 something else) or a priority is not positive.
         """
         w = self._KIND
-        v = self._validate_state(state)
-        for key, mine in (("alpha", self._alpha), ("eps", self._eps)):
-            theirs = ckpt_float(state, key, w)
-            if theirs != mine:
-                raise CheckpointError(
-                    f"{w} checkpoint key {key!r} is {theirs}, this buffer has {mine}", input=key
-                )
-        beta = ckpt_float(state, "beta", w)
-        if not 0.0 <= beta <= 1.0:
-            raise CheckpointError(
-                f"{w} checkpoint key 'beta' is {beta}, not in [0, 1]", input="beta"
-            )
-        maxp = ckpt_float(state, "max_priority", w)
-        if maxp <= 0.0:
-            raise CheckpointError(
-                f"{w} checkpoint key 'max_priority' must be > 0, got {maxp}", input="max_priority"
-            )
-        pri = ckpt_array(state, "priorities", w, (v["size"],), np.float64)
-        if pri.size and not pri.min() > 0.0:
-            raise CheckpointError(
-                f"{w} checkpoint key 'priorities' must be > 0, got min {pri.min()}",
-                input="priorities",
-            )
-        self._apply_state(v)
-        self._tree._restore(pri)
-        self._max_priority = maxp
-        self._beta = beta
+        self._check_state(state)
+        for key, ok, want in (
+            ("beta", 0.0 <= state["beta"] <= 1.0, "in [0, 1]"),
+            ("max_priority", state["max_priority"] > 0.0, "> 0"),
+            ("priorities", not (state["priorities"] <= 0.0).any(), "> 0"),
+        ):
+            if not ok:
+                raise CheckpointError(f"{w} checkpoint key {key!r} must be {want}", input=key)
+        self._apply_state(state)
+        self._tree.restore(state["priorities"].astype(np.float64))
+        self._max_priority = float(state["max_priority"])
+        self._beta = float(state["beta"])
 
 
 @_jit.njit
-def _stratified_kernel(
-    nodes: F64, offsets: I64, fanout: int, excl: F64, prefix: F64, out_j: I64, out_w: F64
-) -> bool:  # pragma: no cover - compiled
-    """Compiled stratified draw of :meth:`PrioritizedReplay._sample_weights`: ``prefix`` holds
-    ``b`` uniform draws in [0, 1) and becomes ``(u_i + i) * total / b``; then the leaves
-    (:func:`~reftraj.learners.sumtree._descend_kernel`) and the weights ``min(p) / p`` (before
-    the power beta). Returns False, with the leaves' priorities in ``out_w``, if some leaf
-    found is empty."""
-    b = prefix.shape[0]
-    scale = excl[excl.shape[0] - 1] / b
-    for i in range(b):
-        prefix[i] = (prefix[i] + i) * scale
-    if not _descend_kernel(nodes, offsets, fanout, excl, prefix, out_j, out_w):
-        return False
-    pmin = out_w[0]
-    for i in range(1, b):
-        if out_w[i] < pmin:
-            pmin = out_w[i]
-    for i in range(b):
-        out_w[i] = pmin / out_w[i]
-    return True
+def _weights_kernel(p: F64, beta: float) -> None:  # pragma: no cover - compiled
+    """The importance weights of a batch whose priorities are ``p``, in place:
+    ``(min(p) / p) ** beta``."""
+    pmin = p[0]
+    for i in range(1, p.shape[0]):
+        if p[i] < pmin:
+            pmin = p[i]
+    for i in range(p.shape[0]):
+        p[i] = (pmin / p[i]) ** beta
 
 
 @_jit.njit
-def _max_abs_kernel(td: F32, eps: float, out: F64) -> bool:  # pragma: no cover - compiled
-    """``out[i] = float64(max_k |td[k, i]|) + eps``; False if some ``td`` is not finite."""
+def _priorities_kernel(td: Any, eps: float, alpha: float, out: F64) -> bool:  # pragma: no cover
+    """``out[i] = (max_k |td[k, i]| + eps) ** alpha`` in float64; False if some ``td`` is not
+    finite."""
     for i in range(td.shape[1]):
-        m = np.float32(0.0)
+        m = 0.0
         for k in range(td.shape[0]):
-            v = td[k, i]
+            v = np.float64(td[k, i])
             if not np.isfinite(v):
                 return False
             v = abs(v)
             if v > m:
                 m = v
-        out[i] = np.float64(m) + eps
+        out[i] = (m + eps) ** alpha
     return True

@@ -11,7 +11,9 @@ import torch
 
 from reftraj.errors import ConfigError
 
-__all__ = ["TD3Config"]
+__all__ = ["ENGINES", "TD3Config"]
+
+ENGINES = ("auto", "fast", "reference")
 
 
 @dataclass(frozen=True)
@@ -67,6 +69,11 @@ class TD3Config:
             after), as TensorFlow does on CPUs. Dead ReLU units leave Adam moments decaying
             through the denormal range, where x86 arithmetic is ~100x slower; flushing changes
             values below 1.2e-38 only.
+        engine: what performs the update step (:mod:`reftraj.learners.engine`): ``"fast"``
+            (hand-written passes, CPU only), ``"reference"`` (the autograd step written out in
+            :mod:`reftraj.learners.td3`, any device) or ``"auto"`` (fast where it supports the
+            configuration, the reference otherwise). Both compute the same step to float32
+            rounding; a run is bit-reproducible with either, not across them.
     """
 
     hidden: tuple[int, ...] = (128, 64)
@@ -97,6 +104,7 @@ class TD3Config:
     device: str = "cpu"
     num_threads: int | None = 1
     flush_denormal: bool = True
+    engine: str = "auto"
 
     def __post_init__(self) -> None:
         try:
@@ -147,6 +155,10 @@ class TD3Config:
                 raise ConfigError(
                     f"{name} must be True or False, got {getattr(self, name)!r}", input=name
                 )
+        if self.engine not in ENGINES:
+            raise ConfigError(
+                f"engine must be one of {ENGINES}, got {self.engine!r}", input="engine"
+            )
         try:
             torch.device(self.device)
         except (RuntimeError, TypeError) as exc:

@@ -28,10 +28,7 @@ from reftraj.learners._state import (
     check_float,
     check_generator,
     check_int,
-    ckpt_array,
-    ckpt_get,
-    ckpt_int,
-    ckpt_rng,
+    check_state,
 )
 from reftraj.learners.protocol import Episode
 
@@ -194,10 +191,11 @@ class TopKEpisodes:
         b = check_batch_size(batch_size)
         return _draw_pairs(self._rng, *self._arrays(), b, "top-K")
 
-    def _draw(self, batch_size: int) -> tuple[F32, F32, I64]:
-        """Unchecked :meth:`sample` (``batch_size`` >= 1) before the gather: all stored
-        ``(obs, actions)`` and the drawn row indices; ``obs[idx], actions[idx]`` is what
-        :meth:`sample` returns for the same generator state."""
+    def draw_rows(self, batch_size: int) -> tuple[F32, F32, I64]:
+        """Unchecked :meth:`sample` (``batch_size`` >= 1, not empty) before the gather: all
+        stored ``(obs, actions)`` (read only) and the drawn row indices; ``obs[rows],
+        actions[rows]`` is what :meth:`sample` returns for the same generator state. For a
+        learner that gathers the rows itself, many minibatches per call."""
         obs, act = self._arrays()
         return obs, act, _draw_rows(self._rng, obs.shape[0], batch_size, "top-K")
 
@@ -220,35 +218,21 @@ class TopKEpisodes:
         }
 
     def _validate_state(self, state: dict[str, Any]) -> dict[str, Any]:
+        """Check ``state`` against a fresh buffer's own; return the episodes (nothing is
+        changed)."""
         w = self._KIND
-        ckpt_int(state, "k", w, self.k)
-        ckpt_int(state, "obs_dim", w, self.obs_dim)
-        ckpt_int(state, "act_dim", w, self.act_dim)
-        lengths_raw = ckpt_get(state, "lengths", w)
-        n = int(np.shape(lengths_raw)[0]) if np.ndim(lengths_raw) == 1 else -1
-        if n < 0 or n > self.k:
-            raise CheckpointError(
-                f"{w} checkpoint key 'lengths' must have shape (n,) with n <= {self.k}, got "
-                f"{np.shape(lengths_raw)}",
-                input="lengths",
-            )
-        lengths = ckpt_array(state, "lengths", w, (n,), np.int64)
-        if n and lengths.min() < 1:
-            raise CheckpointError(f"{w} checkpoint key 'lengths' must be >= 1", input="lengths")
-        total = int(lengths.sum())
-        for key in ("observations", "actions"):
-            rows = np.shape(ckpt_get(state, key, w))[:1]
-            if rows != (total,):
-                raise CheckpointError(
-                    f"{w} checkpoint key {key!r} has {rows[0] if rows else 'no'} rows, but the "
-                    f"episode 'lengths' add up to {total}",
-                    input=key,
-                )
-        obs = ckpt_array(state, "observations", w, (total, self.obs_dim), np.float32)
-        act = ckpt_array(state, "actions", w, (total, self.act_dim), np.float32)
-        returns = ckpt_array(state, "returns", w, (n,), np.float64)
-        ages = ckpt_array(state, "ages", w, (n,), np.int64)
-        counter = ckpt_int(state, "counter", w)
+        fresh = TopKEpisodes(self.k, self.obs_dim, self.act_dim, self._rng)
+        check_state(state, fresh.state_dict(), w, equal=("k", "obs_dim", "act_dim"))
+        lengths, returns, ages = state["lengths"], state["returns"], state["ages"]
+        n, total, counter = len(lengths), int(lengths.sum()), state["counter"]
+        for key, ok, want in (
+            ("lengths", n <= self.k and not (lengths < 1).any(), f"at most {self.k}, each >= 1"),
+            ("observations", len(state["observations"]) == total, f"{total} rows (the lengths)"),
+            ("actions", len(state["actions"]) == total, f"{total} rows (the lengths)"),
+            ("returns", len(returns) == n == len(ages), f"{n} entries, as 'ages'"),
+        ):
+            if not ok:
+                raise CheckpointError(f"{w} checkpoint key {key!r} must have {want}", input=key)
         keys = [(-float(r), int(a)) for r, a in zip(returns, ages, strict=True)]
         if keys != sorted(keys) or len(set(ages.tolist())) != n or (n and counter <= ages.max()):
             raise CheckpointError(
@@ -256,14 +240,13 @@ class TopKEpisodes:
                 "must be sorted best first with distinct ages below counter)",
                 input="returns",
             )
-        rng_state = ckpt_rng(state, "rng", w, self._rng).bit_generator.state
         split = np.cumsum(lengths)[:-1]
         return {
             "keys": keys,
-            "obs": list(np.split(obs, split)) if n else [],
-            "act": list(np.split(act, split)) if n else [],
-            "counter": counter,
-            "rng": rng_state,
+            "obs": list(np.split(state["observations"].copy(), split)) if n else [],
+            "act": list(np.split(state["actions"].copy(), split)) if n else [],
+            "counter": int(counter),
+            "rng": state["rng"],
         }
 
     def _apply_state(self, v: dict[str, Any], rng: bool = True) -> None:
@@ -375,8 +358,8 @@ class GoalTopK:
             )
         return self._cache
 
-    def _draw(self, batch_size: int) -> tuple[F32, F32, I64]:
-        """As :meth:`TopKEpisodes._draw`, over all goals' transitions."""
+    def draw_rows(self, batch_size: int) -> tuple[F32, F32, I64]:
+        """As :meth:`TopKEpisodes.draw_rows`, over all goals' transitions."""
         obs, act = self._arrays()
         return obs, act, _draw_rows(self._rng, obs.shape[0], batch_size, "goal top-K")
 
@@ -396,9 +379,8 @@ class GoalTopK:
             CheckpointError: a key is missing or malformed; the message names it.
         """
         w = self._KIND
-        ckpt_int(state, "n_goals", w, self.n_goals)
-        ckpt_int(state, "k", w, self.k)
-        subs = ckpt_get(state, "buffers", w)
+        check_state(state, self.state_dict(), w, equal=("n_goals", "k"), opaque=("buffers",))
+        subs = state["buffers"]
         if not isinstance(subs, list | tuple) or len(subs) != self.n_goals:
             raise CheckpointError(
                 f"{w} checkpoint key 'buffers' must be a list of {self.n_goals} buffer states",
@@ -412,8 +394,7 @@ class GoalTopK:
                 raise CheckpointError(
                     f"{w} checkpoint key 'buffers[{i}]': {exc}", input=f"buffers[{i}].{exc.input}"
                 ) from exc
-        rng_state = ckpt_rng(state, "rng", w, self._rng).bit_generator.state
         for buf, v in zip(self.buffers, values, strict=True):
             buf._apply_state(v, rng=False)
-        self._rng.bit_generator.state = rng_state
+        self._rng.bit_generator.state = state["rng"]
         self._cache = None

@@ -1,13 +1,7 @@
-"""Compiled minibatch plumbing of :meth:`reftraj.learners.td3.TD3.update` (numba kernels).
-
-Used by ``TD3._run_compiled`` where numba is installed (:mod:`reftraj._jit`); each kernel
-reproduces, in float32, what the NumPy/torch path of ``TD3._step`` computes, bit for bit (the
-tests compare both).
-"""
+"""The fast engine's minibatch plumbing (numba kernels): replay and top-K rows into the
+staging buffers, and the Q-filtered behaviour-cloning gradient."""
 
 from __future__ import annotations
-
-from typing import Any
 
 import numpy as np
 
@@ -38,7 +32,7 @@ def _stage_kernel(
     w_scale: np.float32,
 ) -> np.float32:  # pragma: no cover - compiled
     """A step's critic inputs from the replay rows ``idx`` (and the obs columns of the actor
-    rows ``xa[:B]``), in float32 as :meth:`TD3._step` computes them: ``x = [s | a]``,
+    rows ``xa[:B]``), in float32: ``x = [s | a]``,
     ``xn[:, :obs_dim] = s'``, ``r``, ``disc = (1 - d) * gamma``, ``w2 = float32(w) * w_scale``
     and ``noise = noise_in``. Returns a checksum of no meaning: the first loop only touches
     every row (loads without stores, so that the random rows' cache misses overlap)."""
@@ -84,32 +78,18 @@ def _stage_bc_kernel(rows: I64, obs: F32, act: F32, xa: F32, b: int) -> None:  #
 
 @_jit.njit
 def _bc_grad_kernel(
-    pi: F32,
-    a: F32,
-    q_sa: F32,
-    q_spi: F32,
-    q_filter: bool,
-    scale: np.float32,
-    diff: F32,
-    mask: Any,
-    g_raw: F32,
-    g: F32,
-) -> int:  # pragma: no cover - compiled
-    """The Q-filtered BC gradient as the torch path computes it, in float32: ``diff = pi - a``,
-    ``mask = q_sa > q_spi``, ``g_raw = diff * mask`` (``diff`` without the filter) and
-    ``g = g_raw * scale``. Returns the number of rows kept (all without the filter)."""
+    pi: F32, a: F32, q_sa: F32, q_spi: F32, q_filter: bool, scale: np.float32, g: F32
+) -> tuple[int, float]:  # pragma: no cover - compiled
+    """The Q-filtered BC gradient ``g = scale * mask * (pi - a)`` with
+    ``mask = q_sa > q_spi`` (all ones without the filter), in float32. Returns the number of
+    rows kept and ``sum(mask * (pi - a)^2)`` (float64)."""
     n_keep = 0
+    sq = 0.0
     for i in range(pi.shape[0]):
-        keep = True
-        if q_filter:
-            keep = q_sa[i, 0] > q_spi[i, 0]
-            mask[i, 0] = keep
-        m = np.float32(1.0) if keep else np.float32(0.0)
+        keep = (q_sa[i, 0] > q_spi[i, 0]) or not q_filter
         n_keep += 1 if keep else 0
         for col in range(pi.shape[1]):
-            d = pi[i, col] - a[i, col]
-            diff[i, col] = d
-            gr = d * m if q_filter else d
-            g_raw[i, col] = gr
-            g[i, col] = gr * scale
-    return n_keep
+            d = pi[i, col] - a[i, col] if keep else np.float32(0.0)
+            g[i, col] = d * scale
+            sq += np.float64(d) * np.float64(d)
+    return n_keep, sq
