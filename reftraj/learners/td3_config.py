@@ -35,9 +35,8 @@ class TD3Config:
         noise_clip: the smoothing noise is clipped to +-noise_clip (TD3's 0.5).
         policy_delay: actor and target updates every this many critic updates (TD3's 2).
         exploration_noise: std of the Gaussian noise added to the actor's action when
-            exploring (the sum is clipped to [-1, 1]). 0.2, not TD3's usual 0.1: on BookShelf
-            task 1 (full variant, 100k steps, seed 0) 0.1 gave a working greedy policy in 1 of
-            10 evaluations and 0.2 in 4 of 10, reaching 375 goals instead of ~140.
+            exploring (the sum is clipped to [-1, 1]); 0.2, not TD3's usual 0.1, chosen by
+            experiment (``docs/learning.md``).
         start_steps: the first ``start_steps`` env steps act uniformly at random in [-1, 1]
             (filling the buffer before the actor means anything); 0 disables.
         buffer_size: replay capacity in transitions (paper: 1e5).
@@ -63,8 +62,7 @@ class TD3Config:
             ``updates_per_step * n`` steps (the fractional part carries over).
         device: torch device of the networks and the update ("cpu", "cuda", ...).
         num_threads: torch intra-op threads during :meth:`TD3.update` (restored after); None
-            leaves torch's setting. Batch-100 matmuls are fastest on 1 thread, and on a shared
-            2-core machine more threads only contend.
+            leaves torch's setting. Batch-100 matmuls are fastest on 1 thread.
         flush_denormal: flush denormal floats to zero during :meth:`TD3.update` (restored
             after), as TensorFlow does on CPUs. Dead ReLU units leave Adam moments decaying
             through the denormal range, where x86 arithmetic is ~100x slower; flushing changes
