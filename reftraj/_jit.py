@@ -1,12 +1,13 @@
-"""Optional compiled kernels: numba when it is installed, numpy otherwise.
+"""Compiled kernels: numba (a dependency of reftraj).
 
-The hot paths (the env step's reward distances, the replay buffer's sum tree) have a numpy
-implementation that always works and, where numba is installed (``pip install reftraj[fast]``;
-the ``dev`` extra includes it), a compiled kernel that gives the same results. Each such module
-keeps both and picks one at construction through :func:`enabled`.
+The simulator's and the env's hot paths (the env step's reward distances, the plants, the
+continuous check's step bound) keep a numpy implementation beside each compiled kernel as its
+tested reference; each such module picks one at construction through :func:`enabled`. The
+learner's kernels (sum tree, replay sampling, the fast TD3 engine) have no numpy twin.
 
-Set ``REFTRAJ_NO_JIT=1`` to force the numpy paths (the tests run both). Kernels are compiled
-on first use (about a second each) and cached on disk by numba (``cache=True``).
+Set ``REFTRAJ_NO_JIT=1`` to force the numpy paths of the simulator and the env (the tests run
+both). Kernels are compiled on first use (about a second each) and cached on disk by numba
+(``cache=True``).
 """
 
 from __future__ import annotations
