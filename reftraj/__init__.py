@@ -37,6 +37,7 @@ from reftraj.errors import (
 from reftraj.ik import IKConfig, IKResult, IKSolver
 from reftraj.limits import Limits
 from reftraj.metrics import Metrics, metrics
+from reftraj.optimize import OptimizeConfig, OptimumResult, optimal_motion, optimize
 from reftraj.planning import Path
 from reftraj.robot import Robot, available_robots
 from reftraj.rollout import Rollout, rollout
@@ -87,6 +88,8 @@ __all__ = [
     "Mesh",
     "Metrics",
     "Obstacle",
+    "OptimizeConfig",
+    "OptimumResult",
     "PIDConfig",
     "PIDTracker",
     "Path",
@@ -117,6 +120,8 @@ __all__ = [
     "finish",
     "make_task",
     "metrics",
+    "optimal_motion",
+    "optimize",
     "reach_time_bound",
     "register_task",
     "rest_time_bound",

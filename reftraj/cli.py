@@ -85,6 +85,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
             checkpoint_every=args.checkpoint_every,
             checkpoint_seconds=args.checkpoint_seconds,
             force=args.force,
+            optimum=not args.no_optimum,
         )
     except ReftrajError as exc:
         print(f"error: {exc}", file=sys.stderr)
@@ -138,6 +139,13 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="continue the interrupted run in --out, with its settings (the command printed when "
         "it stopped); progress, --max-time and the checkpoint cadence may differ",
+    )
+    r.add_argument(
+        "--no-optimum",
+        action="store_true",
+        help="skip the time-optimal motion (reftraj.optimize) that the report on the "
+        "acceleration plant measures every method against (seconds on BookShelf 1-3, about a "
+        "minute on 4-6)",
     )
     r.add_argument(
         "--force",

@@ -132,6 +132,7 @@ def run_task(
     checkpoint_every: int | None = None,
     checkpoint_seconds: float | None = None,
     force: bool = False,
+    optimum: bool = True,
 ) -> RunReport:
     """Run the main job for one registered task (see the module docstring).
 
@@ -159,6 +160,10 @@ def run_task(
             last one (None: the TrainConfig default, about once a minute; 0: by steps only).
         force: write into ``out_dir`` even if it holds files that are not a reftraj run, or a
             run (started afresh; without ``resume``).
+        optimum: on the acceleration plant, also compute the time-optimal motion around the
+            obstacles (``"optimal"``, :mod:`reftraj.optimize`, warm-started from Ruckig along the
+            reference; a few seconds on BookShelf 1-3, about a minute on 4-6) as the report's
+            yardstick, beside ``baselines``. Ignored on another plant.
 
     Raises:
         ConfigError: a bad argument, or ``out_dir`` refused (not a folder, not writable, holds
@@ -168,7 +173,12 @@ def run_task(
     """
     from dataclasses import replace
 
-    from reftraj.bench.methods import baselines_for, evaluate_policy_method, run_baseline
+    from reftraj.bench.methods import (
+        OPTIMAL,
+        baselines_for,
+        evaluate_policy_method,
+        run_baseline,
+    )
     from reftraj.learners._state import check_int
     from reftraj.learners.checkpoint import save_policy
     from reftraj.learners.train import TrainConfig, make_env_for_task, train, variant
@@ -188,6 +198,8 @@ def run_task(
     base = replace(base, env=replace(base.env, plant=plant))
     cfg = variant(variant_name, base)
     methods = baselines if baselines is not None else baselines_for(plant)
+    if optimum and plant == "acceleration" and OPTIMAL not in methods:
+        methods = (*methods, OPTIMAL)
     task = make_task(task_name)
     out = FsPath(out_dir)
     config = _run_config(task_name, seed, variant_name, plant, cfg)
@@ -451,6 +463,29 @@ def package_version() -> str:
         return str(getattr(reftraj, "__version__", "unknown"))
 
 
+def _optimum_gap(results: list[MethodResult]) -> list[str]:
+    """Report lines: each verified method's time to rest over the optimum's (when verified)."""
+    opt = next((r for r in results if r.method == "optimal"), None)
+    t_opt = opt.metrics.time_to_rest if opt is not None and opt.metrics is not None else None
+    if opt is None or t_opt is None or not opt.metrics.success:  # type: ignore[union-attr]
+        return []
+    parts = [
+        f"{r.method} {r.metrics.time_to_rest / t_opt:.2f}x"
+        for r in results
+        if r.method != "optimal"
+        and r.metrics is not None
+        and r.metrics.success
+        and r.metrics.time_to_rest is not None
+    ]
+    return [
+        "",
+        f"Against the optimum ({t_opt:.4f} s, the time-optimal verified motion around the "
+        "obstacles, `reftraj.optimize`): "
+        + (", ".join(parts) if parts else "no other method verified")
+        + ".",
+    ]
+
+
 def _write_report(
     out: FsPath,
     task_name: str,
@@ -490,6 +525,7 @@ def _write_report(
         "independent verifier)",
         "",
         results_table(results),
+        *_optimum_gap(results),
         "Verified: rest to rest, start and goal exact, within the limits of the plant's "
         "constraint set (velocity plant: position and velocity; acceleration plant: also "
         "acceleration; jerk plant: also jerk), collision-free along the whole motion "

@@ -47,6 +47,33 @@ def test_report_leads_with_the_executable_table(report) -> None:  # type: ignore
     assert json.loads((out / "config.json").read_text())["plant"] == "acceleration"
 
 
+def test_report_measures_against_the_optimum(report) -> None:  # type: ignore[no-untyped-def]
+    out, rep = report
+    opt = next(r for r in rep.results if r.method == "optimal")
+    stop = next(r for r in rep.results if r.method == "rrt-ruckig-stop")
+    assert opt.success and opt.metrics is not None and stop.metrics is not None
+    assert opt.metrics.time_to_rest is not None and stop.metrics.time_to_rest is not None
+    assert opt.metrics.rest_bound <= opt.metrics.time_to_rest <= stop.metrics.time_to_rest
+    text = (out / "report.md").read_text()
+    ratio = stop.metrics.time_to_rest / opt.metrics.time_to_rest
+    assert f"rrt-ruckig-stop {ratio:.2f}x" in text
+    assert (out / "trajectories" / "optimal.npz").exists()
+
+
+def test_no_optimum_on_request(tmp_path: Path) -> None:
+    rep = run_task(
+        "bookshelf-1",
+        tmp_path / "run",
+        budget=300,
+        progress=False,
+        baselines=("rrt-ruckig-stop",),
+        paper_table=False,
+        optimum=False,
+    )
+    assert [r.method for r in rep.results] == ["rl-full", "rrt-ruckig-stop"]
+    assert "Against the optimum" not in (tmp_path / "run" / "report.md").read_text()
+
+
 def test_trajectories_and_verdicts_are_written(report) -> None:  # type: ignore[no-untyped-def]
     out, rep = report
     folder = Path(out) / "trajectories"
