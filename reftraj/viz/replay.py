@@ -1,0 +1,519 @@
+"""3-D replays of motions as one standalone HTML file (meshcat's viewer, offline).
+
+:func:`replay_html` writes a single ``.html`` file that opens in any browser without a server
+or a network connection: it embeds meshcat's WebGL viewer (the one Pinocchio's
+``MeshcatVisualizer`` uses; three.js inside) and the scene, the arm of every method, the goal and
+the reference path. Each method's arm has its own colour and its tool-centre-point trace; a
+panel switches methods on and off (all are shown side by side, overlaid), plays the motions
+together in slow motion or real time and scrubs them with a time slider. Drag to orbit, scroll to
+zoom, right-drag to pan; meshcat's own control panel (top right) lists every object.
+
+:func:`replay_run` does the same for a folder written by ``reftraj run``.
+
+Needs the ``viz`` extra (``pip install "reftraj[viz]"``) only for meshcat's JavaScript bundle:
+the Python side of meshcat (its server) is not used.
+"""
+
+from __future__ import annotations
+
+import html
+import importlib.util
+import json
+import math
+from collections.abc import Mapping, Sequence
+from pathlib import Path as FsPath
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import ArrayLike
+
+from reftraj._io import atomic_write_text
+from reftraj.errors import ConfigError
+from reftraj.viz._geometry import (
+    GROUND_RGB,
+    Part,
+    TriMesh,
+    Which,
+    part_poses,
+    robot_parts,
+    robot_reach,
+    scene_parts,
+    sphere_mesh,
+    tube_mesh,
+)
+from reftraj.viz._style import GOAL_COLOR, REFERENCE_COLOR, method_color
+
+if TYPE_CHECKING:
+    from reftraj.planning.path import Path
+    from reftraj.tasks.task import Task
+    from reftraj.timing.trajectory import Trajectory
+
+__all__ = ["meshcat_viewer_js", "replay_html", "replay_run"]
+
+#: Keyframes per second of motion in the replay (the viewer interpolates between them).
+REPLAY_FPS = 200.0
+#: Radius of the tool-centre-point traces [m].
+TRACE_RADIUS = 0.004
+
+
+def meshcat_viewer_js() -> str:
+    """The source of meshcat's browser viewer (``main.min.js``, about 850 kB), read from the
+    installed ``meshcat`` package without importing it (its server needs zmq and IPython).
+
+    Raises:
+        ConfigError: meshcat is not installed (``pip install "reftraj[viz]"``).
+    """
+    spec = importlib.util.find_spec("meshcat")
+    roots = list(spec.submodule_search_locations or []) if spec is not None else []
+    for root in roots:
+        js = FsPath(root) / "viewer" / "dist" / "main.min.js"
+        if js.is_file():
+            return js.read_text(encoding="utf-8")
+    raise ConfigError(
+        "the HTML replay embeds meshcat's viewer, but the meshcat package "
+        + ("has no viewer/dist/main.min.js" if roots else "is not installed")
+        + "; install the viz extra: pip install 'reftraj[viz]'",
+        input="meshcat",
+    )
+
+
+def _r(x: ArrayLike, digits: int) -> list[Any]:
+    """A rounded, JSON-ready list (short numbers keep the file small)."""
+    out: list[Any] = np.round(np.asarray(x, dtype=np.float64), digits).tolist()
+    return out
+
+
+def _mesh_json(mesh: TriMesh) -> dict[str, Any]:
+    return {"v": _r(mesh.vertices.reshape(-1), 5), "f": mesh.faces.reshape(-1).tolist()}
+
+
+def _quaternions(rot: np.ndarray) -> np.ndarray:
+    """(N, 3, 3) rotations as (N, 4) quaternions x, y, z, w, sign-continuous (for slerp)."""
+    out = np.empty((len(rot), 4))
+    for i, r in enumerate(rot):
+        out[i] = pin.Quaternion(r).coeffs()
+        if i and out[i] @ out[i - 1] < 0.0:
+            out[i] = -out[i]
+    return out
+
+
+def _resample(traj: Trajectory, fps: float) -> tuple[np.ndarray, np.ndarray]:
+    """Times [s] (K,) at ``fps`` plus the last sample, and the positions (K, nq) there."""
+    times = np.arange(0.0, traj.duration, 1.0 / fps)
+    times = np.append(times, traj.duration) if traj.duration > 0 else np.zeros(1)
+    q = np.stack([np.interp(times, traj.t, traj.q[:, j]) for j in range(traj.nq)], axis=1)
+    return times, q
+
+
+def _reference_configs(reference: Path | ArrayLike | None, nq: int) -> np.ndarray | None:
+    if reference is None:
+        return None
+    from reftraj.planning.path import Path as JointPath
+
+    path = reference if isinstance(reference, JointPath) else JointPath(np.asarray(reference))
+    if path.nq != nq:
+        raise ConfigError(
+            f"reference has {path.nq} joints but the robot has {nq}",
+            input="reference",
+            value=path.nq,
+        )
+    step = max(path.length() / 400.0, 1e-3)
+    return np.asarray(path.resample(step).waypoints)
+
+
+def _hex(rgba: Sequence[float]) -> str:
+    return "#{:02x}{:02x}{:02x}".format(*(round(255 * float(c)) for c in rgba[:3]))
+
+
+def _safe(name: str) -> str:
+    return "".join(c if c.isalnum() or c in "-_." else "_" for c in name) or "_"
+
+
+def _mesh_index(meshes: list[dict[str, Any]], cache: dict[int, int], mesh: TriMesh) -> int:
+    key = id(mesh)
+    if key not in cache:
+        cache[key] = len(meshes)
+        meshes.append(_mesh_json(mesh))
+    return cache[key]
+
+
+def _describe(
+    task: Task,
+    trajectories: Mapping[str, Trajectory],
+    reference: Path | ArrayLike | None,
+    geometry: Which,
+    fps: float,
+) -> dict[str, Any]:
+    """The replay as data: meshes (each once), objects, keyframe tracks, camera, legend."""
+    robot = task.robot
+    parts = robot_parts(robot, geometry)
+    meshes: list[dict[str, Any]] = []
+    cache: dict[int, int] = {}
+    objects: list[dict[str, Any]] = []
+    tracks: list[dict[str, Any]] = []
+
+    def add(path: str, part: Part, color: str, opacity: float, matrix: np.ndarray) -> None:
+        objects.append(
+            {
+                "path": path,
+                "mesh": _mesh_index(meshes, cache, part.mesh),
+                "color": color,
+                "opacity": opacity,
+                "matrix": _r(matrix.T.reshape(-1), 6),  # three.js: column-major
+            }
+        )
+
+    obstacles = scene_parts(task.scene)
+    for part in obstacles:
+        add(f"/reftraj/scene/{_safe(part.name)}", part, _hex(part.rgba), 1.0, part.placement)
+    fixed = [p for p in parts if p.joint == 0]  # the base: drawn once, in its own colour
+    parts = [p for p in parts if p.joint != 0]
+    if fixed:
+        base = part_poses(robot, fixed, task.start[None])[0]
+        for part, pose in zip(fixed, base, strict=True):
+            add(f"/reftraj/robot_base/{_safe(part.name)}", part, _hex(part.rgba), 1.0, pose)
+    tcp = robot.tcp_frame
+    goal_poses = part_poses(robot, parts, task.goal[None])[0]
+    ghost = np.diag([0.975] * 3 + [1.0])  # inside an arm that reached the goal: no flicker
+    for part, pose in zip(parts, goal_poses, strict=True):
+        add(f"/reftraj/goal/arm/{_safe(part.name)}", part, GOAL_COLOR, 0.25, pose @ ghost)
+    reach = robot_reach(robot)
+    marker = Part("goal", sphere_mesh(0.012 * max(reach, 0.5)), (0, 0, 0, 1))
+    goal_m = np.eye(4)
+    goal_m[:3, 3] = robot.frame_position(task.goal, tcp)
+    add("/reftraj/goal/tcp", marker, GOAL_COLOR, 1.0, goal_m)
+    ref_q = _reference_configs(reference, robot.nq)
+    if ref_q is not None:
+        trace = Part(
+            "reference", tube_mesh(robot.frame_positions(ref_q, tcp), TRACE_RADIUS), (0,) * 4
+        )
+        add("/reftraj/reference/tcp", trace, REFERENCE_COLOR, 0.6, np.eye(4))
+    legend = []
+    duration = 0.0
+    for i, (name, traj) in enumerate(trajectories.items()):
+        if traj.nq != robot.nq:
+            raise ConfigError(
+                f"trajectory {name!r} has {traj.nq} joints but task {task.name!r} "
+                f"(robot {robot.name!r}) has {robot.nq}",
+                input=f"trajectories[{name!r}]",
+                value=traj.nq,
+            )
+        color = method_color(i)
+        key = f"/reftraj/methods/{_safe(name)}"
+        times, qs = _resample(traj, fps)
+        poses = part_poses(robot, parts, qs)
+        # each further arm 1.2 % thinner: where arms coincide the first one shows, unstriped
+        shrink = np.diag([max(1.0 - 0.012 * i, 0.9)] * 3 + [1.0])  # > the facets sagitta
+        for k, part in enumerate(parts):
+            node = f"{key}/arm/{_safe(part.name)}"
+            add(node, part, color, 1.0, shrink)
+            tracks.append(
+                {
+                    "path": node,
+                    "times": _r(times, 5),
+                    "position": _r(poses[:, k, :3, 3].reshape(-1), 5),
+                    "quaternion": _r(_quaternions(poses[:, k, :3, :3]).reshape(-1), 5),
+                }
+            )
+        dense = traj.q if len(traj) <= 4000 else qs
+        trace = Part(name, tube_mesh(robot.frame_positions(dense, tcp), TRACE_RADIUS), (0,) * 4)
+        add(f"{key}/tcp", trace, color, 0.9, np.eye(4))
+        legend.append({"name": name, "key": key, "color": color, "duration": traj.duration})
+        duration = max(duration, traj.duration)
+    return {
+        "title": f"{task.name}: {len(trajectories)} motion(s)",
+        "meshes": meshes,
+        "objects": objects,
+        "tracks": tracks,
+        "legend": legend,
+        "duration": duration,
+        "camera": _camera(task),
+        "has_reference": ref_q is not None,
+        "has_ground": any(p.rgba[:3] == GROUND_RGB for p in obstacles),
+    }
+
+
+def _camera(task: Task) -> dict[str, list[float]]:
+    """Eye and target [m], world frame: the offscreen renderer's default view."""
+    from reftraj.viz.render import Camera
+
+    cam = Camera.fit(task.robot, task.scene)
+    return {"eye": _r(cam.eye(), 4), "target": _r(cam.target, 4)}
+
+
+def replay_html(
+    task: Task,
+    trajectories: Mapping[str, Trajectory] | Sequence[tuple[str, Trajectory]],
+    path: str | FsPath,
+    reference: Path | ArrayLike | None = None,
+    *,
+    geometry: Which = "visual",
+    title: str | None = None,
+    fps: float = REPLAY_FPS,
+) -> FsPath:
+    """Write a standalone HTML replay of ``trajectories`` in ``task``'s scene.
+
+    Args:
+        task: the task: its robot, scene, start and goal (the goal is drawn as a translucent
+            green arm and a green ball at the tool centre point).
+        trajectories: method name -> motion (joint positions at ``traj.dt``), or pairs; each is
+            drawn in its own colour, all played together from t = 0.
+        path: the ``.html`` file to write (its folder is created).
+        reference: the reference path (a :class:`~reftraj.planning.path.Path` or waypoints
+            (N, nq)), drawn as the grey trace of the tool centre point; None: not drawn.
+        geometry: draw the robot's ``"visual"`` or ``"collision"`` shapes.
+        title: the page's title (default: the task's name and the number of motions).
+        fps: keyframes per second of motion; the viewer interpolates in between.
+
+    Returns:
+        The path written.
+
+    Raises:
+        ConfigError: meshcat is not installed, a trajectory's or the reference's joint count is
+            not the robot's, or there is no trajectory.
+    """
+    items = dict(trajectories)
+    if not items:
+        raise ConfigError(
+            "replay_html needs at least one trajectory, got none", input="trajectories"
+        )
+    if not (math.isfinite(fps) and fps > 0):
+        raise ConfigError(f"fps must be > 0, got {fps}", input="fps", value=fps)
+    data = _describe(task, items, reference, geometry, fps)
+    if title is not None:
+        data["title"] = title
+    page = _page(data, meshcat_viewer_js())
+    out = FsPath(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(out, page)
+    return out
+
+
+def replay_run(run_dir: str | FsPath, path: str | FsPath | None = None) -> FsPath:
+    """Write the replay of a folder made by ``reftraj run``: every
+    ``trajectories/<method>.npz``, the reference (``reference.npy``) and the task named in
+    ``config.json``.
+
+    Args:
+        run_dir: the run's folder.
+        path: where to write (default ``run_dir/replay.html``).
+
+    Returns:
+        The path written.
+
+    Raises:
+        ConfigError: the folder has no ``config.json`` naming a task, or no trajectory.
+    """
+    from reftraj.tasks import make_task
+    from reftraj.timing.trajectory import Trajectory
+
+    run = FsPath(run_dir)
+    cfg_path = run / "config.json"
+    try:
+        task_name = json.loads(cfg_path.read_text())["task"]
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise ConfigError(
+            f"{cfg_path} must exist and name the task ({{'task': ...}}): {exc}",
+            input=str(cfg_path),
+        ) from exc
+    files = sorted((run / "trajectories").glob("*.npz"))
+    if not files:
+        raise ConfigError(
+            f"{run / 'trajectories'} holds no <method>.npz trajectory; was the run finished?",
+            input=str(run),
+        )
+    trajectories = {f.stem: Trajectory.load(f) for f in files}
+    ref_file = run / "reference.npy"
+    reference = np.load(ref_file) if ref_file.is_file() else None
+    task = make_task(task_name)
+    return replay_html(
+        task,
+        trajectories,
+        path if path is not None else run / "replay.html",
+        reference,
+        title=f"{task_name}: {run.name}",
+    )
+
+
+def _script_json(data: Any) -> str:
+    """JSON safe inside a <script> element."""
+    return json.dumps(data, separators=(",", ":")).replace("</", "<\\/")
+
+
+def _page(data: dict[str, Any], viewer_js: str) -> str:
+    title = html.escape(str(data["title"]))
+    return (
+        _TEMPLATE.replace("@TITLE@", title)
+        .replace("@VIEWER_JS@", viewer_js)
+        .replace("@DATA@", _script_json(data))
+        .replace("@APP_JS@", _APP_JS)
+    )
+
+
+_TEMPLATE = """<!DOCTYPE html>
+<html lang="en">
+<head>
+<meta charset="utf-8">
+<title>@TITLE@</title>
+<style>
+body { margin: 0; font: 13px/1.35 system-ui, sans-serif; }
+#meshcat-pane { width: 100vw; height: 100vh; overflow: hidden; }
+#reftraj-panel { position: absolute; left: 10px; top: 10px; background: rgba(255,255,255,0.9);
+  border-radius: 6px; padding: 8px 10px; box-shadow: 0 1px 4px rgba(0,0,0,0.3);
+  max-width: 360px; }
+#reftraj-panel h1 { font-size: 14px; margin: 0 0 6px 0; }
+#reftraj-panel label { display: block; white-space: nowrap; cursor: pointer; }
+#reftraj-panel .swatch { display: inline-block; width: 12px; height: 12px;
+  border-radius: 2px; vertical-align: -1px; margin-right: 4px; }
+#reftraj-panel .row { margin-top: 6px; display: flex; align-items: center; gap: 6px; }
+#reftraj-time { font-variant-numeric: tabular-nums; min-width: 110px; }
+#reftraj-panel .hint { color: #555; font-size: 11px; margin-top: 6px; }
+</style>
+</head>
+<body>
+<div id="meshcat-pane"></div>
+<div id="reftraj-panel">
+  <h1 id="reftraj-title">@TITLE@</h1>
+  <div id="reftraj-legend"></div>
+  <div class="row">
+    <button id="reftraj-play">pause</button>
+    <input id="reftraj-slider" type="range" min="0" max="1000" value="0" style="flex: 1">
+  </div>
+  <div class="row">
+    <span id="reftraj-time">t = 0.000 s</span>
+    <label style="display: inline">speed <select id="reftraj-speed">
+      <option value="1">1x (real time)</option>
+      <option value="0.25" selected>0.25x</option>
+      <option value="0.1">0.1x</option>
+      <option value="0.02">0.02x</option>
+    </select></label>
+  </div>
+  <div class="hint">Drag: orbit, scroll: zoom, right-drag: pan. Click a name to show it
+  alone, tick the boxes to compare.</div>
+</div>
+<script>@VIEWER_JS@</script>
+<script id="reftraj-data" type="application/json">@DATA@</script>
+<script>@APP_JS@</script>
+</body>
+</html>
+"""
+
+_APP_JS = r"""
+(function () {
+  const D = JSON.parse(document.getElementById("reftraj-data").textContent);
+  const viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
+  window.reftrajViewer = viewer;
+  let uid = 0;
+  const uuid = () => "00000000-0000-4000-8000-" + String(++uid).padStart(12, "0");
+  for (const o of D.objects) {
+    const m = D.meshes[o.mesh], g = uuid(), mat = uuid();
+    const transparent = o.opacity < 1;
+    viewer.handle_command({type: "set_object", path: o.path, object: {
+      metadata: {version: 4.5, type: "Object"},
+      geometries: [{uuid: g, type: "BufferGeometry", data: {
+        attributes: {position: {itemSize: 3, type: "Float32Array", array: m.v, normalized: false}},
+        index: {type: "Uint32Array", array: m.f}}}],
+      materials: [{uuid: mat, type: "MeshPhongMaterial", color: parseInt(o.color.slice(1), 16),
+        side: 2, transparent: transparent, opacity: o.opacity, depthWrite: !transparent,
+        shininess: 30}],
+      object: {uuid: uuid(), type: "Mesh", geometry: g, material: mat, matrix: o.matrix}}});
+  }
+  if (D.has_ground) viewer.set_property(["Grid"], "visible", false);
+  const animations = D.tracks.map((t) => ({path: t.path, clip: {fps: 1, name: "default",
+    uuid: uuid(), tracks: [
+      {name: ".position", type: "vector3", times: t.times, values: t.position},
+      {name: ".quaternion", type: "quaternion", times: t.times, values: t.quaternion}]}}));
+  viewer.handle_command({type: "set_animation", animations: animations,
+    options: {play: false, loopMode: 2200, repetitions: 1, clampWhenFinished: true}});
+  const anim = viewer.animator;
+  for (const a of anim.actions) a.play();
+  anim.seek(0);
+
+  // camera: taken out of meshcat's frames into three.js's y-up world (the scene node turns
+  // z-up into y-up: (x, y, z) -> (x, z, -y)), orbiting around the task's centre
+  const yup = (p) => [p[0], p[2], -p[1]];
+  const cam = viewer.camera;
+  viewer.controls.dispose();
+  if (cam.parent) cam.parent.remove(cam);
+  cam.up.set(0, 1, 0);
+  cam.position.set(...yup(D.camera.eye));
+  cam.fov = 45;
+  viewer.set_camera(cam);
+  viewer.controls.target.set(...yup(D.camera.target));
+  viewer.controls.update();
+  viewer.set_3d_pane_size();
+
+  // legend: one checkbox per method; clicking a name shows it alone
+  const legend = document.getElementById("reftraj-legend");
+  const show = (key, on) => viewer.set_property(key.split("/").filter((s) => s), "visible", on);
+  const rows = [];
+  const addRow = (key, color, text, on) => {
+    const label = document.createElement("label");
+    const box = document.createElement("input");
+    box.type = "checkbox"; box.checked = on; box.dataset.key = key;
+    box.addEventListener("change", () => { show(key, box.checked); viewer.set_dirty(); });
+    const name = document.createElement("span");
+    name.innerHTML = '<span class="swatch" style="background:' + color + '"></span>' + text;
+    name.addEventListener("click", (ev) => {
+      ev.preventDefault();
+      for (const r of rows) {
+        if (r.dataset.method) { r.checked = r === box; show(r.dataset.key, r.checked); }
+      }
+      viewer.set_dirty();
+    });
+    label.appendChild(box); label.appendChild(name); legend.appendChild(label);
+    rows.push(box);
+    show(key, on);
+    return box;
+  };
+  for (const m of D.legend) {
+    const box = addRow(m.key, m.color, m.name + " (" + m.duration.toFixed(3) + " s)", true);
+    box.dataset.method = "1";
+  }
+  addRow("/reftraj/goal", "#2ca02c", "goal", true);
+  if (D.has_reference) addRow("/reftraj/reference", "#444444", "reference path (tcp)", true);
+
+  // playback: all motions from t = 0 together, holding their last pose; loops after a pause
+  const slider = document.getElementById("reftraj-slider");
+  const button = document.getElementById("reftraj-play");
+  const speed = document.getElementById("reftraj-speed");
+  const label = document.getElementById("reftraj-time");
+  let t = 0, playing = true, last = null, hold = 0;
+  const setTime = (x) => {
+    t = Math.max(0, Math.min(D.duration, x));
+    anim.seek(t);
+    slider.value = D.duration > 0 ? Math.round(1000 * t / D.duration) : 0;
+    label.textContent = "t = " + t.toFixed(3) + " s / " + D.duration.toFixed(3) + " s";
+  };
+  button.addEventListener("click", () => {
+    playing = !playing; last = null; hold = 0;
+    if (playing && t >= D.duration) setTime(0);
+    button.textContent = playing ? "pause" : "play";
+  });
+  slider.addEventListener("input", () => {
+    playing = false; button.textContent = "play";
+    setTime(D.duration * slider.value / 1000);
+  });
+  const frame = (now) => {
+    if (playing) {
+      if (last !== null) {
+        const dt = (now - last) / 1000;
+        if (t >= D.duration) { hold += dt; if (hold > 1.0) { hold = 0; setTime(0); } }
+        else setTime(t + dt * parseFloat(speed.value));
+      }
+      last = now;
+    }
+    requestAnimationFrame(frame);
+  };
+  setTime(0);
+  // replay.html#t=0.2 opens paused at 0.2 s (#t=end: at the end), for screenshots and links
+  const at = /[#&]t=([0-9.]+|end)/.exec(location.hash);
+  if (at) {
+    playing = false; button.textContent = "play";
+    setTime(at[1] === "end" ? D.duration : parseFloat(at[1]));
+  }
+  requestAnimationFrame(frame);
+  window.reftrajSeek = (x) => { playing = false; button.textContent = "play"; setTime(x); };
+})();
+"""
