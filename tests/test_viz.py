@@ -25,6 +25,7 @@ from reftraj.viz import (
     render_rgb,
     replay_html,
     replay_run,
+    write_run_views,
 )
 from reftraj.viz._geometry import (
     box_mesh,
@@ -109,6 +110,19 @@ def test_render_rgb_shape_content_and_motion(task: Task) -> None:
     assert _changed(start, empty) > 0.2  # the bookcase and the floor are drawn
     wood = (start[..., 0].astype(int) - start[..., 2] > 40) & (start[..., 0] > 100)
     assert wood.mean() > 0.05
+    big = Renderer(task.robot, task.scene, 320, 240)
+    marked = big.render(task.start, goal=task.robot.frame_position(task.goal))
+    green = (marked[..., 1].astype(int) - marked[..., 0] > 40) & (marked[..., 1] > 90)
+    assert green.sum() > 8 and not ((start[..., 1].astype(int) - start[..., 0]) > 40).any()
+
+
+def test_auto_geometry_draws_detailed_meshes_through_their_collision_shapes(panda) -> None:
+    visual = sum(len(p.mesh.faces) for p in robot_parts(panda, "visual"))
+    auto = robot_parts(panda, "auto")
+    assert visual > 20_000  # Franka's visual meshes
+    assert [p.name for p in auto] == [p.name for p in robot_parts(panda, "collision")]
+    with pytest.raises(ConfigError, match="geometry"):
+        robot_parts(panda, "wire")  # type: ignore[arg-type]
 
 
 def test_render_rgb_of_a_robot_alone_and_bad_inputs(task: Task) -> None:
@@ -154,9 +168,15 @@ def test_learning_curves_from_a_runs_eval_jsonl(tmp_path: Path) -> None:
         {"step": 200, "eval_verified": 1.0, "eval_time_to_rest": 0.5},
     ]
     (run / "eval.jsonl").write_text("".join(json.dumps(e) + "\n" for e in evals))
-    fig = plot_learning_curves(run / "eval.jsonl", band="iqr")
+    fig = plot_learning_curves(run / "eval.jsonl")
     labels = [t.get_text() for t in fig.axes[1].get_legend().get_texts()]
-    assert "myrun: median of 1 seed" in labels and "25-75 % of seeds" in labels
+    assert labels == ["myrun: median of 1 seed"]  # one seed: no band
+    assert list(fig.axes[1].get_lines()[0].get_ydata()[-1:]) == [0.5]
+    empty = plot_learning_curves([{"evaluations": [evals[0]], "task": "t"}])
+    assert "no value yet" in empty.axes[1].texts[0].get_text()
+    src = RESULTS / "learning_bookshelf-1_full_acceleration.jsonl"
+    iqr = plot_learning_curves(src, band="iqr")
+    assert "25-75 % of seeds" in [t.get_text() for t in iqr.axes[1].get_legend().get_texts()]
     with pytest.raises(ConfigError, match="band"):
         plot_learning_curves(run / "eval.jsonl", band="sd")
     with pytest.raises(ConfigError, match="no learning curve"):
@@ -243,6 +263,13 @@ def test_replay_run_reads_a_run_folder(task: Task, motions, tmp_path: Path) -> N
     out = replay_run(run)
     assert out == run / "replay.html"
     assert all(name in out.read_text() for name in motions)
+    (run / "train").mkdir()
+    (run / "train" / "eval.jsonl").write_text(
+        json.dumps({"step": 10, "eval_verified": 1.0, "eval_time_to_rest": 0.4}) + "\n"
+    )
+    views = write_run_views(run, tmp_path / "views", replay=False)
+    assert set(views) == {"joint_profiles", "learning_curves"}
+    assert all(p.stat().st_size > 10_000 for p in views.values())
 
 
 @needs_meshcat

@@ -1,5 +1,7 @@
 """See it: 3-D replays, plots and offscreen images (the ``viz`` extra).
 
+- :func:`write_run_views`: a run folder's ``replay.html``, ``joint_profiles.png`` and
+  ``learning_curves.png`` (what the HTML report embeds).
 - :func:`replay_html`, :func:`replay_run`: a standalone HTML replay (meshcat's viewer) of one or
   more motions in a task's scene, with the goal, the reference path, a time slider and a play
   button; opens offline in a browser.
@@ -15,7 +17,8 @@ reads meshcat's JavaScript bundle only when writing a replay.
 
 from reftraj.viz.plots import plot_frontier, plot_joint_profiles, plot_learning_curves
 from reftraj.viz.render import Camera, HumanWindow, Renderer, render_rgb
-from reftraj.viz.replay import meshcat_viewer_js, replay_html, replay_run
+from reftraj.viz.replay import meshcat_viewer_js, read_run, replay_html, replay_run
+from reftraj.viz.run_views import write_run_views
 
 __all__ = [
     "Camera",
@@ -25,7 +28,9 @@ __all__ = [
     "plot_frontier",
     "plot_joint_profiles",
     "plot_learning_curves",
+    "read_run",
     "render_rgb",
     "replay_html",
     "replay_run",
+    "write_run_views",
 ]

@@ -28,8 +28,10 @@ if TYPE_CHECKING:
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
-Which = Literal["visual", "collision"]
+Which = Literal["visual", "collision", "auto"]
 
+#: ``geometry="auto"`` draws the visual shapes up to this many triangles, else the collision ones.
+AUTO_MAX_TRIANGLES = 20_000
 #: Segments around a cylinder, capsule or sphere (a smooth look at a few hundred triangles).
 SEGMENTS = 24
 #: Colour of obstacles [r, g, b] in [0, 1]: light wood.
@@ -256,13 +258,29 @@ def _geometry_model(robot: Robot, which: Which) -> pin.GeometryModel:
     if which == "collision":
         return robot.collision_model
     raise ConfigError(
-        f"geometry must be 'visual' or 'collision', got {which!r}", input="geometry", value=which
+        f"geometry must be 'visual', 'collision' or 'auto', got {which!r}",
+        input="geometry",
+        value=which,
     )
 
 
 def robot_parts(robot: Robot, which: Which = "visual") -> list[Part]:
-    """The robot's geometry objects as parts (``which``: the visual or the collision model;
-    an empty visual model falls back to the collision one)."""
+    """The robot's geometry objects as parts.
+
+    Args:
+        robot: the robot.
+        which: ``"visual"`` or ``"collision"`` shapes; ``"auto"``: the visual ones unless they
+            hold more than :data:`AUTO_MAX_TRIANGLES` triangles (detailed meshes: slow to
+            rasterise), then the collision ones. An empty visual model falls back to the
+            collision one.
+    """
+    parts = _parts(robot, "visual" if which == "auto" else which)
+    if which == "auto" and sum(len(p.mesh.faces) for p in parts) > AUTO_MAX_TRIANGLES:
+        parts = _parts(robot, "collision")
+    return parts
+
+
+def _parts(robot: Robot, which: Which) -> list[Part]:
     model = _geometry_model(robot, which)
     if model.ngeoms == 0 and which == "visual":
         model = robot.collision_model

@@ -201,7 +201,7 @@ def plot_learning_curves(
                 idx = np.searchsorted(xs, steps, side="right") - 1  # held since the last eval
                 ok = idx >= 0
                 grid[k, ok] = ys[idx[ok]]
-                if show_seeds and not fraction:
+                if show_seeds and not fraction and len(curves) > 1:
                     ax.step(xs, ys, where="post", color=color, alpha=0.3, linewidth=0.7)
             n = len(curves)
             seeds = f"{n} seed{'s' if n != 1 else ''}"
@@ -226,6 +226,8 @@ def plot_learning_curves(
                 linewidth=2,
                 label=f"{label}: median of {seeds}",
             )
+            if n == 1:  # one seed: its curve is the median, there is no spread
+                continue
             ax.fill_between(
                 steps,
                 lo,
@@ -240,6 +242,16 @@ def plot_learning_curves(
         if metric in FRACTIONS:
             ax.set_ylim(-0.05, 1.05)
         ax.grid(True, alpha=0.3)
+        if not any(np.isfinite(np.asarray(ln.get_ydata(), float)).any() for ln in ax.get_lines()):
+            ax.text(
+                0.5,
+                0.5,
+                "no value yet (no verified motion)",
+                transform=ax.transAxes,
+                ha="center",
+                va="center",
+                color="0.4",
+            )
         if bound is not None and "time" in metric:
             ax.axhline(
                 bound, color="k", linestyle="--", linewidth=1, label=f"rest bound {bound:.3f} s"
@@ -278,6 +290,7 @@ def plot_joint_profiles(
     limits: Limits,
     quantities: Sequence[str] = ("position", "velocity", "acceleration"),
     *,
+    title: str | None = None,
     path: str | FsPath | None = None,
     dpi: int = 110,
 ) -> Figure:
@@ -290,6 +303,7 @@ def plot_joint_profiles(
             bounds drawn as dashed lines.
         quantities: rows of the grid, from ``"position"``, ``"velocity"``,
             ``"acceleration"``, ``"jerk"``.
+        title: the figure's title (default: none).
         path: save the figure there.
         dpi: resolution of the saved image.
 
@@ -353,7 +367,9 @@ def plot_joint_profiles(
 
     handles.append(Line2D([], [], color="k", linestyle="--", linewidth=0.8))
     labels.append("limits")
-    fig.legend(handles, labels, loc="outside upper center", ncols=min(len(labels), 6), fontsize=8)
+    if title:
+        fig.suptitle(title)
+    fig.legend(handles, labels, loc="outside lower center", ncols=min(len(labels), 6), fontsize=8)
     _save(fig, path, dpi)
     return fig
 

@@ -23,6 +23,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from reftraj.errors import ConfigError
+from reftraj.limits import as_vector
 from reftraj.viz._geometry import (
     GROUND_RGB,
     Part,
@@ -32,7 +33,9 @@ from reftraj.viz._geometry import (
     robot_parts,
     robot_reach,
     scene_parts,
+    sphere_mesh,
 )
+from reftraj.viz._style import GOAL_COLOR, hex_to_rgb
 
 if TYPE_CHECKING:
     from reftraj.robot import Robot
@@ -172,7 +175,9 @@ class Renderer:
         scene: obstacles to draw (None: none).
         width, height: image size [pixels], each in [1, 8192].
         camera: the view (default :meth:`Camera.fit` of the robot and the scene).
-        geometry: draw the robot's ``"visual"`` or ``"collision"`` shapes.
+        geometry: draw the robot's ``"visual"`` or ``"collision"`` shapes; ``"auto"``
+            (default): the visual ones unless they are detailed meshes (over 20 000
+            triangles: Franka Panda's take 0.4 s a frame), then the collision ones.
     """
 
     robot: Robot
@@ -180,7 +185,7 @@ class Renderer:
     width: int = 480
     height: int = 360
     camera: Camera | None = None
-    geometry: Which = "visual"
+    geometry: Which = "auto"
     _parts: list[Part] = field(init=False, repr=False)
     _static: _Flat = field(init=False, repr=False)
 
@@ -193,12 +198,27 @@ class Renderer:
         meshes = [p.mesh.transformed(p.placement) for p in obstacles]
         self._static = _flatten(meshes, [p.rgba[:3] for p in obstacles])
 
-    def render(self, q: ArrayLike) -> NDArray[np.uint8]:
-        """The image of the robot at ``q`` (nq,) [rad]: shape (height, width, 3), uint8 RGB."""
+    def render(self, q: ArrayLike, goal: ArrayLike | None = None) -> NDArray[np.uint8]:
+        """The image of the robot at ``q``.
+
+        Args:
+            q: joint positions [rad], shape (nq,).
+            goal: a point to mark with a green ball [m], shape (3,) (e.g. the goal's tool
+                centre point); None: no mark.
+
+        Returns:
+            RGB image, shape (height, width, 3), uint8.
+        """
         qa = self.robot.check_q(q)
         poses = part_poses(self.robot, self._parts, qa[None])[0]
         moving = [p.mesh.transformed(m) for p, m in zip(self._parts, poses, strict=True)]
-        verts, faces, colors, cull = _flatten(moving, [p.rgba[:3] for p in self._parts])
+        rgbs = [p.rgba[:3] for p in self._parts]
+        if goal is not None:
+            at = np.eye(4)
+            at[:3, 3] = as_vector(goal, 3, "goal")
+            moving.append(sphere_mesh(0.025 * robot_reach(self.robot), 12).transformed(at))
+            rgbs.append(hex_to_rgb(GOAL_COLOR))
+        verts, faces, colors, cull = _flatten(moving, rgbs)
         sv, sf, sc, scull = self._static
         assert self.camera is not None
         return _rasterize(
@@ -359,7 +379,7 @@ def render_rgb(
     camera: Camera | None = None,
     *,
     scene: Scene | None = None,
-    geometry: Which = "visual",
+    geometry: Which = "auto",
 ) -> NDArray[np.uint8]:
     """An offscreen image of the robot at ``q`` in its scene.
 
@@ -372,7 +392,7 @@ def render_rgb(
         camera: the view (default :meth:`Camera.fit`: the robot's workspace and the obstacles
             within its reach).
         scene: obstacles to draw with a robot (default: a task's scene; a robot's: none).
-        geometry: draw the robot's ``"visual"`` or ``"collision"`` shapes.
+        geometry: ``"visual"``, ``"collision"`` or ``"auto"`` (see :class:`Renderer`).
 
     Returns:
         RGB image, shape (height, width, 3), dtype uint8.

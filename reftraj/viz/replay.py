@@ -49,7 +49,7 @@ if TYPE_CHECKING:
     from reftraj.tasks.task import Task
     from reftraj.timing.trajectory import Trajectory
 
-__all__ = ["meshcat_viewer_js", "replay_html", "replay_run"]
+__all__ = ["meshcat_viewer_js", "read_run", "replay_html", "replay_run"]
 
 #: Keyframes per second of motion in the replay (the viewer interpolates between them).
 REPLAY_FPS = 200.0
@@ -290,22 +290,16 @@ def replay_html(
     return out
 
 
-def replay_run(run_dir: str | FsPath, path: str | FsPath | None = None) -> FsPath:
-    """Write the replay of a folder made by ``reftraj run``: every
-    ``trajectories/<method>.npz``, the reference (``reference.npy``) and the task named in
-    ``config.json``.
-
-    Args:
-        run_dir: the run's folder.
-        path: where to write (default ``run_dir/replay.html``).
-
-    Returns:
-        The path written.
+def read_run(
+    run_dir: str | FsPath,
+) -> tuple[str, dict[str, Trajectory], np.ndarray | None]:
+    """What a ``reftraj run`` folder holds for the viewers: the task's name (``config.json``),
+    every ``trajectories/<method>.npz`` and the reference waypoints (``reference.npy``, or
+    None).
 
     Raises:
         ConfigError: the folder has no ``config.json`` naming a task, or no trajectory.
     """
-    from reftraj.tasks import make_task
     from reftraj.timing.trajectory import Trajectory
 
     run = FsPath(run_dir)
@@ -323,16 +317,34 @@ def replay_run(run_dir: str | FsPath, path: str | FsPath | None = None) -> FsPat
             f"{run / 'trajectories'} holds no <method>.npz trajectory; was the run finished?",
             input=str(run),
         )
-    trajectories = {f.stem: Trajectory.load(f) for f in files}
     ref_file = run / "reference.npy"
     reference = np.load(ref_file) if ref_file.is_file() else None
-    task = make_task(task_name)
+    return str(task_name), {f.stem: Trajectory.load(f) for f in files}, reference
+
+
+def replay_run(run_dir: str | FsPath, path: str | FsPath | None = None) -> FsPath:
+    """Write the replay of a folder made by ``reftraj run`` (see :func:`read_run`).
+
+    Args:
+        run_dir: the run's folder.
+        path: where to write (default ``run_dir/replay.html``).
+
+    Returns:
+        The path written.
+
+    Raises:
+        ConfigError: the folder has no ``config.json`` naming a task, or no trajectory.
+    """
+    from reftraj.tasks import make_task
+
+    run = FsPath(run_dir)
+    task_name, trajectories, reference = read_run(run)
     return replay_html(
-        task,
+        make_task(task_name),
         trajectories,
         path if path is not None else run / "replay.html",
         reference,
-        title=f"{task_name}: {run.name}",
+        title=f"{task_name}: {run.resolve().name}",
     )
 
 
