@@ -8,6 +8,7 @@ units of the joint (radians for revolute joints, metres for prismatic ones).
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -16,15 +17,87 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from reftraj.errors import ConfigError, RobotError
+from reftraj.errors import ConfigError, ReftrajError, RobotError
 
-__all__ = ["Limits", "as_vector"]
+__all__ = ["Limits", "as_real", "as_vector", "finite_float", "not_a_number", "shown"]
 
 FloatArray = NDArray[np.float64]
+
+#: The limits a file or a URDF may give per joint, and those that must be > 0.
+_LIMIT_KEYS = ("lower", "upper", "velocity", "acceleration", "jerk")
+_POSITIVE_KEYS = ("velocity", "acceleration", "jerk")
+
+
+def shown(value: Any, width: int = 60) -> str:
+    """``repr(value)`` cut to ``width`` characters (a 400-digit integer stays readable)."""
+    text = repr(value.tolist() if isinstance(value, np.ndarray) else value)
+    return text if len(text) <= width else f"{text[: width - 15]}...({len(text)} chars)"
+
+
+def finite_float(value: Any) -> float | None:
+    """``value`` as a float if it is a real number with a finite float value, else None.
+
+    Booleans (``True == 1`` in Python), strings, complex numbers, None and integers too large
+    for a float (``OverflowError``) give None: nothing is converted silently.
+    """
+    if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Real):
+        return None
+    try:
+        out = float(value)
+    except (OverflowError, TypeError, ValueError):
+        return None
+    return out if math.isfinite(out) else None
+
+
+def not_a_number(value: Any) -> str:
+    """What ``value`` is, when :func:`finite_float` refuses it, for a message: "a boolean",
+    "a string", "an integer too large for a float", "NaN or infinite" or "a <type>"."""
+    if isinstance(value, bool | np.bool_):
+        return "a boolean"
+    if isinstance(value, str):
+        return "a string"
+    if isinstance(value, numbers.Real):
+        try:
+            float(value)
+        except OverflowError:
+            return "an integer too large for a float"
+        return "NaN or infinite"
+    return f"a {type(value).__name__}"
+
+
+def as_real(
+    value: Any,
+    name: str,
+    *,
+    positive: bool = False,
+    unit: str = "",
+    error: type[ReftrajError] = ConfigError,
+) -> float:
+    """``value`` as a finite float (> 0 if ``positive``), or raise ``error`` naming ``name``.
+
+    See :func:`finite_float` for what is refused.
+
+    Args:
+        value: the value to check.
+        name: the input's name, for the message.
+        positive: also require > 0.
+        unit: shown after "number" in the message, e.g. ``" [m]"``.
+        error: the ReftrajError subclass to raise.
+    """
+    out = finite_float(value)
+    if out is None or (positive and not out > 0.0):
+        kind = "a positive finite number" if positive else "a finite number"
+        why = f" ({not_a_number(value)})" if out is None else ""
+        msg = f"{name} must be {kind}{unit}, got {shown(value)}{why}"
+        raise error(msg, input=name, value=value)
+    return out
 
 
 def as_vector(value: ArrayLike, n: int, name: str, *, finite: bool = True) -> FloatArray:
     """Convert ``value`` to a float64 vector of shape ``(n,)`` or raise a clear ConfigError.
+
+    Booleans, strings, complex numbers and objects (e.g. integers too large for a float) are
+    refused, not converted.
 
     Args:
         value: anything array-like.
@@ -36,11 +109,15 @@ def as_vector(value: ArrayLike, n: int, name: str, *, finite: bool = True) -> Fl
         A new float64 array of shape ``(n,)``.
     """
     try:
-        arr = np.array(value, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
+        raw = value if isinstance(value, np.ndarray) else np.asarray(value)
+        ok = raw.dtype.kind in "iuf"  # no bool, str, complex or object (e.g. 400-digit) values
+        arr = np.array(raw, dtype=np.float64) if ok else None
+    except (TypeError, ValueError, OverflowError):
+        arr = None
+    if arr is None:
         raise ConfigError(
-            f"{name} must be numeric, got {value!r}", input=name, value=value
-        ) from exc
+            f"{name} must be numeric (int or float), got {shown(value)}", input=name, value=value
+        )
     if arr.ndim == 0 and n == 1:
         arr = arr.reshape(1)
     if arr.shape != (n,):
@@ -88,7 +165,7 @@ class Limits:
         n = len(self.names)
         if n == 0:
             raise ConfigError("Limits need at least one joint", input="names", value=self.names)
-        for attr in ("lower", "upper", "velocity", "acceleration", "jerk"):
+        for attr in _LIMIT_KEYS:
             arr = as_vector(getattr(self, attr), n, attr)
             arr.setflags(write=False)
             object.__setattr__(self, attr, arr)
@@ -102,7 +179,7 @@ class Limits:
                 input="upper",
                 value=self.upper[i],
             )
-        for attr in ("velocity", "acceleration", "jerk"):
+        for attr in _POSITIVE_KEYS:
             _positive(getattr(self, attr), attr, self.names)
 
     @property
@@ -162,7 +239,7 @@ class Limits:
         """
         kwargs: dict[str, Any] = {}
         for key, val in values.items():
-            if key not in ("lower", "upper", "velocity", "acceleration", "jerk"):
+            if key not in _LIMIT_KEYS:
                 raise ConfigError(f"unknown limit {key!r}", input=key, value=val)
             arr = np.asarray(val, dtype=np.float64)
             kwargs[key] = np.full(self.n, float(arr)) if arr.ndim == 0 else arr
@@ -202,10 +279,16 @@ class Limits:
             jerk = 300.0          # rad/s^3
 
         Values are in radians (or metres) and seconds unless a key ends in ``_deg``, in which
-        case it is in degrees (``velocity_deg = 420``).
+        case it is in degrees (``velocity_deg = 420``). Every value must be a finite number
+        (not a boolean or a string); velocity, acceleration and jerk must be > 0; a limit may
+        be given once per joint (not both ``velocity`` and ``velocity_deg``).
 
         Returns:
             joint name -> {limit name -> value in SI units}.
+
+        Raises:
+            RobotError: naming the file, the key (``joints.J1.jerk``) and the joint, for a
+                missing or malformed file and for any value that is not a valid limit.
         """
         from reftraj._io import read_toml
 
@@ -216,7 +299,6 @@ class Limits:
             raise RobotError(
                 f"limits file {p} needs a [joints.<name>] table per joint", input=str(p)
             )
-        allowed = {"lower", "upper", "velocity", "acceleration", "jerk"}
         out: dict[str, dict[str, float]] = {}
         for jname, table in joints.items():
             if not isinstance(table, dict):
@@ -224,13 +306,32 @@ class Limits:
             entry: dict[str, float] = {}
             for key, val in table.items():
                 base, deg = (key[:-4], True) if key.endswith("_deg") else (key, False)
-                if base not in allowed or not isinstance(val, int | float) or isinstance(val, bool):
-                    raise RobotError(
-                        f"limits file {p}: joints.{jname}.{key} = {val!r} is not a known numeric "
-                        f"limit (expected one of {sorted(allowed)}, optionally with _deg)",
-                        input=str(p),
-                        value=val,
+                x = finite_float(val)
+                x = math.radians(x) if deg and x is not None else x
+                if base not in _LIMIT_KEYS:
+                    problem = (
+                        f" is not a known numeric limit (expected one of {sorted(_LIMIT_KEYS)}, "
+                        "optionally with _deg)"
                     )
-                entry[base] = math.radians(val) if deg else float(val)
+                elif base in entry:
+                    problem = (
+                        f": joint {jname!r} gives its {base} limit twice ({base} and "
+                        f"{base}_deg); keep one"
+                    )
+                elif x is None:
+                    problem = (
+                        f": the {base} limit of joint {jname!r} must be a finite number, not "
+                        f"{not_a_number(val)}"
+                    )
+                elif base in _POSITIVE_KEYS and not x > 0.0:
+                    problem = f": {base} limit of joint {jname!r} must be > 0"
+                else:
+                    entry[base] = x
+                    continue
+                raise RobotError(
+                    f"limits file {p}: joints.{jname}.{key} = {shown(val)}{problem}",
+                    input=str(p),
+                    value=val,
+                )
             out[str(jname)] = entry
         return out

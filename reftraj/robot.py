@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import importlib.metadata
 import math
+import re
 import tempfile
 import xml.etree.ElementTree as ET
 from collections.abc import Mapping
@@ -28,7 +29,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from reftraj._io import read_toml
 from reftraj.errors import ConfigError, RobotError, UnknownNameError
-from reftraj.limits import Limits, as_vector
+from reftraj.limits import Limits, as_vector, finite_float, shown
 
 __all__ = ["DEFAULT_ACCEL_TIME", "DEFAULT_JERK_TIME", "Robot", "available_robots"]
 
@@ -91,6 +92,15 @@ _REGISTRY: dict[str, _Spec] = {
         locked=(("panda_finger_joint1", 0.035), ("panda_finger_joint2", 0.035)),
     ),
 }
+_DESCRIPTION_KEYS = (
+    "name",
+    "urdf",
+    "srdf",
+    "limits",
+    "tcp_frame",
+    "cylinders_as_capsules",
+    "limit_profiles",
+)
 _ALIASES = {"rv4frl": "melfa_rv4frl", "rv-4frl": "melfa_rv4frl", "melfa": "melfa_rv4frl"}
 
 
@@ -106,11 +116,176 @@ def _read_xml(path: Path, what: str) -> ET.Element:
         root = ET.parse(path).getroot()
     except ET.ParseError as exc:
         raise RobotError(f"{what} {path} is not well-formed XML: {exc}", input=str(path)) from exc
+    except OSError as exc:
+        raise RobotError(f"{what} {path} cannot be read: {exc}", input=str(path)) from exc
     if root.tag != "robot":
         raise RobotError(
             f"{what} {path}: root element is <{root.tag}>, expected <robot>", input=str(path)
         )
     return root
+
+
+#: A decimal number as URDF writes one (what urdfdom parses); "nan", "inf", "1,5" are not.
+_URDF_NUMBER = re.compile(r"[-+]?(\d+(\.\d*)?|\.\d+)([eE][-+]?\d+)?")
+_URDF_JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed", "floating", "planar")
+#: geometry element -> (attribute, count, required) of its numbers, all > 0.
+_URDF_SHAPES: dict[str, tuple[tuple[str, int, bool], ...]] = {
+    "box": (("size", 3, True),),
+    "sphere": (("radius", 1, True),),
+    "cylinder": (("radius", 1, True), ("length", 1, True)),
+    "mesh": (("scale", 3, False),),
+}
+
+
+def _urdf_numbers(
+    el: ET.Element, attr: str, n: int, where: str, *, sign: str = "", required: bool = False
+) -> tuple[float, ...] | None:
+    """The ``n`` numbers of attribute ``attr`` of ``el`` (None when absent and not required).
+
+    Args:
+        sign: "" any finite value, ">=0" or ">0" a bound every number must meet.
+
+    Raises:
+        RobotError: naming ``where`` (file, element, name) and the attribute: missing, not
+            ``n`` decimal numbers, not finite (``nan``, ``inf``, ``1e400``), or out of bounds.
+    """
+    text = el.get(attr)
+    if text is None and not required:
+        return None
+    parts = (text or "").split()
+    vals = [float(t) for t in parts if _URDF_NUMBER.fullmatch(t)]
+    ok = len(parts) == n and len(vals) == n and all(math.isfinite(v) for v in vals)
+    if sign == ">0":
+        ok = ok and all(v > 0.0 for v in vals)
+    elif sign == ">=0":
+        ok = ok and all(v >= 0.0 for v in vals)
+    if not ok:
+        count = "a finite number" if n == 1 else f"{n} finite numbers separated by spaces"
+        bound = {"": "", ">=0": " (>= 0)", ">0": " (> 0)"}[sign]
+        got = "it is missing" if text is None else f"got {text!r}"
+        raise RobotError(
+            f"{where}: <{el.tag}> {attr} must be {count}{bound}; {got}",
+            input=where,
+            value=text,
+        )
+    return tuple(vals)
+
+
+def _check_origin(parent: ET.Element, where: str) -> None:
+    for origin in parent.findall("origin"):
+        _urdf_numbers(origin, "xyz", 3, where)
+        _urdf_numbers(origin, "rpy", 3, where)
+
+
+def _check_name_attr(el: ET.Element, where: str) -> str:
+    name = el.get("name")
+    if name is None or not name.strip():
+        raise RobotError(f"{where}: a <{el.tag}> has no name (got {name!r})", input=where)
+    return name
+
+
+def _is_text(value: Any) -> bool:
+    return isinstance(value, str) and bool(value.strip())
+
+
+def _check_unique(names: list[str], what: str, path: Path) -> None:
+    twice = sorted({n for n in names if names.count(n) > 1})
+    if twice:
+        raise RobotError(f"URDF {path}: {what} names {twice} are used twice", input=str(path))
+
+
+def _check_urdf(root: ET.Element, path: Path) -> None:
+    """Refuse, naming the element and attribute, what urdfdom would drop silently (a collision
+    shape it cannot parse, a zero axis, a negative size, a capsule) or refuse without saying
+    where (a NaN limit, a missing velocity)."""
+    for link in root.findall("link"):
+        where = f"URDF {path}: link {_check_name_attr(link, f'URDF {path}')!r}"
+        for part in ("inertial", "visual", "collision"):
+            for el in link.findall(part):
+                _check_origin(el, f"{where} <{part}>")
+                if part == "inertial":
+                    for mass in el.findall("mass"):
+                        _urdf_numbers(mass, "value", 1, where, sign=">=0", required=True)
+                    for inertia in el.findall("inertia"):
+                        for key in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"):
+                            _urdf_numbers(inertia, key, 1, where)
+                    continue
+                geom = el.find("geometry")
+                shapes = list(geom) if geom is not None else []
+                if len(shapes) != 1 or shapes[0].tag not in _URDF_SHAPES:
+                    found = [s.tag for s in shapes]
+                    hint = (
+                        " (URDF has no capsule: write a cylinder and load with "
+                        "cylinders_as_capsules=True)"
+                        if "capsule" in found
+                        else ""
+                    )
+                    raise RobotError(
+                        f"{where}: <{part}> needs a <geometry> holding exactly one of "
+                        f"{', '.join(_URDF_SHAPES)}, got {found}{hint}",
+                        input=str(path),
+                        value=found,
+                    )
+                shape = shapes[0]
+                for attr, n, required in _URDF_SHAPES[shape.tag]:
+                    sign = ">0" if shape.tag != "mesh" else ""
+                    vals = _urdf_numbers(
+                        shape, attr, n, f"{where} <{part}>", sign=sign, required=required
+                    )
+                    if shape.tag == "mesh" and vals is not None and 0.0 in vals:
+                        raise RobotError(
+                            f"{where} <{part}>: <mesh> scale must be non-zero, got "
+                            f"{shape.get(attr)!r}",
+                            input=str(path),
+                        )
+                if shape.tag == "mesh" and not (shape.get("filename") or "").strip():
+                    raise RobotError(f"{where} <{part}>: <mesh> needs a filename", input=str(path))
+    links = [str(link.get("name")) for link in root.findall("link")]
+    _check_unique(links, "link", path)
+    joints = root.findall("joint")
+    _check_unique([_check_name_attr(j, f"URDF {path}") for j in joints], "joint", path)
+    for joint in joints:
+        jname = str(joint.get("name"))
+        where = f"URDF {path}: joint {jname!r}"
+        for end in ("parent", "child"):
+            end_el = joint.find(end)
+            name = end_el.get("link") if end_el is not None else None
+            if name not in links:
+                raise RobotError(
+                    f"{where}: <{end} link=...> must name a link of the URDF, got {name!r}; "
+                    f"links are {links}",
+                    input=str(path),
+                    value=name,
+                )
+        kind = joint.get("type")
+        if kind not in _URDF_JOINT_TYPES:
+            raise RobotError(
+                f"{where}: type {kind!r} is not a URDF joint type ({', '.join(_URDF_JOINT_TYPES)})",
+                input=str(path),
+                value=kind,
+            )
+        _check_origin(joint, where)
+        for axis in joint.findall("axis"):
+            xyz = _urdf_numbers(axis, "xyz", 3, where, required=True)
+            if kind != "fixed" and xyz is not None and math.hypot(*xyz) < 1e-9:
+                raise RobotError(
+                    f"{where}: <axis> xyz must be a non-zero direction, got {axis.get('xyz')!r}",
+                    input=str(path),
+                )
+        limit = joint.find("limit")
+        if limit is None and kind in ("revolute", "prismatic"):
+            raise RobotError(
+                f"{where}: a {kind} joint needs a <limit lower= upper= velocity= effort=>",
+                input=str(path),
+            )
+        if limit is not None:
+            _urdf_numbers(limit, "lower", 1, where)
+            _urdf_numbers(limit, "upper", 1, where)
+            for attr in ("velocity", "effort"):
+                _urdf_numbers(limit, attr, 1, where, sign=">=0", required=True)
+        for dyn in joint.findall("dynamics"):
+            _urdf_numbers(dyn, "damping", 1, where)
+            _urdf_numbers(dyn, "friction", 1, where)
 
 
 def _capsulize(geom_model: pin.GeometryModel) -> None:
@@ -245,6 +420,28 @@ class Robot:
         data = read_toml(p, what="robot description", error=RobotError)
         if "urdf" not in data:
             raise RobotError(f"robot description {p} needs a 'urdf' entry", input=str(p))
+        extra = sorted(set(data) - set(_DESCRIPTION_KEYS))
+        if extra:
+            raise RobotError(
+                f"robot description {p}: unknown keys {extra}; allowed: "
+                f"{', '.join(_DESCRIPTION_KEYS)}",
+                input=str(p),
+                value=extra,
+            )
+        for key, val in data.items():
+            if key == "cylinders_as_capsules":
+                ok, want = isinstance(val, bool), "true or false"
+            elif key == "limit_profiles":
+                ok = isinstance(val, dict) and all(_is_text(v) for v in val.values())
+                want = "a table of file names"
+            else:
+                ok, want = _is_text(val), "a non-empty string"
+            if not ok:
+                raise RobotError(
+                    f"robot description {p}: {key} = {shown(val)} must be {want}",
+                    input=str(p),
+                    value=val,
+                )
 
         def rel(key: str) -> Path | None:
             return p.parent / data[key] if key in data else None
@@ -252,19 +449,18 @@ class Robot:
         limits = rel("limits")
         if limits_profile is not None:
             profiles = data.get("limit_profiles", {})
-            if not isinstance(profiles, dict) or limits_profile not in profiles:
-                names = sorted(profiles) if isinstance(profiles, dict) else []
+            if limits_profile not in profiles:
                 raise UnknownNameError(
-                    "limits profile", str(limits_profile), names, input="limits_profile"
+                    "limits profile", str(limits_profile), list(profiles), input="limits_profile"
                 )
-            limits = p.parent / str(profiles[limits_profile])
+            limits = p.parent / profiles[limits_profile]
 
         return cls.from_urdf(
             rel("urdf"),  # type: ignore[arg-type]
             srdf=rel("srdf"),
             limits=limits,
             tcp_frame=data.get("tcp_frame"),
-            cylinders_as_capsules=bool(data.get("cylinders_as_capsules", False)),
+            cylinders_as_capsules=data.get("cylinders_as_capsules", False),
             name=data.get("name"),
         )
 
@@ -305,6 +501,7 @@ class Robot:
         """
         urdf_path = Path(urdf)
         root = _read_xml(urdf_path, "URDF")
+        _check_urdf(root, urdf_path)
         continuous = [
             j.get("name", "?") for j in root.iter("joint") if j.get("type") == "continuous"
         ]
@@ -319,8 +516,9 @@ class Robot:
                     input=str(urdf_path),
                     value=continuous,
                 )
-            lo, hi = (float(v) for v in continuous_limits)
-            if not (math.isfinite(lo) and math.isfinite(hi) and hi > lo):
+            pair = tuple(continuous_limits) if isinstance(continuous_limits, tuple | list) else ()
+            lo, hi = (finite_float(v) for v in pair) if len(pair) == 2 else (None, None)
+            if lo is None or hi is None or not hi > lo:
                 raise RobotError(
                     f"continuous_limits must be finite with upper > lower, got {continuous_limits}",
                     input="continuous_limits",
@@ -330,8 +528,8 @@ class Robot:
                 if j.get("type") == "continuous":
                     j.set("type", "revolute")
                     el = j.find("limit")
-                    if el is None:
-                        el = ET.SubElement(j, "limit", effort="0", velocity="1")
+                    if el is None:  # no velocity limit: the limits file must give one
+                        el = ET.SubElement(j, "limit", effort="0", velocity="0")
                     el.set("lower", repr(lo))
                     el.set("upper", repr(hi))
             tmp = tempfile.TemporaryDirectory()
@@ -351,7 +549,7 @@ class Robot:
                 tmp.cleanup()
         if locked_joints:
             model, collision_model, visual_model = cls._lock(
-                model, collision_model, visual_model, dict(locked_joints)
+                model, collision_model, visual_model, dict(locked_joints), urdf_path
             )
         bad = [
             model.names[j]
@@ -374,9 +572,10 @@ class Robot:
         collision_model.addAllCollisionPairs()
         disabled: frozenset[tuple[str, str]] = frozenset()
         if srdf is not None:
-            disabled = cls._apply_srdf(Path(srdf), model, collision_model)
+            links = [str(el.get("name")) for el in root.findall("link")]
+            disabled = cls._apply_srdf(Path(srdf), model, collision_model, links)
         joint_names = tuple(model.names[1:])
-        lim = cls._make_limits(model, joint_names, limits)
+        lim = cls._make_limits(model, joint_names, limits, urdf_path)
         if tcp_frame is None:
             tcp_frame = model.frames[model.nframes - 1].name
         return cls(
@@ -392,12 +591,16 @@ class Robot:
 
     @staticmethod
     def _lock(
-        model: pin.Model, cm: pin.GeometryModel, vm: pin.GeometryModel, locked: dict[str, float]
+        model: pin.Model,
+        cm: pin.GeometryModel,
+        vm: pin.GeometryModel,
+        locked: dict[str, float],
+        urdf: Path,
     ) -> tuple[pin.Model, pin.GeometryModel, pin.GeometryModel]:
         q = pin.neutral(model)
         ids = []
         for jname, val in locked.items():
-            if not model.existJointName(jname):
+            if not isinstance(jname, str) or not model.existJointName(jname):
                 raise RobotError(
                     f"locked joint {jname!r} is not in the model; joints are "
                     f"{list(model.names[1:])}",
@@ -405,7 +608,25 @@ class Robot:
                     value=jname,
                 )
             jid = model.getJointId(jname)
-            q[model.idx_qs[jid]] = float(val)
+            joint = model.joints[jid]
+            if joint.nq != 1 or joint.nv != 1:
+                raise RobotError(
+                    f"locked joint {jname!r} has {joint.nq} position coordinates; only revolute "
+                    "and prismatic joints can be locked",
+                    input="locked_joints",
+                    value=jname,
+                )
+            k = model.idx_qs[jid]
+            lo, hi = float(model.lowerPositionLimit[k]), float(model.upperPositionLimit[k])
+            x = finite_float(val)
+            if x is None or not lo <= x <= hi:
+                raise RobotError(
+                    f"locked joint {jname!r} = {shown(val)} must be a finite number within the "
+                    f"joint's range [{lo:.6g}, {hi:.6g}] [rad or m] (URDF {urdf})",
+                    input="locked_joints",
+                    value=val,
+                )
+            q[k] = x
             ids.append(jid)
         geoms = [cm, vm]
         reduced, (rcm, rvm) = pin.buildReducedModel(model, geoms, ids, q)
@@ -413,10 +634,18 @@ class Robot:
 
     @staticmethod
     def _apply_srdf(
-        path: Path, model: pin.Model, cm: pin.GeometryModel
+        path: Path, model: pin.Model, cm: pin.GeometryModel, links: list[str]
     ) -> frozenset[tuple[str, str]]:
+        """Remove the SRDF's ``disable_collisions`` pairs from ``cm``.
+
+        Every pair must name two links of the URDF (``links``): a pair naming another link is
+        a typo or an SRDF written for another robot, which MoveIt only warns about and skips,
+        leaving the pair checked; here it is an error naming the pairs and the valid links.
+        """
         root = _read_xml(path, "SRDF")
         pairs = set()
+        unknown = []
+        valid = set(links)
         for el in root.iter("disable_collisions"):
             a, b = el.get("link1"), el.get("link2")
             if not a or not b:
@@ -425,16 +654,28 @@ class Robot:
                     f"{el.attrib}",
                     input=str(path),
                 )
+            if a not in valid or b not in valid:
+                unknown.append((a, b))
             pairs.add((min(a, b), max(a, b)))
+        if unknown:
+            raise RobotError(
+                f"SRDF {path}: <disable_collisions> pairs {unknown} name links the URDF lacks; "
+                f"its links are {sorted(valid)}",
+                input=str(path),
+                value=unknown,
+            )
         try:
             pin.removeCollisionPairs(model, cm, str(path), False)
-        except (ValueError, RuntimeError) as exc:  # pragma: no cover - parsed above already
+        except (ValueError, RuntimeError) as exc:
             raise RobotError(f"SRDF {path} could not be applied: {exc}", input=str(path)) from exc
         return frozenset(pairs)
 
     @staticmethod
     def _make_limits(
-        model: pin.Model, names: tuple[str, ...], limits: str | Path | Limits | None
+        model: pin.Model,
+        names: tuple[str, ...],
+        limits: str | Path | Limits | None,
+        urdf: Path,
     ) -> Limits:
         if isinstance(limits, Limits):
             if limits.names != names:
@@ -447,6 +688,7 @@ class Robot:
         upper = np.array(model.upperPositionLimit, dtype=float)
         vel = np.array(model.velocityLimit, dtype=float)
         overrides = Limits.read_overrides(limits) if limits is not None else {}
+        source = f"URDF {urdf}" + (f" with limits file {limits}" if limits is not None else "")
         unknown = sorted(set(overrides) - set(names))
         if unknown:
             raise RobotError(
@@ -455,31 +697,36 @@ class Robot:
                 input=str(limits),
                 value=unknown,
             )
-        arrays: dict[str, FloatArray] = {"lower": lower, "upper": upper, "velocity": vel}
         acc = np.full(len(names), np.nan)
         jerk = np.full(len(names), np.nan)
-        arrays["acceleration"], arrays["jerk"] = acc, jerk
+        arrays = {"lower": lower, "upper": upper, "velocity": vel, "acceleration": acc}
+        arrays["jerk"] = jerk
         for i, jn in enumerate(names):
             for key, val in overrides.get(jn, {}).items():
-                arrays[key][i] = val
+                arrays[key][i] = val  # finite (and > 0 where it must be): read_overrides checks
         for i, jn in enumerate(names):
-            if not (np.isfinite(lower[i]) and np.isfinite(upper[i]) and abs(upper[i]) < 1e10):
-                raise RobotError(f"joint {jn!r} has no finite position limits", input=jn)
+            if not all(np.isfinite(x) and abs(x) < 1e10 for x in (lower[i], upper[i])):
+                raise RobotError(
+                    f"{source}: joint {jn!r} has no finite position limits (got [{lower[i]}, "
+                    f"{upper[i]}]); give lower and upper in the URDF or the limits file",
+                    input=str(limits or urdf),
+                    value=jn,
+                )
             if not vel[i] > 0:
                 raise RobotError(
-                    f"joint {jn!r} has velocity limit {vel[i]}; give a positive one in the URDF or "
-                    "the limits file",
-                    input=jn,
+                    f"{source}: joint {jn!r} has velocity limit {vel[i]}; give a positive one in "
+                    "the URDF or the limits file",
+                    input=str(limits or urdf),
                     value=vel[i],
                 )
-        nan_acc = np.isnan(acc)
-        acc[nan_acc] = vel[nan_acc] / DEFAULT_ACCEL_TIME
-        nan_jerk = np.isnan(jerk)
-        jerk[nan_jerk] = acc[nan_jerk] / DEFAULT_JERK_TIME
+        missing = np.isnan(acc)  # joints the limits file leaves out get the documented defaults
+        acc[missing] = vel[missing] / DEFAULT_ACCEL_TIME
+        missing = np.isnan(jerk)
+        jerk[missing] = acc[missing] / DEFAULT_JERK_TIME
         try:
             return Limits(names, lower, upper, vel, acc, jerk)
         except ConfigError as exc:
-            raise RobotError(f"invalid limits: {exc}", input="limits") from exc
+            raise RobotError(f"{source}: invalid limits: {exc}", input=str(limits or urdf)) from exc
 
     # ------------------------------------------------------------------ queries
     @property

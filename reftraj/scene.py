@@ -39,9 +39,8 @@ MoveIt format (YAML, ``.yaml``/``.yml``): a ``moveit_msgs/PlanningScene`` with
 
 from __future__ import annotations
 
-import math
-import numbers
 import os
+import re
 from collections.abc import Iterable, Iterator, Mapping
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -57,6 +56,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from reftraj._io import atomic_write_text, read_toml
 from reftraj.errors import SceneError, UnknownNameError
+from reftraj.limits import as_real, finite_float, not_a_number, shown
 
 __all__ = ["Box", "Capsule", "Cylinder", "Mesh", "Obstacle", "Pose", "Scene", "Shape", "Sphere"]
 
@@ -66,24 +66,40 @@ _ZERO3 = (0.0, 0.0, 0.0)
 
 
 def _numbers(value: Any, n: int, what: str, *, positive: bool = False) -> tuple[float, ...]:
-    """Return ``value`` as ``n`` finite floats (each > 0 if ``positive``) or raise SceneError."""
+    """Return ``value`` as ``n`` finite floats (each > 0 if ``positive``) or raise SceneError.
+
+    Booleans, strings and integers too large for a float are refused, not converted; the
+    message says which entry is what.
+    """
     ok = isinstance(value, (list, tuple, np.ndarray)) and len(value) == n
-    ok = ok and all(isinstance(v, numbers.Real) and not isinstance(v, bool) for v in value)
-    out = tuple(float(v) for v in value) if ok else ()
-    if not ok or not all(math.isfinite(v) and (v > 0.0 or not positive) for v in out):
+    out = tuple(finite_float(v) for v in value) if ok else ()
+    if not ok or not all(v is not None and (v > 0.0 or not positive) for v in out):
         kind = "positive finite numbers [m]" if positive else "finite numbers"
-        shown = value.tolist() if isinstance(value, np.ndarray) else value
-        raise SceneError(f"{what} must be {n} {kind}, got {shown!r}", input=what, value=value)
-    return out
+        why = ""
+        if ok:
+            bad = next(k for k, v in enumerate(out) if v is None or (positive and not v > 0.0))
+            why = "" if out[bad] is not None else f" (entry {bad} is {not_a_number(value[bad])})"
+            why += _yaml_hint(value[bad])
+        raise SceneError(
+            f"{what} must be {n} {kind}, got {shown(value, 120)}{why}", input=what, value=value
+        )
+    return out  # type: ignore[return-value]
+
+
+def _yaml_hint(value: Any) -> str:
+    """A note for a string that reads as a number: PyYAML's YAML 1.1 reads 1e-1 as text."""
+    if isinstance(value, str) and _YAML_FLOAT.fullmatch(value.strip()):
+        return (
+            f"; {value!r} is text because YAML 1.1 (yaml.safe_load) reads exponents without a "
+            "dot as strings: load the file with Scene.from_file, which reads YAML 1.2 numbers, "
+            "or write 1.0e-1"
+        )
+    return ""
 
 
 def _positive(value: Any, what: str) -> float:
     """Return ``value`` as a positive finite float or raise SceneError naming ``what``."""
-    real = isinstance(value, numbers.Real) and not isinstance(value, bool)
-    if not real or not 0.0 < float(value) < math.inf:
-        msg = f"{what} must be a positive finite number [m], got {value!r}"
-        raise SceneError(msg, input=what, value=value)
-    return float(value)
+    return as_real(value, what, positive=True, unit=" [m]", error=SceneError)
 
 
 def _check_name(name: Any, what: str) -> str:
@@ -99,6 +115,63 @@ def _context(prefix: str) -> Iterator[None]:
         yield
     except SceneError as exc:
         raise SceneError(f"{prefix}: {exc}", input=exc.input, value=exc.value) from exc
+
+
+# ------------------------------------------------------------------------------------- YAML
+
+_INT, _FLOAT, _BOOL = (f"tag:yaml.org,2002:{t}" for t in ("int", "float", "bool"))
+# PyYAML matches a resolver at the start only: each pattern is anchored at the end.
+_YAML_INT = re.compile(r"(?:[-+]?[0-9]+|0o[0-7]+|0x[0-9a-fA-F]+)$")
+_YAML_FLOAT = re.compile(
+    r"(?:[-+]?(\.[0-9]+|[0-9]+(\.[0-9]*)?)([eE][-+]?[0-9]+)?|[-+]?\.(inf|Inf|INF)"
+    r"|\.(nan|NaN|NAN))$"
+)
+
+
+class _Yaml12Loader(yaml.SafeLoader):
+    """``yaml.SafeLoader`` with the YAML 1.2 core schema's numbers and booleans, as MoveIt's
+    yaml-cpp reads them: ``1e-1`` is a float (YAML 1.1 makes it a string), ``010`` is ten (not
+    octal eight), ``yes``/``no``/``on``/``off`` are strings; a key given twice in a mapping is
+    an error (PyYAML keeps the last one silently)."""
+
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
+        seen: set[Any] = set()
+        for key_node, _ in node.value:
+            if key_node.tag == "tag:yaml.org,2002:merge":
+                continue
+            key = self.construct_object(key_node, deep=True)
+            try:
+                dup = key in seen
+                seen.add(key)
+            except TypeError:  # unhashable: the base class reports it
+                continue
+            if dup:
+                raise yaml.constructor.ConstructorError(
+                    "while constructing a mapping",
+                    node.start_mark,
+                    f"found the key {key!r} twice",
+                    key_node.start_mark,
+                )
+        return super().construct_mapping(node, deep)
+
+
+def _yaml12_int(loader: yaml.SafeLoader, node: yaml.ScalarNode) -> int:
+    text = str(loader.construct_scalar(node))
+    sign, digits = (-1, text[1:]) if text[0] == "-" else (1, text.lstrip("+"))
+    base = {"0o": 8, "0x": 16}.get(digits[:2], 10)
+    return sign * int(digits[2:] if base != 10 else digits, base)
+
+
+_Yaml12Loader.yaml_implicit_resolvers = {
+    first: [(tag, rx) for tag, rx in resolvers if tag not in (_INT, _FLOAT, _BOOL)]
+    for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()
+}
+_Yaml12Loader.add_implicit_resolver(
+    _BOOL, re.compile(r"(?:true|True|TRUE|false|False|FALSE)$"), list("tTfF")
+)
+_Yaml12Loader.add_implicit_resolver(_INT, _YAML_INT, list("-+0123456789"))
+_Yaml12Loader.add_implicit_resolver(_FLOAT, _YAML_FLOAT, list("-+0123456789."))
+_Yaml12Loader.add_constructor(_INT, _yaml12_int)
 
 
 # ----------------------------------------------------------------------------------- shapes
@@ -499,14 +572,20 @@ class Scene:
 
     @classmethod
     def from_moveit_yaml(cls, path: PathLike) -> Scene:
-        """Read a MoveIt ``PlanningScene`` (or ``collision_objects``) YAML file."""
+        """Read a MoveIt ``PlanningScene`` (or ``collision_objects``) YAML file.
+
+        Numbers and booleans are read as YAML 1.2 (MoveIt's yaml-cpp) reads them: ``1e-1`` is
+        0.1, ``yes``/``no`` are strings; a key given twice in a mapping is an error.
+        """
         p = Path(path)
         if not p.is_file():
             raise SceneError(f"scene file {p} does not exist", input=str(p))
         try:
-            data = yaml.safe_load(p.read_text(encoding="utf-8"))
-        except (yaml.YAMLError, UnicodeDecodeError) as exc:
+            data = yaml.load(p.read_text(encoding="utf-8"), Loader=_Yaml12Loader)
+        except (yaml.YAMLError, UnicodeDecodeError, RecursionError) as exc:
             raise SceneError(f"scene file {p} is not valid YAML: {exc}", input=str(p)) from exc
+        except OSError as exc:
+            raise SceneError(f"scene file {p} cannot be read: {exc}", input=str(p)) from exc
         return cls.from_moveit_dict(data, source=f"scene file {p}", name=p.stem)
 
     @classmethod
@@ -536,7 +615,8 @@ class Scene:
             objects = world.get("collision_objects") if isinstance(world, Mapping) else None
             if not isinstance(objects, list):
                 raise SceneError("expected a 'world.collision_objects' or 'collision_objects' list")
-            scene = cls(name=data.get("name") or name or "scene")
+            given = data.get("name")
+            scene = cls(name=name or "scene" if given in (None, "") else given)
         for i, obj in enumerate(objects):
             named = isinstance(obj, Mapping) and isinstance(obj.get("id"), str)
             with _context(f"{source}: collision object " + (repr(obj["id"]) if named else f"#{i}")):
@@ -601,6 +681,19 @@ _PRIMITIVES = {1: "box", 2: "sphere", 3: "cylinder", 4: "cone", 5: "prism"}
 _OPERATIONS = {0: "add", 1: "remove", 2: "append", 3: "move"}
 
 
+def _enum(raw: Any, codes: Mapping[int, str], what: str) -> str | None:
+    """A MoveIt enum given as its number or (any case) its name -> the name; None if neither.
+
+    A boolean is refused: ``True == 1`` in Python, so ``type: true`` would read as a box.
+    """
+    if isinstance(raw, bool):
+        msg = f"{what} must be a name or a number, got the boolean {raw!r}"
+        raise SceneError(msg, input=what, value=raw)
+    if isinstance(raw, int):
+        return codes.get(raw)
+    return raw.lower() if isinstance(raw, str) else None
+
+
 def _moveit_pose(d: Any, what: str) -> Pose:
     """A geometry_msgs/Pose dict ``{position: {x,y,z}, orientation: {x,y,z,w}}`` as a Pose."""
     if d is None:
@@ -620,7 +713,7 @@ def _moveit_shape(prim: Any) -> Shape:
     if not isinstance(prim, Mapping):
         raise SceneError(f"must be a mapping with type and dimensions, got {prim!r}", value=prim)
     raw, dims = prim.get("type"), prim.get("dimensions")
-    kind = _PRIMITIVES.get(raw) if isinstance(raw, int) else str(raw).lower()
+    kind = _enum(raw, _PRIMITIVES, "type")
     if kind == "box":
         size = _numbers(dims, 3, "box dimensions [x, y, z]", positive=True)
         return Box(size)  # type: ignore[arg-type]
@@ -641,7 +734,7 @@ def _apply_moveit_object(scene: Scene, obj: Any) -> None:
         raise SceneError(f"must be a mapping, got {obj!r}", value=obj)
     oid = _check_name(obj.get("id"), "id")
     raw_op = obj.get("operation", 0)
-    op = _OPERATIONS.get(raw_op) if isinstance(raw_op, int) else str(raw_op).lower()
+    op = _enum(raw_op, _OPERATIONS, "operation")
     if op == "remove":
         for name in [n for n in scene.names if n == oid or n.startswith(f"{oid}/")]:
             scene.remove(name)
@@ -653,11 +746,16 @@ def _apply_moveit_object(scene: Scene, obj: Any) -> None:
         if obj.get(key):
             msg = f"{key} in MoveIt YAML are not supported; convert them to primitives"
             raise SceneError(msg, input=key)
-    prims = obj.get("primitives") or []
+    prims = obj.get("primitives")
+    if not isinstance(prims, list) or not prims:
+        raise SceneError(
+            f"needs a non-empty 'primitives' list, got {shown(prims)}", input="primitives"
+        )
     poses = obj.get("primitive_poses")
     poses = [None] * len(prims) if poses is None else poses
-    if not isinstance(prims, list) or not prims or not isinstance(poses, list):
-        raise SceneError("needs a non-empty 'primitives' list", input="primitives")
+    if not isinstance(poses, list):
+        msg = f"'primitive_poses' must be a list, got {shown(poses)}"
+        raise SceneError(msg, input="primitive_poses", value=poses)
     if len(poses) != len(prims):
         msg = f"has {len(prims)} primitives but {len(poses)} primitive_poses"
         raise SceneError(msg, input="primitive_poses", value=len(poses))

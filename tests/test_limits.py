@@ -190,7 +190,7 @@ def test_read_overrides(tmp_path: Path) -> None:
         ("title = 'x'\n", r"needs a \[joints.<name>\] table"),
         ("joints = 3\n", r"needs a \[joints.<name>\] table"),
         ("[joints]\nJ1 = 3\n", r"\[joints.J1\] must be a table"),
-        ("[joints.J1]\nacceleration = true\n", "not a known numeric limit"),
+        ("[joints.J1]\nacceleration = true\n", "must be a finite number, not a boolean"),
         ("[joints.J1\n", "not valid TOML"),
     ],
 )
