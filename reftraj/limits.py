@@ -111,7 +111,7 @@ def as_vector(value: ArrayLike, n: int, name: str, *, finite: bool = True) -> Fl
     try:
         raw = value if isinstance(value, np.ndarray) else np.asarray(value)
         ok = raw.dtype.kind in "iuf"  # no bool, str, complex or object (e.g. 400-digit) values
-        arr = np.array(raw, dtype=np.float64) if ok else None
+        arr = raw.astype(np.float64, copy=raw is value) if ok else None  # always a new array
     except (TypeError, ValueError, OverflowError):
         arr = None
     if arr is None:

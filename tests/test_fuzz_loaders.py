@@ -13,6 +13,7 @@ import math
 import os
 import xml.etree.ElementTree as ET
 from collections.abc import Callable
+from decimal import Decimal
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -53,16 +54,22 @@ def folder(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 # Values a careless or hostile file may hold where a number is expected.
-junk = st.one_of(
+_JUNK = (
     st.floats(allow_nan=True, allow_infinity=True),
     st.integers(min_value=-(10**400), max_value=10**400),
     st.booleans(),
     st.text(max_size=8),
     st.sampled_from(["1e-1", "nan", "-inf", "0x10", "1,5", "", " ", "1 2", "010"]),
-    st.none(),
     st.lists(st.floats(-10, 10), max_size=3),
 )
-toml_junk = junk.filter(lambda v: v is not None)  # TOML has no null
+junk = st.one_of(*_JUNK, st.none())
+toml_junk = st.one_of(*_JUNK)  # TOML has no null
+
+
+def mostly(good: st.SearchStrategy[Any], bad: st.SearchStrategy[Any] = junk) -> Any:
+    """``good`` three times in four, else ``bad`` (``one_of`` would flatten ``bad``'s own
+    alternatives and draw mostly from them)."""
+    return st.integers(0, 3).flatmap(lambda k: good if k else bad)
 
 
 def real(x: Any) -> float | None:
@@ -178,12 +185,10 @@ LIMIT_KEYS = ("lower", "upper", "velocity", "acceleration", "jerk")
 
 @st.composite
 def limits_table(draw: st.DrawFn) -> dict[str, Any]:
-    keys = st.one_of(
-        st.sampled_from(LIMIT_KEYS), st.sampled_from([f"{k}_deg" for k in LIMIT_KEYS]), st.text()
-    )
-    good = st.floats(0.01, 500.0)
-    value = st.one_of(good, good, toml_junk)
-    joints = st.dictionaries(st.sampled_from(JOINTS), st.dictionaries(keys, value, max_size=3))
+    keys = mostly(st.sampled_from(LIMIT_KEYS), st.sampled_from([f"{k}_deg" for k in LIMIT_KEYS]))
+    keys = mostly(keys, st.text(max_size=6))
+    value = mostly(st.floats(0.01, 500.0), toml_junk)
+    joints = st.dictionaries(st.sampled_from(JOINTS), st.dictionaries(keys, value, max_size=2))
     return {"joints": draw(joints)}
 
 
@@ -239,8 +244,12 @@ SHAPE_KEYS = {"box": ("size", 3), "sphere": ("radius", 1), "cylinder": ("radius"
 
 
 def number_text(x: float) -> str:
-    """A YAML spelling of ``x``, including those PyYAML's YAML 1.1 takes for strings."""
-    return {0: repr(x), 1: f"{x:e}", 2: f"{x:g}"}[int(abs(x) * 1000) % 3]
+    """An exact YAML spelling of ``x``: ``repr``, or an exponent without a dot (``44921875e-9``,
+    which PyYAML's YAML 1.1 reads as a string), or with one (``44921875.0E-9``)."""
+    sign, digits, exp = Decimal(repr(x)).as_tuple()
+    mantissa = "-" * sign + "".join(map(str, digits))
+    forms = (repr(x), f"{mantissa}e{exp}", f"{mantissa}.0E{exp}")
+    return forms[int(abs(x) * 1000) % 3]
 
 
 def yaml_value(v: Any) -> str:
@@ -256,8 +265,8 @@ def yaml_value(v: Any) -> str:
 def moveit_object(draw: st.DrawFn) -> dict[str, Any]:
     kind = draw(st.sampled_from(["box", "sphere", "cylinder", 1, 2, 3, "BOX", True, "cone"]))
     n = {"box": 3, 1: 3, "BOX": 3, "sphere": 1, 2: 1}.get(kind, 2)  # type: ignore[call-overload]
-    dims = draw(st.one_of(st.lists(st.floats(0.001, 5.0), min_size=n, max_size=n), junk))
-    xyz = draw(st.one_of(st.lists(st.floats(-3.0, 3.0), min_size=3, max_size=3), junk))
+    dims = draw(mostly(st.lists(st.floats(0.001, 5.0), min_size=n, max_size=n)))
+    xyz = draw(mostly(st.lists(st.floats(-3.0, 3.0), min_size=3, max_size=3)))
     return {"type": kind, "dimensions": dims, "xyz": xyz}
 
 
@@ -266,7 +275,8 @@ def expected_moveit(obj: dict[str, Any]) -> tuple[Any, list[float]] | None:
     if isinstance(kind, bool):
         return None
     name = {1: "box", 2: "sphere", 3: "cylinder"}.get(kind, str(kind).lower())  # type: ignore[call-overload]
-    dims, xyz = obj["dimensions"], obj["xyz"]
+    dims = obj["dimensions"]
+    xyz = [0.0, 0.0, 0.0] if obj["xyz"] is None else obj["xyz"]  # position: null is the origin
     n = {"box": 3, "sphere": 1, "cylinder": 2}.get(name)
     if n is None or not isinstance(dims, list) or len(dims) != n:
         return None
@@ -332,15 +342,16 @@ def test_fuzz_any_text(folder: Path, name: str, load: Callable[[Path], Any], tex
 
 @st.composite
 def toml_obstacle(draw: st.DrawFn) -> dict[str, Any]:
-    kind = draw(st.sampled_from(["box", "sphere", "cylinder", "capsule", "cone"]))
-    entry: dict[str, Any] = {"name": draw(st.sampled_from(["a", "b", ""])), "type": kind}
+    kind = draw(mostly(st.sampled_from(["box", "sphere", "cylinder", "capsule"]), toml_junk))
+    name = draw(mostly(st.sampled_from(["a", "b", "c"]), st.sampled_from(["", " ", "a"])))
+    entry: dict[str, Any] = {"name": name, "type": kind}
     good = {"size": st.lists(st.floats(0.001, 5.0), min_size=3, max_size=3)}
     good.update(radius=st.floats(0.001, 5.0), length=st.floats(0.001, 5.0))
+    mine = {"box": ("size",), "sphere": ("radius",)}.get(str(kind), ("radius", "length"))
     for key in ("size", "radius", "length"):
-        if draw(st.integers(0, 3)):
-            entry[key] = draw(st.one_of(good[key], good[key], toml_junk))
-    xyz = st.lists(st.floats(-3, 3), min_size=3, max_size=3)
-    entry["position"] = draw(st.one_of(xyz, toml_junk))
+        if (key in mine) != (draw(st.integers(0, 19)) == 0):  # sometimes missing or extra
+            entry[key] = draw(mostly(good[key], toml_junk))
+    entry["position"] = draw(mostly(st.lists(st.floats(-3, 3), min_size=3, max_size=3), toml_junk))
     return entry
 
 
@@ -351,7 +362,9 @@ def toml_valid(entries: list[dict[str, Any]]) -> bool:
     keys["capsule"] = keys["cylinder"]
     for e in entries:
         kind = e["type"]
-        if kind not in keys or not e["name"] or e["name"] in names:
+        if not isinstance(kind, str) or kind not in keys or not e["name"].strip():
+            return False
+        if e["name"] in names:
             return False
         names.add(e["name"])
         if set(e) - {"name", "type", "position", *keys[kind]} or any(
@@ -370,7 +383,7 @@ def toml_valid(entries: list[dict[str, Any]]) -> bool:
 
 
 @FUZZ
-@given(entries=st.lists(toml_obstacle(), min_size=1, max_size=3))
+@given(entries=st.lists(toml_obstacle(), min_size=1, max_size=2))
 def test_fuzz_toml_scene(folder: Path, entries: list[dict[str, Any]]) -> None:
     path = folder / "scene.toml"
     path.write_text(tomli_w.dumps({"name": "fuzz", "obstacle": entries}), encoding="utf-8")
