@@ -37,8 +37,9 @@ def shown(value: Any, width: int = 60) -> str:
 def finite_float(value: Any) -> float | None:
     """``value`` as a float if it is a real number with a finite float value, else None.
 
-    Booleans (``True == 1`` in Python), strings, complex numbers, None and integers too large
-    for a float (``OverflowError``) give None: nothing is converted silently.
+    Booleans (``True == 1`` in Python), strings, complex numbers, None, integers too large for
+    a float (``OverflowError``) and integers a float cannot hold exactly (beyond 2**53, e.g.
+    9007199254740993) give None: nothing is converted or rounded silently.
     """
     if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Real):
         return None
@@ -46,21 +47,26 @@ def finite_float(value: Any) -> float | None:
         out = float(value)
     except (OverflowError, TypeError, ValueError):
         return None
+    if isinstance(value, numbers.Integral) and math.isfinite(out) and int(out) != value:
+        return None
     return out if math.isfinite(out) else None
 
 
 def not_a_number(value: Any) -> str:
     """What ``value`` is, when :func:`finite_float` refuses it, for a message: "a boolean",
-    "a string", "an integer too large for a float", "NaN or infinite" or "a <type>"."""
+    "a string", "an integer too large for a float", "an integer a float cannot hold exactly",
+    "NaN or infinite" or "a <type>"."""
     if isinstance(value, bool | np.bool_):
         return "a boolean"
     if isinstance(value, str):
         return "a string"
     if isinstance(value, numbers.Real):
         try:
-            float(value)
+            out = float(value)
         except OverflowError:
             return "an integer too large for a float"
+        if math.isfinite(out):
+            return "an integer a float cannot hold exactly"
         return "NaN or infinite"
     return f"a {type(value).__name__}"
 

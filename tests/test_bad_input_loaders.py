@@ -278,6 +278,7 @@ def test_yaml_primitives_not_a_list(tmp_path: Path) -> None:
         (f'type = "sphere"\nradius = 1\nposition = [0, {BIG}, 0]', r"position .*entry 1"),
         ('type = "sphere"\nradius = 1\nrpy_deg = [0, inf, 0]', r"rpy_deg .*NaN or infinite"),
         ('type = "box"\nsize = [1, true, 1]', r"box size .*entry 1 is a boolean"),
+        ('type = "sphere"\nradius = 9007199254740993', "an integer a float cannot hold exactly"),
     ],
 )
 def test_bad_toml_scene_numbers(tmp_path: Path, body: str, match: str) -> None:

@@ -80,7 +80,8 @@ def real(x: Any) -> float | None:
         f = float(x)
     except OverflowError:
         return None
-    return f if math.isfinite(f) else None
+    exact = not isinstance(x, int) or int(f) == x  # no silent rounding of 2**53 + 1
+    return f if math.isfinite(f) and exact else None
 
 
 # ------------------------------------------------------------------------------------- URDF
