@@ -37,8 +37,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from reftraj._validate import real_number, real_vector
 from reftraj.errors import CommandError, ConfigError
-from reftraj.limits import as_vector
 from reftraj.plants import DEFAULT_PLANT, PLANTS, Plant, make_plant
 
 if TYPE_CHECKING:
@@ -52,6 +52,8 @@ BoolArray = NDArray[np.bool_]
 
 #: Control period of the MELFA controller in the paper [s].
 DEFAULT_DT = 0.0035
+
+_F64 = np.dtype(np.float64)
 
 
 @dataclass
@@ -105,7 +107,7 @@ class KinematicSim:
         on_collision: str = "pass",
         plant: str = DEFAULT_PLANT,
     ) -> None:
-        if not (np.isfinite(dt) and dt > 0.0):
+        if not real_number(dt, "dt") > 0.0:
             raise ConfigError(f"dt must be a finite number > 0 [s], got {dt}", input="dt", value=dt)
         if on_collision not in ("pass", "block"):
             raise ConfigError(
@@ -193,9 +195,10 @@ class KinematicSim:
         Raises:
             CommandError: wrong shape, NaN, or outside the limits (the state is left as it was).
         """
-        qa = self._vector(q, "q")
-        qda = np.zeros(self._n) if qd is None else self._vector(qd, "qd")
-        qdda = np.zeros(self._n) if qdd is None else self._vector(qdd, "qdd")
+        n = self._n
+        qa = real_vector(q, n, "q")
+        qda = np.zeros(n) if qd is None else real_vector(qd, n, "qd")
+        qdda = np.zeros(n) if qdd is None else real_vector(qdd, n, "qdd")
         bad = self.robot.limits.violations(qa)
         if bad:
             raise CommandError(
@@ -216,12 +219,6 @@ class KinematicSim:
         self.plant_model.reset(qdda)
         self.steps = 0
 
-    def _vector(self, value: ArrayLike, name: str) -> FloatArray:
-        try:
-            return as_vector(value, self._n, name)
-        except ConfigError as exc:
-            raise CommandError(str(exc), input=name, value=value) from None
-
     def in_collision(self) -> bool:
         """Whether the current configuration is in collision (False without a checker)."""
         return bool(self._collides(self._q)) if self._collides is not None else False
@@ -240,23 +237,15 @@ class KinematicSim:
             CommandError: the command has the wrong shape or a NaN/infinite entry; the state
                 is left untouched.
         """
-        if type(command) is np.ndarray:
-            cmd = command
-        else:
-            try:
-                cmd = np.asarray(command, dtype=np.float64)
-            except (TypeError, ValueError):
-                raise CommandError(
-                    f"command must be numeric, shape ({self._n},), got {command!r}",
-                    input="command",
-                    value=command,
-                ) from None
-        if cmd.shape != self._shape:
-            raise CommandError(
-                f"command must have shape ({self._n},), got shape {np.shape(command)}",
-                input="command",
-                value=command,
-            )
+        cmd = command
+        # fast path: a float64 ndarray of the right shape (its finiteness is the plant's check;
+        # the identity test is the cheap one, equality catches unpickled float64 dtypes)
+        if not (
+            type(cmd) is np.ndarray
+            and (cmd.dtype is _F64 or cmd.dtype == _F64)
+            and cmd.shape == self._shape
+        ):
+            cmd = real_vector(command, self._n, "command")
         q, qn, qd_new, qd_old, acc, clipped, lim, info, advance = self._bufs
         res = advance(q, qd_old, cmd, qn, qd_new, acc, clipped, lim)
         if res < 0:
