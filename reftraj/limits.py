@@ -99,11 +99,22 @@ def as_real(
     return out
 
 
+def _real_entry(x: Any) -> bool:
+    """Whether ``x`` is a real number (not a bool) that converts to a float without overflow."""
+    if isinstance(x, bool | np.bool_) or not isinstance(x, numbers.Real):
+        return False
+    try:
+        float(x)
+    except (OverflowError, TypeError, ValueError):
+        return False
+    return True
+
+
 def as_vector(value: ArrayLike, n: int, name: str, *, finite: bool = True) -> FloatArray:
     """Convert ``value`` to a float64 vector of shape ``(n,)`` or raise a clear ConfigError.
 
-    Booleans, strings, complex numbers and objects (e.g. integers too large for a float) are
-    refused, not converted.
+    Booleans, strings, complex numbers, other objects and integers too large for a float are
+    refused, not converted; an object array of real numbers is accepted.
 
     Args:
         value: anything array-like.
@@ -116,7 +127,9 @@ def as_vector(value: ArrayLike, n: int, name: str, *, finite: bool = True) -> Fl
     """
     try:
         raw = value if isinstance(value, np.ndarray) else np.asarray(value)
-        ok = raw.dtype.kind in "iuf"  # no bool, str, complex or object (e.g. 400-digit) values
+        ok = raw.dtype.kind in "iuf"  # no bool, str or complex values
+        if raw.dtype.kind == "O":  # Python numbers in an object array: each a float-sized real
+            ok = all(_real_entry(x) for x in raw.flat)
         arr = raw.astype(np.float64, copy=raw is value) if ok else None  # always a new array
     except (TypeError, ValueError, OverflowError):
         arr = None
