@@ -6,15 +6,13 @@ Small checks that several modules make on their inputs, each raising a
 
 from __future__ import annotations
 
-import math
-import numbers
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from reftraj.errors import CommandError, ConfigError
-from reftraj.limits import as_vector
+from reftraj.limits import as_real, as_vector
 
 if TYPE_CHECKING:
     from reftraj.tasks.task import Task
@@ -36,39 +34,11 @@ def check_nq(n_expected: int, n_given: int, what: str, task: Task) -> None:
         )
 
 
-#: what numpy would convert to float64 but is no real number: its kind letter -> what it is
-_NOT_REAL = {
-    "b": "booleans",
-    "c": "complex numbers",
-    "U": "strings",
-    "S": "bytes",
-    "M": "datetimes",
-    "m": "timedeltas",
-    "V": "raw records",
-}
-
-
-def _short(value: Any, limit: int = 120) -> str:
-    text = repr(value)
-    return text if len(text) <= limit else f"{text[: limit - 5]} ...)"
-
-
 def real_number(value: Any, name: str, error: type[ConfigError] = ConfigError) -> float:
     """``value`` as a finite float: a real number (int, float, numpy real scalar), not a bool
-    (nor a string, a complex number, an array), or ``error`` naming ``name``."""
-    if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Real):
-        raise error(
-            f"{name} must be a real finite number, got {type(value).__name__} {_short(value)}",
-            input=name,
-            value=value,
-        )
-    try:
-        f = float(value)
-    except OverflowError:  # an integer beyond the float64 range
-        f = math.inf
-    if not math.isfinite(f):
-        raise error(f"{name} must be finite, got {_short(value)}", input=name, value=value)
-    return f
+    (nor a string, a complex number, an array), or ``error`` naming ``name``
+    (:func:`reftraj.limits.as_real` with the error class of the caller)."""
+    return as_real(value, name, error=error)
 
 
 def real_vector(
@@ -76,10 +46,9 @@ def real_vector(
 ) -> FloatArray:
     """``value`` as a new float64 vector of ``n`` real finite numbers, or ``error`` naming it.
 
-    Stricter than :func:`reftraj.limits.as_vector` (which it ends with, for the shape and the
-    finiteness): it refuses what numpy would silently turn into numbers, booleans (True = 1),
-    complex numbers (the imaginary part dropped), strings (``"1.5"``), ``None`` and other
-    objects, and it names integers too large for a float64 instead of an ``OverflowError``.
+    :func:`reftraj.limits.as_vector` (booleans, complex numbers, strings, ``None`` and other
+    objects, integers too large for a float64 refused, not converted) with the error class of
+    the caller (the simulator's and the env's inputs raise :class:`~reftraj.errors.CommandError`).
 
     Args:
         value: array-like of ints and floats (any real numpy dtype, or Python numbers), shape
@@ -91,35 +60,9 @@ def real_vector(
     Raises:
         error: naming ``name``, what was given and what was expected.
     """
-    expected = f"{name} must be real finite numbers, shape ({n},)"
     try:
-        arr = np.asarray(value)
-    except (TypeError, ValueError, OverflowError) as exc:  # ragged nesting, odd objects
-        raise error(f"{expected}; got {_short(value)} ({exc})", input=name, value=value) from None
-    kind = arr.dtype.kind
-    if kind in _NOT_REAL:
-        raise error(f"{expected}; got {_NOT_REAL[kind]} {_short(value)}", input=name, value=value)
-    if kind == "O":
-        for i, x in enumerate(arr.flat):
-            if isinstance(x, bool | np.bool_) or not isinstance(x, numbers.Real):
-                where = f"entry {i} is" if arr.ndim else "got"
-                raise error(
-                    f"{expected}; {where} {type(x).__name__} {_short(x, 40)}",
-                    input=name,
-                    value=value,
-                )
-            try:
-                float(x)
-            except OverflowError:
-                what = (
-                    f"a {len(str(abs(x)))}-digit integer" if isinstance(x, int) else _short(x, 40)
-                )
-                raise error(
-                    f"{expected}; entry {i} ({what}) is too large for a float64",
-                    input=name,
-                    value=value,
-                ) from None
-    try:
-        return as_vector(arr, n, name)
+        return as_vector(value, n, name)
     except ConfigError as exc:
+        if type(exc) is error:
+            raise
         raise error(str(exc), input=name, value=value) from None

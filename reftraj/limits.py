@@ -7,6 +7,7 @@ units of the joint (radians for revolute joints, metres for prismatic ones).
 
 from __future__ import annotations
 
+import contextlib
 import math
 import numbers
 from collections.abc import Sequence
@@ -99,22 +100,40 @@ def as_real(
     return out
 
 
-def _real_entry(x: Any) -> bool:
-    """Whether ``x`` is a real number (not a bool) that converts to a float without overflow."""
-    if isinstance(x, bool | np.bool_) or not isinstance(x, numbers.Real):
-        return False
-    try:
-        float(x)
-    except (OverflowError, TypeError, ValueError):
-        return False
-    return True
+#: what numpy would convert to float64 but is no real number: its dtype kind -> what it is
+_NOT_REAL = {
+    "b": "booleans",
+    "c": "complex numbers",
+    "U": "strings",
+    "S": "bytes",
+    "M": "datetimes",
+    "m": "timedeltas",
+    "V": "raw records",
+}
+
+
+def _not_real(raw: NDArray[Any]) -> str | None:
+    """Why the entries of ``raw`` are not all real float-sized numbers (None when they are)."""
+    kind = raw.dtype.kind
+    if kind in "iuf":
+        return None
+    if kind != "O":
+        return _NOT_REAL.get(kind, f"values of dtype {raw.dtype}")
+    for i, x in enumerate(raw.flat):  # Python numbers in an object array: each a float-sized real
+        if finite_float(x) is None and not (isinstance(x, float) and not math.isfinite(x)):
+            where = f"entry {i} is " if raw.ndim else ""
+            return f"{where}{not_a_number(x)}" + (
+                f" ({len(str(abs(x)))} digits)" if isinstance(x, int) and abs(x) > 2**64 else ""
+            )
+    return None
 
 
 def as_vector(value: ArrayLike, n: int, name: str, *, finite: bool = True) -> FloatArray:
     """Convert ``value`` to a float64 vector of shape ``(n,)`` or raise a clear ConfigError.
 
-    Booleans, strings, complex numbers, other objects and integers too large for a float are
-    refused, not converted; an object array of real numbers is accepted.
+    Booleans (``True == 1``), strings, complex numbers (the imaginary part would be dropped),
+    ``None`` and other objects, and integers too large for a float or beyond what a float holds
+    exactly are refused, not converted; an object array of real numbers is accepted.
 
     Args:
         value: anything array-like.
@@ -125,18 +144,21 @@ def as_vector(value: ArrayLike, n: int, name: str, *, finite: bool = True) -> Fl
     Returns:
         A new float64 array of shape ``(n,)``.
     """
+    expected = f"{name} must be real finite numbers (int or float), shape ({n},)"
     try:
         raw = value if isinstance(value, np.ndarray) else np.asarray(value)
-        ok = raw.dtype.kind in "iuf"  # no bool, str or complex values
-        if raw.dtype.kind == "O":  # Python numbers in an object array: each a float-sized real
-            ok = all(_real_entry(x) for x in raw.flat)
-        arr = raw.astype(np.float64, copy=raw is value) if ok else None  # always a new array
-    except (TypeError, ValueError, OverflowError):
-        arr = None
-    if arr is None:
+    except (TypeError, ValueError, OverflowError) as exc:  # ragged nesting, odd objects
         raise ConfigError(
-            f"{name} must be numeric (int or float), got {shown(value)}", input=name, value=value
-        )
+            f"{expected}; got {shown(value)} ({exc})", input=name, value=value
+        ) from None
+    why = _not_real(raw)
+    if why is None and raw is not value and raw.dtype.kind in "iuf" and raw.size <= 4096:
+        # numpy turns [True, 1.0] into floats: look at the Python entries themselves
+        with contextlib.suppress(TypeError, ValueError):
+            why = _not_real(np.asarray(value, dtype=object))
+    if why is not None:
+        raise ConfigError(f"{expected}; got {why}: {shown(value)}", input=name, value=value)
+    arr = raw.astype(np.float64, copy=raw is value)  # always a new array
     if arr.ndim == 0 and n == 1:
         arr = arr.reshape(1)
     if arr.shape != (n,):

@@ -296,5 +296,5 @@ def test_bad_toml_scene_numbers(tmp_path: Path, body: str, match: str) -> None:
     [[True, False], ["1.5", "2"], [1j, 2.0], [int(BIG), 1.0], np.array([1, None], dtype=object)],
 )
 def test_as_vector_refuses_what_it_would_convert(value: object) -> None:
-    with pytest.raises(ConfigError, match=r"x must be numeric \(int or float\)"):
+    with pytest.raises(ConfigError, match=r"x must be real finite numbers \(int or float\)"):
         as_vector(value, 2, "x")

@@ -113,7 +113,7 @@ def test_limits_copy_their_inputs() -> None:
         ({"velocity": [2.0, 0.0]}, r"velocity limit of joint 'b' must be > 0"),
         ({"acceleration": [-1.0, 1.0]}, r"acceleration limit of joint 'a' must be > 0"),
         ({"jerk": [1.0, math.inf]}, "jerk must be finite"),
-        ({"jerk": ["x", 1.0]}, "jerk must be numeric"),
+        ({"jerk": ["x", 1.0]}, "jerk must be real finite numbers"),
     ],
 )
 def test_limits_validation(overrides: dict[str, object], match: str) -> None:
@@ -169,7 +169,7 @@ def test_as_vector() -> None:
     with pytest.raises(ConfigError, match="x must be finite"):
         as_vector([1, math.nan, 3], 3, "x")
     np.testing.assert_array_equal(as_vector([1, math.inf], 2, "x", finite=False), [1, math.inf])
-    with pytest.raises(ConfigError, match="x must be numeric"):
+    with pytest.raises(ConfigError, match="x must be real finite numbers"):
         as_vector(["a", "b"], 2, "x")
 
 
@@ -220,3 +220,11 @@ def test_excess_names_the_first_joint_over_its_limit() -> None:
     assert lim.excess("velocity", 1.0000001 * lim.velocity, "qd", rtol=1e-6) is None
     with pytest.raises(ConfigError, match="unknown limit"):
         lim.excess("snap", lim.velocity, "x")
+
+
+def test_as_vector_refuses_a_boolean_numpy_would_turn_into_a_float() -> None:
+    from reftraj.limits import as_vector
+
+    with pytest.raises(ConfigError, match="entry 0 is a boolean"):
+        as_vector([True, 1.0], 2, "q")
+    np.testing.assert_array_equal(as_vector((1, 2.5), 2, "q"), [1.0, 2.5])
