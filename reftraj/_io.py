@@ -6,8 +6,10 @@ import contextlib
 import json
 import math
 import os
+import re
 import sys
 import tempfile
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
@@ -18,7 +20,18 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-__all__ = ["atomic_write_bytes", "atomic_write_text", "json_dumps", "jsonable", "read_toml"]
+__all__ = [
+    "atomic_write_bytes",
+    "atomic_write_text",
+    "json_dumps",
+    "jsonable",
+    "read_toml",
+    "remove_orphan_temporaries",
+]
+
+#: Name of a temporary file of :func:`atomic_write_bytes`: ``.<name>.<8 random chars>.tmp``
+#: (``tempfile.mkstemp``'s random part: lower-case letters, digits and ``_``).
+_TEMPORARY = re.compile(r"\.(?P<name>.+)\.[a-z0-9_]{8}\.tmp")
 
 
 def read_toml(
@@ -54,6 +67,31 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> None:
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)
         raise
+
+
+def remove_orphan_temporaries(folder: str | Path, names: Iterable[str] | None = None) -> list[Path]:
+    """Delete the temporary files that :func:`atomic_write_bytes` leaves in ``folder`` when the
+    process is killed mid-write (``.<name>.<random>.tmp``); only those of the files in ``names``
+    when given. Call it when a program (re)starts writing in a folder it owns: a concurrent
+    writer's temporary file would be removed too.
+
+    Returns:
+        The removed paths, sorted (empty when ``folder`` does not exist).
+    """
+    p = Path(folder)
+    if not p.is_dir():
+        return []
+    wanted = None if names is None else set(names)
+    removed: list[Path] = []
+    for entry in sorted(p.iterdir()):
+        m = _TEMPORARY.fullmatch(entry.name)
+        if m is None or (wanted is not None and m["name"] not in wanted):
+            continue
+        if entry.is_file() and not entry.is_symlink():
+            with contextlib.suppress(FileNotFoundError):
+                entry.unlink()
+                removed.append(entry)
+    return removed
 
 
 def atomic_write_text(path: str | Path, text: str) -> None:

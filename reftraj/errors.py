@@ -25,6 +25,7 @@ __all__ = [
     "RobotError",
     "SceneError",
     "TaskError",
+    "TrainingDivergedError",
     "UnknownNameError",
 ]
 
@@ -97,3 +98,19 @@ class PlanningError(ReftrajError, RuntimeError):
 
 class CheckpointError(ReftrajError, ValueError):
     """A checkpoint is missing, corrupted, or belongs to another run or library."""
+
+
+class TrainingDivergedError(ReftrajError, RuntimeError):
+    """Training produced a non-finite number (a loss, a parameter of the learner's state).
+
+    Training stops at once and writes no checkpoint from then on: the last checkpoint on disk
+    (if any) is the last good one. ``step`` is the env step at which the value was seen and
+    ``quantity`` the name of the value (``"critic_loss"``, ``"learner.actor"``).
+    """
+
+    def __init__(
+        self, message: str, *, step: int, quantity: str, input: str | None = None, value: Any = None
+    ) -> None:
+        super().__init__(message, input=input or quantity, value=value)
+        self.step = step
+        self.quantity = quantity

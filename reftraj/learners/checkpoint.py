@@ -1,14 +1,33 @@
-"""Checkpoint files: written atomically, read with ``torch.load(weights_only=True)``.
+"""Checkpoint files: written atomically, verified before they are read.
 
 A checkpoint is a nested dict of tensors, numbers, strings, lists and dicts. NumPy arrays are
-stored as tensors tagged so they come back as arrays. The header (``format``, ``version``,
-``kind``) lets a foreign or corrupted file be refused with a clear error before anything is
-overwritten.
+stored as tensors tagged so they come back as arrays.
+
+File format (version 2)::
+
+    reftraj-checkpoint 2 sha256=<64 hex digits of the SHA-256 of everything after this line>\\n
+    <a torch.save archive of {"format", "version", "kind", "state"}>
+
+:func:`load_checkpoint` reads the whole file, recomputes the hash and compares the first line
+byte for byte with the one it would write, *before* ``torch.load`` sees a byte: any change to the
+file (a flipped byte in the first line, the archive's tensors or its zip directory, a truncated
+or extended file) is refused with a :class:`~reftraj.errors.CheckpointError` naming the file.
+The archive is then read with ``torch.load(weights_only=True)`` (no code runs) and its
+``format``/``version``/``kind`` checked, so a foreign file is refused with a clear error before
+anything is overwritten.
+
+Files of version 1 (a bare torch archive, reftraj before the content hash) are still read, but
+only after ``zipfile.ZipFile.testzip`` has checked the CRC-32 of every member: this catches
+damage to the stored data, not to every byte of the zip directory. Saving again writes
+version 2.
 """
 
 from __future__ import annotations
 
+import hashlib
 import io
+import re
+import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -30,8 +49,12 @@ __all__ = [
 ]
 
 FORMAT = "reftraj-checkpoint"
-VERSION = 1
+VERSION = 2
+_READS = (1, 2)  # versions this reftraj reads
 _NP = "__ndarray__"
+_MAGIC = FORMAT.encode("ascii") + b" "
+_HEADER = re.compile(rb"reftraj-checkpoint (\d{1,4}) sha256=([0-9a-f]{64})\n")
+_MAX_HEADER = 128  # bytes; the first line of version 2 is 93
 
 
 def to_storable(obj: Any) -> Any:
@@ -58,35 +81,90 @@ def from_storable(obj: Any) -> Any:
     return obj
 
 
+def _header(body: bytes) -> bytes:
+    return b"%s%d sha256=%s\n" % (_MAGIC, VERSION, hashlib.sha256(body).hexdigest().encode())
+
+
 def save_checkpoint(path: str | Path, kind: str, state: dict[str, Any]) -> None:
-    """Write ``state`` to ``path`` atomically (a crash leaves the previous file intact)."""
+    """Write ``state`` to ``path`` atomically (a crash leaves the previous file intact), with a
+    content hash that :func:`load_checkpoint` verifies before reading anything."""
     payload = {"format": FORMAT, "version": VERSION, "kind": kind, "state": to_storable(state)}
     buf = io.BytesIO()
     torch.save(payload, buf)
-    atomic_write_bytes(path, buf.getvalue())
+    body = buf.getvalue()
+    atomic_write_bytes(path, _header(body) + body)
+
+
+def _verified_archive(p: Path, data: bytes) -> bytes:
+    """The torch archive inside the file's bytes ``data``, once its integrity is checked."""
+    if data.startswith(_MAGIC):
+        end = data.find(b"\n", 0, _MAX_HEADER)
+        first = data[: end + 1] if end >= 0 else data[:_MAX_HEADER]
+        body = data[end + 1 :] if end >= 0 else b""
+        m = _HEADER.fullmatch(first)
+        if m is None or int(m.group(1)) != VERSION:
+            found = m.group(1).decode() if m is not None else "unreadable"
+            raise CheckpointError(
+                f"checkpoint {p} is corrupted or of another version: its first line "
+                f"({first[:100]!r}) is not a version-{VERSION} header (version {found})",
+                input=str(p),
+            )
+        if first != _header(body):
+            raise CheckpointError(
+                f"checkpoint {p} is corrupted: its content does not match the SHA-256 stored "
+                f"in its header ({len(data)} bytes; the file was changed or damaged after it "
+                "was written)",
+                input=str(p),
+            )
+        return body
+    if data.startswith(b"PK\x03\x04"):  # version 1: a bare torch archive, checked by its CRCs
+        try:
+            with zipfile.ZipFile(io.BytesIO(data)) as zf:
+                bad = zf.testzip()
+        except (zipfile.BadZipFile, OSError, ValueError, EOFError) as exc:
+            raise CheckpointError(
+                f"checkpoint {p} is corrupted (unreadable zip archive): {exc}", input=str(p)
+            ) from exc
+        if bad is not None:
+            raise CheckpointError(
+                f"checkpoint {p} is corrupted: member {bad!r} fails its CRC check", input=str(p)
+            )
+        return data
+    raise CheckpointError(
+        f"checkpoint {p} is corrupted or not a reftraj checkpoint (it starts with {data[:16]!r}, "
+        f"expected {_MAGIC.decode()!r})",
+        input=str(p),
+    )
 
 
 def load_checkpoint(path: str | Path, kind: str) -> dict[str, Any]:
-    """Read a checkpoint of ``kind`` written by :func:`save_checkpoint`.
+    """Read a checkpoint of ``kind`` written by :func:`save_checkpoint`, verifying its content
+    hash before anything is unpickled.
 
     Raises:
-        CheckpointError: missing, unreadable, corrupted, foreign (not a reftraj checkpoint) or of
-            another kind or version.
+        CheckpointError: missing, unreadable, corrupted (any changed byte), foreign (not a
+            reftraj checkpoint) or of another kind or version; the message names the file.
     """
     p = Path(path)
     if not p.is_file():
         raise CheckpointError(f"checkpoint {p} does not exist", input=str(p))
     try:
-        payload = torch.load(p, map_location="cpu", weights_only=True)
+        data = p.read_bytes()
+    except OSError as exc:
+        raise CheckpointError(f"checkpoint {p} cannot be read: {exc}", input=str(p)) from exc
+    archive = _verified_archive(p, data)
+    try:
+        payload = torch.load(io.BytesIO(archive), map_location="cpu", weights_only=True)
     except Exception as exc:  # torch raises many types for corrupted files
         raise CheckpointError(
             f"checkpoint {p} is corrupted or not a torch file: {exc}", input=str(p)
         ) from exc
     if not isinstance(payload, dict) or payload.get("format") != FORMAT:
         raise CheckpointError(f"{p} is not a reftraj checkpoint", input=str(p))
-    if payload.get("version") != VERSION:
+    if payload.get("version") not in _READS:
         raise CheckpointError(
-            f"checkpoint {p} has version {payload.get('version')}, this reftraj reads {VERSION}",
+            f"checkpoint {p} has version {payload.get('version')}, this reftraj reads "
+            f"{', '.join(map(str, _READS))}",
             input=str(p),
         )
     if payload.get("kind") != kind:
@@ -96,12 +174,18 @@ def load_checkpoint(path: str | Path, kind: str) -> dict[str, Any]:
     state = payload.get("state")
     if not isinstance(state, dict):
         raise CheckpointError(f"checkpoint {p} has no state", input=str(p))
-    restored: dict[str, Any] = from_storable(state)
+    try:
+        restored: dict[str, Any] = from_storable(state)
+    except (KeyError, TypeError, ValueError, AttributeError) as exc:
+        raise CheckpointError(
+            f"checkpoint {p} holds a malformed array: {exc}", input=str(p)
+        ) from exc
     return restored
 
 
 def save_policy(path: str | Path, learner: str, state: dict[str, Any]) -> None:
-    """Write a trained policy file: the learner's name and its ``policy_state()``."""
+    """Write a trained policy file: the learner's name and its ``policy_state()`` (the same
+    verified format as :func:`save_checkpoint`)."""
     save_checkpoint(path, "policy", {"learner": learner, "policy": state})
 
 
@@ -110,7 +194,8 @@ def load_policy(path: str | Path) -> Any:
     :class:`~reftraj.learners.protocol.Policy` (a Controller).
 
     Raises:
-        CheckpointError: not a policy file, or its state does not fit the learner.
+        CheckpointError: missing or corrupted file (see :func:`load_checkpoint`), not a policy
+            file, or its state does not fit the learner.
         UnknownNameError: no policy loader is registered for its learner.
     """
     from reftraj.learners.protocol import policy_loader

@@ -9,14 +9,19 @@ curriculum advances inside the env with every goal reached.
 
 Runs are reproducible: the env, the learner and the loop draw only from generators seeded by
 ``TrainConfig.seed``. A checkpoint (written atomically at episode boundaries, every
-``checkpoint_every`` steps, at the end, and on Ctrl-C) resumes a run so that it continues
-exactly as the uninterrupted run would.
+``checkpoint_every`` steps and every ``checkpoint_seconds`` of wall time, at the end, and on
+Ctrl-C or SIGTERM) resumes a run so that it continues exactly as the uninterrupted run would;
+how often checkpoints are written does not change the numbers. A checkpoint is verified (content
+hash, configuration, task identity, every field) before anything is changed, and training stops
+with :class:`~reftraj.errors.TrainingDivergedError` when a loss or the learner's state becomes
+non-finite, never writing a non-finite checkpoint.
 """
 
 from __future__ import annotations
 
 import csv
-import json
+import hashlib
+import io
 import math
 import signal
 import sys
@@ -28,11 +33,14 @@ from pathlib import Path as FsPath
 from typing import Any
 
 import numpy as np
+import torch
 
-from reftraj._io import atomic_write_text
-from reftraj.env.curriculum import CurriculumConfig
+from reftraj._diff import describe_differences, differences
+from reftraj._io import atomic_write_text, json_dumps, remove_orphan_temporaries
+from reftraj.env.curriculum import Curriculum, CurriculumConfig
 from reftraj.env.reach import EnvConfig, ReachEnv
-from reftraj.errors import CheckpointError, ConfigError
+from reftraj.errors import CheckpointError, ConfigError, TrainingDivergedError
+from reftraj.learners._state import ckpt_float, ckpt_get, ckpt_int, ckpt_rng
 from reftraj.learners.checkpoint import load_checkpoint, save_checkpoint
 from reftraj.learners.protocol import Episode, Learner, Policy, make_learner
 from reftraj.planning.path import Path
@@ -47,11 +55,14 @@ __all__ = [
     "evaluate_policy",
     "make_env_for_task",
     "should_update_reference",
+    "task_identity",
     "train",
     "variant",
 ]
 
 CHECKPOINT_KIND = "train"
+#: The files train() writes in its out_dir (their orphan temporaries are removed on a start).
+_OUT_FILES = ("checkpoint.pt", "log.jsonl", "log.csv", "eval.jsonl")
 
 
 #: TrainConfig fields that cannot change the numbers of a run: they may differ on resume.
@@ -84,8 +95,10 @@ class TrainConfig:
             over to the finisher, rest to rest within the limits, see :func:`evaluate_policy`).
         eval_max_steps: step budget of an evaluation rollout.
         checkpoint_every: checkpoint every this many env steps (0: only at the end).
-        checkpoint_seconds: also checkpoint when this many seconds of wall time have passed
-            since the last checkpoint (None: by steps alone).
+        checkpoint_seconds: also checkpoint at the first episode boundary after this many
+            seconds of wall time since the last checkpoint (or the start) (None: by steps
+            alone). Neither cadence changes the numbers of the run; a kill -9 loses at most the
+            work since the last checkpoint.
         seed: the one seed of the run.
         progress: show a progress bar (tqdm when installed, else a line per evaluation).
     """
@@ -303,6 +316,9 @@ class TrainResult:
         best_evaluation: that evaluation.
         best_policy_state: the learner's ``policy_state()`` of that policy, for learners that
             have one (what a policy file holds; it also survives a resume).
+        checkpoints: checkpoints written by this call.
+        removed_temporaries: orphan temporary files (of a write killed mid-way) removed from
+            ``out_dir`` when the run started.
     """
 
     learner: Learner
@@ -316,6 +332,8 @@ class TrainResult:
     best_policy: Policy | None = None
     best_evaluation: dict[str, Any] | None = None
     best_policy_state: dict[str, Any] | None = None
+    checkpoints: int = 0
+    removed_temporaries: list[FsPath] = field(default_factory=list)
 
     def policy(self) -> Policy:
         """The best evaluated policy (on an executable plant: the fastest verified one, rest to
@@ -329,27 +347,79 @@ def make_env_for_task(task: Task, reference: Path, config: TrainConfig) -> Reach
     return ReachEnv(task, reference, config.env)
 
 
+def task_identity(env: ReachEnv) -> dict[str, Any]:
+    """What makes a training env's task: the robot (name, joints, limits), the scene (every
+    obstacle's shape and pose, by name), the start, the goals, goal radius and collision margin,
+    the plant, and the SHA-256 of each goal's reference (as the env holds it now: call this
+    before training changes them). A checkpoint stores it; a resume against an env whose
+    identity differs is refused, naming the differing keys.
+
+    Returns:
+        A nested dict of plain values (lists, floats, strings).
+    """
+    task = env.task
+    robot = task.robot
+    scene = task.scene.to_dict(base_dir="/")  # mesh paths absolute: independent of the cwd
+    obstacles = {str(o.pop("name")): o for o in scene["obstacle"]}
+    refs = [
+        hashlib.sha256(
+            np.ascontiguousarray(env.reference(k).waypoints, dtype=np.float64).tobytes()
+        ).hexdigest()
+        for k in range(len(env.goals))
+    ]
+    return {
+        "robot": {
+            "name": robot.name,
+            "joints": list(robot.joint_names),
+            "limits": robot.limits.to_dict(),
+        },
+        "scene": {"name": scene["name"], "obstacles": obstacles},
+        "start": np.asarray(task.start, dtype=float).tolist(),
+        "goals": [np.asarray(g, dtype=float).tolist() for g in env.goals],
+        "goal_radius": float(task.goal_radius),
+        "margin": float(task.margin),
+        "plant": env.config.plant,
+        "references_sha256": refs,
+    }
+
+
+#: Signals that stop a run at the next episode boundary with a checkpoint.
+_STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
 @contextmanager
-def _sigint_flag() -> Iterator[dict[str, bool]]:
+def _stop_flag() -> Iterator[dict[str, bool]]:
+    """Turn SIGINT (Ctrl-C) and SIGTERM into a request to stop at the next episode boundary; a
+    second signal restores the previous handlers and acts at once (KeyboardInterrupt for
+    SIGINT, the previous disposition for SIGTERM). The previous handlers are restored on exit."""
     flag = {"stop": False}
-    try:
-        previous = signal.getsignal(signal.SIGINT)
+    previous: dict[int, Any] = {}
 
-        def handler(signum: int, frame: Any) -> None:
-            if flag["stop"]:  # a second Ctrl-C: give up at once
-                signal.signal(signal.SIGINT, previous)
+    def restore() -> None:
+        for sig, old in previous.items():
+            signal.signal(sig, old)
+        previous.clear()
+
+    def handler(signum: int, frame: Any) -> None:
+        if flag["stop"]:  # a second signal: give up at once
+            restore()
+            if signum == signal.SIGINT:
                 raise KeyboardInterrupt
-            flag["stop"] = True
+            signal.raise_signal(signum)
+            return
+        flag["stop"] = True
 
-        signal.signal(signal.SIGINT, handler)
-        installed = True
-    except ValueError:  # not in the main thread
-        installed = False
+    try:
+        for sig in _STOP_SIGNALS:
+            old = signal.getsignal(sig)
+            signal.signal(sig, handler)
+            previous[sig] = old
+    except ValueError:  # not in the main thread: no handlers
+        restore()
     try:
         yield flag
     finally:
-        if installed:
-            signal.signal(signal.SIGINT, previous)
+        restore()
 
 
 class _Progress:
@@ -387,33 +457,143 @@ def _env_state(env: ReachEnv) -> dict[str, Any]:
     }
 
 
-def _load_env_state(env: ReachEnv, state: dict[str, Any]) -> None:
+_W = "train"  # the owner named in checkpoint messages
+
+
+def _load_env_state(env: ReachEnv, state: Any) -> None:
+    """Restore :func:`_env_state` output; everything is validated first, and the env is left as
+    it was when anything is refused."""
+    gen = ckpt_rng(state, "np_random", _W, np.random.Generator(np.random.PCG64()), "env.")
+    cur = ckpt_get(state, "curriculum", _W, "env.")
+    Curriculum(env.curriculum.config).load_state_dict(cur)  # a probe: raises, changes nothing
+    refs = ckpt_get(state, "references", _W, "env.")
+    if not isinstance(refs, list) or len(refs) != len(env.goals):
+        got = f"{len(refs)} references" if isinstance(refs, list) else type(refs).__name__
+        raise CheckpointError(
+            f"train checkpoint key 'env.references' must be a list of {len(env.goals)} "
+            f"reference paths (one per goal), got {got}",
+            input="env.references",
+        )
+    old = [env.reference(k) for k in range(len(env.goals))]
+    k = 0
     try:
-        gen = np.random.Generator(np.random.PCG64())
-        gen.bit_generator.state = state["np_random"]
-        env.np_random = gen
-        env.curriculum.load_state_dict(state["curriculum"])
-        refs = state["references"]
-        if len(refs) != len(env.goals):
-            raise CheckpointError(
-                f"checkpoint has {len(refs)} references, the env {len(env.goals)} goals",
-                input="references",
-            )
         for k, wp in enumerate(refs):
-            env.set_reference(Path(np.asarray(wp)), k)
-    except (KeyError, TypeError, ValueError) as exc:
-        raise CheckpointError(f"checkpoint env state is malformed: {exc}", input="env") from exc
+            if not isinstance(wp, np.ndarray) or wp.ndim != 2 or wp.shape[1] != env.robot.nq:
+                shape = getattr(wp, "shape", type(wp).__name__)
+                raise ConfigError(f"expected an array of shape (N, {env.robot.nq}), got {shape}")
+            env.set_reference(Path(wp), k)
+    except ConfigError as exc:
+        for j, path in enumerate(old):
+            env.set_reference(path, j)
+        raise CheckpointError(
+            f"train checkpoint key 'env.references[{k}]' is not a valid reference: {exc}",
+            input=f"env.references[{k}]",
+        ) from exc
+    env.np_random = gen
+    env.curriculum.load_state_dict(cur)
+
+
+def _rows(state: Any, key: str) -> list[dict[str, Any]]:
+    """``state[key]``: a list of dicts (the history, the evaluations)."""
+    value = ckpt_get(state, key, _W)
+    if not isinstance(value, list) or not all(isinstance(r, dict) for r in value):
+        raise CheckpointError(
+            f"train checkpoint key {key!r} must be a list of dicts, got {type(value).__name__}",
+            input=key,
+        )
+    return list(value)
+
+
+def _optional_dict(state: Any, key: str) -> dict[str, Any] | None:
+    value = ckpt_get(state, key, _W)
+    if value is not None and not isinstance(value, dict):
+        raise CheckpointError(
+            f"train checkpoint key {key!r} must be a dict or None, got {type(value).__name__}",
+            input=key,
+        )
+    return value
+
+
+def _records(state: Any, n_goals: int) -> list[ReferenceRecord]:
+    value = ckpt_get(state, "records", _W)
+    if not isinstance(value, list) or len(value) != n_goals:
+        raise CheckpointError(
+            f"train checkpoint key 'records' must be a list of {n_goals} reference records, "
+            f"got {type(value).__name__}",
+            input="records",
+        )
+    out = []
+    for i, r in enumerate(value):
+        prefix = f"records[{i}]."
+        steps = ckpt_get(r, "steps", _W, prefix)
+        ret, radius = ckpt_get(r, "episode_return", _W, prefix), ckpt_get(r, "radius", _W, prefix)
+        if steps is not None:
+            steps = ckpt_int(r, "steps", _W, lo=1, prefix=prefix)
+        for key, v in (("episode_return", ret), ("radius", radius)):
+            if isinstance(v, bool) or not isinstance(v, int | float) or math.isnan(v):
+                raise CheckpointError(
+                    f"train checkpoint key {prefix + key!r} must be a number, got {v!r}",
+                    input=prefix + key,
+                )
+        out.append(ReferenceRecord(steps, float(ret), float(radius)))
+    return out
+
+
+def _check_same_run(
+    path: FsPath, state: Any, config: dict[str, Any], identity: dict[str, Any]
+) -> None:
+    """Refuse a checkpoint of another configuration (but for :data:`RESUME_FREE_KEYS`) or of
+    another task, naming the differing keys with their old -> new values."""
+    for key, new, ignore, what in (
+        ("config", config, RESUME_FREE_KEYS, "configuration"),
+        ("task", identity, (), "task"),
+    ):
+        old = ckpt_get(state, key, _W)
+        if not isinstance(old, dict):
+            raise CheckpointError(
+                f"train checkpoint key {key!r} must be a dict, got {type(old).__name__}",
+                input=key,
+            )
+        diff = differences(old, new, ignore)
+        if diff:
+            raise CheckpointError(
+                f"checkpoint {path} was written by a run with another {what}; it differs in "
+                f"{', '.join(diff)} ({describe_differences(old, new, diff)}, checkpoint -> now)",
+                input=key,
+                value=diff,
+            )
+
+
+def _first_non_finite(obj: Any, prefix: str) -> str | None:
+    """The dotted key of the first non-finite float (number, tensor, array) inside ``obj``."""
+    if isinstance(obj, torch.Tensor):
+        ok = not obj.dtype.is_floating_point or bool(torch.isfinite(obj).all())
+        return None if ok else prefix
+    if isinstance(obj, np.ndarray):
+        ok = obj.dtype.kind not in "fc" or bool(np.isfinite(obj).all())
+        return None if ok else prefix
+    if isinstance(obj, float):
+        return None if math.isfinite(obj) else prefix
+    if isinstance(obj, dict):
+        items: Any = obj.items()
+    elif isinstance(obj, list | tuple):
+        items = enumerate(obj)
+    else:
+        return None
+    for k, v in items:
+        bad = _first_non_finite(v, f"{prefix}.{k}")
+        if bad is not None:
+            return bad
+    return None
 
 
 def _write_logs(
     out: FsPath, history: list[dict[str, Any]], evaluations: list[dict[str, Any]]
 ) -> None:
-    atomic_write_text(out / "log.jsonl", "".join(json.dumps(r) + "\n" for r in history))
-    atomic_write_text(out / "eval.jsonl", "".join(json.dumps(r) + "\n" for r in evaluations))
+    atomic_write_text(out / "log.jsonl", "".join(json_dumps(r) + "\n" for r in history))
+    atomic_write_text(out / "eval.jsonl", "".join(json_dumps(r) + "\n" for r in evaluations))
     if history:
         keys = sorted({k for r in history for k in r})
-        import io
-
         buf = io.StringIO()
         w = csv.DictWriter(buf, fieldnames=keys)
         w.writeheader()
@@ -436,22 +616,33 @@ def train(
             ``config.env`` (use :func:`make_env_for_task`).
         config: run settings.
         out_dir: folder for ``checkpoint.pt``, ``log.jsonl``, ``log.csv`` and ``eval.jsonl``
-            (None: nothing is written).
-        resume: continue from ``out_dir/checkpoint.pt`` (same config); the run then continues
-            exactly as the uninterrupted one would.
+            (None: nothing is written). Orphan temporary files of these (left by a write killed
+            mid-way) are removed when the run starts.
+        resume: continue from ``out_dir/checkpoint.pt`` (same config but for
+            :data:`RESUME_FREE_KEYS`, same task); the run then continues exactly as the
+            uninterrupted one would.
         stop_after_steps: stop (and checkpoint) at the first episode boundary after this many
             steps, as an interruption would - for tests and staged runs.
         eval_tasks: tasks of the greedy evaluations; default: the env's task with each of its
             goals.
 
     Returns:
-        The learner, the env, the per-episode history and the evaluations.
+        The learner, the env, the per-episode history and the evaluations. Ctrl-C or SIGTERM
+        stops the run at the next episode boundary with a checkpoint (``interrupted``).
 
     Raises:
-        CheckpointError: ``resume`` without a valid checkpoint (nothing is overwritten).
+        CheckpointError: ``resume`` without a valid checkpoint: missing, corrupted (its content
+            hash does not match), of another configuration or task (the message names the
+            differing keys), or with a malformed field (named). Nothing is overwritten and
+            ``env`` is left as it was.
+        TrainingDivergedError: a loss returned by ``learner.update`` is infinite, or NaN while
+            the learner's state holds a non-finite number, or the learner's state is non-finite
+            when a checkpoint is due; no checkpoint is written from then on (the last one on
+            disk is the last good one).
     """
     cfg = config or TrainConfig()
     out = FsPath(out_dir) if out_dir is not None else None
+    identity = task_identity(env)  # before training changes the references
     learner = make_learner(cfg.learner, env, cfg.seed, **dict(cfg.learner_options))
     history: list[dict[str, Any]] = []
     evaluations: list[dict[str, Any]] = []
@@ -473,37 +664,82 @@ def train(
         if ckpt_path is None:
             raise CheckpointError("resume needs out_dir", input="out_dir")
         state = load_checkpoint(ckpt_path, CHECKPOINT_KIND)
+        if "task" not in state:
+            raise CheckpointError(
+                f"checkpoint {ckpt_path} holds no task identity (written by an older reftraj); "
+                "it cannot be checked against this task and is not resumed",
+                input="task",
+            )
+        _check_same_run(ckpt_path, state, cfg.to_dict(), identity)
+        steps = ckpt_int(state, "steps", _W)
+        episodes = ckpt_int(state, "episodes", _W)
+        elapsed0 = ckpt_float(state, "elapsed", _W)
+        history, evaluations = _rows(state, "history"), _rows(state, "evaluations")
+        record = _records(state, len(env.goals))
+        best_eval = _optional_dict(state, "best_evaluation")
+        best_state = _optional_dict(state, "best_policy")
         try:
-            if state["config"] != cfg.to_dict():
-                raise CheckpointError(
-                    f"checkpoint {ckpt_path} was written by a run with another configuration",
-                    input=str(ckpt_path),
-                )
-            learner.load_state_dict(state["learner"])
-            _load_env_state(env, state["env"])
-            record = [ReferenceRecord(**r) for r in state["records"]]
-            steps, episodes = int(state["steps"]), int(state["episodes"])
-            history, evaluations = list(state["history"]), list(state["evaluations"])
-            elapsed0 = float(state["elapsed"])
-            best_eval = state.get("best_evaluation")
-            best_state = state.get("best_policy")
+            learner.load_state_dict(ckpt_get(state, "learner", _W))
             if best_state is not None and policy_from_state is not None:
                 best_policy = policy_from_state(best_state)
-        except KeyError as exc:
+        except CheckpointError as exc:
             raise CheckpointError(
-                f"checkpoint {ckpt_path} lacks {exc}", input=str(ckpt_path)
+                f"checkpoint {ckpt_path}: {exc}", input=f"learner.{exc.input}"
             ) from exc
+        except (KeyError, TypeError, ValueError, AttributeError, RuntimeError) as exc:
+            raise CheckpointError(
+                f"checkpoint {ckpt_path}: the learner's state is malformed: {exc}",
+                input="learner",
+            ) from exc
+        _load_env_state(env, ckpt_get(state, "env", _W))
         obs, _ = env.reset()
     else:
         obs, _ = env.reset(seed=cfg.seed)
+    removed: list[FsPath] = []
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
+        removed = remove_orphan_temporaries(out, _OUT_FILES)
+    n_checkpoints = 0
+    t_ckpt = 0.0  # time of the last checkpoint (or the start)
+
+    def diverged(quantity: str, what: str) -> TrainingDivergedError:
+        if ckpt_path is None:
+            kept = ""
+        elif n_checkpoints or resume:
+            kept = f"; the last good checkpoint (not overwritten) is {ckpt_path}"
+        else:
+            kept = "; no checkpoint was written"
+        return TrainingDivergedError(
+            f"training diverged at step {steps}: {what}{kept}", step=steps, quantity=quantity
+        )
+
+    def check_losses(losses: dict[str, float]) -> None:
+        """inf: diverged; NaN: diverged when the learner's state is non-finite too (a learner
+        reports NaN for a loss of a kind of step that did not run, e.g. TD3's delayed actor)."""
+        bad = [k for k, v in losses.items() if not math.isfinite(v)]
+        if not bad:
+            return
+        infinite = [k for k in bad if math.isinf(losses[k])]
+        if infinite:
+            k = infinite[0]
+            raise diverged(k, f"the loss {k} returned by the learner's update is {losses[k]}")
+        where = _first_non_finite(learner.state_dict(), "learner")
+        if where is not None:
+            raise diverged(
+                bad[0], f"the loss {bad[0]} is NaN and {where} in the learner's state is not finite"
+            )
 
     def checkpoint() -> None:
+        nonlocal n_checkpoints, t_ckpt
+        where = _first_non_finite(learner.state_dict(), "learner")
+        if where is not None:
+            raise diverged(where, f"{where} in the learner's state is NaN or infinite")
+        t_ckpt = time.perf_counter()
         if ckpt_path is None:
             return
         state = {
             "config": cfg.to_dict(),
+            "task": identity,
             "learner": learner.state_dict(),
             "env": _env_state(env),
             "records": [asdict(r) for r in record],
@@ -517,8 +753,9 @@ def train(
         }
         save_checkpoint(ckpt_path, CHECKPOINT_KIND, state)
         _write_logs(ckpt_path.parent, history, evaluations)
+        n_checkpoints += 1
 
-    t_start = time.perf_counter()
+    t_start = t_ckpt = time.perf_counter()
     next_eval = (steps // cfg.eval_every + 1) * cfg.eval_every if cfg.eval_every else math.inf
     next_ckpt = (
         (steps // cfg.checkpoint_every + 1) * cfg.checkpoint_every
@@ -532,104 +769,114 @@ def train(
     obs_buf = np.zeros((cfg.env.max_steps + 1, n_obs), dtype=np.float32)
     act_buf = np.zeros((cfg.env.max_steps, n_act), dtype=np.float32)
     rew_buf = np.zeros(cfg.env.max_steps)
-    with _sigint_flag() as flag:
-        while steps < cfg.total_steps:
-            from_start = not env.started_from_reference
-            goal_index = env.goal_index
-            obs_buf[0] = obs
-            t = 0
-            terminated = truncated = False
-            info: dict[str, Any] = {}
-            while not (terminated or truncated):
-                action = learner.act(obs, explore=True)
-                next_obs, reward, terminated, truncated, info = env.step(action)
-                learner.observe(obs, action, reward, next_obs, terminated)
-                act_buf[t] = action
-                rew_buf[t] = reward
-                t += 1
-                obs_buf[t] = next_obs
-                obs = next_obs
-            steps += t
-            episodes += 1
-            ep = Episode(
-                obs_buf[: t + 1].copy(),
-                act_buf[:t].copy(),
-                rew_buf[:t].copy(),
-                terminated=bool(terminated),
-                reached=bool(info.get("reached", terminated)),
-                collided=env.episode_collision,
-                from_start=from_start,
-                goal_index=goal_index,
-            )
-            learner.end_episode(ep)
-            losses = learner.update(t)
-            updated = False
-            if cfg.update_reference and should_update_reference(
-                ep, record[goal_index], env.goal_radius
-            ):
-                env.set_reference(env.episode_path(), goal_index)
-                record[goal_index] = ReferenceRecord(ep.length, ep.episode_return, env.goal_radius)
-                updated = True
-            row = {
-                "episode": episodes,
-                "step": steps,
-                "return": ep.episode_return,
-                "length": ep.length,
-                "reached": ep.reached,
-                "collided": ep.collided,
-                "success": ep.clean_success,
-                "from_start": from_start,
-                "goal_index": goal_index,
-                "time_to_goal": ep.length * cfg.env.dt if ep.reached else None,
-                "goals_reached": env.curriculum.goals_reached,
-                "goal_radius": env.goal_radius,
-                "collision_weight": env.collision_weight,
-                "reference_updated": updated,
-                **{k: float(v) for k, v in losses.items()},
-            }
-            history.append(row)
-            bar.update(t, ret=f"{ep.episode_return:.1f}", goals=env.curriculum.goals_reached)
-            done = steps >= cfg.total_steps
-            if steps >= next_eval or done:
-                ev = {
-                    "step": steps,
+    with _stop_flag() as flag:
+        try:
+            while steps < cfg.total_steps:
+                from_start = not env.started_from_reference
+                goal_index = env.goal_index
+                obs_buf[0] = obs
+                t = 0
+                terminated = truncated = False
+                info: dict[str, Any] = {}
+                while not (terminated or truncated):
+                    action = learner.act(obs, explore=True)
+                    next_obs, reward, terminated, truncated, info = env.step(action)
+                    learner.observe(obs, action, reward, next_obs, terminated)
+                    act_buf[t] = action
+                    rew_buf[t] = reward
+                    t += 1
+                    obs_buf[t] = next_obs
+                    obs = next_obs
+                steps += t
+                episodes += 1
+                ep = Episode(
+                    obs_buf[: t + 1].copy(),
+                    act_buf[:t].copy(),
+                    rew_buf[:t].copy(),
+                    terminated=bool(terminated),
+                    reached=bool(info.get("reached", terminated)),
+                    collided=env.episode_collision,
+                    from_start=from_start,
+                    goal_index=goal_index,
+                )
+                learner.end_episode(ep)
+                losses = {k: float(v) for k, v in learner.update(t).items()}
+                check_losses(losses)
+                updated = False
+                if cfg.update_reference and should_update_reference(
+                    ep, record[goal_index], env.goal_radius
+                ):
+                    env.set_reference(env.episode_path(), goal_index)
+                    record[goal_index] = ReferenceRecord(
+                        ep.length, ep.episode_return, env.goal_radius
+                    )
+                    updated = True
+                row = {
                     "episode": episodes,
-                    "curriculum_finished": env.curriculum.finished,
-                    **evaluate_policy(learner, eval_tasks, cfg.eval_max_steps),
+                    "step": steps,
+                    "return": ep.episode_return,
+                    "length": ep.length,
+                    "reached": ep.reached,
+                    "collided": ep.collided,
+                    "success": ep.clean_success,
+                    "from_start": from_start,
+                    "goal_index": goal_index,
+                    "time_to_goal": ep.length * cfg.env.dt if ep.reached else None,
+                    "goals_reached": env.curriculum.goals_reached,
+                    "goal_radius": env.goal_radius,
+                    "collision_weight": env.collision_weight,
+                    "reference_updated": updated,
+                    **losses,
                 }
-                evaluations.append(ev)
-                # only policies trained with the collision penalty fully applied compete
-                if ev["curriculum_finished"] and _better(ev, best_eval):
-                    best_eval = ev
-                    best_policy = learner.policy()
-                    best_state = policy_state() if policy_state is not None else None
-                next_eval = (
-                    (steps // cfg.eval_every + 1) * cfg.eval_every if cfg.eval_every else math.inf
+                history.append(row)
+                bar.update(t, ret=f"{ep.episode_return:.1f}", goals=env.curriculum.goals_reached)
+                done = steps >= cfg.total_steps
+                if steps >= next_eval or done:
+                    ev = {
+                        "step": steps,
+                        "episode": episodes,
+                        "curriculum_finished": env.curriculum.finished,
+                        **evaluate_policy(learner, eval_tasks, cfg.eval_max_steps),
+                    }
+                    evaluations.append(ev)
+                    # only policies trained with the collision penalty fully applied compete
+                    if ev["curriculum_finished"] and _better(ev, best_eval):
+                        best_eval = ev
+                        best_policy = learner.policy()
+                        best_state = policy_state() if policy_state is not None else None
+                    next_eval = (
+                        (steps // cfg.eval_every + 1) * cfg.eval_every
+                        if cfg.eval_every
+                        else math.inf
+                    )
+                    bar.line(
+                        f"step {steps}: success {ev['eval_success']:.2f}, time to goal "
+                        f"{ev['eval_time_to_goal']:.3f} s, verified {ev['eval_verified']:.2f}, "
+                        f"time to rest {ev['eval_time_to_rest']:.3f} s, goals reached "
+                        f"{env.curriculum.goals_reached}"
+                    )
+                now = time.perf_counter()
+                stop_time = cfg.max_wall_time is not None and now - t_start + elapsed0 > (
+                    cfg.max_wall_time
                 )
-                bar.line(
-                    f"step {steps}: success {ev['eval_success']:.2f}, time to goal "
-                    f"{ev['eval_time_to_goal']:.3f} s, verified {ev['eval_verified']:.2f}, "
-                    f"time to rest {ev['eval_time_to_rest']:.3f} s, goals reached "
-                    f"{env.curriculum.goals_reached}"
+                stop_here = stop_after_steps is not None and steps >= stop_after_steps
+                if flag["stop"]:
+                    interrupted = True
+                due_time = (
+                    cfg.checkpoint_seconds is not None and now - t_ckpt >= cfg.checkpoint_seconds
                 )
-            stop_time = (
-                cfg.max_wall_time is not None
-                and time.perf_counter() - t_start + elapsed0 > cfg.max_wall_time
-            )
-            stop_here = stop_after_steps is not None and steps >= stop_after_steps
-            if flag["stop"]:
-                interrupted = True
-            if steps >= next_ckpt or done or interrupted or stop_here or stop_time:
-                checkpoint()
-                next_ckpt = (
-                    (steps // cfg.checkpoint_every + 1) * cfg.checkpoint_every
-                    if cfg.checkpoint_every
-                    else math.inf
-                )
-            if interrupted or stop_here or stop_time:
-                break
-            obs, _ = env.reset()
-    bar.close()
+                if steps >= next_ckpt or due_time or done or interrupted or stop_here or stop_time:
+                    checkpoint()
+                    next_ckpt = (
+                        (steps // cfg.checkpoint_every + 1) * cfg.checkpoint_every
+                        if cfg.checkpoint_every
+                        else math.inf
+                    )
+                if interrupted or stop_here or stop_time:
+                    break
+                obs, _ = env.reset()
+        finally:
+            bar.close()
     return TrainResult(
         learner,
         env,
@@ -642,4 +889,6 @@ def train(
         best_policy=best_policy,
         best_evaluation=best_eval,
         best_policy_state=best_state,
+        checkpoints=n_checkpoints,
+        removed_temporaries=removed,
     )
