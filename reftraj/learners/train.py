@@ -39,7 +39,7 @@ from reftraj._diff import describe_differences, differences
 from reftraj._io import atomic_write_text, json_dumps, remove_orphan_temporaries
 from reftraj.env.curriculum import Curriculum, CurriculumConfig
 from reftraj.env.reach import EnvConfig, ReachEnv
-from reftraj.errors import CheckpointError, ConfigError, TrainingDivergedError
+from reftraj.errors import CheckpointError, ConfigError, ReftrajError, TrainingDivergedError
 from reftraj.learners._state import ckpt_float, ckpt_get, ckpt_int, ckpt_rng
 from reftraj.learners.checkpoint import load_checkpoint, save_checkpoint
 from reftraj.learners.protocol import Episode, Learner, Policy, make_learner
@@ -465,7 +465,12 @@ def _load_env_state(env: ReachEnv, state: Any) -> None:
     it was when anything is refused."""
     gen = ckpt_rng(state, "np_random", _W, np.random.Generator(np.random.PCG64()), "env.")
     cur = ckpt_get(state, "curriculum", _W, "env.")
-    Curriculum(env.curriculum.config).load_state_dict(cur)  # a probe: raises, changes nothing
+    try:  # a probe: raises, changes nothing
+        Curriculum(env.curriculum.config).load_state_dict(cur)
+    except CheckpointError as exc:
+        raise CheckpointError(
+            f"train checkpoint key 'env.curriculum': {exc}", input="env.curriculum"
+        ) from exc
     refs = ckpt_get(state, "references", _W, "env.")
     if not isinstance(refs, list) or len(refs) != len(env.goals):
         got = f"{len(refs)} references" if isinstance(refs, list) else type(refs).__name__
@@ -496,12 +501,17 @@ def _load_env_state(env: ReachEnv, state: Any) -> None:
 def _rows(state: Any, key: str) -> list[dict[str, Any]]:
     """``state[key]``: a list of dicts (the history, the evaluations)."""
     value = ckpt_get(state, key, _W)
-    if not isinstance(value, list) or not all(isinstance(r, dict) for r in value):
-        raise CheckpointError(
-            f"train checkpoint key {key!r} must be a list of dicts, got {type(value).__name__}",
-            input=key,
-        )
-    return list(value)
+    if not isinstance(value, list):
+        got = type(value).__name__
+    else:
+        wrong = [i for i, r in enumerate(value) if not isinstance(r, dict)]
+        if not wrong:
+            return list(value)
+        got = f"a {type(value[wrong[0]]).__name__} at index {wrong[0]}"
+    raise CheckpointError(
+        f"train checkpoint key {key!r} must be a list of dicts (one per row), got {got}",
+        input=key,
+    )
 
 
 def _optional_dict(state: Any, key: str) -> dict[str, Any] | None:
@@ -731,8 +741,9 @@ def train(
 
     def checkpoint() -> None:
         nonlocal n_checkpoints, t_ckpt
-        where = _first_non_finite(learner.state_dict(), "learner")
-        if where is not None:
+        learner_state = learner.state_dict()
+        where = _first_non_finite(learner_state, "learner")
+        if where is not None:  # never written: the checkpoint on disk stays the last good one
             raise diverged(where, f"{where} in the learner's state is NaN or infinite")
         t_ckpt = time.perf_counter()
         if ckpt_path is None:
@@ -740,7 +751,7 @@ def train(
         state = {
             "config": cfg.to_dict(),
             "task": identity,
-            "learner": learner.state_dict(),
+            "learner": learner_state,
             "env": _env_state(env),
             "records": [asdict(r) for r in record],
             "steps": steps,
@@ -800,7 +811,16 @@ def train(
                     goal_index=goal_index,
                 )
                 learner.end_episode(ep)
-                losses = {k: float(v) for k, v in learner.update(t).items()}
+                try:
+                    raw = learner.update(t)
+                except ReftrajError as exc:  # e.g. a buffer refusing non-finite TD errors
+                    where = _first_non_finite(learner.state_dict(), "learner")
+                    if where is None:
+                        raise
+                    raise diverged(
+                        where, f"the learner's update failed ({exc}); {where} is not finite"
+                    ) from exc
+                losses = {k: float(v) for k, v in raw.items()}
                 check_losses(losses)
                 updated = False
                 if cfg.update_reference and should_update_reference(
