@@ -16,8 +16,14 @@ from typing import Any
 import numpy as np
 import pytest
 import torch
+from test_train import (  # the module's fixtures: BookShelf 1 and its reference
+    TINY,
+    _Zero,
+    ref,
+    task,
+)
 
-from reftraj import CheckpointError, TaskError, make_task
+from reftraj import CheckpointError, TaskError
 from reftraj._io import atomic_write_bytes, remove_orphan_temporaries
 from reftraj.errors import ReftrajError, TrainingDivergedError
 from reftraj.learners import (
@@ -31,23 +37,12 @@ from reftraj.learners import (
 )
 from reftraj.learners.checkpoint import FORMAT, load_checkpoint, save_checkpoint, to_storable
 from reftraj.planning.path import Path
-from reftraj.planning.reference import plan_reference
 
-SMALL = {"start_steps": 200, "batch_size": 32, "buffer_size": 3000, "top_k": 2}
-
-
-@pytest.fixture(scope="module")
-def task():
-    return make_task("bookshelf-1")
-
-
-@pytest.fixture(scope="module")
-def ref(task):
-    return plan_reference(task, np.random.default_rng(0)).path
+__all__ = ["ref", "task"]  # (pytest finds the imported fixtures by name)
 
 
 def small(steps: int = 600, **kw: Any) -> TrainConfig:
-    opts = {**SMALL, **kw.pop("learner_options", {})}
+    opts = {**TINY, "buffer_size": 3000, **kw.pop("learner_options", {})}
     kw = {"eval_every": 0, "checkpoint_every": 0, "checkpoint_seconds": None, "seed": 5, **kw}
     return TrainConfig(total_steps=steps, learner_options=opts, **kw)
 
@@ -184,32 +179,18 @@ def test_non_finite_training_stops_and_keeps_the_last_good_checkpoint(
     assert logged[-1]["step"] == state["steps"]
 
 
-class _Blowup:
+class _Blowup(_Zero):
     """A learner (the protocol's plug-in point) whose weight turns NaN after two episodes while
     it reports finite losses: the state check at the checkpoint catches it."""
 
     def __init__(self) -> None:
+        super().__init__()
         self.w = torch.zeros(3)
-        self.episodes = 0
-
-    def act(self, observation, explore):
-        return np.zeros(6, dtype=np.float32)
-
-    def observe(self, *args):
-        pass
 
     def end_episode(self, episode):
-        self.episodes += 1
+        super().end_episode(episode)
         if self.episodes > 2:
             self.w[1] = float("nan")
-
-    def update(self, n_steps):
-        return {"loss": 1.0}
-
-    def policy(self):
-        from reftraj.learners import Policy
-
-        return Policy(lambda obs: np.zeros(6, dtype=np.float32))
 
     def state_dict(self):
         return {"w": self.w.clone(), "episodes": self.episodes}
