@@ -8,8 +8,9 @@ Run: ``python benchmarks/crash_safety.py [--runs 10] [--steps 20000] [--checkpoi
    ``make_env_for_task``, ``--steps`` env steps, a checkpoint every ``--checkpoint-every`` steps
    and the default ``checkpoint_seconds``) in a subprocess: the yardstick.
 2. ``--runs`` runs of the same configuration, each in a subprocess killed with SIGKILL at a
-   random time (uniform over the yardstick's wall time) and resumed (``resume=True`` when a
-   checkpoint exists), up to ``--max-kills`` times, then left to finish. Every final policy
+   random time (uniform over 10 % to 100 % of the yardstick's wall time) and resumed (``resume=True`` when a
+   checkpoint exists), 1 to ``--max-kills`` times (the first kill between 10 % and 80 % of the
+   yardstick's wall time, so that every run is killed at least once), then left to finish. Every final policy
    state (``policy.pt``: the learner's ``policy_state()``, tensors compared exactly) and every
    log (``log.jsonl``, ``log.csv``, ``eval.jsonl``, bytes) must equal the yardstick's. The
    child reports the env steps it has done; the steps lost by a kill are the steps reached when
@@ -197,8 +198,8 @@ def crash_run(i: int, work: FsPath, args: argparse.Namespace, horizon: float) ->
     out = work / f"run{i}"
     n_kills = rng.randint(1, args.max_kills)
     attempts = []
-    for _ in range(n_kills):
-        a = _attempt(out, args, rng.uniform(2.0, horizon))
+    for k in range(n_kills):  # the first kill surely lands before the end
+        a = _attempt(out, args, rng.uniform(0.1, 0.8 if k == 0 else 1.0) * horizon)
         attempts.append(a)
         if a["finished"]:
             break
