@@ -386,6 +386,7 @@ def test_crafted_fields_are_refused_naming_them(task, ref, run_dir, tmp_path, fi
     with pytest.raises(CheckpointError) as info:
         train(env, cfg, out_dir=folder, resume=True)
     assert field.split(".")[-1] in str(info.value) and field in str(info.value.input)
+    assert str(folder / "checkpoint.pt") in str(info.value)
     assert snapshot(folder) == before
     np.testing.assert_array_equal(
         env.reference().waypoints, make_env_for_task(task, ref, cfg).reference().waypoints

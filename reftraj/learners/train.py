@@ -680,28 +680,40 @@ def train(
                 "it cannot be checked against this task and is not resumed",
                 input="task",
             )
-        _check_same_run(ckpt_path, state, cfg.to_dict(), identity)
-        steps = ckpt_int(state, "steps", _W)
-        episodes = ckpt_int(state, "episodes", _W)
-        elapsed0 = ckpt_float(state, "elapsed", _W)
-        history, evaluations = _rows(state, "history"), _rows(state, "evaluations")
-        record = _records(state, len(env.goals))
-        best_eval = _optional_dict(state, "best_evaluation")
-        best_state = _optional_dict(state, "best_policy")
-        try:
-            learner.load_state_dict(ckpt_get(state, "learner", _W))
+        try:  # every refusal names the file and the field
+            _check_same_run(ckpt_path, state, cfg.to_dict(), identity)
+            steps = ckpt_int(state, "steps", _W)
+            episodes = ckpt_int(state, "episodes", _W)
+            elapsed0 = ckpt_float(state, "elapsed", _W)
+            history, evaluations = _rows(state, "history"), _rows(state, "evaluations")
+            record = _records(state, len(env.goals))
+            best_eval = _optional_dict(state, "best_evaluation")
+            best_state = _optional_dict(state, "best_policy")
+            try:
+                learner.load_state_dict(ckpt_get(state, "learner", _W))
+            except CheckpointError as exc:
+                raise CheckpointError(
+                    f"the learner's state: {exc}", input=f"learner.{exc.input}"
+                ) from exc
+            except (KeyError, TypeError, ValueError, AttributeError, RuntimeError) as exc:
+                raise CheckpointError(
+                    f"the learner's state is malformed: {exc}", input="learner"
+                ) from exc
             if best_state is not None and policy_from_state is not None:
-                best_policy = policy_from_state(best_state)
+                try:
+                    best_policy = policy_from_state(best_state)
+                except (ReftrajError, KeyError, TypeError, ValueError, RuntimeError) as exc:
+                    raise CheckpointError(
+                        f"train checkpoint key 'best_policy' is malformed: {exc}",
+                        input="best_policy",
+                    ) from exc
+            _load_env_state(env, ckpt_get(state, "env", _W))
         except CheckpointError as exc:
+            if str(ckpt_path) in str(exc):
+                raise
             raise CheckpointError(
-                f"checkpoint {ckpt_path}: {exc}", input=f"learner.{exc.input}"
+                f"checkpoint {ckpt_path}: {exc}", input=exc.input, value=exc.value
             ) from exc
-        except (KeyError, TypeError, ValueError, AttributeError, RuntimeError) as exc:
-            raise CheckpointError(
-                f"checkpoint {ckpt_path}: the learner's state is malformed: {exc}",
-                input="learner",
-            ) from exc
-        _load_env_state(env, ckpt_get(state, "env", _W))
         obs, _ = env.reset()
     else:
         obs, _ = env.reset(seed=cfg.seed)
