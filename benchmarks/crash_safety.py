@@ -7,10 +7,10 @@ Run: ``python benchmarks/crash_safety.py [--runs 10] [--steps 20000] [--checkpoi
 1. One uninterrupted run of BookShelf 1 (``reftraj.learners.train.train`` on
    ``make_env_for_task``, ``--steps`` env steps, a checkpoint every ``--checkpoint-every`` steps
    and the default ``checkpoint_seconds``) in a subprocess: the yardstick.
-2. ``--runs`` runs of the same configuration, each in a subprocess killed with SIGKILL at a
-   random time (uniform over 10 % to 100 % of the yardstick's wall time) and resumed (``resume=True`` when a
-   checkpoint exists), 1 to ``--max-kills`` times (the first kill between 10 % and 80 % of the
-   yardstick's wall time, so that every run is killed at least once), then left to finish. Every final policy
+2. ``--runs`` runs of the same configuration, each in a subprocess killed with SIGKILL 1 to
+   ``--max-kills`` times, each kill once the child has reported a random env step (uniform over
+   5 % of the steps to 400 before the end) and a random delay of 0-1 s later, and resumed
+   (``resume=True`` when a checkpoint exists) until done. Every final policy
    state (``policy.pt``: the learner's ``policy_state()``, tensors compared exactly) and every
    log (``log.jsonl``, ``log.csv``, ``eval.jsonl``, bytes) must equal the yardstick's. The
    child reports the env steps it has done; the steps lost by a kill are the steps reached when
@@ -117,39 +117,48 @@ def _start(out: FsPath, args: argparse.Namespace) -> subprocess.Popen[str]:
     )
 
 
-def _attempt(out: FsPath, args: argparse.Namespace, kill_after: float | None) -> dict[str, Any]:
-    """Start the child in ``out``; SIGKILL it after ``kill_after`` s (None: let it finish)."""
+def _attempt(
+    out: FsPath, args: argparse.Namespace, kill_at: int | None, delay: float = 0.0
+) -> dict[str, Any]:
+    """Start the child in ``out``; SIGKILL it ``delay`` s after it reports env step ``kill_at``
+    (absolute; None: let it finish)."""
     start_steps = _checkpoint_steps(out)
     proc = _start(out, args)
     last = [0]
     lines: list[str] = []
+    sent = [False]
+
+    def kill() -> None:
+        if proc.poll() is None:
+            os.kill(proc.pid, signal.SIGKILL)
+            sent[0] = True
 
     def reader() -> None:
         assert proc.stdout is not None
+        armed = kill_at is not None
         for line in proc.stdout:
             lines.append(line.strip())
             if line.startswith("steps "):
                 last[0] = int(line.split()[1])
+                if armed and kill_at is not None and start_steps + last[0] >= kill_at:
+                    armed = False
+                    threading.Timer(delay, kill).start()
 
     th = threading.Thread(target=reader, daemon=True)
     th.start()
     t0 = time.perf_counter()
-    killed = False
     try:
-        proc.wait(timeout=kill_after if kill_after is not None else args.child_timeout)
+        proc.wait(timeout=args.child_timeout)
     except subprocess.TimeoutExpired:
-        if kill_after is None:
-            proc.kill()
-            raise RuntimeError(f"child in {out} did not finish in {args.child_timeout} s") from None
-        os.kill(proc.pid, signal.SIGKILL)
-        proc.wait()
-        killed = True
+        proc.kill()
+        raise RuntimeError(f"child in {out} did not finish in {args.child_timeout} s") from None
     th.join(timeout=10)
+    killed = sent[0] and proc.returncode == -signal.SIGKILL
     err = proc.stderr.read() if proc.stderr is not None else ""
     wall = time.perf_counter() - t0
     done = [ln for ln in lines if ln.startswith("done ")]
     removed = [int(ln.split()[1]) for ln in lines if ln.startswith("removed ")]
-    if not killed and (proc.returncode != 0 or not done):
+    if not killed and (proc.returncode != 0 or not done):  # (a kill after the end: no kill)
         raise RuntimeError(f"child in {out} failed (rc {proc.returncode}):\n{err[-3000:]}")
     return {
         "killed": killed,
@@ -193,13 +202,15 @@ def _same_policy(a: FsPath, b: FsPath) -> bool:
     return True
 
 
-def crash_run(i: int, work: FsPath, args: argparse.Namespace, horizon: float) -> dict[str, Any]:
+def crash_run(i: int, work: FsPath, args: argparse.Namespace) -> dict[str, Any]:
     rng = random.Random(args.seed * 1000 + i)
     out = work / f"run{i}"
     n_kills = rng.randint(1, args.max_kills)
+    # the kills: once the child has reached a random step, after a random delay (0-1 s)
+    targets = sorted(rng.randint(args.steps // 20, args.steps - 400) for _ in range(n_kills))
     attempts = []
-    for k in range(n_kills):  # the first kill surely lands before the end
-        a = _attempt(out, args, rng.uniform(0.1, 0.8 if k == 0 else 1.0) * horizon)
+    for target in targets:
+        a = _attempt(out, args, target, rng.uniform(0.0, 1.0))
         attempts.append(a)
         if a["finished"]:
             break
@@ -297,7 +308,7 @@ def main() -> None:
     horizon = time.perf_counter() - t0
     print(f"uninterrupted run: {horizon:.1f} s", flush=True)
     with ThreadPoolExecutor(max_workers=args.jobs) as ex:
-        runs = list(ex.map(lambda i: crash_run(i, work, args, horizon), range(args.runs)))
+        runs = list(ex.map(lambda i: crash_run(i, work, args), range(args.runs)))
     logs = ("log.jsonl", "log.csv", "eval.jsonl")
     ref_logs = {n: (yard / n).read_bytes() for n in logs}
     for r in runs:
