@@ -40,7 +40,7 @@ from reftraj._io import atomic_write_text, json_dumps, remove_orphan_temporaries
 from reftraj.env.curriculum import Curriculum, CurriculumConfig
 from reftraj.env.reach import EnvConfig, ReachEnv
 from reftraj.errors import CheckpointError, ConfigError, ReftrajError, TrainingDivergedError
-from reftraj.learners._state import ckpt_float, ckpt_get, ckpt_int, ckpt_rng
+from reftraj.learners._state import check_state
 from reftraj.learners.checkpoint import load_checkpoint, save_checkpoint
 from reftraj.learners.protocol import Episode, Learner, Policy, make_learner
 from reftraj.planning.path import Path
@@ -463,15 +463,16 @@ _W = "train"  # the owner named in checkpoint messages
 def _load_env_state(env: ReachEnv, state: Any) -> None:
     """Restore :func:`_env_state` output; everything is validated first, and the env is left as
     it was when anything is refused."""
-    gen = ckpt_rng(state, "np_random", _W, np.random.Generator(np.random.PCG64()), "env.")
-    cur = ckpt_get(state, "curriculum", _W, "env.")
+    gen = np.random.Generator(np.random.PCG64())
+    gen.bit_generator.state = state["np_random"]  # (checked by _check_fields)
+    cur = state["curriculum"]
     try:  # a probe: raises, changes nothing
         Curriculum(env.curriculum.config).load_state_dict(cur)
     except CheckpointError as exc:
         raise CheckpointError(
             f"train checkpoint key 'env.curriculum': {exc}", input="env.curriculum"
         ) from exc
-    refs = ckpt_get(state, "references", _W, "env.")
+    refs = state["references"]
     if not isinstance(refs, list) or len(refs) != len(env.goals):
         got = f"{len(refs)} references" if isinstance(refs, list) else type(refs).__name__
         raise CheckpointError(
@@ -500,7 +501,7 @@ def _load_env_state(env: ReachEnv, state: Any) -> None:
 
 def _rows(state: Any, key: str) -> list[dict[str, Any]]:
     """``state[key]``: a list of dicts (the history, the evaluations)."""
-    value = ckpt_get(state, key, _W)
+    value = state[key]
     if not isinstance(value, list):
         got = type(value).__name__
     else:
@@ -515,7 +516,7 @@ def _rows(state: Any, key: str) -> list[dict[str, Any]]:
 
 
 def _optional_dict(state: Any, key: str) -> dict[str, Any] | None:
-    value = ckpt_get(state, key, _W)
+    value = state[key]
     if value is not None and not isinstance(value, dict):
         raise CheckpointError(
             f"train checkpoint key {key!r} must be a dict or None, got {type(value).__name__}",
@@ -525,7 +526,7 @@ def _optional_dict(state: Any, key: str) -> dict[str, Any] | None:
 
 
 def _records(state: Any, n_goals: int) -> list[ReferenceRecord]:
-    value = ckpt_get(state, "records", _W)
+    value = state["records"]
     if not isinstance(value, list) or len(value) != n_goals:
         raise CheckpointError(
             f"train checkpoint key 'records' must be a list of {n_goals} reference records, "
@@ -534,19 +535,59 @@ def _records(state: Any, n_goals: int) -> list[ReferenceRecord]:
         )
     out = []
     for i, r in enumerate(value):
-        prefix = f"records[{i}]."
-        steps = ckpt_get(r, "steps", _W, prefix)
-        ret, radius = ckpt_get(r, "episode_return", _W, prefix), ckpt_get(r, "radius", _W, prefix)
-        if steps is not None:
-            steps = ckpt_int(r, "steps", _W, lo=1, prefix=prefix)
-        for key, v in (("episode_return", ret), ("radius", radius)):
+        name = f"records[{i}]"
+        if not isinstance(r, dict) or set(r) != {"steps", "episode_return", "radius"}:
+            raise CheckpointError(
+                f"train checkpoint key {name!r} must be a dict of steps, episode_return and "
+                f"radius, got {r!r:.80}",
+                input=name,
+            )
+        steps = r["steps"]
+        if steps is not None and (
+            isinstance(steps, bool) or not isinstance(steps, int | np.integer) or steps < 1
+        ):
+            raise CheckpointError(
+                f"train checkpoint key '{name}.steps' must be None or an integer >= 1, got "
+                f"{steps!r}",
+                input=f"{name}.steps",
+            )
+        for key in ("episode_return", "radius"):
+            v = r[key]
             if isinstance(v, bool) or not isinstance(v, int | float) or math.isnan(v):
                 raise CheckpointError(
-                    f"train checkpoint key {prefix + key!r} must be a number, got {v!r}",
-                    input=prefix + key,
+                    f"train checkpoint key '{name}.{key}' must be a number, got {v!r}",
+                    input=f"{name}.{key}",
                 )
-        out.append(ReferenceRecord(steps, float(ret), float(radius)))
+        out.append(
+            ReferenceRecord(None if steps is None else int(steps), r["episode_return"], r["radius"])
+        )
     return out
+
+
+def _check_fields(state: Any, env: ReachEnv) -> None:
+    """The checkpoint's fields have the types and shapes train() writes (the learner's state,
+    the config, the task, the rows and the records are checked by their own readers)."""
+    n = env.robot.nq
+    template = {
+        "config": None,
+        "task": None,
+        "learner": None,
+        "env": {
+            "np_random": np.random.Generator(np.random.PCG64()).bit_generator.state,
+            "curriculum": env.curriculum.state_dict(),
+            "references": [np.zeros((0, n)) for _ in env.goals],
+        },
+        "records": None,
+        "steps": 0,
+        "episodes": 0,
+        "history": None,
+        "evaluations": None,
+        "elapsed": 0.0,
+        "best_evaluation": None,
+        "best_policy": None,
+    }
+    opaque = tuple(k for k, v in template.items() if v is None)
+    check_state(state, template, _W, opaque=opaque)
 
 
 def _check_same_run(
@@ -558,7 +599,7 @@ def _check_same_run(
         ("config", config, RESUME_FREE_KEYS, "configuration"),
         ("task", identity, (), "task"),
     ):
-        old = ckpt_get(state, key, _W)
+        old = state.get(key)
         if not isinstance(old, dict):
             raise CheckpointError(
                 f"train checkpoint key {key!r} must be a dict, got {type(old).__name__}",
@@ -682,15 +723,15 @@ def train(
             )
         try:  # every refusal names the file and the field
             _check_same_run(ckpt_path, state, cfg.to_dict(), identity)
-            steps = ckpt_int(state, "steps", _W)
-            episodes = ckpt_int(state, "episodes", _W)
-            elapsed0 = ckpt_float(state, "elapsed", _W)
+            _check_fields(state, env)
+            steps, episodes = int(state["steps"]), int(state["episodes"])
+            elapsed0 = float(state["elapsed"])
             history, evaluations = _rows(state, "history"), _rows(state, "evaluations")
             record = _records(state, len(env.goals))
             best_eval = _optional_dict(state, "best_evaluation")
             best_state = _optional_dict(state, "best_policy")
             try:
-                learner.load_state_dict(ckpt_get(state, "learner", _W))
+                learner.load_state_dict(state["learner"])
             except CheckpointError as exc:
                 raise CheckpointError(
                     f"the learner's state: {exc}", input=f"learner.{exc.input}"
@@ -707,7 +748,7 @@ def train(
                         f"train checkpoint key 'best_policy' is malformed: {exc}",
                         input="best_policy",
                     ) from exc
-            _load_env_state(env, ckpt_get(state, "env", _W))
+            _load_env_state(env, state["env"])
         except CheckpointError as exc:
             if str(ckpt_path) in str(exc):
                 raise
