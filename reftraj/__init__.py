@@ -32,6 +32,7 @@ from reftraj.errors import (
     RobotError,
     SceneError,
     TaskError,
+    TrainingDivergedError,
     UnknownNameError,
 )
 from reftraj.ik import IKConfig, IKResult, IKSolver
@@ -109,6 +110,7 @@ __all__ = [
     "TaskError",
     "TimingConfig",
     "TimingResult",
+    "TrainingDivergedError",
     "Trajectory",
     "TrajectoryPlayer",
     "UnknownNameError",

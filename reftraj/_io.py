@@ -46,6 +46,8 @@ def read_toml(
             return tomllib.load(fh)
     except tomllib.TOMLDecodeError as exc:
         raise error(f"{what} {p} is not valid TOML: {exc}", input=str(p)) from exc
+    except UnicodeDecodeError as exc:
+        raise error(f"{what} {p} is not UTF-8 text: {exc}", input=str(p)) from exc
 
 
 def atomic_write_bytes(path: str | Path, data: bytes) -> None:

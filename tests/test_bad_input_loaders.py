@@ -298,3 +298,12 @@ def test_bad_toml_scene_numbers(tmp_path: Path, body: str, match: str) -> None:
 def test_as_vector_refuses_what_it_would_convert(value: object) -> None:
     with pytest.raises(ConfigError, match=r"x must be real finite numbers \(int or float\)"):
         as_vector(value, 2, "x")
+
+
+def test_a_toml_file_that_is_not_utf8_is_named(tmp_path: Path) -> None:
+    from reftraj._io import read_toml
+
+    bad = tmp_path / "limits.toml"
+    bad.write_bytes(b'name = "\xff\xfe"\n')
+    with pytest.raises(ConfigError, match=r"limits.toml is not UTF-8 text"):
+        read_toml(bad)

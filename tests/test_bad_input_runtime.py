@@ -99,7 +99,9 @@ def test_sim_step_refuses_what_is_no_real_vector(task: Task, plant: str, label: 
     sim.reset(task.start)
     sim.step(np.full(N, 0.1))
     before = sim_state(sim)
-    with pytest.raises(CommandError, match=r"command must be real finite numbers \(int or float\), shape \(6,\)"):
+    with pytest.raises(
+        CommandError, match=r"command must be real finite numbers \(int or float\), shape \(6,\)"
+    ):
         sim.step(NOT_REAL[label])
     assert sim_state(sim) == before
 
@@ -126,7 +128,9 @@ def test_sim_reset_no_longer_drops_imaginary_parts(task: Task) -> None:
 
 def test_sim_names_the_huge_integer(task: Task) -> None:
     sim = KinematicSim(task.robot, task.checker)
-    with pytest.raises(CommandError, match=r"entry 5 is an integer too large for a float \(401 digits\)"):
+    with pytest.raises(
+        CommandError, match=r"entry 5 is an integer too large for a float \(401 digits\)"
+    ):
         sim.step([0, 0, 0, 0, 0, 10**400])
 
 

@@ -308,14 +308,7 @@ def _bad_out(case: str, tmp_path: Path, finished_run: Path) -> tuple[str, list[s
         "devnull",
         "unwritable",
         "train-is-a-file",
-        pytest.param(
-            "crafted-checkpoint",
-            marks=pytest.mark.xfail(
-                raises=ValueError,
-                strict=False,
-                reason="checkpoint fields are validated in reftraj.learners.train (helper A)",
-            ),
-        ),
+        "crafted-checkpoint",
     ],
 )
 def test_bad_out_exits_2_with_one_line(
