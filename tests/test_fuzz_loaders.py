@@ -2,8 +2,9 @@
 values the input says, or raises a ReftrajError; no other exception (TypeError, KeyError,
 OverflowError, a Pinocchio error) gets out, and nothing is replaced or dropped silently.
 
-Deterministic (``derandomize=True``) and small enough for CI; raise ``FUZZ_EXAMPLES`` in the
-environment for a longer run by hand (``FUZZ_EXAMPLES=3000 pytest tests/test_fuzz_loaders.py``).
+Deterministic (``derandomize=True``) and small enough for CI; raise ``REFTRAJ_FUZZ_EXAMPLES``
+in the environment for a longer run by hand
+(``REFTRAJ_FUZZ_EXAMPLES=3000 pytest tests/test_fuzz_loaders.py``).
 """
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ from reftraj.scene import Box, Cylinder, Scene, Sphere
 T = TypeVar("T")
 TWO_LINK = Path(__file__).resolve().parent / "data" / "robots" / "two_link_continuous.urdf"
 FUZZ = settings(
-    max_examples=int(os.environ.get("FUZZ_EXAMPLES", "120")),
+    max_examples=int(os.environ.get("REFTRAJ_FUZZ_EXAMPLES", "120")),
     deadline=None,
     derandomize=True,
     suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
