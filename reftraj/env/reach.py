@@ -17,6 +17,12 @@ region). The reference can be replaced while training (:meth:`ReachEnv.set_refer
 
 Goal conditioning: give ``goals`` = [(goal, reference), ...]; each reset draws one uniformly
 (or ``options={"goal_index": k}``) and the observation carries it.
+
+Rendering (Gymnasium's ``render_mode``, needs the ``viz`` extra for ``"human"`` only):
+``"rgb_array"``: :meth:`ReachEnv.render` returns an offscreen image of the arm in its scene,
+(360, 480, 3) uint8, the episode's goal marked by a green ball at its tool centre point, drawn by
+:class:`reftraj.viz.Renderer` (numpy only: headless servers and CI too); ``"human"``: every
+reset and step shows that image in a matplotlib window (where a display exists).
 """
 
 from __future__ import annotations
@@ -38,13 +44,15 @@ from reftraj.planning.path import Path
 from reftraj.sim import DEFAULT_DT, DEFAULT_PLANT, PLANTS, KinematicSim
 from reftraj.tasks.task import Task
 
-__all__ = ["RESET_OPTIONS", "EnvConfig", "ReachEnv"]
+__all__ = ["RENDER_SIZE", "RESET_OPTIONS", "EnvConfig", "ReachEnv"]
 
 FloatArray = NDArray[np.float64]
 
 #: the keys :meth:`ReachEnv.reset` takes in ``options``
 RESET_OPTIONS = ("goal_index", "start", "from_reference")
 _ACTION_DTYPES = (np.dtype(np.float32), np.dtype(np.float64))
+#: (width, height) [pixels] of the images :meth:`ReachEnv.render` returns
+RENDER_SIZE = (480, 360)
 
 
 @dataclass(frozen=True)
@@ -113,6 +121,32 @@ class EnvConfig:
         return max(self.curriculum.radius_start, self.curriculum.radius_end)
 
 
+_NOT_STARTED = "no episode has started"
+
+
+def _check_render_mode(mode: Any) -> str | None:
+    """``mode`` if it is None or one of ReachEnv's render modes, else a ConfigError; "human" also
+    needs a display."""
+    modes = ReachEnv.metadata["render_modes"]
+    if mode is not None and mode not in modes:
+        raise ConfigError(
+            f"render_mode must be None or one of {', '.join(map(repr, modes))}, got {mode!r}",
+            input="render_mode",
+            value=mode,
+        )
+    if mode == "human":
+        from reftraj.viz.render import has_display
+
+        if not has_display():
+            raise ConfigError(
+                "render_mode 'human' needs a display (DISPLAY or WAYLAND_DISPLAY is not set); "
+                "use render_mode='rgb_array' for offscreen images",
+                input="render_mode",
+                value=mode,
+            )
+    return str(mode) if mode is not None else None
+
+
 class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     """Reach a goal configuration of a :class:`Task` quickly, smoothly and without collision.
 
@@ -122,9 +156,19 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             ``goals`` is given.
         config: settings.
         goals: for goal-conditioned training, (goal [rad] (nq,), reference Path) pairs.
+        render_mode: None (default: no images), ``"rgb_array"`` (:meth:`render` returns an
+            (H, W, 3) uint8 image, :data:`RENDER_SIZE`) or ``"human"`` (shown in a window at
+            every reset and step; needs a display and matplotlib).
+
+    Raises:
+        ConfigError: among others, an unknown ``render_mode``, or ``"human"`` without a display.
     """
 
-    metadata = {"render_modes": []}  # noqa: RUF012 - gymnasium's class attribute
+    #: ``render_fps``: the control rate, 1 / dt of the default dt (each instance: its own dt)
+    metadata = {  # noqa: RUF012 - gymnasium's class attribute
+        "render_modes": ["rgb_array", "human"],
+        "render_fps": 1.0 / DEFAULT_DT,
+    }
 
     def __init__(
         self,
@@ -132,10 +176,17 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         reference: Path | None = None,
         config: EnvConfig | None = None,
         goals: Sequence[tuple[ArrayLike, Path]] | None = None,
+        *,
+        render_mode: str | None = None,
     ) -> None:
         super().__init__()
         self.task = task
         self.config = cfg = config or EnvConfig()
+        self.render_mode = _check_render_mode(render_mode)
+        self.metadata = {**self.metadata, "render_fps": 1.0 / cfg.dt}
+        self._renderer: Any = None  # a reftraj.viz.Renderer, built at the first render()
+        self._window: Any = None  # a reftraj.viz.HumanWindow ("human")
+        self._goal_marks: dict[int, FloatArray] = {}  # goal index -> its tool centre point [m]
         robot = task.robot
         self.robot = robot
         n = robot.nq
@@ -170,7 +221,7 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(n,), dtype=np.float32)
         self._cmd = np.zeros(n)
         self._shape = (n,)
-        self._ended: str | None = "no episode has started"  # why step() must wait for reset()
+        self._ended: str | None = _NOT_STARTED  # why step() must wait for reset()
         self._diff = np.zeros(n)
         self._inv_half = 1.0 / self._q_half
         self._inv_vmax = 1.0 / self._vmax
@@ -317,6 +368,8 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self._episode_collision = self.sim.in_collision()
         self._episode_return = 0.0
         self._ended = None
+        if self.render_mode == "human":
+            self._show()
         return self._observe(), {"from_reference": from_ref, "goal_index": k}
 
     def _reset_options(self, seed: Any, options: Any) -> dict[str, Any]:
@@ -501,7 +554,53 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             "is_success": reached and not self._episode_collision,
             "episode_collision": self._episode_collision,
         }
+        if self.render_mode == "human":
+            self._show()
         return self._observe(), reward, terminated, truncated, info
+
+    # ------------------------------------------------------------------ rendering
+    def render(self) -> NDArray[np.uint8] | None:
+        """The image of the arm now, in its scene, the episode's goal marked by a green ball at
+        its tool centre point: shape (height, width, 3) = (360, 480, 3), uint8 (``"rgb_array"``;
+        ``"human"`` also shows it). None without a ``render_mode`` (Gymnasium's convention).
+
+        Before the first :meth:`reset` the arm is drawn at the task's start. Raises
+        ConfigError: ``"human"`` where no display exists or matplotlib is missing.
+        """
+        if self.render_mode is None:
+            return None
+        if self.render_mode == "human":
+            return self._show()
+        return self._frame()
+
+    def _frame(self) -> NDArray[np.uint8]:
+        if self._renderer is None:  # the meshes and the camera, once
+            from reftraj.viz import Renderer
+
+            width, height = RENDER_SIZE
+            self._renderer = Renderer(self.robot, self.task.scene, width, height)
+        k = self._goal_index
+        if k not in self._goal_marks:
+            self._goal_marks[k] = self.robot.frame_position(self.goals[k])
+        q = self.task.start if self._ended == _NOT_STARTED else self.sim.q
+        image: NDArray[np.uint8] = self._renderer.render(q, goal=self._goal_marks[k])
+        return image
+
+    def _show(self) -> NDArray[np.uint8]:
+        if self._window is None:
+            from reftraj.viz import HumanWindow
+
+            self._window = HumanWindow(f"reftraj: {self.task.name}")
+        image = self._frame()
+        self._window.show(image, pause=self.config.dt)
+        return image
+
+    def close(self) -> None:
+        """Close the ``"human"`` window (if open)."""
+        if self._window is not None:
+            self._window.close()
+            self._window = None
+        super().close()
 
     # ------------------------------------------------------------------ episode record
     @property

@@ -10,7 +10,8 @@ After ``import reftraj``, ``gymnasium.make(id)`` works for:
 
 Keyword arguments of ``gymnasium.make`` reach :func:`make_reach_env`
 (e.g. ``config=EnvConfig(...)``,
-``reference_seed=3``). ``gymnasium.make_vec(id, num_envs=4)`` vectorizes them.
+``reference_seed=3``, ``render_mode="rgb_array"``). ``gymnasium.make_vec(id, num_envs=4)``
+vectorizes them.
 """
 
 from __future__ import annotations
@@ -32,17 +33,21 @@ GOAL_ENV_ID = "reftraj/BookShelfGoals-v0"
 
 
 def make_reach_env(
-    task: str, config: EnvConfig | None = None, reference_seed: int = 0, **kwargs: Any
+    task: str,
+    config: EnvConfig | None = None,
+    reference_seed: int = 0,
+    render_mode: str | None = None,
+    **kwargs: Any,
 ) -> ReachEnv:
     """A :class:`ReachEnv` for a registered task, its reference planned by RRT-Connect +
     shortcutting with ``reference_seed``. ``kwargs`` go to :class:`EnvConfig` when ``config``
-    is None."""
+    is None; ``render_mode``: see :class:`ReachEnv`."""
     from reftraj.planning.reference import plan_reference
 
     t = make_task(task)
     ref = plan_reference(t, np.random.default_rng(reference_seed))
     cfg = config or EnvConfig(**kwargs)
-    return ReachEnv(t, ref.path, cfg)
+    return ReachEnv(t, ref.path, cfg, render_mode=render_mode)
 
 
 def make_goal_env(
@@ -53,9 +58,11 @@ def make_goal_env(
     goal_seed: int = 0,
     reference_seed: int = 0,
     config: EnvConfig | None = None,
+    render_mode: str | None = None,
 ) -> ReachEnv:
     """Goal-conditioned env: ``n_goals`` IK goals in a W x H mm rectangle around the task's goal
-    (see :mod:`reftraj.tasks.goals`), each with its own planned reference."""
+    (see :mod:`reftraj.tasks.goals`), each with its own planned reference; ``render_mode``: see
+    :class:`ReachEnv`."""
     from dataclasses import replace
 
     from reftraj.planning.reference import plan_reference
@@ -70,7 +77,13 @@ def make_goal_env(
     cfg = config or EnvConfig(goal_conditioned=True)
     if not cfg.goal_conditioned:
         cfg = replace(cfg, goal_conditioned=True)
-    return ReachEnv(base, config=cfg, goals=goals)
+    return ReachEnv(base, config=cfg, goals=goals, render_mode=render_mode)
+
+
+# gymnasium.make reads an entry point's render modes from its ``metadata`` (then it validates
+# ``render_mode`` and supports ``"rgb_array_list"`` through its RenderCollection wrapper)
+for _factory in (make_reach_env, make_goal_env):
+    _factory.__dict__["metadata"] = ReachEnv.metadata
 
 
 def register_envs() -> None:
