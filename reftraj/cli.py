@@ -4,6 +4,8 @@ Subcommands:
     run     plan, train the paper's TD3 variant, evaluate it against the baselines and write a
             report folder (``reftraj run bookshelf-1``); ``--resume`` continues an interrupted
             run, ``--json`` prints the results as JSON.
+    replay  write (``--open``: and open in the browser) the 3-D replay of a finished run
+            folder: ``replay.html``, every method's motion in the scene (the ``viz`` extra).
     tasks   list every registered task: robot, validity of start and goal, their clearance
             and the velocity-only time bound.
 
@@ -103,10 +105,40 @@ def _cmd_run(args: argparse.Namespace) -> int:
         return 130
     if args.json:
         print(json_dumps(rep.payload(), indent=2))
-        print(f"report written to {out}/report.md", file=sys.stderr)
+        print(f"report written to {out}/report.md and {out}/report.html", file=sys.stderr)
         return 0
     print(rep.markdown)
-    print(f"report written to {out}/report.md")
+    print(f"report written to {out}/report.md and {out}/report.html")
+    return 0
+
+
+def _cmd_replay(args: argparse.Namespace) -> int:
+    import webbrowser
+    from pathlib import Path
+
+    from reftraj.errors import ReftrajError
+    from reftraj.run import is_run_folder
+
+    run = Path(args.run_dir)
+    if not is_run_folder(run):
+        print(
+            f"error: {run} is not a reftraj run folder (no config.json written by `reftraj run`)",
+            file=sys.stderr,
+        )
+        return 2
+    try:
+        from reftraj.viz import replay_run
+
+        path = replay_run(run, args.out)
+    except ReftrajError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"error: cannot write {args.out or run / 'replay.html'}: {exc}", file=sys.stderr)
+        return 2
+    print(f"replay written to {path}")
+    if args.open and not webbrowser.open(path.resolve().as_uri()):
+        print(f"no browser could be started here; open {path} in one", file=sys.stderr)
     return 0
 
 
@@ -197,6 +229,19 @@ def build_parser() -> argparse.ArgumentParser:
         "the report",
     )
     r.set_defaults(func=_cmd_run)
+    v = sub.add_parser(
+        "replay",
+        help="write (and with --open open) the 3-D replay of a finished run",
+        description="Write the 3-D replay of a folder made by `reftraj run`: one HTML file that "
+        "opens offline in a browser (the scene, the goal, the reference path and every method's "
+        "motion; needs the viz extra).",
+    )
+    v.add_argument("run_dir", metavar="RUN_DIR", help="the run folder (reftraj run --out)")
+    v.add_argument(
+        "--out", metavar="PATH", help="the HTML file to write (default RUN_DIR/replay.html)"
+    )
+    v.add_argument("--open", action="store_true", help="open it in the web browser")
+    v.set_defaults(func=_cmd_replay)
     p = sub.add_parser("tasks", help="list the registered tasks and check them")
     p.add_argument("names", nargs="*", help="task names (default: all)")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")

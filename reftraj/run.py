@@ -13,7 +13,12 @@
    (the policy and the PID hand over to the finisher, Ruckig to rest);
 4. evaluate the baselines once more as the paper did (velocity plant, until the goal radius),
    for the second, labelled table;
-5. write ``out/report.md`` (the executable table first, then the paper's), ``out/results.json``
+5. write ``out/report.md`` (the executable table first, then the paper's, then the plots and
+   the replay) and ``out/report.html`` (the same page standing alone, the plots embedded:
+   :mod:`reftraj.report_html`); with the ``viz`` extra, the views of
+   :func:`reftraj.viz.write_run_views` (``out/replay.html``: the 3-D replay of every method's
+   motion in the scene, offline in a browser; ``out/joint_profiles.png``,
+   ``out/learning_curves.png``); ``out/results.json``
    (every row with its verdict), ``out/trajectories/<method>.npz`` and ``.csv`` (the executed
    motion at the control rate, ready for a 3.5 ms position controller) and
    ``<method>.verdict.json``, ``out/reference.npy``, ``out/policy.pt`` (the evaluated policy;
@@ -263,7 +268,8 @@ def run_task(
         ]
     report = RunReport(out, results, result, False, paper=paper, resume_command=again)
     _write_trajectories(out, task_name, results)
-    _write_report(out, task_name, seed, budget, ref, plan_time, cfg, report)
+    views = _write_views(out, results)
+    _write_report(out, task_name, seed, budget, ref, plan_time, cfg, report, views)
     return report
 
 
@@ -483,7 +489,93 @@ def _optimum_gap(results: list[MethodResult]) -> list[str]:
         "obstacles, `reftraj.optimize`): "
         + (", ".join(parts) if parts else "no other method verified")
         + ".",
+        "",
     ]
+
+
+def _num(row: dict[str, Any], key: str, fmt: str, unit: str = "", missing: str = "-") -> str:
+    """``row[key]`` formatted with its unit, or ``missing`` where it is absent or not finite."""
+    x = row.get(key)
+    if not isinstance(x, int | float) or not math.isfinite(x):
+        return missing
+    return f"{x:{fmt}}{unit}"
+
+
+def _write_views(out: FsPath, results: list[MethodResult]) -> list[str]:
+    """Write the run's plots and 3-D replay (:func:`reftraj.viz.write_run_views`, the ``viz``
+    extra) and return the report's section that shows them, or says what is missing and why."""
+    import importlib.util
+
+    from reftraj.errors import ReftrajError
+
+    lines = ["## Plots and 3-D replay", ""]
+    has_plots = importlib.util.find_spec("matplotlib") is not None
+    has_replay = importlib.util.find_spec("meshcat") is not None
+    written: dict[str, FsPath] = {}
+    if not any((out / "trajectories").glob("*.npz")):
+        return [*lines, "No method made a motion: nothing to plot or replay.", ""]
+    try:
+        if has_plots:
+            from reftraj.viz import write_run_views
+
+            written = write_run_views(out, replay=has_replay)
+        elif has_replay:
+            from reftraj.viz import replay_run
+
+            written = {"replay": replay_run(out)}
+    except ImportError as exc:  # a broken install of the extra
+        has_plots = has_replay = False
+        written = {}
+        lines += [f"The viz extra could not be imported ({exc}).", ""]
+    except ReftrajError as exc:
+        return [*lines, f"The plots and the replay could not be drawn: {exc}", ""]
+    shown = [r.method for r in results if r.trajectory is not None]
+    absent = [r.method for r in results if r.trajectory is None]
+    if written and absent:
+        lines += [
+            f"Shown: {', '.join(shown)}. Not shown: {', '.join(absent)} (no motion to show; "
+            "the table says why).",
+            "",
+        ]
+    if "replay" in written:
+        lines += [
+            "3-D replay: [replay.html](replay.html), the scene, the goal, the reference path "
+            "and each method's arm in its colour, played together (tick the methods to "
+            "compare, play or drag the time slider; drag to orbit, scroll to zoom). It opens "
+            "offline in any browser; `reftraj replay` writes it again.",
+            "",
+        ]
+    if "joint_profiles" in written:
+        lines += [
+            "![Joint positions, velocities and accelerations of each method's motion against "
+            "the limits (dashed)](joint_profiles.png)",
+            "",
+        ]
+    if "learning_curves" in written:
+        lines += [
+            "![Learning curves: the greedy policy's evaluations during training "
+            "(train/eval.jsonl)](learning_curves.png)",
+            "",
+        ]
+    elif has_plots:
+        lines += ["No learning curve: `train/eval.jsonl` holds no greedy evaluation.", ""]
+    missing = [
+        what
+        for what, ok in (
+            ("the plots need matplotlib", has_plots),
+            ("the 3-D replay needs meshcat", has_replay),
+        )
+        if not ok
+    ]
+    if missing:
+        lines += [
+            "Not drawn: "
+            + " and ".join(missing)
+            + " (the viz extra: `pip install 'reftraj[viz]'`); then `reftraj replay "
+            f"{shlex.quote(str(out))}` writes the replay of this run.",
+            "",
+        ]
+    return lines
 
 
 def _write_report(
@@ -495,8 +587,10 @@ def _write_report(
     plan_time: float,
     cfg: TrainConfig,
     report: RunReport,
+    views: list[str],
 ) -> None:
     from reftraj.bench.methods import paper_table, results_table
+    from reftraj.report_html import write_report_html
 
     result, results, paper = report.train, report.results, report.paper
     hist = result.history
@@ -516,10 +610,10 @@ def _write_report(
         f"Training: {len(hist)} episodes, {len(succ)} reached the goal without collision; "
         f"curriculum at {result.env.curriculum.goals_reached} goals (radius "
         f"{result.env.goal_radius:.3f} rad, collision weight {result.env.collision_weight:.1f}).",
-        f"Last greedy evaluation: verified {last.get('eval_verified', math.nan):.2f}, time to "
-        f"rest {last.get('eval_time_to_rest', math.nan):.3f} s; paper's success "
-        f"{last.get('eval_success', math.nan):.2f}, time to goal radius "
-        f"{last.get('eval_time_to_goal', math.nan):.3f} s.",
+        f"Last greedy evaluation: verified {_num(last, 'eval_verified', '.2f')}, time to "
+        f"rest {_num(last, 'eval_time_to_rest', '.3f', ' s', 'none (not verified)')}; paper's "
+        f"success {_num(last, 'eval_success', '.2f')}, time to goal radius "
+        f"{_num(last, 'eval_time_to_goal', '.3f', ' s', 'none (not reached)')}.",
         "",
         f"## Executable motions (plant `{cfg.env.plant}`, every motion checked by the "
         "independent verifier)",
@@ -549,8 +643,10 @@ def _write_report(
             "",
             paper_table(paper),
         ]
+    lines += views
     lines += [
-        "Files: `trajectories/<method>.npz` / `.csv` (the executed motions, every 3.5 ms) and "
+        "Files: `report.html` (this report as one page), `trajectories/<method>.npz` / `.csv` "
+        "(the executed motions, every 3.5 ms) and "
         "`<method>.verdict.json`, `policy.pt` (the evaluated policy: "
         "`reftraj.learners.load_policy`), `train/checkpoint.pt` (full training state), "
         "`train/log.csv`, `train/log.jsonl`, `train/eval.jsonl`, `reference.npy`, "
@@ -558,4 +654,5 @@ def _write_report(
         "",
     ]
     atomic_write_text(out / "report.md", "\n".join(lines))
+    write_report_html(out)
     atomic_write_text(out / "results.json", json_dumps(report.payload(), indent=2))

@@ -1,14 +1,26 @@
-"""Tests for reftraj.cli: the ``reftraj tasks`` command."""
+"""Tests for reftraj.cli: the ``reftraj tasks`` and ``reftraj replay`` commands."""
 
 from __future__ import annotations
 
+import importlib.util
 import json
+import os
+import subprocess
+import sys
+from pathlib import Path
 
+import numpy as np
 import pytest
 from paper_facts import TIME_BOUNDS
 
 from reftraj.cli import build_parser, main
-from reftraj.tasks import available_tasks
+from reftraj.planning.path import Path as JointPath
+from reftraj.run import RUN_FORMAT
+from reftraj.tasks import Task, available_tasks
+from reftraj.timing.ruckig import time_parameterize
+
+ROOT = Path(__file__).resolve().parent.parent
+HAS_MESHCAT = importlib.util.find_spec("meshcat") is not None
 
 
 def test_tasks_table_has_a_row_per_task(capsys: pytest.CaptureFixture[str]) -> None:
@@ -68,3 +80,71 @@ def test_no_subcommand_is_a_usage_error(capsys: pytest.CaptureFixture[str]) -> N
 
 def test_parser_prog() -> None:
     assert build_parser().prog == "reftraj"
+
+
+# ----------------------------------------------------------------------------- reftraj replay
+
+
+def _run_folder(root: Path, task: Task) -> Path:
+    """A run folder as `reftraj run` leaves it, as far as the replay reads it: config.json (the
+    run format, the task) and one executed motion in trajectories/."""
+    run = root / "run"
+    (run / "trajectories").mkdir(parents=True)
+    (run / "config.json").write_text(json.dumps({"format": RUN_FORMAT, "task": task.name}))
+    path = JointPath(np.stack([task.start, task.goal]))
+    traj = time_parameterize(path, task.robot.limits, checker=task.checker).trajectory
+    traj.save(run / "trajectories" / "rrt-ruckig-blend.npz")
+    return run
+
+
+@pytest.mark.skipif(not HAS_MESHCAT, reason="meshcat (viz extra) is not installed")
+def test_replay_writes_the_replay(
+    tasks: dict[str, Task], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    run = _run_folder(tmp_path, tasks["bookshelf-1"])
+    assert main(["replay", str(run)]) == 0
+    assert capsys.readouterr().out.strip() == f"replay written to {run / 'replay.html'}"
+    page = (run / "replay.html").read_text()
+    assert "rrt-ruckig-blend" in page and "bookshelf-1" in page
+    other = tmp_path / "elsewhere" / "r.html"
+    assert main(["replay", str(run), "--out", str(other)]) == 0
+    assert other.is_file() and f"{other}" in capsys.readouterr().out
+
+
+@pytest.mark.skipif(not HAS_MESHCAT, reason="meshcat (viz extra) is not installed")
+def test_replay_open_starts_the_browser(tasks: dict[str, Task], tmp_path: Path) -> None:
+    """--open hands the file's URL to the user's browser (here $BROWSER: a script that records
+    it)."""
+    run = _run_folder(tmp_path, tasks["bookshelf-1"])
+    seen = tmp_path / "opened.txt"
+    browser = tmp_path / "browser"
+    browser.write_text(f'#!/bin/sh\necho "$1" > {seen}\n')
+    browser.chmod(0o755)
+    env = {**os.environ, "BROWSER": str(browser), "PYTHONPATH": str(ROOT)}
+    res = subprocess.run(
+        [sys.executable, "-m", "reftraj.cli", "replay", str(run), "--open"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env=env,
+    )
+    assert res.returncode == 0, res.stderr
+    assert seen.read_text().strip() == (run / "replay.html").resolve().as_uri()
+
+
+def test_replay_errors_are_one_line(
+    tasks: dict[str, Task], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(["replay", str(tmp_path / "missing")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "is not a reftraj run folder" in err
+    (tmp_path / "other").mkdir()
+    (tmp_path / "other" / "config.json").write_text('{"task": "bookshelf-1"}')  # not reftraj's
+    assert main(["replay", str(tmp_path / "other")]) == 2
+    assert "is not a reftraj run folder" in capsys.readouterr().err
+    run = _run_folder(tmp_path, tasks["bookshelf-1"])
+    (run / "trajectories" / "rrt-ruckig-blend.npz").unlink()
+    assert main(["replay", str(run)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "holds no <method>.npz trajectory" in err
+    assert not (run / "replay.html").exists()

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _tiny_run import tiny_run  # tests/_tiny_run.py, beside this file
 
 from reftraj.cli import build_parser
 from reftraj.run import run_task
@@ -16,16 +17,7 @@ from reftraj.timing.trajectory import Trajectory
 
 @pytest.fixture(scope="module")
 def report(tmp_path_factory: pytest.TempPathFactory):  # type: ignore[no-untyped-def]
-    out = tmp_path_factory.mktemp("run") / "bs1"
-    rep = run_task(
-        "bookshelf-1",
-        out,
-        budget=600,
-        seed=0,
-        progress=False,
-        baselines=("rrt-ruckig-stop", "rrt-pid"),
-    )
-    return out, rep
+    return tiny_run(tmp_path_factory)  # shared with test_report_html.py
 
 
 def test_report_leads_with_the_executable_table(report) -> None:  # type: ignore[no-untyped-def]
