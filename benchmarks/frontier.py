@@ -142,33 +142,16 @@ def run_cap(
 
 
 def _plot(rows: list[dict[str, Any]], path: FsPath, task_name: str) -> bool:
-    try:
-        import matplotlib
+    """The frontier of one task as a PNG (``reftraj.viz.plot_frontier``); False where it cannot
+    be drawn (no matplotlib, or no verified motion of the task)."""
+    from reftraj.errors import ConfigError
+    from reftraj.viz import plot_frontier
 
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ImportError:
+    try:
+        plot_frontier(rows, task_name, path=path)
+    except ConfigError as exc:  # matplotlib missing, or nothing verified
+        print(f"no frontier plot of {task_name}: {exc}", file=sys.stderr)
         return False
-    fig, ax = plt.subplots(figsize=(6.5, 4.2))
-    for method in ("bound", *METHODS):
-        pts = sorted(
-            (r["cap"], r["time_to_rest"])
-            for r in rows
-            if r["task"] == task_name and r["method"] == method and r["time_to_rest"] is not None
-        )
-        if pts:
-            xs, ys = zip(*pts, strict=True)
-            style = "k--" if method == "bound" else "o-"
-            ax.plot(xs, ys, style, label=method)
-    ax.set_xscale("log", base=2)
-    ax.set_xlabel("acceleration cap [x the published limits]")
-    ax.set_ylabel("time to rest at the goal [s]")
-    ax.set_title(f"{task_name}: time to rest vs acceleration cap (verified motions)")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
     return True
 
 
