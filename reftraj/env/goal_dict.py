@@ -17,14 +17,27 @@ step cost and the reference-path terms) are stored per step in ``info["r_goal_fr
 of the env's reference: a relabelled goal has no reference of its own (set ``w7 = w8 = 0`` for a
 reward that is all about the goal).
 
-With Stable-Baselines3 (not a dependency)::
+With Stable-Baselines3 (the ``dev`` extra, not a dependency; ``docs/environment.md``)::
 
     from stable_baselines3 import TD3, HerReplayBuffer
-    env = GoalDictWrapper(reftraj.env.make_reach_env("bookshelf-1"))
-    model = TD3("MultiInputPolicy", env, replay_buffer_class=HerReplayBuffer,
-                replay_buffer_kwargs=dict(copy_info_dict=True))  # the infos carry the rest
 
-(checked with stable-baselines3 2.9.2: TD3 + HER trains on it).
+    from reftraj.env import GoalDictWrapper, make_reach_env
+
+    env = GoalDictWrapper(make_reach_env("bookshelf-1"))
+    model = TD3(
+        "MultiInputPolicy",
+        env,
+        replay_buffer_class=HerReplayBuffer,
+        replay_buffer_kwargs=dict(copy_info_dict=True),  # the infos carry the goal-free reward
+        learning_starts=env.unwrapped.config.max_steps,  # HER samples finished episodes only
+        seed=0,
+    )
+    model.learn(total_timesteps=100_000)
+
+``learning_starts`` must exceed the longest episode (300 steps): HER relabels with goals
+achieved later in an episode, so its buffer cannot be sampled before one has ended (SB3's
+default, 100, stops with a RuntimeError). ``tests/test_sb3.py`` runs this snippet
+(stable-baselines3 2.9.2).
 """
 
 from __future__ import annotations
