@@ -33,11 +33,32 @@ with tempfile.TemporaryDirectory() as out:
 
 # The trained policy is a Controller: handed over to the finisher (Ruckig to rest at the goal,
 # inside the goal ball), it goes through the same rollout, metrics and verifier as the
-# baselines. After this short budget it does not reach the goal ball yet: its row says
-# "failed" (the main job's 300k steps give verified motions, see README.md).
+# baselines. This tutorial's budget (2k steps in quick mode, 60k in full) is far below the main
+# job's 300k, so expect the policy not to be verified yet: the last line says why (at 60k steps
+# it collides with the bookcase). ``reftraj run bookshelf-1`` evaluates the greedy policy as it
+# trains and keeps the fastest verified one (see README.md for the seeds that learn).
 rows = [
     evaluate_policy_method(result.policy(), task, "rl-full", reference=ref.path),
     run_baseline("rrt-ruckig-blend", task, ref.path),
 ]
 print(results_table(rows))
 assert rows[1].success  # Ruckig's motion is verified
+
+
+# Say it plainly: is the trained policy's motion verified, and if not, why? The policy alone
+# (no finisher) shows whether it collides or misses the goal ball.
+rl = rows[0]
+if rl.success and rl.metrics is not None:
+    print(f"The trained policy is verified: at rest at the goal after {rl.metrics.time_to_rest} s.")
+else:
+    run = reftraj.rollout(result.policy(), task, max_steps=300)
+    alone = reftraj.metrics(run, task)
+    if alone.n_collisions and alone.first_collision is not None:
+        t = alone.first_collision * run.dt
+        n = alone.n_collisions
+        why = f"it collides with the bookcase (first at {t:.3f} s; {n} samples in collision)"
+    elif not alone.reached:
+        why = "it does not reach the goal ball within 300 steps"
+    else:
+        why = rl.details.get("error") or (rl.metrics and rl.metrics.verdict.summary())
+    print(f"The trained policy is NOT verified: {why}.")

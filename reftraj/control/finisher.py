@@ -379,7 +379,8 @@ def ruckig_to_rest(
         dt: control period [s].
         jerk_limited: plan within and check ``limits.jerk`` (a jerk-limited plant); False gives
             Ruckig a jerk that does not bind (``acceleration / (jerk_ramp * dt)``).
-        velocity_scale, acceleration_scale: fractions of the limits Ruckig plans with.
+        velocity_scale: fraction of the velocity limits Ruckig plans with.
+        acceleration_scale: fraction of the acceleration limits Ruckig plans with.
         jerk_ramp: see :class:`RestPlanner`.
         jerk: discrete jerk of the last step [rad/s^3], shape (nq,); used (where jerk-limited)
             to extrapolate the history's acceleration into Ruckig's initial state. None: 0.
@@ -439,7 +440,10 @@ class Handover:
             the first state within the task's goal radius) or a :data:`SwitchRule`.
         limits: the limits to plan and check with; None uses the task robot's.
         dt: control period [s]; must equal ``inner.dt`` where the inner controller has one.
-        jerk_limited, velocity_scale, acceleration_scale, jerk_ramp: see :class:`RestPlanner`.
+        jerk_limited: see :class:`RestPlanner`.
+        velocity_scale: see :class:`RestPlanner`.
+        acceleration_scale: see :class:`RestPlanner`.
+        jerk_ramp: see :class:`RestPlanner`.
         check_collision: plan only finishers whose whole motion is collision-free.
         on_failure: when no valid finisher starts at an accepted step: ``"retry"`` (keep the
             inner controller's command and try again at the next step) or ``"raise"``
@@ -756,7 +760,9 @@ def finish(
             default the later steps inside the ball are candidates too.
         jerk_limited: plan and check within the jerk limits; None: when the plant is
             ``"jerk"``.
-        velocity_scale, acceleration_scale, jerk_ramp: see :class:`RestPlanner`.
+        velocity_scale: see :class:`RestPlanner`.
+        acceleration_scale: see :class:`RestPlanner`.
+        jerk_ramp: see :class:`RestPlanner`.
         min_step: the first candidate step, >= 0.
         search_radius: only states within this joint-space distance [rad] of the goal are
             candidates; None: the task's goal radius; ``math.inf``: every state.

@@ -295,7 +295,8 @@ def step_measures(
 
     Args:
         progress: the reference's subdivision, None when the reference terms are off.
-        q_prev, q: configuration before and after the step [rad], shape (nq,).
+        q_prev: configuration before the step [rad], shape (nq,).
+        q: configuration after the step [rad], shape (nq,).
         goal: the goal [rad], shape (nq,).
         acc: the step's joint acceleration [rad/s^2], shape (nq,).
         inv_acc_max: 1 / the joint acceleration limits [s^2/rad], shape (nq,).

@@ -59,7 +59,8 @@ def reach_time_bound(
     the bound with ``acceleration = A`` is shorter.
 
     Args:
-        start, goal: configurations [rad], shape (nq,).
+        start: start configuration [rad], shape (nq,).
+        goal: goal configuration [rad], shape (nq,).
         radius: goal radius [rad], >= 0.
         velocity: joint speed limits [rad/s], shape (nq,), > 0.
         dt: control period [s], > 0.
@@ -101,7 +102,8 @@ def rest_time_bound(
     verifier counts it).
 
     Args:
-        start, goal: configurations [rad], shape (nq,).
+        start: start configuration [rad], shape (nq,).
+        goal: goal configuration [rad], shape (nq,).
         velocity: joint speed limits [rad/s], shape (nq,), > 0.
         acceleration: joint acceleration limits [rad/s^2], shape (nq,), > 0.
         dt: control period [s], > 0.

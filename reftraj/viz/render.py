@@ -173,7 +173,8 @@ class Renderer:
     Args:
         robot: the robot.
         scene: obstacles to draw (None: none).
-        width, height: image size [pixels], each in [1, 8192].
+        width: image width [pixels], in [1, 8192].
+        height: image height [pixels], in [1, 8192].
         camera: the view (default :meth:`Camera.fit` of the robot and the scene).
         geometry: draw the robot's ``"visual"`` or ``"collision"`` shapes; ``"auto"``
             (default): the visual ones unless they are detailed meshes (over 20 000
@@ -388,7 +389,8 @@ def render_rgb(
             (its robot and scene).
         q: joint positions [rad], shape (nq,); default: the task's start (a robot: the middle
             of its position limits).
-        width, height: image size [pixels], each in [1, 8192].
+        width: image width [pixels], in [1, 8192].
+        height: image height [pixels], in [1, 8192].
         camera: the view (default :meth:`Camera.fit`: the robot's workspace and the obstacles
             within its reach).
         scene: obstacles to draw with a robot (default: a task's scene; a robot's: none).
