@@ -70,15 +70,15 @@ nav:
   - Getting started: getting-started.md
   - Concepts: concepts.md
   - Tutorials:
-      - tutorials/index.md
-      - tutorials/01_core.md
-      - tutorials/02_baselines.md
-      - tutorials/03_custom_learner.md
-      - tutorials/04_training.md
-      - tutorials/05_goals.md
-      - tutorials/06_optimum.md
-      - tutorials/07_visualize.md
-      - tutorials/08_benchmarks.md
+      - Overview: tutorials/index.md
+      - "1. The kinematic core": tutorials/01_core.md
+      - "2. Paths, timing and the baselines": tutorials/02_baselines.md
+      - "3. Your own learner": tutorials/03_custom_learner.md
+      - "4. Training TD3": tutorials/04_training.md
+      - "5. Goals and generalization": tutorials/05_goals.md
+      - "6. The optimum as yardstick": tutorials/06_optimum.md
+      - "7. Plots and the replay": tutorials/07_visualize.md
+      - "8. The benchmark suite": tutorials/08_benchmarks.md
   - Guides:
       - Executable motions: executable.md
       - The environment: environment.md
@@ -88,7 +88,7 @@ nav:
       - Visualization: visualization.md
   - Architecture: architecture.md
   - API reference:
-      - api/index.md
+      - reftraj: api/index.md
       - reftraj.bench: api/bench.md
       - reftraj.env: api/env.md
       - reftraj.learners: api/learners.md

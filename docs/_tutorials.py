@@ -195,7 +195,7 @@ def render_markdown(run: TutorialRun) -> str:
         f"[Download the script]({run.script.name}) and run it from the repository root with "
         f"`python docs/tutorials/{run.script.name}`. This page shows its output in quick mode "
         f"(`{QUICK_ENV}=1`, small budgets: the tests run it so), made when the site was built "
-        f"({run.seconds:.1f} s).",
+        f"(the run took {run.seconds:.1f} s).",
         "",
         "## The script",
         "",
@@ -217,9 +217,13 @@ def render_markdown(run: TutorialRun) -> str:
         for p in pngs:
             lines += [f"![{p.name}]({artifact_name(run, p)})", "", f"*{p.name}*", ""]
         for p in htmls:
+            name = artifact_name(run, p)
             lines += [
-                f"[Open {p.name}]({artifact_name(run, p)}) (a standalone page: it opens offline "
-                "in any browser).",
+                f'<iframe src="{name}" title="{p.name}" width="100%" height="520" '
+                'loading="lazy"></iframe>',
+                "",
+                f"[Open {p.name}]({name}) on its own (a standalone page: it opens offline in any "
+                "browser).",
                 "",
             ]
     return "\n".join(lines)
