@@ -7,7 +7,9 @@ units of the joint (radians for revolute joints, metres for prismatic ones).
 
 from __future__ import annotations
 
+import contextlib
 import math
+import numbers
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -16,15 +18,122 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from reftraj.errors import ConfigError, RobotError
+from reftraj.errors import ConfigError, ReftrajError, RobotError
 
-__all__ = ["Limits", "as_vector"]
+__all__ = ["Limits", "as_real", "as_vector", "finite_float", "not_a_number", "shown"]
 
 FloatArray = NDArray[np.float64]
+
+#: The limits a file or a URDF may give per joint, and those that must be > 0.
+_LIMIT_KEYS = ("lower", "upper", "velocity", "acceleration", "jerk")
+_POSITIVE_KEYS = ("velocity", "acceleration", "jerk")
+
+
+def shown(value: Any, width: int = 60) -> str:
+    """``repr(value)`` cut to ``width`` characters (a 400-digit integer stays readable)."""
+    text = repr(value.tolist() if isinstance(value, np.ndarray) else value)
+    return text if len(text) <= width else f"{text[: width - 15]}...({len(text)} chars)"
+
+
+def finite_float(value: Any) -> float | None:
+    """``value`` as a float if it is a real number with a finite float value, else None.
+
+    Booleans (``True == 1`` in Python), strings, complex numbers, None, integers too large for
+    a float (``OverflowError``) and integers a float cannot hold exactly (beyond 2**53, e.g.
+    9007199254740993) give None: nothing is converted or rounded silently.
+    """
+    if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Real):
+        return None
+    try:
+        out = float(value)
+    except (OverflowError, TypeError, ValueError):
+        return None
+    if isinstance(value, numbers.Integral) and math.isfinite(out) and int(out) != value:
+        return None
+    return out if math.isfinite(out) else None
+
+
+def not_a_number(value: Any) -> str:
+    """What ``value`` is, when :func:`finite_float` refuses it, for a message: "a boolean",
+    "a string", "an integer too large for a float", "an integer a float cannot hold exactly",
+    "NaN or infinite" or "a <type>"."""
+    if isinstance(value, bool | np.bool_):
+        return "a boolean"
+    if isinstance(value, str):
+        return "a string"
+    if isinstance(value, numbers.Real):
+        try:
+            out = float(value)
+        except OverflowError:
+            return "an integer too large for a float"
+        if math.isfinite(out):
+            return "an integer a float cannot hold exactly"
+        return "NaN or infinite"
+    return f"a {type(value).__name__}"
+
+
+def as_real(
+    value: Any,
+    name: str,
+    *,
+    positive: bool = False,
+    unit: str = "",
+    error: type[ReftrajError] = ConfigError,
+) -> float:
+    """``value`` as a finite float (> 0 if ``positive``), or raise ``error`` naming ``name``.
+
+    See :func:`finite_float` for what is refused.
+
+    Args:
+        value: the value to check.
+        name: the input's name, for the message.
+        positive: also require > 0.
+        unit: shown after "number" in the message, e.g. ``" [m]"``.
+        error: the ReftrajError subclass to raise.
+    """
+    out = finite_float(value)
+    if out is None or (positive and not out > 0.0):
+        kind = "a positive finite number" if positive else "a finite number"
+        why = f" ({not_a_number(value)})" if out is None else ""
+        msg = f"{name} must be {kind}{unit}, got {shown(value)}{why}"
+        raise error(msg, input=name, value=value)
+    return out
+
+
+#: what numpy would convert to float64 but is no real number: its dtype kind -> what it is
+_NOT_REAL = {
+    "b": "booleans",
+    "c": "complex numbers",
+    "U": "strings",
+    "S": "bytes",
+    "M": "datetimes",
+    "m": "timedeltas",
+    "V": "raw records",
+}
+
+
+def _not_real(raw: NDArray[Any]) -> str | None:
+    """Why the entries of ``raw`` are not all real float-sized numbers (None when they are)."""
+    kind = raw.dtype.kind
+    if kind in "iuf":
+        return None
+    if kind != "O":
+        return _NOT_REAL.get(kind, f"values of dtype {raw.dtype}")
+    for i, x in enumerate(raw.flat):  # Python numbers in an object array: each a float-sized real
+        if finite_float(x) is None and not (isinstance(x, float) and not math.isfinite(x)):
+            where = f"entry {i} is " if raw.ndim else ""
+            return f"{where}{not_a_number(x)}" + (
+                f" ({len(str(abs(x)))} digits)" if isinstance(x, int) and abs(x) > 2**64 else ""
+            )
+    return None
 
 
 def as_vector(value: ArrayLike, n: int, name: str, *, finite: bool = True) -> FloatArray:
     """Convert ``value`` to a float64 vector of shape ``(n,)`` or raise a clear ConfigError.
+
+    Booleans (``True == 1``), strings, complex numbers (the imaginary part would be dropped),
+    ``None`` and other objects, and integers too large for a float or beyond what a float holds
+    exactly are refused, not converted; an object array of real numbers is accepted.
 
     Args:
         value: anything array-like.
@@ -35,12 +144,21 @@ def as_vector(value: ArrayLike, n: int, name: str, *, finite: bool = True) -> Fl
     Returns:
         A new float64 array of shape ``(n,)``.
     """
+    expected = f"{name} must be real finite numbers (int or float), shape ({n},)"
     try:
-        arr = np.array(value, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
+        raw = value if isinstance(value, np.ndarray) else np.asarray(value)
+    except (TypeError, ValueError, OverflowError) as exc:  # ragged nesting, odd objects
         raise ConfigError(
-            f"{name} must be numeric, got {value!r}", input=name, value=value
-        ) from exc
+            f"{expected}; got {shown(value)} ({exc})", input=name, value=value
+        ) from None
+    why = _not_real(raw)
+    if why is None and raw is not value and raw.dtype.kind in "iuf" and raw.size <= 4096:
+        # numpy turns [True, 1.0] into floats: look at the Python entries themselves
+        with contextlib.suppress(TypeError, ValueError):
+            why = _not_real(np.asarray(value, dtype=object))
+    if why is not None:
+        raise ConfigError(f"{expected}; got {why}: {shown(value)}", input=name, value=value)
+    arr = raw.astype(np.float64, copy=raw is value)  # always a new array
     if arr.ndim == 0 and n == 1:
         arr = arr.reshape(1)
     if arr.shape != (n,):
@@ -88,7 +206,7 @@ class Limits:
         n = len(self.names)
         if n == 0:
             raise ConfigError("Limits need at least one joint", input="names", value=self.names)
-        for attr in ("lower", "upper", "velocity", "acceleration", "jerk"):
+        for attr in _LIMIT_KEYS:
             arr = as_vector(getattr(self, attr), n, attr)
             arr.setflags(write=False)
             object.__setattr__(self, attr, arr)
@@ -102,7 +220,7 @@ class Limits:
                 input="upper",
                 value=self.upper[i],
             )
-        for attr in ("velocity", "acceleration", "jerk"):
+        for attr in _POSITIVE_KEYS:
             _positive(getattr(self, attr), attr, self.names)
 
     @property
@@ -162,7 +280,7 @@ class Limits:
         """
         kwargs: dict[str, Any] = {}
         for key, val in values.items():
-            if key not in ("lower", "upper", "velocity", "acceleration", "jerk"):
+            if key not in _LIMIT_KEYS:
                 raise ConfigError(f"unknown limit {key!r}", input=key, value=val)
             arr = np.asarray(val, dtype=np.float64)
             kwargs[key] = np.full(self.n, float(arr)) if arr.ndim == 0 else arr
@@ -202,10 +320,16 @@ class Limits:
             jerk = 300.0          # rad/s^3
 
         Values are in radians (or metres) and seconds unless a key ends in ``_deg``, in which
-        case it is in degrees (``velocity_deg = 420``).
+        case it is in degrees (``velocity_deg = 420``). Every value must be a finite number
+        (not a boolean or a string); velocity, acceleration and jerk must be > 0; a limit may
+        be given once per joint (not both ``velocity`` and ``velocity_deg``).
 
         Returns:
             joint name -> {limit name -> value in SI units}.
+
+        Raises:
+            RobotError: naming the file, the key (``joints.J1.jerk``) and the joint, for a
+                missing or malformed file and for any value that is not a valid limit.
         """
         from reftraj._io import read_toml
 
@@ -216,7 +340,6 @@ class Limits:
             raise RobotError(
                 f"limits file {p} needs a [joints.<name>] table per joint", input=str(p)
             )
-        allowed = {"lower", "upper", "velocity", "acceleration", "jerk"}
         out: dict[str, dict[str, float]] = {}
         for jname, table in joints.items():
             if not isinstance(table, dict):
@@ -224,13 +347,32 @@ class Limits:
             entry: dict[str, float] = {}
             for key, val in table.items():
                 base, deg = (key[:-4], True) if key.endswith("_deg") else (key, False)
-                if base not in allowed or not isinstance(val, int | float) or isinstance(val, bool):
-                    raise RobotError(
-                        f"limits file {p}: joints.{jname}.{key} = {val!r} is not a known numeric "
-                        f"limit (expected one of {sorted(allowed)}, optionally with _deg)",
-                        input=str(p),
-                        value=val,
+                x = finite_float(val)
+                x = math.radians(x) if deg and x is not None else x
+                if base not in _LIMIT_KEYS:
+                    problem = (
+                        f" is not a known numeric limit (expected one of {sorted(_LIMIT_KEYS)}, "
+                        "optionally with _deg)"
                     )
-                entry[base] = math.radians(val) if deg else float(val)
+                elif base in entry:
+                    problem = (
+                        f": joint {jname!r} gives its {base} limit twice ({base} and "
+                        f"{base}_deg); keep one"
+                    )
+                elif x is None:
+                    problem = (
+                        f": the {base} limit of joint {jname!r} must be a finite number, not "
+                        f"{not_a_number(val)}"
+                    )
+                elif base in _POSITIVE_KEYS and not x > 0.0:
+                    problem = f": {base} limit of joint {jname!r} must be > 0"
+                else:
+                    entry[base] = x
+                    continue
+                raise RobotError(
+                    f"limits file {p}: joints.{jname}.{key} = {shown(val)}{problem}",
+                    input=str(p),
+                    value=val,
+                )
             out[str(jname)] = entry
         return out
