@@ -86,6 +86,7 @@ nav:
       - The optimum: optimum.md
       - Robots: robots.md
       - Visualization: visualization.md
+      - Reliability: reliability.md
   - Architecture: architecture.md
   - API reference:
       - reftraj: api/index.md
