@@ -360,7 +360,7 @@ def test_targets_around_bookshelf_goal(task, solver):
 
 def test_reach_bound_holds(task, ur5, panda):
     """The quick 'unreachable' answer must never refuse a reachable target."""
-    from reftraj.ik import _reach_bound
+    from reftraj.ik.kinematics import reach_bound
 
     m = _synthetic_model()
     lo, hi = np.full(m.nq, -2.0), np.full(m.nq, 2.0)
@@ -371,7 +371,7 @@ def test_reach_bound_holds(task, ur5, panda):
     cases.append((m, m.getFrameId("tip"), lo, hi))
     rng = np.random.default_rng(4)
     for model, fid, lower, upper in cases:
-        centre, radius = _reach_bound(model, fid, upper, lower)
+        centre, radius = reach_bound(model, fid, upper, lower)
         d = model.createData()
         qs = rng.uniform(lower, upper, size=(200, model.nq))
         qs[:50] = np.where(rng.random((50, model.nq)) < 0.5, lower, upper)  # extremes
