@@ -628,14 +628,14 @@ def test_level_margins_and_self_pair_bounds(bookshelf_checker: CollisionChecker)
     for p, ((a, b), kind) in enumerate(zip(c.pair_names, c.pair_kinds, strict=True)):
         ra = c.joint_reach[:, names.index(a)]
         if kind == "scene":
-            np.testing.assert_array_equal(c._pair_reach[:, p], ra)
+            np.testing.assert_array_equal(c._certifier.pair_reach[:, p], ra)
         else:  # the joints above the common ancestor move both rigidly: they do not count
             rb = c.joint_reach[:, names.index(b)]
             keep = ~(moved_by(a) & moved_by(b))
-            np.testing.assert_allclose(c._pair_reach[:, p], (ra + rb) * keep, rtol=1e-12)
+            np.testing.assert_allclose(c._certifier.pair_reach[:, p], (ra + rb) * keep, rtol=1e-12)
     # J1 moves link1 and the tool together: their self pair bound leaves J1 out
     p = c.pair_names.index(("link1_0", "tool_0"))
-    assert c._pair_reach[0, p] == 0.0 and c._pair_reach[1:, p].sum() > 0.0
+    assert c._certifier.pair_reach[0, p] == 0.0 and c._certifier.pair_reach[1:, p].sum() > 0.0
     with pytest.raises(ConfigError, match="level"):
         c.level_margins(c.n_levels)
 
@@ -751,7 +751,7 @@ def test_random_steps_certified_vs_dense_10k(bookshelf_checker: CollisionChecker
 
 def test_motion_function_kernel_matches_numpy(bookshelf_checker: CollisionChecker) -> None:
     from reftraj import _jit
-    from reftraj.collision import _half_step_kernel, _half_step_numpy
+    from reftraj.collision.certify import half_step_kernel, half_step_numpy
 
     if not _jit.available():
         pytest.skip("numba is not installed")
@@ -761,8 +761,8 @@ def test_motion_function_kernel_matches_numpy(bookshelf_checker: CollisionChecke
     mid_a, mid_b, absd = np.zeros(6), np.zeros(6), np.zeros(6)
     acc = np.zeros(c.n_pairs)
     for a, b in zip(q0, q1, strict=True):
-        s_a = _half_step_kernel(a, b, c._unit, mid_a, absd)
-        s_b = _half_step_numpy(a, b, c._unit, mid_b, absd, acc)
+        s_a = half_step_kernel(a, b, c._certifier.unit, mid_a, absd)
+        s_b = half_step_numpy(a, b, c._certifier.unit, mid_b, absd, acc)
         assert s_a == pytest.approx(s_b, rel=1e-12)
         assert mid_a.tobytes() == mid_b.tobytes()
         # the fraction bounds the step for every pair, and is at most the max joint fraction
@@ -789,9 +789,9 @@ def test_motion_function_handles_long_and_zero_motions(bookshelf_checker: Collis
 
 
 def test_unsupported_joint_is_reported(melfa: Robot, monkeypatch: pytest.MonkeyPatch) -> None:
-    import reftraj.collision as collision
+    import reftraj.collision.reach as reach
 
-    monkeypatch.setattr(collision, "_REVOLUTE_AXES", {})
+    monkeypatch.setattr(reach, "_REVOLUTE_AXES", {})
     c = CollisionChecker(melfa)
     assert c.joint_reach is None
     assert not c.in_collision(start_q())  # the point checks still work

@@ -1,0 +1,43 @@
+"""Collision checking of a robot against itself and a scene, through Pinocchio and Coal.
+
+:class:`CollisionChecker` merges the robot's collision geometry and the scene's obstacles into
+one Pinocchio ``GeometryModel`` with these pairs:
+
+* the robot's self-collision pairs left after its SRDF (checked with ``self_margin``), and
+* every moving robot geometry against every obstacle (checked with ``margin``).
+
+Robot geometry attached to the fixed base never moves, so its pairs with obstacles are
+checked once, at construction (a fixed base that already collides is an error), and left out
+of every later query.
+
+Single queries go through a per-joint broad phase (Pinocchio's ``TreeBroadPhaseManager`` over
+Coal's ``SSaPCollisionManager``), which skips pairs whose bounding boxes are apart; batches go
+through ``computeCollisionsInParallel`` on a pool of broad-phase managers, one per thread. Both
+answer exactly as the naive all-pairs ``pinocchio.computeCollisions`` does (tested), only faster.
+
+The checker takes a snapshot of the scene: after the scene changes (``scene.revision``), build a
+new checker (``checker.stale`` tells).
+
+Modules: :mod:`~reftraj.collision.checker` (:class:`CollisionChecker`, :class:`Distance`,
+:func:`interpolate_segment`), :mod:`~reftraj.collision.reach` (how far each joint moves each
+geometry), :mod:`~reftraj.collision.certify` (the certified continuous checks: the certificate
+is derived there, the margin levels and the refinement).
+"""
+
+from reftraj.collision.checker import (
+    DEFAULT_DT,
+    DEFAULT_RESOLUTION,
+    DEFAULT_TOLERANCE,
+    CollisionChecker,
+    Distance,
+    interpolate_segment,
+)
+
+__all__ = [
+    "DEFAULT_DT",
+    "DEFAULT_RESOLUTION",
+    "DEFAULT_TOLERANCE",
+    "CollisionChecker",
+    "Distance",
+    "interpolate_segment",
+]
