@@ -297,7 +297,7 @@ def _capsulize(geom_model: pin.GeometryModel) -> None:
 
 
 def _convexify(geom_model: pin.GeometryModel) -> None:
-    """Replace raw collision meshes by their convex hulls (~100x faster distance queries)."""
+    """Replace raw collision meshes by their convex hulls (faster queries; see docs)."""
     for obj in geom_model.geometryObjects:
         g = obj.geometry
         if isinstance(g, coal.BVHModelBase):

@@ -97,8 +97,8 @@ class RRTConfig:
     Attributes:
         algorithm: ``"rrt_connect"`` (default) or ``"rrt"``.
         step_size: longest extension per step [rad], Euclidean joint-space norm, > 0. Default
-            1.0: on the BookShelf tasks 0.3 needs ~3x the time of 1.0 (more, shorter edges), and
-            1.5-3.0 are about as fast as 1.0 but leave longer paths after shortcutting.
+            1.0 (smaller steps give more, shorter edges; longer ones longer paths after
+            shortcutting: see docs/architecture.md, "Collision checking").
         goal_bias: probability in [0, 1) of sampling the other end instead of a random
             configuration (plain RRT only; RRT-Connect's greedy connect plays that role).
             Default 0.1.
@@ -107,7 +107,7 @@ class RRTConfig:
             uses the checker's ``resolution``.
         lazy_resolution: sampling resolution [rad] the trees grow with (largest Euclidean step
             between sampled configurations), > 0, the path found being certified (see the module
-            notes); None certifies every edge. Default 0.04 (0.02-0.06 measured alike).
+            notes); None certifies every edge. Default 0.04.
         max_iterations: iteration budget, > 0 (one iteration = one random sample). Default 20000.
         max_time: wall-clock budget [s], > 0, checked once per iteration. Default 5.0.
         try_direct: check the straight start -> goal segment first and return it when free.
