@@ -79,6 +79,7 @@ nav:
       - "6. The optimum as yardstick": tutorials/06_optimum.md
       - "7. Plots and the replay": tutorials/07_visualize.md
       - "8. The benchmark suite": tutorials/08_benchmarks.md
+      - "9. Stable-Baselines3": tutorials/09_sb3.md
   - Guides:
       - Executable motions: executable.md
       - The environment: environment.md

@@ -77,6 +77,13 @@ EXPECTED: dict[str, list[str]] = {
         r"^committed: 5 runs, made by `benchmarks/learning\.py",
         r"^\['frontier_bookshelf-1\.jsonl', 'frontier_bookshelf-1\.md', 'learning_",
     ],
+    "09_sb3": [
+        r"^SB3 TD3, 400 steps: greedy episode reached the goal (True|False), collided "
+        r"(True|False), \d+ steps$",
+        r"^SB3 TD3 \+ HER, 400 steps: greedy episode reached the goal (True|False), ",
+        r"^dict observation keys: \['achieved_goal', 'desired_goal', 'observation'\] goal "
+        r"shape \(6,\)$",
+    ],
 }
 
 #: The files each tutorial saves in its working folder (shown on its docs page).
@@ -99,6 +106,8 @@ def tutorial_cache(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 @pytest.mark.parametrize("script", TUTORIALS, ids=[p.stem for p in TUTORIALS])
 def test_tutorial_runs_and_prints(script: Path, tutorial_cache: Path) -> None:
+    if script.stem == "09_sb3":
+        pytest.importorskip("stable_baselines3", reason="the SB3 tutorial needs stable-baselines3")
     run = _tutorials.run_tutorial(script, tutorial_cache)
     run.check()
     lines = run.stdout.splitlines()
