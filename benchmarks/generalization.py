@@ -87,7 +87,7 @@ def main(argv: list[str] | None = None) -> int:
         f"# Goal generalization, BookShelf task 2, ({args.width:.0f}, {args.height:.0f}, {args.n_train})\n"
     )
     print(
-        f"{res.steps} env steps in {wall:.0f} s; curriculum {res.env.curriculum.goals_reached} goals; "
+        f"{res.steps} env steps in {wall:.0f} s; curriculum {res.curriculum.goals_reached} goals; "
         f"{len(test.unreachable)} of {args.n_test} test targets unreachable by IK (left out)\n"
     )
     print("| | train | test | overall |")

@@ -81,8 +81,8 @@ def run_one(
         "steps": res.steps,
         "wall_time": wall,
         "steps_per_s": res.steps / wall,
-        "curriculum_goals": res.env.curriculum.goals_reached,
-        "curriculum_finished": res.env.curriculum.finished,
+        "curriculum_goals": res.curriculum.goals_reached,
+        "curriculum_finished": res.curriculum.finished,
         "rest_bound": task.rest_time_bound(0.0035),
         "first_verified_step": first,
     }

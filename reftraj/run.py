@@ -608,8 +608,9 @@ def _write_report(
         f"planned in {1000 * plan_time:.1f} ms.",
         "",
         f"Training: {len(hist)} episodes, {len(succ)} reached the goal without collision; "
-        f"curriculum at {result.env.curriculum.goals_reached} goals (radius "
-        f"{result.env.goal_radius:.3f} rad, collision weight {result.env.collision_weight:.1f}).",
+        f"curriculum at {result.curriculum.goals_reached} goals (radius "
+        f"{result.schedule.goal_radius:.3f} rad, collision weight "
+        f"{result.schedule.collision_weight:.1f}).",
         f"Last greedy evaluation: verified {_num(last, 'eval_verified', '.2f')}, time to "
         f"rest {_num(last, 'eval_time_to_rest', '.3f', ' s', 'none (not verified)')}; paper's "
         f"success {_num(last, 'eval_success', '.2f')}, time to goal radius "

@@ -67,8 +67,8 @@ def env_state(env: Any) -> dict[str, Any]:
         "episode_collision": base.episode_collision,
         "path": base._traj[: base.episode_steps + 1].tolist(),
         "goal_index": base.goal_index,
-        "curriculum": base.curriculum.state_dict(),
         "goal_radius": base.goal_radius,
+        "weights": (base.collision_weight, base.acceleration_weight),
         "rng": base.np_random.bit_generator.state,
     }
 
@@ -229,16 +229,15 @@ def test_task_parts_are_checked(task: Task) -> None:
 def test_step_after_termination_is_refused_and_counts_no_goal(task: Task, line: Path) -> None:
     env = _env(task, line)
     env.reset(options={"start": task.goal + 0.01})
-    _, _, terminated, _, _ = env.step(np.zeros(N, dtype=np.float32))
-    assert terminated and env.curriculum.goals_reached == 1
+    _, _, terminated, _, info = env.step(np.zeros(N, dtype=np.float32))
+    assert terminated and info["reached"]
     before = env_state(env)
-    for _ in range(50):  # each of these used to count one more goal
+    for _ in range(50):  # each of these used to count one more goal (in the env's curriculum)
         with pytest.raises(ConfigError, match=r"terminated .* call reset\(\) first"):
             env.step(np.zeros(N, dtype=np.float32))
     assert env_state(env) == before
     env.reset(options={"start": task.goal + 0.01})
-    env.step(np.zeros(N, dtype=np.float32))
-    assert env.curriculum.goals_reached == 2
+    assert env.step(np.zeros(N, dtype=np.float32))[2]
 
 
 def test_step_after_truncation_is_refused(task: Task, line: Path) -> None:

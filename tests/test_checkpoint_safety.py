@@ -365,11 +365,13 @@ def _set(state: dict[str, Any], dotted: str, value: Any) -> None:
         ("elapsed", "soon"),
         ("history", 5),
         ("evaluations", [1, 2]),
-        ("records", "x"),
+        ("schedule.records", "x"),
         ("best_evaluation", 3.0),
-        ("env.references", "x"),
-        ("env.np_random", {"state": 1}),
-        ("env.curriculum", {"goals_reached": "many"}),
+        ("schedule.references", "x"),
+        ("schedule.rng", {"state": 1}),
+        ("schedule.curriculum", {"goals_reached": "many"}),
+        ("schedule.references", [np.zeros((3, 6))]),
+        ("schedule.records", [{"steps": 0, "episode_return": 1.0, "radius": 0.3}]),
         ("learner.actor", torch.zeros(3)),
         ("config", [1]),
         ("task", None),
@@ -397,15 +399,15 @@ def test_a_wrong_shaped_reference_is_refused_and_the_env_left_as_it_was(
     task, ref, run_dir, tmp_path
 ):
     state = load_checkpoint(run_dir / "checkpoint.pt", "train")
-    state["env"]["references"] = [np.zeros((4, 5))]
+    state["schedule"]["references"] = [np.zeros((4, 5))]
     folder = copy_run(run_dir, tmp_path / "crafted")
     save_checkpoint(folder / "checkpoint.pt", "train", state)
     cfg = small()
     env = make_env_for_task(task, ref, cfg)
     before = env.reference().waypoints.copy()
-    with pytest.raises(CheckpointError, match=r"env\.references\[0\]") as info:
+    with pytest.raises(CheckpointError, match=r"schedule\.references\[0\]") as info:
         train(env, cfg, out_dir=folder, resume=True)
-    assert info.value.input == "env.references[0]"
+    assert info.value.input == "schedule.references[0]"
     np.testing.assert_array_equal(env.reference().waypoints, before)
 
 

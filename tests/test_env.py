@@ -49,6 +49,12 @@ def _env(task, line, **kw):
     return ReachEnv(task, line, EnvConfig(**kw))
 
 
+def _curriculum_at(goals, config=None):
+    c = Curriculum(config)
+    c.load_state_dict({"goals_reached": goals})
+    return c
+
+
 # ----------------------------------------------------------------------------- reward terms
 
 
@@ -135,8 +141,7 @@ def test_path_progress_by_hand(kernels):
 
 def test_env_reward_matches_terms(task, line, kernels):
     env = _env(task, line, p_reset=0.0, reward=RewardWeights(w9=-1e-3))
-    env.curriculum.load_state_dict({"goals_reached": 300})  # w9 in full
-    env.reset(seed=0)
+    env.reset(seed=0)  # no options: the curriculum's final values (w9 in full)
     q0 = env.sim.q.copy()
     a = np.full(6, 0.3, dtype=np.float32)
     _, r, _, _, info = env.step(a)
@@ -207,8 +212,7 @@ def test_episode_same_with_and_without_kernels(task, line, monkeypatch):
     for mode in ("0", "1"):
         monkeypatch.setenv("REFTRAJ_NO_JIT", mode)
         env = _env(task, line, reward=RewardWeights(w9=-1e-3))
-        env.curriculum.load_state_dict({"goals_reached": 250})
-        env.reset(seed=3)
+        env.reset(seed=3, options=_curriculum_at(250).options(env.config.reward))
         rng = np.random.default_rng(2)
         rewards = []
         for _ in range(120):
@@ -254,18 +258,28 @@ def test_curriculum_schedule(goals, radius, penalty, smoothing):
 def test_env_scales_w9_with_the_curriculum(task, line):
     env = _env(task, line, p_reset=0.0, reward=RewardWeights(w9=-1e-3))
     for goals, scale in ((0, 0.0), (250, 0.5), (300, 1.0)):
-        env.curriculum.load_state_dict({"goals_reached": goals})
-        env.reset(seed=0)
+        env.reset(seed=0, options=_curriculum_at(goals).options(env.config.reward))
         q0 = env.sim.q.copy()
         _, _, _, _, info = env.step(np.full(6, 0.5, dtype=np.float32))
         rel = (env.sim.q - q0) / env.config.dt**2 / task.robot.limits.acceleration
         expect = -1e-3 * scale * np.sum(rel**2)
         assert info["r_acceleration_squared"] == pytest.approx(expect, rel=1e-9, abs=1e-15)
-    # evaluation (training=False) uses the full weight whatever the count
-    ev = _env(task, line, p_reset=0.0, reward=RewardWeights(w9=-1e-3), training=False)
+    # evaluation (training=False) uses the full weight whatever the count, as the env does
+    # without options
+    w = RewardWeights(w9=-1e-3)
+    assert _curriculum_at(0).options(w, training=False) == {
+        "goal_radius": 0.26,
+        "collision_weight": -10.0,
+        "acceleration_weight": -1e-3,
+    }
+    ev = _env(task, line, p_reset=0.0, reward=w)
     ev.reset(seed=0)
+    assert (ev.goal_radius, ev.collision_weight, ev.acceleration_weight) == (0.26, -10.0, -1e-3)
     _, _, _, _, info = ev.step(np.full(6, 0.5, dtype=np.float32))
     assert info["r_acceleration_squared"] < 0.0
+    # no curriculum: the reward's own w3
+    off = Curriculum(CurriculumConfig(enabled=False))
+    assert off.options(RewardWeights(w3=-4.0))["collision_weight"] == -4.0
 
 
 def test_curriculum_disabled_and_state():
@@ -283,18 +297,78 @@ def test_curriculum_disabled_and_state():
         CurriculumConfig(smoothing_goals=-1)
 
 
-def test_env_advances_curriculum_on_goal(task, line):
+def test_env_is_episode_stateless(task, line):
+    """A goal reached changes nothing in the next episode (the curriculum is the training
+    loop's): after any episodes, the same seed and options give a fresh env's episode."""
+    opts = {**_curriculum_at(0).options(RewardWeights()), "from_reference": False}
+
+    def episode(env, seed):
+        obs, _ = env.reset(seed=seed, options=opts)
+        out = [obs, [env.goal_radius, env.collision_weight]]
+        for _ in range(5):
+            obs, r, *_ = env.step(np.full(6, 0.2, dtype=np.float32))
+            out.append(np.append(obs, r))
+        return np.concatenate(out)
+
     env = _env(task, line, p_reset=0.0)
+    first = episode(env, 1)
+    for _ in range(3):  # start right next to the goal: the first step reaches it
+        env.reset(options={**opts, "start": task.goal + 0.01})
+        _, _r, term, trunc, info = env.step(np.zeros(6, dtype=np.float32))
+        assert term and not trunc and info["reached"] and info["r_goal"] == env.config.reward.w2
+        assert np.array_equal(info["episode_path"].waypoints, env.episode_path().waypoints)
+    np.testing.assert_array_equal(episode(env, 1), first)
+    np.testing.assert_array_equal(episode(_env(task, line, p_reset=0.0), 1), first)
+    assert not hasattr(env, "curriculum") and not hasattr(env, "set_reference")
+
+
+def test_reset_options_of_the_training_loop(task, line):
+    """goal_radius, the weights, reference_point and reference apply to one episode."""
+    env = _env(task, line, p_reset=1.0)
+    mid = 0.5 * (task.start + task.goal)
+    bent = env.prepare_reference(Path(np.array([task.start, mid + 0.05, task.goal - 0.1])))
+    np.testing.assert_array_equal(bent.end, task.goal)  # the goal appended
+    env.reset(seed=0, options={"reference": bent, "reference_point": 0.0, "goal_radius": 0.3})
+    assert env.reference().distance(env.sim.q) < 1e-9  # the first point outside the goal ball
+    np.testing.assert_array_equal(env.sim.q, task.start)
+    env.reset(seed=0, options={"reference": bent, "reference_point": 0.99, "goal_radius": 0.3})
+    assert bent.distance(env.sim.q) < 1e-9 and env.reference().distance(env.sim.q) > 1e-3
+    assert 0.3 < np.linalg.norm(env.sim.q - task.goal) < 0.5
+    env.reset(seed=0, options={"collision_weight": -2.5, "acceleration_weight": -1e-3})
+    assert (env.collision_weight, env.acceleration_weight, env.goal_radius) == (-2.5, -1e-3, 0.26)
+    env.reset(seed=0)  # nothing carried over: the defaults again
+    assert (env.collision_weight, env.acceleration_weight) == (-10.0, 0.0)
+    np.testing.assert_array_equal(env.reference().waypoints, line.waypoints)
+
+
+@pytest.mark.parametrize(
+    ("key", "value", "match"),
+    [
+        ("goal_radius", 0.0, "goal_radius.*> 0"),
+        ("goal_radius", float("nan"), "goal_radius"),
+        ("goal_radius", True, "goal_radius"),
+        ("collision_weight", 1.0, "collision_weight.*<= 0"),
+        ("acceleration_weight", "-1", "acceleration_weight"),
+        ("reference_point", 1.0, r"reference_point.*\[0, 1\)"),
+        ("reference_point", -0.1, "reference_point"),
+        ("reference", "path", "reference.*Path"),
+        ("reference", "far", "reference.*ends"),
+    ],
+)
+def test_bad_reset_options_change_nothing(task, line, key, value, match):
+    env = _env(task, line)
     env.reset(seed=0)
-    # start right next to the goal: the first step reaches it
-    env.reset(options={"start": task.goal + 0.01})
-    _, _r, term, trunc, info = env.step(np.zeros(6, dtype=np.float32))
-    assert term and not trunc and info["reached"] and info["r_goal"] == env.config.reward.w2
-    assert env.curriculum.goals_reached == 1
-    ev = _env(task, line, training=False)
-    ev.reset(options={"start": task.goal + 0.01})
-    ev.step(np.zeros(6, dtype=np.float32))
-    assert ev.curriculum.goals_reached == 0 and ev.goal_radius == 0.26
+    env.step(np.full(6, 0.3, dtype=np.float32))
+    if value == "far":
+        value = Path(np.array([task.start, task.start + 0.1]))
+    before = (env.np_random.bit_generator.state, env.sim.q.copy(), env.episode_steps)
+    before_radius = env.goal_radius
+    with pytest.raises(ConfigError, match=match) as info:
+        env.reset(options={key: value})
+    assert info.value.input.endswith(key) or key in str(info.value.input)
+    assert env.np_random.bit_generator.state == before[0]
+    np.testing.assert_array_equal(env.sim.q, before[1])
+    assert env.episode_steps == before[2] and env.goal_radius == before_radius
 
 
 # ----------------------------------------------------------------------------- resets
@@ -389,8 +463,7 @@ def test_collision_reported_not_terminal(task, line):
     """The straight line of bookshelf-2 crosses a shelf: the episode goes on, marked."""
     t2 = make_task("bookshelf-2")
     env = ReachEnv(t2, Path(np.array([t2.start, t2.goal])), EnvConfig(p_reset=0.0))
-    env.curriculum.load_state_dict({"goals_reached": 250})
-    env.reset(seed=0)
+    env.reset(seed=0)  # the final collision weight
     a = (t2.goal - t2.start) / t2.robot.limits.velocity  # along the straight line
     a /= np.abs(a).max()
     a = (a * 0.3).astype(np.float32)
@@ -406,16 +479,19 @@ def test_collision_reported_not_terminal(task, line):
     assert not info["is_success"]
 
 
-def test_set_reference_and_goal_conditioning(task, line):
+def test_prepare_reference_and_goal_conditioning(task, line):
     env = _env(task, line)
     env.reset(seed=0)
     for _ in range(30):
         env.step(np.full(6, 0.1, dtype=np.float32))
     with pytest.raises(ConfigError, match="ends"):
-        env.set_reference(env.episode_path())  # nowhere near the goal
+        env.prepare_reference(env.episode_path())  # nowhere near the goal
+    with pytest.raises(ConfigError, match="ends"):
+        env.reset(options={"reference": env.episode_path()})
     mid = 0.5 * (task.start + task.goal)
-    env.set_reference(Path(np.array([task.start, mid, task.goal - 0.1])))
-    np.testing.assert_array_equal(env.reference().end, task.goal)  # goal appended
+    ref = env.prepare_reference(Path(np.array([task.start, mid, task.goal - 0.1])))
+    np.testing.assert_array_equal(ref.end, task.goal)  # goal appended
+    np.testing.assert_array_equal(env.reference().waypoints, line.waypoints)  # unchanged
     g2 = task.goal + 0.05
     genv = ReachEnv(
         task,
@@ -431,6 +507,8 @@ def test_set_reference_and_goal_conditioning(task, line):
     assert seen == {0, 1}
     obs, info = genv.reset(seed=0, options={"goal_index": 1})
     np.testing.assert_array_equal(genv.goal, g2)
+    with pytest.raises(ConfigError, match=r"needs options\['goal_index'\]"):
+        genv.reset(options={"reference": line})
 
 
 # ----------------------------------------------------------------------------- bad input
@@ -480,6 +558,20 @@ def test_gymnasium_make_and_vector():
     obs, r, term, _trunc, _info = venv.step(np.zeros((2, 6), dtype=np.float32))
     assert r.shape == (2,) and term.shape == (2,)
     venv.close()
+
+
+def test_registered_ids_truncate_by_time_limit():
+    """spec.max_episode_steps is set (it was None): gymnasium.make wraps a TimeLimit, which
+    truncates; max_episode_steps shortens the episode."""
+    env = gym.make("reftraj/BookShelf-1-v0")
+    assert env.spec is not None and env.spec.max_episode_steps == 300
+    assert gym.spec("reftraj/BookShelfGoals-v0").max_episode_steps == 300
+    short = gym.make("reftraj/BookShelf-1-v0", max_episode_steps=4, p_reset=0.0)
+    assert isinstance(short, gym.wrappers.TimeLimit) or "TimeLimit" in str(short)
+    short.reset(seed=0)
+    ends = [short.step(np.zeros(6, dtype=np.float32))[3] for _ in range(4)]
+    assert ends == [False, False, False, True]
+    assert short.unwrapped.episode_steps == 4  # the env's own limit (300) not reached
 
 
 def test_every_registered_id_makes():

@@ -6,6 +6,7 @@ import math
 from pathlib import Path as FsPath
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 import pytest
 import torch
@@ -147,8 +148,9 @@ def test_checkpoint_resume_equals_uninterrupted(task, ref, tmp_path: FsPath):
     assert resumed.steps == full.steps
     assert [h["return"] for h in resumed.history] == [h["return"] for h in full.history]
     assert _same(_weights(resumed.learner), _weights(full.learner))
-    np.testing.assert_array_equal(resumed.env.reference().waypoints, full.env.reference().waypoints)
-    assert resumed.env.curriculum.goals_reached == full.env.curriculum.goals_reached
+    np.testing.assert_array_equal(resumed.references[0].waypoints, full.references[0].waypoints)
+    assert resumed.curriculum.goals_reached == full.curriculum.goals_reached
+    assert resumed.schedule.state_dict()["rng"] == full.schedule.state_dict()["rng"]
     assert (tmp_path / "log.csv").exists() and (tmp_path / "log.jsonl").read_text().count(
         "\n"
     ) == len(full.history)
@@ -235,8 +237,35 @@ def test_reference_is_replaced_during_training(task):
     )
     for h in updated:
         assert h["success"] and h["from_start"]
-    assert not np.array_equal(res.env.reference().waypoints, line.waypoints)
-    assert np.array_equal(res.env.reference().end, near.goal)
+    assert not np.array_equal(res.references[0].waypoints, line.waypoints)
+    assert np.array_equal(res.references[0].end, near.goal)
+    # the loop holds the updated reference; the env keeps the one it was given
+    np.testing.assert_array_equal(res.env.reference().waypoints, line.waypoints)
+    assert res.curriculum.goals_reached == sum(h["reached"] for h in res.history) > 0
+
+
+def test_train_accepts_wrapped_envs_and_gives_the_same_run(task, ref):
+    """gymnasium.make's env (PassiveEnvChecker, OrderEnforcing, TimeLimit) under a
+    RecordEpisodeStatistics trains exactly as the bare ReachEnv (train() took a bare ReachEnv
+    only: it steered it through attributes outside the Gymnasium API)."""
+    cfg = _cfg(700)
+    bare = train(make_env_for_task(task, ref, cfg), cfg)
+    made = gym.make("reftraj/BookShelf-1-v0")  # the same task, reference and settings
+    wrapped = train(gym.wrappers.RecordEpisodeStatistics(made), cfg)
+    assert wrapped.history == bare.history and len(bare.history) >= 2
+    assert _same(_weights(wrapped.learner), _weights(bare.learner))
+    assert wrapped.schedule.state_dict()["rng"] == bare.schedule.state_dict()["rng"]
+
+
+def test_train_refuses_what_is_not_a_reach_env(task, ref):
+    from reftraj.env import GoalDictWrapper
+
+    cfg = _cfg(300)
+    with pytest.raises(ConfigError, match="ReachEnv or a Gymnasium wrapper") as info:
+        train(gym.make("Pendulum-v1"), cfg)
+    assert info.value.input == "env"
+    with pytest.raises(ConfigError, match="flat observations"):
+        train(GoalDictWrapper(make_env_for_task(task, ref, cfg)), cfg)
 
 
 # ----------------------------------------------------------------------------- plug-in learner

@@ -18,7 +18,11 @@ drowns the goal and collision terms (on BookShelf 1 with w9 = -0.01 from the sta
 in 150k steps against ~1500 without it); phased in once the agent reaches the goal without
 collisions, it shapes a policy that already works.
 
-The state (t_goal) is saved and restored with checkpoints (:meth:`Curriculum.state_dict`).
+The curriculum belongs to the training loop, not to the env (which is episode-stateless): the
+loop counts the goals reached and passes the values of the next episode to
+:meth:`ReachEnv.reset <reftraj.env.ReachEnv.reset>` as options (:meth:`Curriculum.options`).
+The state (t_goal) is saved and restored with the loop's checkpoints
+(:meth:`Curriculum.state_dict`).
 """
 
 from __future__ import annotations
@@ -27,6 +31,7 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+from reftraj.env.reward import RewardWeights
 from reftraj.errors import CheckpointError, ConfigError
 
 __all__ = ["Curriculum", "CurriculumConfig"]
@@ -123,6 +128,25 @@ class Curriculum:
         if c.smoothing_goals == 0:
             return 1.0
         return min(1.0, (t - c.penalty_end_goals) / c.smoothing_goals)
+
+    def options(self, reward: RewardWeights, training: bool = True) -> dict[str, float]:
+        """The values of the next episode, as :meth:`ReachEnv.reset
+        <reftraj.env.ReachEnv.reset>` options: ``goal_radius`` [rad], ``collision_weight``
+        (w3) and ``acceleration_weight`` (w9 of ``reward`` scaled by :meth:`smoothing_scale`).
+
+        Args:
+            reward: the env's reward weights (w3 applies without curriculum, w9 is scaled).
+            training: False = the final values whatever the count (an evaluation).
+        """
+        c = self.config
+        if training and c.enabled:
+            radius, w3 = self.goal_radius(), self.collision_penalty()
+            w9 = reward.w9 * self.smoothing_scale()
+        elif c.enabled:
+            radius, w3, w9 = c.radius_end, c.penalty_final, reward.w9
+        else:  # no curriculum: the final radius, the reward's w3
+            radius, w3, w9 = c.radius_end, reward.w3, reward.w9
+        return {"goal_radius": radius, "collision_weight": w3, "acceleration_weight": w9}
 
     @property
     def collisions_checked(self) -> bool:

@@ -75,9 +75,10 @@ class GoalDictWrapper(gym.Wrapper[dict[str, NDArray[np.float32]], NDArray[np.flo
                 f"GoalDictWrapper needs a ReachEnv, got {type(base).__name__}", input="env"
             )
         self._reach = base
-        n = base.task.robot.nq
+        self._codec = codec = base.codec  # the env's scaling of positions, speeds and goals
+        n = codec.nq
         self._n = n
-        self._state_dim = state_dim = (3 if base.observes_acceleration else 2) * n
+        self._state_dim = state_dim = codec.state_dim
         box = gym.spaces.Box
         self.observation_space = gym.spaces.Dict(  # type: ignore[assignment]
             {
@@ -86,14 +87,12 @@ class GoalDictWrapper(gym.Wrapper[dict[str, NDArray[np.float32]], NDArray[np.flo
                 "desired_goal": box(-1.0, 1.0, shape=(n,), dtype=np.float32),
             }
         )
-        lim = base.task.robot.limits
-        self._q_half = 0.5 * (lim.upper - lim.lower)
         w = base.config.reward
         self._w1, self._w2 = w.w1, w.w2
 
     def _dict_obs(self, flat: NDArray[np.float32]) -> dict[str, NDArray[np.float32]]:
         n = self._n
-        goal = self._reach.normalize_q(self._reach.goal).astype(np.float32)
+        goal = self._codec.positions(self._reach.goal).astype(np.float32)
         return {
             "observation": flat[: self._state_dim].copy(),
             "achieved_goal": flat[:n].copy(),
@@ -181,7 +180,7 @@ class GoalDictWrapper(gym.Wrapper[dict[str, NDArray[np.float32]], NDArray[np.flo
                 "to HerReplayBuffer",
                 input="info",
             ) from exc
-        diff = (ag - dg).reshape(b, self._n) * self._q_half  # back to radians
+        diff = self._codec.position_deltas_from((ag - dg).reshape(b, self._n))  # [rad]
         d = np.sqrt(np.einsum("ij,ij->i", diff, diff))
         r = self._w1 * d + np.where(d <= radius, self._w2, 0.0) + rest
         return float(r[0]) if single else r

@@ -7,13 +7,24 @@ scaled to the joint velocity limits: the velocity command of one dt = 3.5 ms ste
 :class:`~reftraj.sim.KinematicSim`, whose plant (``EnvConfig.plant``) decides how it is executed:
 ``"acceleration"`` (the default: the velocity follows the command within the acceleration
 limits), ``"velocity"`` (the paper's: applied exactly), ``"jerk"``.
+The scaling of observations and actions is :class:`~reftraj.env.codec.ObservationCodec`'s
+(shared with :class:`~reftraj.learners.Policy` and :class:`~reftraj.env.GoalDictWrapper`).
 An episode ends (terminated) when ||q - goal|| <= the goal radius, or is truncated after
-``max_steps`` (300) steps. Collisions do not end an episode: they are penalised (once the
-curriculum says so) and recorded.
+``EnvConfig.max_steps`` (300) steps; the ids registered with Gymnasium also set
+``spec.max_episode_steps`` (300), so ``gymnasium.make`` wraps the env in a ``TimeLimit``.
+Collisions do not end an episode: they are penalised (by the collision weight in force) and
+recorded.
+
+The env is episode-stateless: nothing carries over from one episode to the next but the random
+generator of Gymnasium's ``reset(seed=...)``. Whatever changes across episodes while training -
+the curriculum's goal radius and weights, the reference a self-imitation update replaced, where
+an episode starts - is decided by the training loop and passed in through
+``reset(options=...)`` (:data:`RESET_OPTIONS`); without options an episode has the task's final
+settings (the curriculum's final radius and penalties, the reference given at construction).
 
 Resets start from the task's start at rest, or, with probability ``p_reset`` (0.3), from a
 point of the reference path drawn uniformly (among its subdivision points outside the goal
-region). The reference can be replaced while training (:meth:`ReachEnv.set_reference`).
+region).
 
 Goal conditioning: give ``goals`` = [(goal, reference), ...]; each reset draws one uniformly
 (or ``options={"goal_index": k}``) and the observation carries it.
@@ -37,6 +48,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from reftraj._validate import real_vector
+from reftraj.env.codec import ObservationCodec
 from reftraj.env.curriculum import Curriculum, CurriculumConfig
 from reftraj.env.reward import PathProgress, RewardWeights, reward_terms, step_measures
 from reftraj.errors import CommandError, ConfigError
@@ -48,8 +60,19 @@ __all__ = ["RENDER_SIZE", "RESET_OPTIONS", "EnvConfig", "ReachEnv"]
 
 FloatArray = NDArray[np.float64]
 
-#: the keys :meth:`ReachEnv.reset` takes in ``options``
-RESET_OPTIONS = ("goal_index", "start", "from_reference")
+#: the keys :meth:`ReachEnv.reset` takes in ``options`` (see its docstring)
+RESET_OPTIONS = (
+    "goal_index",
+    "start",
+    "from_reference",
+    "reference_point",
+    "reference",
+    "goal_radius",
+    "collision_weight",
+    "acceleration_weight",
+)
+#: the reset options that set a weight of the reward (finite, <= 0)
+_WEIGHT_OPTIONS = ("collision_weight", "acceleration_weight")
 _ACTION_DTYPES = (np.dtype(np.float32), np.dtype(np.float64))
 #: (width, height) [pixels] of the images :meth:`ReachEnv.render` returns
 RENDER_SIZE = (480, 360)
@@ -60,13 +83,17 @@ class EnvConfig:
     """Settings of :class:`ReachEnv` (defaults: the paper's).
 
     Attributes:
-        max_steps: episode length limit (truncation), > 0.
+        max_steps: episode length limit (truncation) of the env itself, > 0 (``gymnasium.make``
+            also wraps it in a ``TimeLimit`` of ``spec.max_episode_steps``, 300 too: the
+            episode ends at the smaller of the two).
         p_reset: probability of starting from a point of the reference, in [0, 1].
         dt: control period [s].
         reward: reward weights.
-        curriculum: goal radius and collision penalty schedule.
-        training: True = the curriculum advances when goals are reached; False = the final
-            radius and penalty apply (evaluation).
+        curriculum: goal radius and collision penalty schedule, run by the training loop
+            (:class:`~reftraj.learners.schedule.EpisodeSchedule`); the env itself uses its
+            final values (and its largest radius as the default ``end_tolerance``).
+        training: read by the training loop: True = the curriculum advances when goals are
+            reached; False = its final radius and penalties from the start.
         goal_conditioned: append the goal to the observation.
         start_tolerance: a reference must start this close to the start [rad].
         end_tolerance: a reference must end this close to its goal [rad] (the goal is then
@@ -193,12 +220,13 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self._n = n
         lim = robot.limits
         self._vmax = lim.velocity.copy()
-        self._q_mid = 0.5 * (lim.upper + lim.lower)
-        self._q_half = 0.5 * (lim.upper - lim.lower)
         self.sim = KinematicSim(robot, task.checker, dt=cfg.dt, plant=cfg.plant)
         #: the observation carries the accelerations (the jerk plant's state)
         self.observes_acceleration = cfg.plant == "jerk"
-        self.curriculum = Curriculum(cfg.curriculum)
+        #: the scaling of observations and actions
+        self.codec = ObservationCodec(
+            lim, acceleration=self.observes_acceleration, goal_conditioned=cfg.goal_conditioned
+        )
         if goals is None:
             if reference is None:
                 raise ConfigError("ReachEnv needs a reference path (or goals)", input="reference")
@@ -208,25 +236,25 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         if len(goals) == 0:
             raise ConfigError("goals is empty", input="goals")
         self.goals: list[FloatArray] = []
-        self._progress: list[PathProgress] = []
+        self._progress: list[PathProgress] = []  # the references given at construction
         max_step = float(np.linalg.norm(self._vmax)) * cfg.dt
         self._max_step = max_step
         for k, (goal, ref) in enumerate(goals):
             g = real_vector(goal, n, f"goals[{k}] goal", ConfigError)
             self.goals.append(g)
             self._progress.append(self._make_progress(ref, g, f"goals[{k}] reference"))
-        self._goal_at = (3 if self.observes_acceleration else 2) * n  # goal slice start
-        obs_dim = self._goal_at + (n if cfg.goal_conditioned else 0)
+        # the reference last passed in options per goal, and its PathProgress (a memo: the
+        # training loop passes the same Path object episode after episode)
+        self._passed: list[tuple[Path, PathProgress] | None] = [None] * len(self.goals)
+        obs_dim = self.codec.size
         self.observation_space = gym.spaces.Box(-1.0, 1.0, shape=(obs_dim,), dtype=np.float32)
         self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(n,), dtype=np.float32)
         self._cmd = np.zeros(n)
         self._shape = (n,)
         self._ended: str | None = _NOT_STARTED  # why step() must wait for reset()
-        self._diff = np.zeros(n)
-        self._inv_half = 1.0 / self._q_half
         self._inv_vmax = 1.0 / self._vmax
         self._inv_amax = 1.0 / lim.acceleration
-        self._obs = np.zeros(obs_dim)  # float64 work buffer; observations are float32 copies
+        self._obs = self.codec.empty()  # float64 work buffer; observations are float32 copies
         self._traj = np.zeros((cfg.max_steps + 1, n))
         self._goal_index = 0
         self._goal, self._prog = self.goals[0], self._progress[0]
@@ -238,7 +266,12 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self._weights = cfg.reward
         self._arrival = cfg.arrival_speed
         self._uses_reference = cfg.reward.uses_reference
-        self._refresh_schedule()
+        # an episode's goal radius [rad], collision weight w3 and acceleration weight w9
+        # without options: the curriculum's final values (the reward's w3 without curriculum)
+        self._final = Curriculum(cfg.curriculum).options(cfg.reward, training=False)
+        self._radius = self._final["goal_radius"]
+        self._w3 = self._final["collision_weight"]
+        self._w9 = self._final["acceleration_weight"]
 
     # ------------------------------------------------------------------ references
     def _make_progress(self, reference: Path, goal: FloatArray, name: str) -> PathProgress:
@@ -267,25 +300,34 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             reference = Path(np.vstack([reference.waypoints, goal]))
         return PathProgress(reference, cfg.reward.path_step, self._max_step)
 
-    def reference(self, goal_index: int = 0) -> Path:
-        """The current reference path of a goal (ending exactly at the goal)."""
-        return self._progress[goal_index].reference
+    def _check_goal_index(self, k: Any, name: str) -> int:
+        m = len(self.goals)
+        if isinstance(k, bool | np.bool_) or not isinstance(k, int | np.integer):
+            raise ConfigError(
+                f"{name} must be an int in [0, {m}), got {type(k).__name__} {k!r}",
+                input="goal_index",
+                value=k,
+            )
+        if not 0 <= k < m:
+            raise ConfigError(f"{name} must be in [0, {m}), got {k}", input="goal_index", value=k)
+        return int(k)
 
-    def set_reference(self, path: Path, goal_index: int = 0) -> None:
-        """Replace the reference of a goal (self-imitation updates it while training).
+    def reference(self, goal_index: int = 0) -> Path:
+        """The reference path of a goal given at construction (ending exactly at the goal): the
+        one an episode follows unless ``reset(options={"reference": ...})`` passes another."""
+        return self._progress[self._check_goal_index(goal_index, "goal_index")].reference
+
+    def prepare_reference(self, path: Path, goal_index: int = 0) -> Path:
+        """``path`` as this env uses it as the reference of goal ``goal_index``: checked and
+        ending exactly at the goal (appended when it ends within the tolerance). Changes
+        nothing; pass the result as ``reset(options={"reference": ...})``.
 
         Raises:
             ConfigError: the path does not start at the task start or end near the goal, or
                 goal_index is not an index of :attr:`goals`.
         """
-        if not 0 <= goal_index < len(self.goals):
-            raise ConfigError(
-                f"goal_index must be in [0, {len(self.goals)}), got {goal_index}",
-                input="goal_index",
-            )
-        self._progress[goal_index] = self._make_progress(path, self.goals[goal_index], "reference")
-        if goal_index == self._goal_index:
-            self._prog = self._progress[goal_index]
+        k = self._check_goal_index(goal_index, "goal_index")
+        return self._make_progress(path, self.goals[k], "reference").reference
 
     # ------------------------------------------------------------------ gymnasium API
     @property
@@ -300,36 +342,43 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
 
     @property
     def goal_radius(self) -> float:
-        """The goal radius now in force [rad]."""
+        """The goal radius of the current episode [rad]."""
         return self._radius
 
     @property
     def collision_weight(self) -> float:
-        """The collision weight w3 now in force."""
+        """The collision weight w3 of the current episode."""
         return self._w3
 
-    def _refresh_schedule(self) -> None:
-        """Cache the curriculum's goal radius, collision weight and acceleration weight w9 (they
-        change only when a goal is reached, or when the curriculum state is loaded)."""
-        cur = self.curriculum
-        w9 = self.config.reward.w9
-        if self.config.training and cur.config.enabled:
-            self._radius, self._w3 = cur.goal_radius(), cur.collision_penalty()
-            self._w9 = w9 * cur.smoothing_scale()
-        elif cur.config.enabled:
-            self._radius, self._w3, self._w9 = cur.config.radius_end, cur.config.penalty_final, w9
-        else:  # no curriculum: the final radius, the reward config's w3
-            self._radius, self._w3, self._w9 = cur.config.radius_end, self.config.reward.w3, w9
+    @property
+    def acceleration_weight(self) -> float:
+        """The acceleration weight w9 of the current episode."""
+        return self._w9
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[NDArray[np.float32], dict[str, Any]]:
         """Start an episode.
 
-        Options:
-            goal_index: which goal of the goal set (default: drawn uniformly).
+        Options (:data:`RESET_OPTIONS`; what the training loop passes is marked *):
+            goal_index*: which goal of the goal set (default: drawn uniformly).
             start: an explicit start configuration [rad] (no reset to the reference).
-            from_reference: force (True) or forbid (False) a start on the reference.
+            from_reference*: force (True) or forbid (False) a start on the reference (default:
+                with probability ``p_reset``).
+            reference_point*: u in [0, 1): which point of the reference (among its points
+                outside the goal region, from the start on) a start on the reference takes:
+                the one at ``floor(u * count)`` (default: drawn uniformly).
+            reference*: the reference :class:`~reftraj.planning.path.Path` of the episode's
+                goal (default: the one given at construction); it must start at the task start
+                and end within ``end_tolerance`` of the goal (:meth:`prepare_reference`).
+            goal_radius*: the goal radius of the episode [rad], > 0.
+            collision_weight*: the collision weight w3 of the episode, finite, <= 0.
+            acceleration_weight*: the acceleration weight w9 of the episode, finite, <= 0.
+            Defaults of the last three: the curriculum's final values (w3: the reward's w3
+            without curriculum; w9: the reward's).
+
+        The random draws (goal, start on the reference or not, point of the reference) are made
+        in a fixed order whatever the options, so the same seed gives the same episode.
 
         Raises:
             ConfigError: ``seed`` is not None or an int >= 0, ``options`` has a key not in
@@ -339,7 +388,6 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         """
         opts = self._reset_options(seed, options)  # before anything changes
         super().reset(seed=seed)
-        self._refresh_schedule()  # the curriculum may have been loaded from a checkpoint
         rng = self.np_random
         # draw in a fixed order so the same seed gives the same episode whatever the options
         k_draw = int(rng.integers(len(self.goals)))
@@ -347,16 +395,24 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         u_point = float(rng.random())
         k = int(opts.get("goal_index", k_draw))
         self._goal_index = k
+        final = self._final
+        self._radius = float(opts.get("goal_radius", final["goal_radius"]))
+        self._w3 = float(opts.get("collision_weight", final["collision_weight"]))
+        self._w9 = float(opts.get("acceleration_weight", final["acceleration_weight"]))
         if self.config.goal_conditioned:
-            self._obs[self._goal_at :] = (self.goals[k] - self._q_mid) * self._inv_half
-        prog = self._progress[k]
+            self.codec.goal(self.goals[k], out=self._obs)
+        if "reference" in opts:
+            prog = opts["reference"]
+            self._passed[k] = (options["reference"], prog)  # type: ignore[index]
+        else:
+            prog = self._progress[k]
         self._goal, self._prog = self.goals[k], prog
         from_ref = bool(opts.get("from_reference", u_reset < self.config.p_reset))
         if "start" in opts:
             start = opts["start"]
             from_ref = False
         elif from_ref:
-            start = self._reference_point(prog, u_point)
+            start = self._reference_point(prog, float(opts.get("reference_point", u_point)))
         else:
             start = self.task.start
         self.sim.reset(start)
@@ -374,8 +430,10 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
 
     def _reset_options(self, seed: Any, options: Any) -> dict[str, Any]:
         """The checked ``seed`` and ``options`` of :meth:`reset`: ``options`` with a valid
-        ``goal_index`` (an int), ``start`` (a float64 configuration inside the position limits)
-        and ``from_reference`` (a bool); a ConfigError (CommandError for ``start``) otherwise."""
+        ``goal_index`` (an int), ``start`` (a float64 configuration inside the position limits),
+        ``from_reference`` (a bool), ``reference_point`` (a float in [0, 1)), ``reference``
+        (its PathProgress), the radius and the weights (floats); a ConfigError (CommandError
+        for ``start``) otherwise."""
         if seed is not None and (
             isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0
         ):
@@ -402,21 +460,7 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             )
         opts = dict(options)
         if "goal_index" in opts:
-            k = opts["goal_index"]
-            m = len(self.goals)
-            if isinstance(k, bool | np.bool_) or not isinstance(k, int | np.integer):
-                raise ConfigError(
-                    f"options['goal_index'] must be an int in [0, {m}), got "
-                    f"{type(k).__name__} {k!r}",
-                    input="goal_index",
-                    value=k,
-                )
-            if not 0 <= k < m:
-                raise ConfigError(
-                    f"options['goal_index'] must be in [0, {m}), got {k}",
-                    input="goal_index",
-                    value=k,
-                )
+            self._check_goal_index(opts["goal_index"], "options['goal_index']")
         if "from_reference" in opts and not isinstance(opts["from_reference"], bool | np.bool_):
             v = opts["from_reference"]
             raise ConfigError(
@@ -424,6 +468,34 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
                 input="from_reference",
                 value=v,
             )
+        for name, ok, expected in (
+            ("reference_point", lambda x: 0.0 <= x < 1.0, "a number in [0, 1)"),
+            ("goal_radius", lambda x: x > 0.0, "a number > 0 [rad]"),
+            *((w, lambda x: x <= 0.0, "a number <= 0") for w in _WEIGHT_OPTIONS),
+        ):
+            if name in opts:
+                v = opts[name]
+                x = _real(v)
+                if x is None or not ok(x):
+                    raise ConfigError(
+                        f"options[{name!r}] must be {expected}, got {type(v).__name__} {v!r}",
+                        input=name,
+                        value=v,
+                    )
+                opts[name] = x
+        if "reference" in opts:
+            k = opts.get("goal_index", 0 if len(self.goals) == 1 else None)
+            if k is None:
+                raise ConfigError(
+                    "options['reference'] needs options['goal_index'] (the goal it leads to)",
+                    input="reference",
+                )
+            path = opts["reference"]
+            memo = self._passed[k]
+            if memo is not None and memo[0] is path:
+                opts["reference"] = memo[1]
+            else:
+                opts["reference"] = self._make_progress(path, self.goals[k], "options['reference']")
         if "start" in opts:
             start = real_vector(opts["start"], self._n, "options['start']")
             bad = self.robot.limits.violations(start)
@@ -438,7 +510,7 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
 
     def _reference_point(self, prog: PathProgress, u: float) -> FloatArray:
         pts = prog.points
-        far = np.linalg.norm(pts - self.goals[self._goal_index], axis=1) > self.goal_radius
+        far = np.linalg.norm(pts - self.goals[self._goal_index], axis=1) > self._radius
         candidates = np.flatnonzero(far)
         if candidates.size == 0:
             return self.task.start
@@ -447,13 +519,9 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     def _observe(self) -> NDArray[np.float32]:
         # positions and speeds are inside their limits: obs is in [-1, 1] up to float64
         # rounding (~1e-16), which the float32 cast removes
-        obs, diff = self._obs, self._diff
-        np.subtract(self.sim.q, self._q_mid, out=diff)
-        np.multiply(diff, self._inv_half, out=obs[: self._n])
-        np.multiply(self.sim.qd, self._inv_vmax, out=obs[self._n : 2 * self._n])
-        if self.observes_acceleration:
-            np.multiply(self.sim.qdd, self._inv_amax, out=obs[2 * self._n : 3 * self._n])
-        return obs.astype(np.float32)
+        sim = self.sim
+        qdd = sim.qdd if self.observes_acceleration else None
+        return self.codec.state(sim.q, sim.qd, qdd, self._obs).astype(np.float32)
 
     def step(
         self, action: ArrayLike
@@ -466,7 +534,14 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         Raises:
             CommandError: not real finite numbers of shape (nq,) (the state is left as it was).
             ConfigError: the episode has ended (terminated or truncated) or not started: call
-                :meth:`reset` first (nothing changes, the curriculum included).
+                :meth:`reset` first (nothing changes).
+
+        Returns:
+            observation, reward, terminated, truncated, info. ``info`` holds the reward terms
+            (``r_*``), ``collision``, ``limit_hit``, ``goal_distance`` [rad],
+            ``path_distance``, ``progress``, ``reached``, ``is_success`` (reached without a
+            collision in the episode), ``episode_collision`` and, when terminated,
+            ``episode_path`` (:meth:`episode_path`).
         """
         if self._ended is not None:
             raise ConfigError(
@@ -478,7 +553,7 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         cmd = self._cmd
         try:
             # the simulator clips |a * v_max| to v_max, which is clipping a to [-1, 1]
-            np.multiply(a, self._vmax, out=cmd)
+            self.codec.command(a, out=cmd)
             info_sim = self.sim.step(cmd)
         except (CommandError, RuntimeWarning):  # the warning: overflow, under -W error
             if not np.isfinite(a).all():
@@ -488,7 +563,7 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
                     value=action,
                 ) from None
             # finite, but a * v_max overflows: clip first (the same command)
-            np.multiply(np.clip(a, -1.0, 1.0), self._vmax, out=cmd)
+            self.codec.command(np.clip(a, -1.0, 1.0), out=cmd)
             info_sim = self.sim.step(cmd)
         q = self.sim.q
         # the previous configuration is the last row of the episode record
@@ -532,9 +607,6 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             self._ended = f"the episode terminated (goal reached) at step {self._steps}"
         elif truncated:
             self._ended = f"the episode was truncated after max_steps = {self._steps} steps"
-        if reached and self.config.training:
-            self.curriculum.record_goal()
-            self._refresh_schedule()
         info: dict[str, Any] = {
             "r_goal_distance": terms[0],
             "r_goal": terms[1],
@@ -554,6 +626,8 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             "is_success": reached and not self._episode_collision,
             "episode_collision": self._episode_collision,
         }
+        if terminated:  # what a reference update needs (a clean success is a termination)
+            info["episode_path"] = self.episode_path()
         if self.render_mode == "human":
             self._show()
         return self._observe(), reward, terminated, truncated, info
@@ -631,5 +705,16 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         return Path(pts.copy())
 
     def normalize_q(self, q: ArrayLike) -> FloatArray:
-        """Joint positions [rad] -> the observation's [-1, 1] scale."""
-        return (np.asarray(q, dtype=float) - self._q_mid) / self._q_half
+        """Joint positions [rad] -> the observation's [-1, 1] scale (:attr:`codec`)."""
+        return self.codec.positions(q)
+
+
+def _real(value: Any) -> float | None:
+    """``value`` as a finite float, or None when it is not a finite real number (bools are
+    not numbers here)."""
+    if isinstance(value, bool | np.bool_) or not isinstance(
+        value, int | float | np.integer | np.floating
+    ):
+        return None
+    x = float(value)
+    return x if math.isfinite(x) else None

@@ -12,6 +12,13 @@ Keyword arguments of ``gymnasium.make`` reach :func:`make_reach_env`
 (e.g. ``config=EnvConfig(...)``,
 ``reference_seed=3``, ``render_mode="rgb_array"``). ``gymnasium.make_vec(id, num_envs=4)``
 vectorizes them.
+
+Every id is registered with ``max_episode_steps`` = ``EnvConfig().max_steps`` (300): its
+``spec.max_episode_steps`` is set and ``gymnasium.make`` wraps the env in Gymnasium's
+``TimeLimit``, which truncates the episode (``gymnasium.make(id, max_episode_steps=100)`` for a
+shorter one). The env keeps its own limit, ``EnvConfig.max_steps`` (the length of a bare
+:class:`ReachEnv`, the same 300 by default): an episode ends at the smaller of the two, so a
+longer one needs both (``max_episode_steps=500, max_steps=500``).
 """
 
 from __future__ import annotations
@@ -25,7 +32,14 @@ from reftraj.env.reach import EnvConfig, ReachEnv
 from reftraj.errors import UnknownNameError
 from reftraj.tasks import make_task
 
-__all__ = ["ENV_IDS", "make_env", "make_goal_env", "make_reach_env", "register_envs"]
+__all__ = [
+    "ENV_IDS",
+    "MAX_EPISODE_STEPS",
+    "make_env",
+    "make_goal_env",
+    "make_reach_env",
+    "register_envs",
+]
 
 ENV_IDS: dict[str, str] = {f"reftraj/BookShelf-{k}-v0": f"bookshelf-{k}" for k in range(1, 7)}
 ENV_IDS["reftraj/OpenComputer-v0"] = "open-computer"
@@ -86,19 +100,28 @@ for _factory in (make_reach_env, make_goal_env):
     _factory.__dict__["metadata"] = ReachEnv.metadata
 
 
+#: ``spec.max_episode_steps`` of the registered ids (Gymnasium's TimeLimit truncates there)
+MAX_EPISODE_STEPS = EnvConfig().max_steps
+
+
 def register_envs() -> None:
-    """Register every reftraj environment id with Gymnasium (idempotent)."""
+    """Register every reftraj environment id with Gymnasium (idempotent), each with
+    ``max_episode_steps`` = :data:`MAX_EPISODE_STEPS`."""
     for env_id, task in ENV_IDS.items():
         if env_id not in gym.registry:
             gym.register(
                 env_id,
                 entry_point="reftraj.env.registration:make_reach_env",
                 kwargs={"task": task},
-                max_episode_steps=None,
+                max_episode_steps=MAX_EPISODE_STEPS,
                 disable_env_checker=False,
             )
     if GOAL_ENV_ID not in gym.registry:
-        gym.register(GOAL_ENV_ID, entry_point="reftraj.env.registration:make_goal_env")
+        gym.register(
+            GOAL_ENV_ID,
+            entry_point="reftraj.env.registration:make_goal_env",
+            max_episode_steps=MAX_EPISODE_STEPS,
+        )
 
 
 def make_env(env_id: str, **kwargs: Any) -> gym.Env[Any, Any]:

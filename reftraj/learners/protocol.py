@@ -18,11 +18,13 @@ from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import NDArray
 
+from reftraj.env.codec import ObservationCodec
 from reftraj.errors import UnknownNameError
 from reftraj.sim import DEFAULT_DT, DEFAULT_PLANT
 
 if TYPE_CHECKING:
-    from reftraj.env.reach import ReachEnv
+    import gymnasium as gym
+
     from reftraj.tasks.task import Task
 
 __all__ = [
@@ -151,44 +153,46 @@ class Policy:
         self.observe_acceleration = bool(observe_acceleration)
         self.dt = float(dt)
         self.plant = plant
+        self._codec: ObservationCodec | None = None
+        self._obs: FloatArray | None = None  # float64 work buffer of one observation
         self._qd_prev: FloatArray | None = None
-        self._inv_a: FloatArray | None = None
-        self._mid: FloatArray | None = None
-        self._inv_half: FloatArray | None = None
-        self._inv_v: FloatArray | None = None
-        self._vmax: FloatArray | None = None
-        self._goal_obs: FloatArray | None = None
+        self._qdd: FloatArray | None = None
 
     def reset(self, task: Task) -> None:
         """Prepare for an episode of ``task`` (its limits and goal)."""
-        lim = task.robot.limits
-        self._mid = 0.5 * (lim.upper + lim.lower)
-        self._inv_half = 2.0 / (lim.upper - lim.lower)
-        self._vmax = lim.velocity.copy()
-        self._inv_v = 1.0 / lim.velocity
-        self._goal_obs = (task.goal - self._mid) * self._inv_half
-        self._inv_a = 1.0 / lim.acceleration
+        codec = ObservationCodec(
+            task.robot.limits,
+            acceleration=self.observe_acceleration,
+            goal_conditioned=self.goal_conditioned,
+        )
+        self._codec = codec
+        self._obs = codec.empty()
+        if self.goal_conditioned:
+            codec.goal(task.goal, out=self._obs)
         self._qd_prev = np.zeros(task.robot.nq)
+        self._qdd = np.zeros(task.robot.nq)
 
     def observation(self, q: FloatArray, qd: FloatArray) -> NDArray[np.float32]:
-        """The env's observation for state (q [rad], qd [rad/s]); with
+        """The env's observation for state (q [rad], qd [rad/s]) (the env's
+        :class:`~reftraj.env.codec.ObservationCodec`, clipped to [-1, 1]); with
         ``observe_acceleration`` each call also advances the previous-velocity record."""
-        if self._mid is None:
+        codec, obs = self._codec, self._obs
+        if codec is None or obs is None:
             raise RuntimeError("Policy.reset(task) must be called before act()")
-        assert self._inv_half is not None and self._inv_v is not None and self._goal_obs is not None
-        parts = [(q - self._mid) * self._inv_half, qd * self._inv_v]
+        qdd = None
         if self.observe_acceleration:
-            assert self._qd_prev is not None and self._inv_a is not None
-            parts.append((qd - self._qd_prev) / self.dt * self._inv_a)
+            assert self._qd_prev is not None and self._qdd is not None
+            qdd = self._qdd
+            np.divide(np.subtract(qd, self._qd_prev, out=qdd), self.dt, out=qdd)
             self._qd_prev[:] = qd
-        if self.goal_conditioned:
-            parts.append(self._goal_obs)
-        return np.clip(np.concatenate(parts), -1.0, 1.0).astype(np.float32)
+        codec.state(np.asarray(q, dtype=np.float64), np.asarray(qd, dtype=np.float64), qdd, obs)
+        return np.clip(obs, -1.0, 1.0).astype(np.float32)
 
     def act(self, q: FloatArray, qd: FloatArray) -> FloatArray:
         """Joint-velocity command [rad/s], shape (nq,)."""
         a = np.asarray(self.act_fn(self.observation(q, qd)), dtype=np.float64)
-        return np.clip(a, -1.0, 1.0) * self._vmax  # type: ignore[operator]
+        assert self._codec is not None
+        return self._codec.command(np.clip(a, -1.0, 1.0))
 
 
 _LEARNERS: dict[str, Callable[..., Learner]] = {}
@@ -212,7 +216,9 @@ def policy_loader(name: str) -> Callable[[dict[str, Any]], Policy]:
 def register_learner(
     name: str, factory: Callable[..., Learner], *, overwrite: bool = False
 ) -> None:
-    """Register a learner factory ``factory(env: ReachEnv, seed: int, **kwargs) -> Learner``."""
+    """Register a learner factory ``factory(env, seed: int, **kwargs) -> Learner``; ``env`` is
+    a :class:`~reftraj.env.ReachEnv` or a Gymnasium wrapper of one (its spaces are the
+    wrapper's; ``env.unwrapped`` is the ReachEnv)."""
     if name in _LEARNERS and not overwrite:
         raise ValueError(f"learner {name!r} is already registered")
     _LEARNERS[name] = factory
@@ -223,8 +229,8 @@ def available_learners() -> tuple[str, ...]:
     return tuple(sorted(_LEARNERS))
 
 
-def make_learner(name: str, env: ReachEnv, seed: int = 0, **kwargs: Any) -> Learner:
-    """Build a registered learner for ``env``.
+def make_learner(name: str, env: gym.Env[Any, Any], seed: int = 0, **kwargs: Any) -> Learner:
+    """Build a registered learner for ``env`` (a ReachEnv or a wrapper of one).
 
     Raises:
         UnknownNameError: unknown name; the message lists the registered ones.

@@ -5,9 +5,16 @@ act with exploration until the goal is reached or 300 steps pass, store every tr
 hand the episode to the learner (top-K buffer) and run as many gradient steps as the episode
 had env steps. When an episode from the start reaches the goal without collision and beats the
 reference's record, its path becomes the new reference (:func:`should_update_reference`). The
-curriculum advances inside the env with every goal reached.
+curriculum advances with every goal reached.
 
-Runs are reproducible: the env, the learner and the loop draw only from generators seeded by
+The loop, not the env, owns what carries over between episodes (the env is episode-stateless):
+its :class:`~reftraj.learners.schedule.EpisodeSchedule` draws each episode's start, runs the
+curriculum and holds the references, and passes them to the env through ``reset(options=...)``.
+So ``train`` takes a :class:`~reftraj.env.ReachEnv` or any Gymnasium wrapper of one that keeps
+its Box spaces (``gymnasium.make(id)``, ``TimeLimit``, ``RecordEpisodeStatistics``) and gives
+the same run on either.
+
+Runs are reproducible: the learner and the loop draw only from generators seeded by
 ``TrainConfig.seed``. A checkpoint (written atomically at episode boundaries, every
 ``checkpoint_every`` steps and every ``checkpoint_seconds`` of wall time, at the end, and on
 Ctrl-C or SIGTERM) resumes a run so that it continues exactly as the uninterrupted run would;
@@ -32,6 +39,7 @@ from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path as FsPath
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 import torch
 
@@ -43,12 +51,14 @@ from reftraj.errors import CheckpointError, ConfigError, ReftrajError, TrainingD
 from reftraj.learners._state import check_state
 from reftraj.learners.checkpoint import load_checkpoint, save_checkpoint
 from reftraj.learners.protocol import Episode, Learner, Policy, make_learner
+from reftraj.learners.schedule import EpisodeSchedule, ReferenceRecord, should_update_reference
 from reftraj.planning.path import Path
 from reftraj.tasks.task import Task
 
 __all__ = [
     "RESUME_FREE_KEYS",
     "VARIANTS",
+    "EpisodeSchedule",
     "ReferenceRecord",
     "TrainConfig",
     "TrainResult",
@@ -187,32 +197,6 @@ def variant(name: str, base: TrainConfig | None = None) -> TrainConfig:
     return fn(base or TrainConfig())
 
 
-# ---------------------------------------------------------------------------- reference updates
-@dataclass(frozen=True)
-class ReferenceRecord:
-    """The episode the current reference came from: steps, return, and the goal radius then
-    in force (None: the planner's path, which any clean episode may replace)."""
-
-    steps: int | None = None
-    episode_return: float = -math.inf
-    radius: float = math.inf
-
-
-def should_update_reference(episode: Episode, record: ReferenceRecord, radius: float) -> bool:
-    """The paper's rule: replace the reference by the episode's path when the episode started at
-    the task's start, reached the goal without collision, took fewer steps and earned a higher
-    return than the reference's episode.
-
-    Returns earned under a larger goal radius (earlier in the curriculum) are not comparable: an
-    episode that reached a tighter goal region than the record's replaces it when clean.
-    """
-    if not (episode.from_start and episode.clean_success):
-        return False
-    if record.steps is None or radius < record.radius:
-        return True
-    return episode.length < record.steps and episode.episode_return > record.episode_return
-
-
 # ---------------------------------------------------------------------------- evaluation
 def evaluate_policy(
     learner: Learner, tasks: list[Task], max_steps: int, plant: str | None = None
@@ -306,7 +290,9 @@ class TrainResult:
 
     Attributes:
         learner: the trained learner (its ``policy()`` is a Controller).
-        env: the training env (its references and curriculum as at the end).
+        env: the training env, as given (a ReachEnv or a wrapper of one).
+        schedule: the loop's episode state at the end: the curriculum
+            (:attr:`curriculum`), the references (:attr:`references`) and their records.
         history: one dict per episode (step, return, success, time to goal, curriculum, losses).
         evaluations: one dict per evaluation.
         steps: env steps done.
@@ -322,7 +308,8 @@ class TrainResult:
     """
 
     learner: Learner
-    env: ReachEnv
+    env: gym.Env[Any, Any]
+    schedule: EpisodeSchedule
     history: list[dict[str, Any]]
     evaluations: list[dict[str, Any]]
     steps: int
@@ -341,22 +328,55 @@ class TrainResult:
         then maximum acceleration), or the final one when no evaluation kept a snapshot."""
         return self.best_policy if self.best_policy is not None else self.learner.policy()
 
+    @property
+    def curriculum(self) -> Curriculum:
+        """The curriculum at the end of the run (goals reached, radius, weights)."""
+        return self.schedule.curriculum
+
+    @property
+    def references(self) -> list[Path]:
+        """The reference of each goal at the end of the run (self-imitation updates them)."""
+        return list(self.schedule.references)
+
 
 def make_env_for_task(task: Task, reference: Path, config: TrainConfig) -> ReachEnv:
     """The training env of a single-goal run."""
     return ReachEnv(task, reference, config.env)
 
 
-def task_identity(env: ReachEnv) -> dict[str, Any]:
+def _reach_env(env: Any) -> ReachEnv:
+    """The ReachEnv inside ``env`` (itself or a wrapper of one), or a ConfigError."""
+    base = getattr(env, "unwrapped", None)
+    if not isinstance(base, ReachEnv):
+        raise ConfigError(
+            f"train needs a ReachEnv or a Gymnasium wrapper of one, got {type(env).__name__}"
+            + (f" around {type(base).__name__}" if base is not None and base is not env else ""),
+            input="env",
+        )
+    space = env.observation_space
+    if not isinstance(space, gym.spaces.Box) or space.shape != base.observation_space.shape:
+        raise ConfigError(
+            f"train needs the ReachEnv's flat observations (a Box of shape "
+            f"{base.observation_space.shape}), got {space}",
+            input="env",
+        )
+    return base
+
+
+def task_identity(env: gym.Env[Any, Any]) -> dict[str, Any]:
     """What makes a training env's task: the robot (name, joints, limits), the scene (every
     obstacle's shape and pose, by name), the start, the goals, goal radius and collision margin,
     the plant, and the SHA-256 of each goal's reference (as the env holds it now: call this
     before training changes them). A checkpoint stores it; a resume against an env whose
     identity differs is refused, naming the differing keys.
 
+    Args:
+        env: a ReachEnv or a wrapper of one.
+
     Returns:
         A nested dict of plain values (lists, floats, strings).
     """
+    env = _reach_env(env)
     task = env.task
     robot = task.robot
     scene = task.scene.to_dict(base_dir="/")  # mesh paths absolute: independent of the cwd
@@ -449,54 +469,7 @@ class _Progress:
             self.bar.close()
 
 
-def _env_state(env: ReachEnv) -> dict[str, Any]:
-    return {
-        "np_random": env.np_random.bit_generator.state,
-        "curriculum": env.curriculum.state_dict(),
-        "references": [env.reference(k).waypoints.copy() for k in range(len(env.goals))],
-    }
-
-
 _W = "train"  # the owner named in checkpoint messages
-
-
-def _load_env_state(env: ReachEnv, state: Any) -> None:
-    """Restore :func:`_env_state` output; everything is validated first, and the env is left as
-    it was when anything is refused."""
-    gen = np.random.Generator(np.random.PCG64())
-    gen.bit_generator.state = state["np_random"]  # (checked by _check_fields)
-    cur = state["curriculum"]
-    try:  # a probe: raises, changes nothing
-        Curriculum(env.curriculum.config).load_state_dict(cur)
-    except CheckpointError as exc:
-        raise CheckpointError(
-            f"train checkpoint key 'env.curriculum': {exc}", input="env.curriculum"
-        ) from exc
-    refs = state["references"]
-    if not isinstance(refs, list) or len(refs) != len(env.goals):
-        got = f"{len(refs)} references" if isinstance(refs, list) else type(refs).__name__
-        raise CheckpointError(
-            f"train checkpoint key 'env.references' must be a list of {len(env.goals)} "
-            f"reference paths (one per goal), got {got}",
-            input="env.references",
-        )
-    old = [env.reference(k) for k in range(len(env.goals))]
-    k = 0
-    try:
-        for k, wp in enumerate(refs):
-            if not isinstance(wp, np.ndarray) or wp.ndim != 2 or wp.shape[1] != env.robot.nq:
-                shape = getattr(wp, "shape", type(wp).__name__)
-                raise ConfigError(f"expected an array of shape (N, {env.robot.nq}), got {shape}")
-            env.set_reference(Path(wp), k)
-    except ConfigError as exc:
-        for j, path in enumerate(old):
-            env.set_reference(path, j)
-        raise CheckpointError(
-            f"train checkpoint key 'env.references[{k}]' is not a valid reference: {exc}",
-            input=f"env.references[{k}]",
-        ) from exc
-    env.np_random = gen
-    env.curriculum.load_state_dict(cur)
 
 
 def _rows(state: Any, key: str) -> list[dict[str, Any]]:
@@ -525,59 +498,14 @@ def _optional_dict(state: Any, key: str) -> dict[str, Any] | None:
     return value
 
 
-def _records(state: Any, n_goals: int) -> list[ReferenceRecord]:
-    value = state["records"]
-    if not isinstance(value, list) or len(value) != n_goals:
-        raise CheckpointError(
-            f"train checkpoint key 'records' must be a list of {n_goals} reference records, "
-            f"got {type(value).__name__}",
-            input="records",
-        )
-    out = []
-    for i, r in enumerate(value):
-        name = f"records[{i}]"
-        if not isinstance(r, dict) or set(r) != {"steps", "episode_return", "radius"}:
-            raise CheckpointError(
-                f"train checkpoint key {name!r} must be a dict of steps, episode_return and "
-                f"radius, got {r!r:.80}",
-                input=name,
-            )
-        steps = r["steps"]
-        if steps is not None and (
-            isinstance(steps, bool) or not isinstance(steps, int | np.integer) or steps < 1
-        ):
-            raise CheckpointError(
-                f"train checkpoint key '{name}.steps' must be None or an integer >= 1, got "
-                f"{steps!r}",
-                input=f"{name}.steps",
-            )
-        for key in ("episode_return", "radius"):
-            v = r[key]
-            if isinstance(v, bool) or not isinstance(v, int | float) or math.isnan(v):
-                raise CheckpointError(
-                    f"train checkpoint key '{name}.{key}' must be a number, got {v!r}",
-                    input=f"{name}.{key}",
-                )
-        out.append(
-            ReferenceRecord(None if steps is None else int(steps), r["episode_return"], r["radius"])
-        )
-    return out
-
-
-def _check_fields(state: Any, env: ReachEnv) -> None:
+def _check_fields(state: Any) -> None:
     """The checkpoint's fields have the types and shapes train() writes (the learner's state,
-    the config, the task, the rows and the records are checked by their own readers)."""
-    n = env.robot.nq
+    the config, the task, the rows and the schedule are checked by their own readers)."""
     template = {
         "config": None,
         "task": None,
         "learner": None,
-        "env": {
-            "np_random": np.random.Generator(np.random.PCG64()).bit_generator.state,
-            "curriculum": env.curriculum.state_dict(),
-            "references": [np.zeros((0, n)) for _ in env.goals],
-        },
-        "records": None,
+        "schedule": None,
         "steps": 0,
         "episodes": 0,
         "history": None,
@@ -653,7 +581,7 @@ def _write_logs(
 
 
 def train(
-    env: ReachEnv,
+    env: gym.Env[Any, Any],
     config: TrainConfig | None = None,
     out_dir: str | FsPath | None = None,
     resume: bool = False,
@@ -663,8 +591,13 @@ def train(
     """Train a learner on ``env`` (Algorithms 1 and 2 of the paper).
 
     Args:
-        env: the training env (task, reference(s), env settings). Its config should be
-            ``config.env`` (use :func:`make_env_for_task`).
+        env: the training env (task, reference(s), env settings): a ReachEnv or a Gymnasium
+            wrapper of one that keeps its flat Box observations (``gymnasium.make(id)``,
+            ``TimeLimit``, ``RecordEpisodeStatistics``, ...). Its config should be
+            ``config.env`` (use :func:`make_env_for_task`). ``train`` drives it through
+            ``reset(seed=..., options=...)`` and ``step`` alone: the loop's
+            :class:`~reftraj.learners.schedule.EpisodeSchedule` passes each episode's start,
+            reference, goal radius and weights as reset options.
         config: run settings.
         out_dir: folder for ``checkpoint.pt``, ``log.jsonl``, ``log.csv`` and ``eval.jsonl``
             (None: nothing is written). Orphan temporary files of these (left by a write killed
@@ -678,14 +611,16 @@ def train(
             goals.
 
     Returns:
-        The learner, the env, the per-episode history and the evaluations. Ctrl-C or SIGTERM
-        stops the run at the next episode boundary with a checkpoint (``interrupted``).
+        The learner, the env, the schedule (curriculum and references at the end), the
+        per-episode history and the evaluations. Ctrl-C or SIGTERM stops the run at the next
+        episode boundary with a checkpoint (``interrupted``).
 
     Raises:
+        ConfigError: ``env`` is not a ReachEnv or a wrapper of one with its flat observations.
         CheckpointError: ``resume`` without a valid checkpoint: missing, corrupted (its content
             hash does not match), of another configuration or task (the message names the
             differing keys), or with a malformed field (named). Nothing is overwritten and
-            ``env`` is left as it was.
+            ``env`` is never changed by a resume.
         TrainingDivergedError: a loss returned by ``learner.update`` is infinite, or NaN while
             the learner's state holds a non-finite number, or the learner's state is non-finite
             when a checkpoint is due; no checkpoint is written from then on (the last one on
@@ -693,11 +628,12 @@ def train(
     """
     cfg = config or TrainConfig()
     out = FsPath(out_dir) if out_dir is not None else None
-    identity = task_identity(env)  # before training changes the references
+    base = _reach_env(env)
+    identity = task_identity(base)  # the references given at construction
     learner = make_learner(cfg.learner, env, cfg.seed, **dict(cfg.learner_options))
     history: list[dict[str, Any]] = []
     evaluations: list[dict[str, Any]] = []
-    record = [ReferenceRecord() for _ in env.goals]
+    schedule = EpisodeSchedule(base, cfg.seed, cfg.update_reference)
     best_eval: dict[str, Any] | None = None
     best_policy: Policy | None = None
     best_state: Any = None
@@ -707,8 +643,8 @@ def train(
     elapsed0 = 0.0
     if eval_tasks is None:
         eval_tasks = [
-            env.task if k == 0 and len(env.goals) == 1 else env.task.with_goal(g)
-            for k, g in enumerate(env.goals)
+            base.task if k == 0 and len(base.goals) == 1 else base.task.with_goal(g)
+            for k, g in enumerate(base.goals)
         ]
     ckpt_path = out / "checkpoint.pt" if out is not None else None
     if resume:
@@ -723,11 +659,12 @@ def train(
             )
         try:  # every refusal names the file and the field
             _check_same_run(ckpt_path, state, cfg.to_dict(), identity)
-            _check_fields(state, env)
+            _check_fields(state)
+            resumed = EpisodeSchedule(base, cfg.seed, cfg.update_reference)
+            resumed.load_state_dict(state["schedule"], _W, "schedule")
             steps, episodes = int(state["steps"]), int(state["episodes"])
             elapsed0 = float(state["elapsed"])
             history, evaluations = _rows(state, "history"), _rows(state, "evaluations")
-            record = _records(state, len(env.goals))
             best_eval = _optional_dict(state, "best_evaluation")
             best_state = _optional_dict(state, "best_policy")
             try:
@@ -748,16 +685,15 @@ def train(
                         f"train checkpoint key 'best_policy' is malformed: {exc}",
                         input="best_policy",
                     ) from exc
-            _load_env_state(env, state["env"])
+            schedule = resumed
         except CheckpointError as exc:
             if str(ckpt_path) in str(exc):
                 raise
             raise CheckpointError(
                 f"checkpoint {ckpt_path}: {exc}", input=exc.input, value=exc.value
             ) from exc
-        obs, _ = env.reset()
-    else:
-        obs, _ = env.reset(seed=cfg.seed)
+    # the env's own generator is seeded once (nothing the loop passes depends on it)
+    obs, reset_info = env.reset(seed=None if resume else cfg.seed, options=schedule.options())
     removed: list[FsPath] = []
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
@@ -805,8 +741,7 @@ def train(
             "config": cfg.to_dict(),
             "task": identity,
             "learner": learner_state,
-            "env": _env_state(env),
-            "records": [asdict(r) for r in record],
+            "schedule": schedule.state_dict(),
             "steps": steps,
             "episodes": episodes,
             "history": history,
@@ -830,21 +765,23 @@ def train(
     interrupted = False
     n_obs = env.observation_space.shape[0]  # type: ignore[index]
     n_act = env.action_space.shape[0]  # type: ignore[index]
-    obs_buf = np.zeros((cfg.env.max_steps + 1, n_obs), dtype=np.float32)
-    act_buf = np.zeros((cfg.env.max_steps, n_act), dtype=np.float32)
-    rew_buf = np.zeros(cfg.env.max_steps)
+    longest = base.config.max_steps  # the env's own limit (a TimeLimit may end episodes sooner)
+    obs_buf = np.zeros((longest + 1, n_obs), dtype=np.float32)
+    act_buf = np.zeros((longest, n_act), dtype=np.float32)
+    rew_buf = np.zeros(longest)
     with _stop_flag() as flag:
         try:
             while steps < cfg.total_steps:
-                from_start = not env.started_from_reference
-                goal_index = env.goal_index
+                from_start = not reset_info["from_reference"]
+                goal_index = int(reset_info["goal_index"])
                 obs_buf[0] = obs
                 t = 0
                 terminated = truncated = False
                 info: dict[str, Any] = {}
                 while not (terminated or truncated):
                     action = learner.act(obs, explore=True)
-                    next_obs, reward, terminated, truncated, info = env.step(action)
+                    next_obs, r, terminated, truncated, info = env.step(action)
+                    reward = float(r)
                     learner.observe(obs, action, reward, next_obs, terminated)
                     act_buf[t] = action
                     rew_buf[t] = reward
@@ -859,7 +796,7 @@ def train(
                     rew_buf[:t].copy(),
                     terminated=bool(terminated),
                     reached=bool(info.get("reached", terminated)),
-                    collided=env.episode_collision,
+                    collided=bool(info["episode_collision"]),
                     from_start=from_start,
                     goal_index=goal_index,
                 )
@@ -875,15 +812,7 @@ def train(
                     ) from exc
                 losses = {k: float(v) for k, v in raw.items()}
                 check_losses(losses)
-                updated = False
-                if cfg.update_reference and should_update_reference(
-                    ep, record[goal_index], env.goal_radius
-                ):
-                    env.set_reference(env.episode_path(), goal_index)
-                    record[goal_index] = ReferenceRecord(
-                        ep.length, ep.episode_return, env.goal_radius
-                    )
-                    updated = True
+                updated = schedule.end_episode(ep, info)
                 row = {
                     "episode": episodes,
                     "step": steps,
@@ -895,20 +824,22 @@ def train(
                     "from_start": from_start,
                     "goal_index": goal_index,
                     "time_to_goal": ep.length * cfg.env.dt if ep.reached else None,
-                    "goals_reached": env.curriculum.goals_reached,
-                    "goal_radius": env.goal_radius,
-                    "collision_weight": env.collision_weight,
+                    "goals_reached": schedule.curriculum.goals_reached,
+                    "goal_radius": schedule.goal_radius,
+                    "collision_weight": schedule.collision_weight,
                     "reference_updated": updated,
                     **losses,
                 }
                 history.append(row)
-                bar.update(t, ret=f"{ep.episode_return:.1f}", goals=env.curriculum.goals_reached)
+                bar.update(
+                    t, ret=f"{ep.episode_return:.1f}", goals=schedule.curriculum.goals_reached
+                )
                 done = steps >= cfg.total_steps
                 if steps >= next_eval or done:
                     ev = {
                         "step": steps,
                         "episode": episodes,
-                        "curriculum_finished": env.curriculum.finished,
+                        "curriculum_finished": schedule.curriculum.finished,
                         **evaluate_policy(learner, eval_tasks, cfg.eval_max_steps),
                     }
                     evaluations.append(ev)
@@ -926,7 +857,7 @@ def train(
                         f"step {steps}: success {ev['eval_success']:.2f}, time to goal "
                         f"{ev['eval_time_to_goal']:.3f} s, verified {ev['eval_verified']:.2f}, "
                         f"time to rest {ev['eval_time_to_rest']:.3f} s, goals reached "
-                        f"{env.curriculum.goals_reached}"
+                        f"{schedule.curriculum.goals_reached}"
                     )
                 now = time.perf_counter()
                 stop_time = cfg.max_wall_time is not None and now - t_start + elapsed0 > (
@@ -947,12 +878,13 @@ def train(
                     )
                 if interrupted or stop_here or stop_time:
                     break
-                obs, _ = env.reset()
+                obs, reset_info = env.reset(options=schedule.options())
         finally:
             bar.close()
     return TrainResult(
         learner,
         env,
+        schedule,
         history,
         evaluations,
         steps,
