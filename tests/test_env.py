@@ -637,3 +637,35 @@ def test_goal_dict_wrapper_bad_input(task, line):
         env.compute_reward(obs["achieved_goal"], obs["desired_goal"], {"r_goal": 0.0})
     with pytest.raises(ConfigError, match="2 dicts"):
         env.compute_reward(np.zeros((2, 6)), np.zeros((2, 6)), [info])
+
+
+def test_one_codec_for_env_policy_and_goal_dict(task, line):
+    """The env, Policy (rebuilding observations outside the env) and GoalDictWrapper scale by
+    the one ObservationCodec: the same observations, bit for bit."""
+    from reftraj.env import GoalDictWrapper
+    from reftraj.learners import Policy
+
+    rng = np.random.default_rng(0)
+    for plant in ("acceleration", "jerk"):
+        env = ReachEnv(task, line, EnvConfig(plant=plant, goal_conditioned=True, p_reset=0.0))
+        pol = Policy(
+            lambda o: np.zeros(6, dtype=np.float32),
+            goal_conditioned=True,
+            observe_acceleration=plant == "jerk",
+            dt=env.config.dt,
+            plant=plant,
+        )
+        pol.reset(task)
+        wrapped = GoalDictWrapper(env)
+        d, _ = wrapped.reset(seed=0)
+        obs = env._observe()
+        np.testing.assert_array_equal(pol.observation(env.sim.q, env.sim.qd), obs)
+        np.testing.assert_array_equal(d["desired_goal"], obs[-6:])
+        for _ in range(20):
+            a = rng.uniform(-1, 1, 6).astype(np.float32)
+            d, *_ = wrapped.step(a)
+            obs = env._observe()
+            np.testing.assert_array_equal(pol.observation(env.sim.q, env.sim.qd), obs)
+            np.testing.assert_array_equal(d["observation"], obs[: env.codec.state_dim])
+        np.testing.assert_array_equal(env.codec.command(a), a * task.robot.limits.velocity)
+        np.testing.assert_allclose(env.codec.positions_from(obs[:6]), env.sim.q, atol=1e-6)
