@@ -12,6 +12,7 @@ from reftraj.learners.protocol import (
     register_policy_loader,
 )
 from reftraj.learners.replay import Batch, PrioritizedReplay, UniformReplay
+from reftraj.learners.schedule import EpisodeSchedule
 from reftraj.learners.sumtree import SumTree
 from reftraj.learners.td3 import TD3  # registers "td3"
 from reftraj.learners.td3_config import TD3Config
@@ -33,6 +34,7 @@ __all__ = [
     "VARIANTS",
     "Batch",
     "Episode",
+    "EpisodeSchedule",
     "GoalTopK",
     "Learner",
     "Policy",
