@@ -480,7 +480,8 @@ _APP_JS = r"""
     return box;
   };
   for (const m of D.legend) {
-    const box = addRow(m.key, m.color, m.name + " (" + m.duration.toFixed(3) + " s)", true);
+    const what = " (" + m.duration.toFixed(3) + " s recorded, the final rest included)";
+    const box = addRow(m.key, m.color, m.name + what, true);
     box.dataset.method = "1";
   }
   addRow("/reftraj/goal", "#2ca02c", "goal", true);
