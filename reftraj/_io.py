@@ -110,7 +110,8 @@ def _umask() -> int:
 
 def jsonable(obj: Any) -> Any:
     """``obj`` with non-finite floats replaced by None and NumPy values by Python ones, so that
-    it serializes as strict JSON (no bare ``NaN``/``Infinity``)."""
+    it serializes as strict JSON (no bare ``NaN``/``Infinity``).
+    """
     if isinstance(obj, dict):
         return {str(k): jsonable(v) for k, v in obj.items()}
     if isinstance(obj, list | tuple):
@@ -125,6 +126,7 @@ def jsonable(obj: Any) -> Any:
 def json_dumps(obj: Any, **kwargs: Any) -> str:
     """Strict JSON of ``obj`` (see :func:`jsonable`): missing numbers are ``null``; values JSON
     cannot hold are written with ``str`` (``default=str``). Keyword arguments go to
-    :func:`json.dumps`."""
+    :func:`json.dumps`.
+    """
     kwargs.setdefault("default", str)
     return json.dumps(jsonable(obj), allow_nan=False, **kwargs)

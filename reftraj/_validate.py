@@ -24,7 +24,8 @@ FloatArray = NDArray[np.float64]
 
 def check_nq(n_expected: int, n_given: int, what: str, task: Task) -> None:
     """Raise a ConfigError when ``what`` has ``n_given`` joints but ``task``'s robot has
-    ``n_expected``."""
+    ``n_expected``.
+    """
     if n_given != n_expected:
         raise ConfigError(
             f"{what} has {n_given} joints but task {task.name!r} (robot {task.robot.name!r}) "
@@ -37,7 +38,8 @@ def check_nq(n_expected: int, n_given: int, what: str, task: Task) -> None:
 def real_number(value: Any, name: str, error: type[ConfigError] = ConfigError) -> float:
     """``value`` as a finite float: a real number (int, float, numpy real scalar), not a bool
     (nor a string, a complex number, an array), or ``error`` naming ``name``
-    (:func:`reftraj.limits.as_real` with the error class of the caller)."""
+    (:func:`reftraj.limits.as_real` with the error class of the caller).
+    """
     return as_real(value, name, error=error)
 
 

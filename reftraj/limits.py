@@ -56,7 +56,8 @@ def finite_float(value: Any) -> float | None:
 def not_a_number(value: Any) -> str:
     """What ``value`` is, when :func:`finite_float` refuses it, for a message: "a boolean",
     "a string", "an integer too large for a float", "an integer a float cannot hold exactly",
-    "NaN or infinite" or "a <type>"."""
+    "NaN or infinite" or "a <type>".
+    """
     if isinstance(value, bool | np.bool_):
         return "a boolean"
     if isinstance(value, str):

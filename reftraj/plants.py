@@ -233,7 +233,8 @@ class VelocityPlant:
 
     def _steps_to_limit(self, q: FloatArray) -> int:
         """Steps that certainly cannot reach a position limit from ``q`` (each joint moves at
-        most v_max * dt per step), less one for rounding; 0 means check every step."""
+        most v_max * dt per step), less one for rounding; 0 means check every step.
+        """
         margin = np.minimum(q - self._lower, self._upper - q) * self._inv_vdt
         return max(int(margin.min()) - 1, 0)
 
@@ -397,7 +398,8 @@ class AccelerationPlant:
 
     def _steps_to_zone(self, q: FloatArray) -> int:
         """Steps from ``q`` during which no joint can come within braking distance of a limit
-        (each moves at most v_max dt per step), less one for rounding."""
+        (each moves at most v_max dt per step), less one for rounding.
+        """
         margin = (np.minimum(q - self._c[0], self._c[1] - q) - self._zone) * self._inv_vdt
         return max(int(margin.min()) - 1, 0)
 
@@ -514,7 +516,8 @@ class JerkPlant:
     @property
     def acceleration(self) -> FloatArray:
         """The acceleration the next step's jerk window is centred on [rad/s^2], shape (nq,)
-        (a copy)."""
+        (a copy).
+        """
         return self._state[0].copy()
 
     def reset(self, qdd: FloatArray) -> None:
@@ -551,7 +554,8 @@ def _python(fn: Callable[..., int]) -> Callable[..., int]:
 @_jit.njit
 def _ramp(a: float, jd: float, dt: float) -> float:
     """Velocity gained after this step while an acceleration ``a`` > 0 ramps down to zero at
-    the jerk limit: dt * sum_{k >= 1} max(a - k j dt, 0) (0 for a <= 0)."""
+    the jerk limit: dt * sum_{k >= 1} max(a - k j dt, 0) (0 for a <= 0).
+    """
     if a <= 0.0:
         return 0.0
     m = math.floor(a / jd)
@@ -565,7 +569,8 @@ def _rest_floor(v: float, jd: float, dt: float, amax: float) -> float:
     below zero: the smallest a with ``v + a dt - ramp(-a) >= 0``. With x = -a,
     h(x) = x dt + ramp(x) = dt ((m + 1) x - j dt m (m + 1) / 2) on x in [m j dt, (m+1) j dt),
     so the root is x = v / ((m + 1) dt) + j dt m / 2 with the largest m for which
-    h(m j dt) = dt j dt m (m + 1) / 2 <= v."""
+    h(m j dt) = dt j dt m (m + 1) / 2 <= v.
+    """
     if v <= 0.0:
         return 0.0
     m = math.floor((math.sqrt(1.0 + 8.0 * v / (dt * jd)) - 1.0) * 0.5)
@@ -581,7 +586,8 @@ def _upper_ok(
     ramping ``a`` to zero keeps v <= v_max, and braking at the jerk limit to rest (each step
     the strongest deceleration in the jerk window, down to -a_max, that still lets the
     acceleration return to zero as the velocity reaches zero: :func:`_rest_floor`) stops the
-    joint at or below ``upper``. Decreasing in ``a``."""
+    joint at or below ``upper``. Decreasing in ``a``.
+    """
     v1 = v + a * dt
     peak = v1 + _ramp(a, jd, dt)
     if peak > vmax * (1.0 + _REL_TOL):
@@ -634,7 +640,8 @@ def _ok(
 ) -> bool:
     """The plant's predicates on the next acceleration ``a``: 0 the upper hard conditions
     (decreasing in a), 1 the lower ones (increasing), 2 no overshoot of ``target`` from below
-    (decreasing), 3 no overshoot from above (increasing)."""
+    (decreasing), 3 no overshoot from above (increasing).
+    """
     if mode == 0:
         return _upper_ok(q, v, a, vmax, amax, jd, dt, upper)
     if mode == 1:
@@ -664,7 +671,8 @@ def _extreme_ok(
     predicate ``mode``, which is monotone and holds on the ``near`` side (bisection): ``far``
     when it holds there, ``near`` when it holds nowhere. With ``near`` the lower end this is the
     largest acceptable value of a decreasing predicate, with ``near`` the upper end the smallest
-    of an increasing one."""
+    of an increasing one.
+    """
     if _ok(mode, q, v, far, target, vmax, amax, jd, dt, lower, upper):
         return far
     if not _ok(mode, q, v, near, target, vmax, amax, jd, dt, lower, upper):
@@ -696,7 +704,8 @@ def _jerk_kernel(
     dt: float,
 ) -> int:
     """:meth:`JerkPlant.advance` (``state``: last accelerations and commands, updated;
-    ``c``: the plant's constant rows)."""
+    ``c``: the plant's constant rows).
+    """
     n = q.shape[0]
     for i in range(n):
         if not math.isfinite(cmd[i]):

@@ -68,7 +68,8 @@ def _cells(line: str) -> list[str]:
 
 def _table(lines: list[str]) -> str:
     """A markdown table (header, separator, rows); a row's trailing empty cells widen its last
-    non-empty one (a failed method's message spans the columns it has no number for)."""
+    non-empty one (a failed method's message spans the columns it has no number for).
+    """
     head = _cells(lines[0])
     rows = [_cells(line) for line in lines[2:]]
     parts = ['<div class="table"><table><thead><tr>']
@@ -91,7 +92,8 @@ def _table(lines: list[str]) -> str:
 
 def _image(alt: str, src: str, folder: FsPath) -> str:
     """An image of the folder embedded as base64 (PNG, SVG, JPEG), or a note that it is
-    missing."""
+    missing.
+    """
     file = folder / src
     kinds = {".png": "image/png", ".svg": "image/svg+xml", ".jpg": "image/jpeg"}
     if not file.is_file() or file.suffix.lower() not in kinds:
@@ -117,7 +119,8 @@ def _frames(paragraph: str, folder: FsPath) -> str:
 def markdown_html(text: str, folder: str | FsPath = ".") -> str:
     """The HTML body of a report's markdown: ``#``/``##`` headings, paragraphs, tables
     (``| a | b |`` rows, the second a separator), inline code, links, and images alone on a
-    line (embedded from ``folder``); links to HTML files of ``folder`` also get an iframe."""
+    line (embedded from ``folder``); links to HTML files of ``folder`` also get an iframe.
+    """
     folder = FsPath(folder)
     blocks: list[str] = []
     para: list[str] = []

@@ -197,7 +197,8 @@ def _check_unique(names: list[str], what: str, path: Path) -> None:
 def _check_urdf(root: ET.Element, path: Path) -> None:
     """Refuse, naming the element and attribute, what urdfdom would drop silently (a collision
     shape it cannot parse, a zero axis, a negative size, a capsule) or refuse without saying
-    where (a NaN limit, a missing velocity)."""
+    where (a NaN limit, a missing velocity).
+    """
     for link in root.findall("link"):
         where = f"URDF {path}: link {_check_name_attr(link, f'URDF {path}')!r}"
         for part in ("inertial", "visual", "collision"):

@@ -94,7 +94,8 @@ class Rollout:
     @property
     def time_to_rest(self) -> float | None:
         """``rest_step * dt`` [s]: when the robot arrived at the goal to stay there at rest; None
-        if it did not."""
+        if it did not.
+        """
         return None if self.rest_step is None else self.rest_step * self.dt
 
     def __repr__(self) -> str:

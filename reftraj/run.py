@@ -288,7 +288,8 @@ def resume_command(
 ) -> str:
     """The ``reftraj run`` command line that resumes the run with these settings, every word
     shell-quoted (:func:`shlex.join`): the settings that change the numbers, and those given
-    that cannot (progress, wall-time limit, checkpoint cadence) as they were."""
+    that cannot (progress, wall-time limit, checkpoint cadence) as they were.
+    """
     words = ["reftraj", "run", task_name, f"--out={out_dir}", "--seed", str(seed)]
     words += ["--budget", str(budget), "--variant", variant_name, "--plant", plant]
     if not progress:
@@ -304,7 +305,8 @@ def resume_command(
 
 def is_run_folder(path: str | FsPath) -> bool:
     """Whether ``path`` is a reftraj run folder: its ``config.json`` is a JSON object whose
-    ``"format"`` is :data:`RUN_FORMAT`."""
+    ``"format"`` is :data:`RUN_FORMAT`.
+    """
     return _stored_config(FsPath(path)) is not None
 
 
@@ -413,7 +415,8 @@ def _check_writable(out: FsPath) -> None:
 
 def _write_trajectories(out: FsPath, task_name: str, results: list[MethodResult]) -> None:
     """``trajectories/<method>.npz``, ``.csv`` and ``.verdict.json`` for every method with a
-    motion; each file records the command, the commit and the date that made it."""
+    motion; each file records the command, the commit and the date that made it.
+    """
     folder = out / "trajectories"
     folder.mkdir(parents=True, exist_ok=True)
     stamp = provenance()
@@ -433,7 +436,8 @@ def _write_trajectories(out: FsPath, task_name: str, results: list[MethodResult]
 
 def provenance() -> dict[str, str]:
     """The command line, the git commit (or "unknown"), the package version and the UTC date,
-    for result files."""
+    for result files.
+    """
     import datetime
     import subprocess
     import sys
@@ -503,7 +507,8 @@ def _num(row: dict[str, Any], key: str, fmt: str, unit: str = "", missing: str =
 
 def _write_views(out: FsPath, results: list[MethodResult]) -> list[str]:
     """Write the run's plots and 3-D replay (:func:`reftraj.viz.write_run_views`, the ``viz``
-    extra) and return the report's section that shows them, or says what is missing and why."""
+    extra) and return the report's section that shows them, or says what is missing and why.
+    """
     import importlib.util
 
     from reftraj.errors import ReftrajError

@@ -323,7 +323,8 @@ def _clearance_bound(
     ``min(d_a, d_b, (d_a + d_b - m) / 2)``. Branch and bound: the piece with the lowest bound
     is halved (one distance query at its middle) until every piece's bound is within
     :data:`CLEARANCE_BOUND_TOL` of the smallest clearance seen, or the query budget is spent;
-    the result is the lowest bound left (always a valid lower bound)."""
+    the result is the lowest bound left (always a valid lower bound).
+    """
     import heapq
 
     reach = getattr(checker, "joint_reach", None)
@@ -394,7 +395,8 @@ def _limit_check(
     m: int,
 ) -> tuple[FloatArray, int, Violation | None]:
     """Per-joint max ratio, number of failing samples and the first violation of one
-    derivative kind; ``x`` of shape (M + hold, nq)."""
+    derivative kind; ``x`` of shape (M + hold, nq).
+    """
     ratio = np.abs(x) / limit
     bad = np.abs(x) > limit * (1.0 + rtol)
     rows = np.flatnonzero(bad.any(axis=1))

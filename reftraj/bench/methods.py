@@ -63,7 +63,8 @@ OPTIMAL = "optimal"
 
 def baselines_for(plant: str) -> tuple[str, ...]:
     """The baselines that make sense on ``plant``: all four on the velocity plant, the three
-    that differ on a plant that enforces the acceleration limits."""
+    that differ on a plant that enforces the acceleration limits.
+    """
     if plant == "velocity":
         return BASELINES
     return tuple(b for b in BASELINES if b != "rrt-pid-unlimited")
@@ -94,7 +95,8 @@ class MethodResult:
     @property
     def success(self) -> bool:
         """The motion is executable: verified rest to rest within the plant's limits, without
-        collision (False when the method failed to set up)."""
+        collision (False when the method failed to set up).
+        """
         return self.metrics is not None and self.metrics.success
 
     def row(self) -> dict[str, Any]:
@@ -259,7 +261,8 @@ def run_baseline(
     """Build and evaluate one baseline on ``plant``. A baseline that cannot be set up on this
     path (e.g. no tuned PID reaches the goal within the limits, no collision-free hand-over: a
     PlanningError) is a failed result with the reason in ``details["error"]``, not an
-    exception."""
+    exception.
+    """
     from reftraj.errors import PlanningError
 
     t0 = time.perf_counter()
@@ -284,7 +287,8 @@ def evaluate_policy_method(
 ) -> MethodResult:
     """Evaluate a trained policy: on an executable plant handed over to the finisher (a
     hand-over that cannot be made collision-free is a failed result), as in the paper with
-    ``paper``. ``plant`` defaults to the policy's own (``policy.plant``)."""
+    ``paper``. ``plant`` defaults to the policy's own (``policy.plant``).
+    """
     from reftraj.errors import PlanningError
 
     plant = plant or str(getattr(policy, "plant", DEFAULT_PLANT))

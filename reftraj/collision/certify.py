@@ -102,7 +102,8 @@ def half_step_kernel(
 ) -> float:
     """Write the middle of the motion q_from -> q_to into ``mid`` and return the fraction of a
     full-speed step that bounds its half: ``max_p sum_j |q_to_j - q_from_j| unit[j, p] / 2``
-    (compiled path; ``absd`` is scratch of shape (nq,))."""
+    (compiled path; ``absd`` is scratch of shape (nq,)).
+    """
     n = q_from.shape[0]
     for j in range(n):
         d = q_to[j] - q_from[j]
@@ -127,7 +128,8 @@ def half_step_numpy(
     acc: FloatArray,
 ) -> float:
     """:func:`half_step_kernel` in numpy (the reference and the fallback); ``acc`` is scratch
-    of shape (n_pairs,)."""
+    of shape (n_pairs,).
+    """
     np.subtract(q_to, q_from, out=absd)
     np.multiply(absd, 0.5, out=mid)
     mid += q_from
@@ -240,14 +242,16 @@ class MotionCertifier:
 
     def level_margins(self, level: int) -> FloatArray:
         """Pair margins [m] of level ``level`` in 0..finest, shape (n_pairs,): ``base +
-        step_bound 2^(-level/L)`` (with a relative slack of 1e-9 against rounding)."""
+        step_bound 2^(-level/L)`` (with a relative slack of 1e-9 against rounding).
+        """
         assert self.step_bound is not None
         scale = 2.0 ** (-level / _LEVELS_PER_OCTAVE) * (1.0 + _SLACK)
         return self._margins + self.step_bound * scale
 
     def motion_function(self) -> Callable[[FloatArray, FloatArray], bool]:
         """The checker's :meth:`~reftraj.collision.CollisionChecker.motion_function`: ``f(q_from,
-        q_to) -> bool``, True when the motion collides or cannot be certified free (steps 3-5)."""
+        q_to) -> bool``, True when the motion collides or cannot be certified free (steps 3-5).
+        """
         compute, model, data = pin.computeCollisions, self.model, self.data
         managers, level_manager, slow = self._level_mgr, self._level_manager, self._motion_slow
         unit, finest, log2 = self.unit, self.finest, math.log2
@@ -314,7 +318,8 @@ class MotionCertifier:
 
     def _check_level(self, k: int, qs: FloatArray) -> BoolArray:
         """Collision status at level ``k`` (``finest + 1``: base margins) of each row of
-        ``qs`` (shape (M, nq))."""
+        ``qs`` (shape (M, nq)).
+        """
         if qs.shape[0] <= _SMALL_BATCH:
             mgr = self._level_manager(k)
             model, data = self.model, self.data
@@ -326,14 +331,16 @@ class MotionCertifier:
 
     def _fractions(self, d: FloatArray) -> FloatArray:
         """Per row of the piece displacements ``d`` (shape (M, nq)): the fraction of a
-        full-speed step that bounds half the piece for every pair, shape (M,)."""
+        full-speed step that bounds half the piece for every pair, shape (M,).
+        """
         if self.n_pairs == 0:
             return np.zeros(d.shape[0])
         return 0.5 * (np.abs(d) @ self.unit).max(axis=1)
 
     def _levels(self, half_s: FloatArray) -> IntArray:
         """Finest level k <= finest with 2^(-k/L) >= s for each half-piece fraction ``s`` in
-        [0, 1]; the exact level (finest + 1) where s == 0."""
+        [0, 1]; the exact level (finest + 1) where s == 0.
+        """
         moving = half_s > 0.0
         k = np.full(half_s.shape, self.finest + 1, dtype=np.intp)
         # pieces are cut to s <= 1 (up to rounding, which the levels' slack covers)
@@ -345,7 +352,8 @@ class MotionCertifier:
         self, q0s: FloatArray, q1s: FloatArray, resolution: float
     ) -> tuple[FloatArray, FloatArray, IntArray]:
         """Cut each segment ``q0s[k] -> q1s[k]`` into equal pieces at most ``resolution``
-        long and at most two full-speed steps: (piece starts, piece ends, owner segment)."""
+        long and at most two full-speed steps: (piece starts, piece ends, owner segment).
+        """
         d = q1s - q0s
         length = np.sqrt(np.einsum("ij,ij->i", d, d))
         half_s = self._fractions(d)
@@ -361,7 +369,8 @@ class MotionCertifier:
     def resolve(self, a: FloatArray, b: FloatArray, owner: IntArray) -> int | None:
         """Certify the pieces ``a[i] -> b[i]`` (each at most two full-speed steps) of owners
         ``owner[i]``; the smallest owner with a piece that collides or cannot be certified, or
-        None (steps 3-5 above)."""
+        None (steps 3-5 above).
+        """
         worst = np.iinfo(np.intp).max
         found = worst
         exact = self.finest + 1
@@ -403,7 +412,8 @@ class MotionCertifier:
 
     def segment_collides(self, q0: FloatArray, q1: FloatArray, resolution: float) -> bool:
         """Whether the segment q0 -> q1 (float64, shape (nq,), finite) collides or cannot be
-        certified free, cut first into pieces at most ``resolution`` [rad] long (> 0)."""
+        certified free, cut first into pieces at most ``resolution`` [rad] long (> 0).
+        """
         a, b, owner = self.first_pieces(q0[None], q1[None], resolution)
         if a.shape[0] > _PROBE_STRIDE:
             # A quick exact probe, every _PROBE_STRIDE-th piece middle in bisection order,

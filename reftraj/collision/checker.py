@@ -1,5 +1,6 @@
 """The :class:`CollisionChecker`: point, distance, batch and certified motion queries of one
-robot in one scene."""
+robot in one scene.
+"""
 
 from __future__ import annotations
 
@@ -190,7 +191,8 @@ class CollisionChecker:
         self, gm: pin.GeometryModel, n_robot: int, pairs: list[tuple[int, int]]
     ) -> None:
         """Reach bounds, per-pair motion bounds and the (lazily built) margin levels of the
-        continuous checks (:mod:`reftraj.collision.certify`)."""
+        continuous checks (:mod:`reftraj.collision.certify`).
+        """
         reach, why = joint_reach(self.robot, gm, n_robot)
         self.joint_reach: FloatArray | None = reach
         self._reach_error = why
@@ -215,7 +217,8 @@ class CollisionChecker:
     def _new_geom_data(self, margins: FloatArray | None = None) -> pin.GeometryData:
         """Geometry data with the pair margins (default: the base ones) set and placements
         computed (at the middle of the joint ranges): a broad phase built on uninitialised
-        placements can fail."""
+        placements can fail.
+        """
         gd = pin.GeometryData(self.geom_model)
         margins = self._margins if margins is None else margins
         for req, m in zip(gd.collisionRequests, margins, strict=True):
@@ -276,12 +279,14 @@ class CollisionChecker:
 
     def collides_unchecked(self, q: FloatArray) -> bool:
         """:meth:`in_collision` without input validation, for callers that validated ``q``
-        (float64, shape (nq,), finite) themselves, e.g. the simulator's step."""
+        (float64, shape (nq,), finite) themselves, e.g. the simulator's step.
+        """
         return bool(pin.computeCollisions(self.robot.model, self.data, self._manager, q, True))
 
     def collision_function(self) -> Callable[[FloatArray], bool]:
         """A fast callable ``f(q) -> bool`` equivalent to :meth:`collides_unchecked` (no input
-        validation, no attribute lookups), for hot loops such as the simulator's step."""
+        validation, no attribute lookups), for hot loops such as the simulator's step.
+        """
         compute, model, data, manager = (
             pin.computeCollisions,
             self.robot.model,
@@ -310,7 +315,8 @@ class CollisionChecker:
 
     def distances(self, q: ArrayLike) -> FloatArray:
         """Signed distance [m] of every checked pair at ``q``, shape (n_pairs,), in
-        :attr:`pair_names` order (margins not subtracted)."""
+        :attr:`pair_names` order (margins not subtracted).
+        """
         qa = self._q(q)
         gd = self._dist_geom_data
         pin.computeDistances(self.robot.model, self._dist_data, self.geom_model, gd, qa)
@@ -405,7 +411,8 @@ class CollisionChecker:
     def segment_collides_unchecked(self, q0: FloatArray, q1: FloatArray, resolution: float) -> bool:
         """``not segment_free(q0, q1, resolution)`` without input validation (float64 arrays of
         shape (nq,), finite; resolution > 0), for the planners, which check edges exactly as
-        :meth:`path_free` does through it."""
+        :meth:`path_free` does through it.
+        """
         self._require_reach()
         return self._certifier.segment_collides(q0, q1, resolution)
 
@@ -423,7 +430,8 @@ class CollisionChecker:
     def first_collision(self, path: Any, resolution: float | None = None) -> int | None:
         """Index of the first segment of ``path`` that is not certified free (segment k joins
         waypoints k and k+1; a single colliding waypoint counts as segment 0), or None when the
-        path is free. Same arguments as :meth:`path_free`."""
+        path is free. Same arguments as :meth:`path_free`.
+        """
         wps = self._batch_array(getattr(path, "waypoints", path), "path")
         if wps.shape[0] == 0:
             raise ConfigError("path has no waypoint", input="path")
@@ -475,7 +483,8 @@ class CollisionChecker:
 
     def motion_free(self, q0: ArrayLike, q1: ArrayLike) -> bool:
         """Whether the whole straight motion q0 -> q1 (joint positions [rad], shape (nq,)) is
-        collision-free, both ends included: :meth:`motion_function` with input validation."""
+        collision-free, both ends included: :meth:`motion_function` with input validation.
+        """
         a, b = self._q(q0, "q0"), self._q(q1, "q1")
         if self.collides_unchecked(a):
             return False
@@ -485,7 +494,8 @@ class CollisionChecker:
         """Per pair (:attr:`pair_names` order), shape (n_pairs,) [m]: bound on how much the
         distance between the pair's geometries can change along a straight motion by ``dq``
         (joint displacement [rad], shape (nq,)). Obstacle pairs: ``b_g(dq)``; self pairs:
-        both geometries' bounds over the joints below their common ancestor."""
+        both geometries' bounds over the joints below their common ancestor.
+        """
         self._require_reach()
         d = np.abs(self._q(dq, "dq"))
         return d @ self._certifier.pair_reach
@@ -493,7 +503,8 @@ class CollisionChecker:
     def motion_bound(self, dq: ArrayLike) -> float:
         """Bound [m] on how far any point of the robot moves along a straight joint-space
         motion by ``dq`` (joint displacement [rad], shape (nq,)): ``max_g sum_j |dq_j| R[j,
-        g]``."""
+        g]``.
+        """
         self._require_reach()
         d = np.abs(self._q(dq, "dq"))
         reach = self.joint_reach

@@ -222,7 +222,8 @@ class Handover:
 
     def act(self, q: FloatArray, qd: FloatArray) -> FloatArray:
         """Velocity command [rad/s], shape (nq,): the inner controller's before the switch, the
-        finisher's after. Returns the inner controller's array or an internal buffer."""
+        finisher's after. Returns the inner controller's array or an internal buffer.
+        """
         task = self._task
         if task is None:
             raise ConfigError("call reset(task) before act()", input="reset")

@@ -231,7 +231,8 @@ class PIDTracker:
 
     def reset(self, task: Task) -> None:
         """Start an episode: step clock, integral and derivative memory to zero; the reference
-        is built from the task robot's velocity limits (once per robot limits)."""
+        is built from the task robot's velocity limits (once per robot limits).
+        """
         check_nq(task.robot.nq, self.path.nq, "path", task)
         v = np.asarray(task.robot.limits.velocity, dtype=np.float64)
         key = v.tobytes()

@@ -64,7 +64,8 @@ class TrajectoryPlayer:
 
     def act(self, q: FloatArray, qd: FloatArray) -> FloatArray:
         """Velocity command [rad/s], shape (nq,) (``qd`` is unused); an internal buffer that the
-        next call overwrites."""
+        next call overwrites.
+        """
         if not self._ready:
             raise ConfigError("call reset(task) before act()", input="reset")
         k = self._k + 1

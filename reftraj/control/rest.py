@@ -194,7 +194,8 @@ class RestPlanner:
         the discrete history (qd, qdd, jerk) of the last step (see the module docstring): the
         jerk is used only when jerk-limited; both are clipped into the planning limits, and
         the acceleration so that the velocity it still adds before it can be ramped to zero,
-        ``a^2 / (2 j)``, stays within the velocity limit."""
+        ``a^2 / (2 j)``, stays within the velocity limit.
+        """
         dt = self.dt
         j = jerk if self.jerk_limited else np.zeros_like(jerk)
         v0 = np.clip(qd + 0.5 * dt * qdd + j * (dt * dt / 3.0), -self._v, self._v)
@@ -224,7 +225,8 @@ class RestPlanner:
         self, q: FloatArray, qd: FloatArray, qdd: FloatArray, goal: FloatArray, jerk: FloatArray
     ) -> tuple[list[tuple[float, float]], str]:
         """(duration, jerk factor) of every initial-state hypothesis Ruckig solves, shortest
-        first, and the reason of the last failure."""
+        first, and the reason of the last failure.
+        """
         out, why = [], ""
         for c in _JERK_HYPOTHESES if self.jerk_limited else (0.0,):
             why_c = self._calculate(q, qd, qdd, goal, c * jerk)
@@ -246,7 +248,8 @@ class RestPlanner:
         """Ruckig's shortest duration [s] (a multiple of dt) from the hand-over state to the
         goal at rest, over the initial-state hypotheses; None when Ruckig finds no motion.
         Arguments as in :func:`ruckig_to_rest`; no limit checks, so :meth:`plan` may return a
-        longer motion (never a shorter one)."""
+        longer motion (never a shorter one).
+        """
         sols, _ = self._solutions(*self._state(q, qd, qdd, goal, jerk))
         return sols[0][0] if sols else None
 
@@ -289,7 +292,8 @@ class RestPlanner:
         self, pos: FloatArray, qd0: FloatArray, qdd0: FloatArray, jerk0: FloatArray
     ) -> Trajectory:
         """Finite differences continuing the history (qd0, qdd0, jerk0) at sample 0, checked
-        against the limits from sample 1 on (PlanningError naming the first violation)."""
+        against the limits from sample 1 on (PlanningError naming the first violation).
+        """
         dt, lim = self.dt, self.limits
         qd = np.empty_like(pos)
         qd[0] = qd0

@@ -70,7 +70,8 @@ class ObservationCodec:
     ) -> FloatArray:
         """Write the state part of an observation into ``out[:state_dim]`` (float64; no
         allocation): ``q`` [rad], ``qd`` [rad/s] and, with ``acceleration``, ``qdd``
-        [rad/s^2], each of shape (nq,). Returns ``out``."""
+        [rad/s^2], each of shape (nq,). Returns ``out``.
+        """
         n = self.nq
         self.positions(q, out=out[:n])
         np.multiply(qd, self._inv_v, out=out[n : 2 * n])
@@ -81,7 +82,8 @@ class ObservationCodec:
 
     def goal(self, goal: ArrayLike, out: FloatArray) -> FloatArray:
         """Write the goal part (``out[state_dim:]``) of a goal-conditioned observation: the goal
-        [rad] (nq,) normalised like the positions. Returns ``out``."""
+        [rad] (nq,) normalised like the positions. Returns ``out``.
+        """
         self.positions(goal, out=out[self.state_dim :])
         return out
 
@@ -92,5 +94,6 @@ class ObservationCodec:
     # ------------------------------------------------------------------ actions
     def command(self, action: ArrayLike, out: FloatArray | None = None) -> FloatArray:
         """Action in [-1, 1]^nq -> joint velocity command [rad/s] (``action * v_max``; the
-        simulator clips it to the limits, which is clipping the action to [-1, 1])."""
+        simulator clips it to the limits, which is clipping the action to [-1, 1]).
+        """
         return np.multiply(action, self.v_max, out=out)

@@ -119,7 +119,8 @@ class Curriculum:
 
     def smoothing_scale(self, goals: int | None = None) -> float:
         """Fraction in [0, 1] of the acceleration weight w9 that applies after ``goals`` goals
-        (default: the current count)."""
+        (default: the current count).
+        """
         c, t = self.config, self.goals_reached if goals is None else goals
         if not c.enabled:
             return 1.0

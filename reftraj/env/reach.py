@@ -153,7 +153,8 @@ _NOT_STARTED = "no episode has started"
 
 def _check_render_mode(mode: Any) -> str | None:
     """``mode`` if it is None or one of ReachEnv's render modes, else a ConfigError; "human" also
-    needs a display."""
+    needs a display.
+    """
     modes = ReachEnv.metadata["render_modes"]
     if mode is not None and mode not in modes:
         raise ConfigError(
@@ -314,7 +315,8 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
 
     def reference(self, goal_index: int = 0) -> Path:
         """The reference path of a goal given at construction (ending exactly at the goal): the
-        one an episode follows unless ``reset(options={"reference": ...})`` passes another."""
+        one an episode follows unless ``reset(options={"reference": ...})`` passes another.
+        """
         return self._progress[self._check_goal_index(goal_index, "goal_index")].reference
 
     def prepare_reference(self, path: Path, goal_index: int = 0) -> Path:
@@ -433,7 +435,8 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         ``goal_index`` (an int), ``start`` (a float64 configuration inside the position limits),
         ``from_reference`` (a bool), ``reference_point`` (a float in [0, 1)), ``reference``
         (its PathProgress), the radius and the weights (floats); a ConfigError (CommandError
-        for ``start``) otherwise."""
+        for ``start``) otherwise.
+        """
         if seed is not None and (
             isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0
         ):
@@ -711,7 +714,8 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
 
 def _real(value: Any) -> float | None:
     """``value`` as a finite float, or None when it is not a finite real number (bools are
-    not numbers here)."""
+    not numbers here).
+    """
     if isinstance(value, bool | np.bool_) or not isinstance(
         value, int | float | np.integer | np.floating
     ):

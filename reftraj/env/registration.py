@@ -55,7 +55,8 @@ def make_reach_env(
 ) -> ReachEnv:
     """A :class:`ReachEnv` for a registered task, its reference planned by RRT-Connect +
     shortcutting with ``reference_seed``. ``kwargs`` go to :class:`EnvConfig` when ``config``
-    is None; ``render_mode``: see :class:`ReachEnv`."""
+    is None; ``render_mode``: see :class:`ReachEnv`.
+    """
     from reftraj.planning.reference import plan_reference
 
     t = make_task(task)
@@ -76,7 +77,8 @@ def make_goal_env(
 ) -> ReachEnv:
     """Goal-conditioned env: ``n_goals`` IK goals in a W x H mm rectangle around the task's goal
     (see :mod:`reftraj.tasks.goals`), each with its own planned reference; ``render_mode``: see
-    :class:`ReachEnv`."""
+    :class:`ReachEnv`.
+    """
     from dataclasses import replace
 
     from reftraj.planning.reference import plan_reference
@@ -106,7 +108,8 @@ MAX_EPISODE_STEPS = EnvConfig().max_steps
 
 def register_envs() -> None:
     """Register every reftraj environment id with Gymnasium (idempotent), each with
-    ``max_episode_steps`` = :data:`MAX_EPISODE_STEPS`."""
+    ``max_episode_steps`` = :data:`MAX_EPISODE_STEPS`.
+    """
     for env_id, task in ENV_IDS.items():
         if env_id not in gym.registry:
             gym.register(

@@ -220,7 +220,8 @@ def _step_distance_kernel(
     """Compiled :meth:`PathProgress.step_distance`: for the point q_prev + f (q - q_prev),
     |point - p_j|^2 = A_j + f B_j + f^2 C with A_j = |q_prev - p_j|^2,
     B_j = 2 (q_prev - p_j) . (q - q_prev), C = |q - q_prev|^2: one pass over the points for A
-    and B (kept in ``work``, shape (2, N')), then a cheap pass per fraction."""
+    and B (kept in ``work``, shape (2, N')), then a cheap pass per fraction.
+    """
     n = q.shape[0]
     m = points.shape[0]
     c = 0.0

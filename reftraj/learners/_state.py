@@ -200,7 +200,8 @@ def _same(a: Any, b: Any) -> bool:
 
 def torch_generator_state(value: Any, where: str, name: str) -> None:
     """Check that ``value`` is a state a CPU ``torch.Generator`` accepts (else a
-    CheckpointError naming ``name``)."""
+    CheckpointError naming ``name``).
+    """
     try:
         torch.Generator().set_state(value)
     except (TypeError, RuntimeError, ValueError) as exc:

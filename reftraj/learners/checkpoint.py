@@ -87,7 +87,8 @@ def _header(body: bytes) -> bytes:
 
 def save_checkpoint(path: str | Path, kind: str, state: dict[str, Any]) -> None:
     """Write ``state`` to ``path`` atomically (a crash leaves the previous file intact), with a
-    content hash that :func:`load_checkpoint` verifies before reading anything."""
+    content hash that :func:`load_checkpoint` verifies before reading anything.
+    """
     payload = {"format": FORMAT, "version": VERSION, "kind": kind, "state": to_storable(state)}
     buf = io.BytesIO()
     torch.save(payload, buf)
@@ -185,7 +186,8 @@ def load_checkpoint(path: str | Path, kind: str) -> dict[str, Any]:
 
 def save_policy(path: str | Path, learner: str, state: dict[str, Any]) -> None:
     """Write a trained policy file: the learner's name and its ``policy_state()`` (the same
-    verified format as :func:`save_checkpoint`)."""
+    verified format as :func:`save_checkpoint`).
+    """
     save_checkpoint(path, "policy", {"learner": learner, "policy": state})
 
 

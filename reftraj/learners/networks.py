@@ -164,7 +164,8 @@ class Actor(_FlatNet):
     def forward(self, obs: Tensor, flat: Tensor | None = None) -> Tensor:
         """Actions, shape (B, act_dim), for observations (B, obs_dim) (autograd-capable).
 
-        ``flat`` evaluates other parameters of the same layout (e.g. the target network)."""
+        ``flat`` evaluates other parameters of the same layout (e.g. the target network).
+        """
         layers = self.layout.views(self.flat if flat is None else flat)
         x = obs
         for w, b in layers[:-1]:
@@ -201,7 +202,8 @@ class TwinCritic(_FlatNet):
 
     def forward(self, obs: Tensor, act: Tensor, flat: Tensor | None = None) -> Tensor:
         """Both critics' values, shape (2, B, 1), for obs (B, obs_dim) and act (B, act_dim)
-        (autograd-capable)."""
+        (autograd-capable).
+        """
         layers = self.layout.views(self.flat if flat is None else flat)
         x = torch.cat([obs, act], dim=1)
         h = x.expand(2, *x.shape)
@@ -225,7 +227,8 @@ def numpy_actor(flat: F32, sizes: tuple[int, ...]) -> Callable[[F32], F32]:
 
     ``flat`` (shape ``(n_params,)``, float32) is shared, not copied: the returned function
     ``obs (obs_dim,) -> action (act_dim,)`` follows later in-place changes to it. For acting one
-    observation at a time, where NumPy costs less per call than torch."""
+    observation at a time, where NumPy costs less per call than torch.
+    """
     layers = []
     off = 0
     for i, o in itertools.pairwise(sizes):
@@ -325,7 +328,8 @@ class FlatAdam:
 
     def step(self, grad: Tensor | None = None) -> None:
         """One Adam step with the gradient ``grad`` (shape (n,); default: :attr:`grad`, which
-        the fast engine's passes fill in place)."""
+        the fast engine's passes fill in place).
+        """
         b1, b2 = self.betas
         g = self.grad if grad is None else grad
         m, v = self.exp_avg, self.exp_avg_sq

@@ -175,7 +175,8 @@ class Policy:
     def observation(self, q: FloatArray, qd: FloatArray) -> NDArray[np.float32]:
         """The env's observation for state (q [rad], qd [rad/s]) (the env's
         :class:`~reftraj.env.codec.ObservationCodec`, clipped to [-1, 1]); with
-        ``observe_acceleration`` each call also advances the previous-velocity record."""
+        ``observe_acceleration`` each call also advances the previous-velocity record.
+        """
         codec, obs = self._codec, self._obs
         if codec is None or obs is None:
             raise RuntimeError("Policy.reset(task) must be called before act()")
@@ -201,7 +202,8 @@ _POLICY_LOADERS: dict[str, Callable[[dict[str, Any]], Policy]] = {}
 
 def register_policy_loader(name: str, loader: Callable[[dict[str, Any]], Policy]) -> None:
     """Register how to rebuild a :class:`Policy` of learner ``name`` from the state its
-    ``policy_state()`` returns (what policy files and best-policy snapshots hold)."""
+    ``policy_state()`` returns (what policy files and best-policy snapshots hold).
+    """
     _POLICY_LOADERS[name] = loader
 
 
@@ -218,7 +220,8 @@ def register_learner(
 ) -> None:
     """Register a learner factory ``factory(env, seed: int, **kwargs) -> Learner``; ``env`` is
     a :class:`~reftraj.env.ReachEnv` or a Gymnasium wrapper of one (its spaces are the
-    wrapper's; ``env.unwrapped`` is the ReachEnv)."""
+    wrapper's; ``env.unwrapped`` is the ReachEnv).
+    """
     if name in _LEARNERS and not overwrite:
         raise ValueError(f"learner {name!r} is already registered")
     _LEARNERS[name] = factory

@@ -244,7 +244,8 @@ class UniformReplay:
 
     def gather(self, indices: I64, weights: F32) -> Batch:
         """The :class:`Batch` of the slots ``indices`` (int64, filled slots; unchecked) with
-        the importance weights ``weights`` (shape like ``indices``)."""
+        the importance weights ``weights`` (shape like ``indices``).
+        """
         return Batch(
             obs=self._obs.take(indices, axis=0),
             actions=self._actions.take(indices, axis=0),
@@ -258,20 +259,23 @@ class UniformReplay:
     def columns(self) -> tuple[F32, F32, F32, F32, F32]:
         """The storage arrays ``(obs, actions, rewards, next_obs, dones)`` over the whole
         capacity (rows past ``len(self)`` are zero), for a learner that gathers the rows of
-        :meth:`slots` itself; read only."""
+        :meth:`slots` itself; read only.
+        """
         return self._obs, self._actions, self._rewards, self._next_obs, self._dones
 
     def draw(self, n: int) -> Any:
         """Unchecked (``n`` >= 1, buffer not empty): the randomness of ``n`` sampled slots in
         one generator call, for :meth:`slots` in chunks of the batch size: here the slots
         themselves, uniform in ``[0, len(self))``, shape (n,), int64. ``sample(b)`` is
-        ``gather(*slots(draw(b)))``."""
+        ``gather(*slots(draw(b)))``.
+        """
         return self._rng.integers(0, self._size, size=n)
 
     def slots(self, draws: Any, out: tuple[I64, F64] | None = None) -> tuple[I64, F64]:
         """The slots and the importance weights (float64, here all 1) that ``draws`` (a slice
         of :meth:`draw`'s output, shape (b,)) select from the buffer as it is now. ``out`` is
-        for :class:`PrioritizedReplay` (ignored here)."""
+        for :class:`PrioritizedReplay` (ignored here).
+        """
         b = draws.shape[0]
         ones = self._ones.get(b)
         if ones is None:
@@ -293,7 +297,8 @@ class UniformReplay:
     def update_from_td(self, indices: I64, td: F32) -> None:
         """Unchecked :meth:`update_priorities` of sampled ``indices`` with the TD error
         ``max_k |td[k, i]|`` of ``td`` (shape (K, B), float32: the twin critics' errors).
-        No-op here."""
+        No-op here.
+        """
 
     def update_priorities(self, indices: ArrayLike, td_errors: ArrayLike) -> None:
         """No-op (uniform replay has no priorities); present so learners need not care."""
@@ -483,7 +488,8 @@ class PrioritizedReplay(UniformReplay):
     def draw(self, n: int) -> Any:
         """Unchecked (``n`` >= 1): the uniform draws in [0, 1) of ``n`` sampled slots, float64,
         shape (n,), in one generator call; :meth:`slots` turns a batch's share of them into
-        slots with the priorities of that moment."""
+        slots with the priorities of that moment.
+        """
         return self._rng.random(n)
 
     def slots(self, draws: Any, out: tuple[I64, F64] | None = None) -> tuple[I64, F64]:
@@ -608,7 +614,8 @@ class PrioritizedReplay(UniformReplay):
 @_jit.njit
 def _weights_kernel(p: F64, beta: float) -> None:  # pragma: no cover - compiled
     """The importance weights of a batch whose priorities are ``p``, in place:
-    ``(min(p) / p) ** beta``."""
+    ``(min(p) / p) ** beta``.
+    """
     pmin = p[0]
     for i in range(1, p.shape[0]):
         if p[i] < pmin:
@@ -620,7 +627,8 @@ def _weights_kernel(p: F64, beta: float) -> None:  # pragma: no cover - compiled
 @_jit.njit
 def _priorities_kernel(td: Any, eps: float, alpha: float, out: F64) -> bool:  # pragma: no cover
     """``out[i] = (max_k |td[k, i]| + eps) ** alpha`` in float64; False if some ``td`` is not
-    finite."""
+    finite.
+    """
     for i in range(td.shape[1]):
         m = 0.0
         for k in range(td.shape[0]):

@@ -39,7 +39,8 @@ __all__ = ["EpisodeSchedule", "ReferenceRecord", "should_update_reference"]
 @dataclass(frozen=True)
 class ReferenceRecord:
     """The episode the current reference came from: steps, return, and the goal radius then
-    in force (None: the planner's path, which any clean episode may replace)."""
+    in force (None: the planner's path, which any clean episode may replace).
+    """
 
     steps: int | None = None
     episode_return: float = -math.inf
@@ -102,7 +103,8 @@ class EpisodeSchedule:
 
     def options(self) -> dict[str, Any]:
         """The ``reset`` options of the next episode: its goal, start (on the reference or not,
-        and where), reference, goal radius and weights. Draws from :attr:`rng`."""
+        and where), reference, goal radius and weights. Draws from :attr:`rng`.
+        """
         rng = self.rng
         k = int(rng.integers(len(self.references)))
         u_reset = float(rng.random())
@@ -140,7 +142,8 @@ class EpisodeSchedule:
     # ------------------------------------------------------------------ checkpoints
     def state_dict(self) -> dict[str, Any]:
         """What a checkpoint stores: the generator's state, the curriculum's, the references'
-        waypoints and the records."""
+        waypoints and the records.
+        """
         return {
             "rng": self.rng.bit_generator.state,
             "curriculum": self.curriculum.state_dict(),
@@ -189,7 +192,8 @@ class EpisodeSchedule:
 
 def _records(value: Any, n_goals: int, where: str, key: str) -> list[ReferenceRecord]:
     """``value`` as the list of ``n_goals`` reference records, or a CheckpointError naming the
-    bad one."""
+    bad one.
+    """
     if not isinstance(value, list) or len(value) != n_goals:
         raise CheckpointError(
             f"{where} checkpoint key {key!r} must be a list of {n_goals} reference records, "

@@ -113,7 +113,8 @@ class SumTree:
 
     def prefix_sums(self) -> F64:
         """``[0, cumsum(top)]``: the exclusive prefix sums of the top level, then the total
-        (read only; refreshed after writes)."""
+        (read only; refreshed after writes).
+        """
         if self._dirty:
             _cumsum_kernel(self._top, self._excl)
             self._dirty = False
@@ -225,7 +226,8 @@ class SumTree:
     def assign(self, idx: I64, p: F64) -> bool:
         """Unchecked :meth:`update`: ``idx`` (int64, in range, may repeat: the last write
         wins) and priorities ``p`` (float64, >= 0 where finite). Returns False, changing
-        nothing, if some priority is NaN or infinite (the caller raises)."""
+        nothing, if some priority is NaN or infinite (the caller raises).
+        """
         m = _assign_kernel(self._nodes, self._offsets, self._fanout, idx, p)
         if m != m:  # NaN: some priority was not finite
             return False
@@ -242,7 +244,8 @@ class SumTree:
     def restore(self, leaves: F64) -> None:
         """Reset: the first ``len(leaves)`` leaves := ``leaves`` (finite, > 0; the caller
         checks), the rest 0, every internal node recomputed; the maximum becomes
-        ``leaves.max()`` (0 if empty)."""
+        ``leaves.max()`` (0 if empty).
+        """
         self._leaves[:] = 0.0
         self._leaves[: leaves.size] = leaves
         _rebuild_kernel(self._nodes, self._offsets, self._fanout)
@@ -274,7 +277,8 @@ def _assign_kernel(
 ) -> float:  # pragma: no cover - compiled
     """``leaves[idx] = p`` in order (repeats: the last write wins), each write followed by its
     ancestors' recomputation from their children; returns the largest value kept (NaN,
-    writing nothing, if some ``p`` is NaN or infinite)."""
+    writing nothing, if some ``p`` is NaN or infinite).
+    """
     n = idx.shape[0]
     for i in range(n):
         if not np.isfinite(p[i]):
@@ -297,7 +301,8 @@ def _assign_kernel(
 @_jit.njit
 def _rebuild_kernel(nodes: F64, offsets: I64, fanout: int) -> None:  # pragma: no cover
     """Recompute every internal node from its children, bottom up (the sums of
-    :func:`_assign_kernel`)."""
+    :func:`_assign_kernel`).
+    """
     for lvl in range(offsets.shape[0] - 2):
         lo, up = offsets[lvl], offsets[lvl + 1]
         for j in range(offsets[lvl + 2] - up):
@@ -320,7 +325,8 @@ def _descend_kernel(
     (added in order) is <= the residual. With ``stratified`` the prefixes are first made
     ``(u_i + i) * total / b`` from the uniforms ``u`` in ``prefix``. Sorted prefixes are
     searched by scanning on from the previous answer, others by bisection. Returns False if
-    some leaf found is empty (rounding at an interval's edge)."""
+    some leaf found is empty (rounding at an interval's edge).
+    """
     n_top = excl.shape[0] - 1
     depth = offsets.shape[0] - 2
     nq = prefix.shape[0]

@@ -180,7 +180,8 @@ class ReferenceEngine:
         self, replay: UniformReplay, idx: I64, w: F64, noise: F32
     ) -> tuple[F32, float, float]:
         """The critic step on the replay slots ``idx`` (importance weights ``w``, target
-        noise ``noise``); returns the TD errors (2, B), the critic loss and mean Q1."""
+        noise ``noise``); returns the TD errors (2, B), the critic loss and mean Q1.
+        """
         c, n = self.config, self.nets
         batch = replay.gather(idx, w.astype(np.float32))
         obs, actions, next_obs = map(self._tensor, (batch.obs, batch.actions, batch.next_obs))
@@ -207,7 +208,8 @@ class ReferenceEngine:
     def actor_step(self, bc: tuple[F32, F32, I64] | None) -> tuple[float, float, float]:
         """The actor step on the last critic step's states (with the top-K rows ``bc`` =
         (obs, actions, rows), or None) and the targets' Polyak update; returns the actor
-        loss, the BC loss and the fraction passing the Q-filter."""
+        loss, the BC loss and the fraction passing the Q-filter.
+        """
         c, n = self.config, self.nets
         loss = -n.critic.q1(self._obs, n.actor(self._obs)).mean()
         bc_loss = kept = torch.zeros(())
@@ -336,7 +338,8 @@ class TD3:
     def from_env(cls, env: Any, config: TD3Config | None = None, seed: int = 0) -> TD3:
         """A learner for ``env`` (a :class:`~reftraj.env.ReachEnv`, possibly gymnasium-wrapped):
         dimensions from its spaces, ``n_goals`` from ``len(env.goals)``, goal conditioning from
-        its config."""
+        its config.
+        """
         base = getattr(env, "unwrapped", env)
         try:
             obs_dim = int(env.observation_space.shape[0])
@@ -419,13 +422,15 @@ class TD3:
 
     def policy(self) -> Policy:
         """The current greedy actor as a :class:`~reftraj.learners.protocol.Policy` (a snapshot:
-        later training does not change it)."""
+        later training does not change it).
+        """
         act = numpy_actor(self.actor.flat.detach().cpu().numpy().copy(), self.actor.layout.sizes)
         return _policy(act, self.goal_conditioned, self.plant)
 
     def policy_state(self) -> dict[str, Any]:
         """The greedy actor as plain data (float32 weights, layer sizes, goal conditioning):
-        what :meth:`policy_from_state` rebuilds, and what policy files hold."""
+        what :meth:`policy_from_state` rebuilds, and what policy files hold.
+        """
         return {
             "actor": self.actor.flat.detach().cpu().numpy().copy(),
             "sizes": [int(s) for s in self.actor.layout.sizes],
@@ -521,7 +526,8 @@ class TD3:
     def _minibatch_randomness(self, n: int) -> Iterator[tuple[F32, Any]]:
         """The random numbers of ``n`` steps, ``_CHUNK`` steps per generator call (the same
         numbers as step by step): the clipped target-policy noise (k, B, act_dim) and the
-        replay's draws of k minibatches (:meth:`UniformReplay.draw`)."""
+        replay's draws of k minibatches (:meth:`UniformReplay.draw`).
+        """
         c = self.config
         done = 0
         while done < n:
@@ -547,7 +553,8 @@ class TD3:
     # ------------------------------------------------------------------ checkpoints
     def state_dict(self) -> dict[str, Any]:
         """Everything needed to continue bit-identically: online and target weights, Adam
-        states, replay and top-K buffers, every generator's state and the step counters."""
+        states, replay and top-K buffers, every generator's state and the step counters.
+        """
         return {
             "version": _STATE_VERSION,
             "obs_dim": self.obs_dim,

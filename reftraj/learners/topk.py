@@ -195,7 +195,8 @@ class TopKEpisodes:
         """Unchecked :meth:`sample` (``batch_size`` >= 1, not empty) before the gather: all
         stored ``(obs, actions)`` (read only) and the drawn row indices; ``obs[rows],
         actions[rows]`` is what :meth:`sample` returns for the same generator state. For a
-        learner that gathers the rows itself, many minibatches per call."""
+        learner that gathers the rows itself, many minibatches per call.
+        """
         obs, act = self._arrays()
         return obs, act, _draw_rows(self._rng, obs.shape[0], batch_size, "top-K")
 
@@ -219,7 +220,8 @@ class TopKEpisodes:
 
     def _validate_state(self, state: dict[str, Any]) -> dict[str, Any]:
         """Check ``state`` against a fresh buffer's own; return the episodes (nothing is
-        changed)."""
+        changed).
+        """
         w = self._KIND
         fresh = TopKEpisodes(self.k, self.obs_dim, self.act_dim, self._rng)
         check_state(state, fresh.state_dict(), w, equal=("k", "obs_dim", "act_dim"))

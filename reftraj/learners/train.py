@@ -263,7 +263,8 @@ def _better(ev: dict[str, Any], best: dict[str, Any] | None) -> bool:
     """Whether evaluation ``ev`` beats ``best``. On an executable plant: more verified motions
     (rest to rest within the limits, collision-free), then a shorter time to rest, then the
     paper's success rate and time to goal. On the velocity plant (``eval_verified`` NaN): higher
-    success rate, then shorter time to goal, then lower maximum acceleration."""
+    success rate, then shorter time to goal, then lower maximum acceleration.
+    """
     if best is None:
         return True
 
@@ -325,7 +326,8 @@ class TrainResult:
     def policy(self) -> Policy:
         """The best evaluated policy (on an executable plant: the fastest verified one, rest to
         rest within the limits; on the velocity plant: success rate first, then time to goal,
-        then maximum acceleration), or the final one when no evaluation kept a snapshot."""
+        then maximum acceleration), or the final one when no evaluation kept a snapshot.
+        """
         return self.best_policy if self.best_policy is not None else self.learner.policy()
 
     @property
@@ -411,7 +413,8 @@ _STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 def _stop_flag() -> Iterator[dict[str, bool]]:
     """Turn SIGINT (Ctrl-C) and SIGTERM into a request to stop at the next episode boundary; a
     second signal restores the previous handlers and acts at once (KeyboardInterrupt for
-    SIGINT, the previous disposition for SIGTERM). The previous handlers are restored on exit."""
+    SIGINT, the previous disposition for SIGTERM). The previous handlers are restored on exit.
+    """
     flag = {"stop": False}
     previous: dict[int, Any] = {}
 
@@ -500,7 +503,8 @@ def _optional_dict(state: Any, key: str) -> dict[str, Any] | None:
 
 def _check_fields(state: Any) -> None:
     """The checkpoint's fields have the types and shapes train() writes (the learner's state,
-    the config, the task, the rows and the schedule are checked by their own readers)."""
+    the config, the task, the rows and the schedule are checked by their own readers).
+    """
     template = {
         "config": None,
         "task": None,
@@ -522,7 +526,8 @@ def _check_same_run(
     path: FsPath, state: Any, config: dict[str, Any], identity: dict[str, Any]
 ) -> None:
     """Refuse a checkpoint of another configuration (but for :data:`RESUME_FREE_KEYS`) or of
-    another task, naming the differing keys with their old -> new values."""
+    another task, naming the differing keys with their old -> new values.
+    """
     for key, new, ignore, what in (
         ("config", config, RESUME_FREE_KEYS, "configuration"),
         ("task", identity, (), "task"),
@@ -714,7 +719,8 @@ def train(
 
     def check_losses(losses: dict[str, float]) -> None:
         """inf: diverged; NaN: diverged when the learner's state is non-finite too (a learner
-        reports NaN for a loss of a kind of step that did not run, e.g. TD3's delayed actor)."""
+        reports NaN for a loss of a kind of step that did not run, e.g. TD3's delayed actor).
+        """
         bad = [k for k, v in losses.items() if not math.isfinite(v)]
         if not bad:
             return

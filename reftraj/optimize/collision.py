@@ -71,12 +71,14 @@ class Primitive:
     @property
     def family(self) -> str:
         """The formula: ``"box"``, ``"capsule"`` (a sphere is a capsule of length 0) or
-        ``"cylinder"``."""
+        ``"cylinder"``.
+        """
         return "capsule" if self.kind == "sphere" else self.kind
 
     def params(self) -> FloatArray:
         """The obstacle as numbers: its rotation's transpose (9, column-major), its centre (3)
-        and its sizes (3): box half sides; capsule/cylinder radius, half length, 0."""
+        and its sizes (3): box half sides; capsule/cylinder radius, half length, 0.
+        """
         size = np.zeros(3)
         if self.kind == "sphere":
             size[0] = self.size[0]
@@ -87,7 +89,8 @@ class Primitive:
 
 def _sdf(family: str, c: ca.SX, par: ca.SX | ca.DM) -> ca.SX:
     """Signed distance of ``c`` (3, 1) to the obstacle whose :meth:`Primitive.params` is
-    ``par`` (15, 1)."""
+    ``par`` (15, 1).
+    """
     rt = ca.reshape(par[:9], 3, 3)
     x = ca.mtimes(rt, c - par[9:12])
     size = par[12:15]
@@ -189,7 +192,8 @@ def pair_distances(
     centres: ca.SX, spheres: RobotSpheres, prims: list[Primitive], pairs: BallPairs
 ) -> ca.SX:
     """Clearances [m] of every ball pair minus its margin (>= 0 means apart by the margin), in
-    the order self pairs then scene pairs; ``centres`` of shape (3, S)."""
+    the order self pairs then scene pairs; ``centres`` of shape (3, S).
+    """
     r = spheres.radii
     out = []
     for a, b in zip(pairs.self_a, pairs.self_b, strict=True):

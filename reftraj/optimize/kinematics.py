@@ -70,7 +70,8 @@ class RobotSpheres:
 
 def _capsule_count(radius: float, length: float, inflation: float) -> int:
     """Fewest balls on a segment of ``length`` [m] whose covering radius exceeds ``radius`` by at
-    most ``inflation`` [m]."""
+    most ``inflation`` [m].
+    """
     if length <= 0.0:
         return 1
     spacing = 2.0 * math.sqrt((radius + inflation) ** 2 - radius**2)
@@ -147,7 +148,8 @@ def _joint_frame(model: pin.Model, joint: int) -> int:
 
 def sphere_centres_function(model: pin.Model, spheres: RobotSpheres) -> ca.Function:
     """``centres(q) -> C``: the balls' centres in the world frame [m], C of shape (3, S), for
-    joint positions q [rad] of shape (nq, 1); symbolic, built once per robot."""
+    joint positions q [rad] of shape (nq, 1); symbolic, built once per robot.
+    """
     q = ca.SX.sym("q", model.nq)
     poses: dict[int, tuple[ca.SX, ca.SX]] = {}
     cols = []

@@ -141,7 +141,8 @@ class OptimizeConfig:
 @dataclass(frozen=True)
 class Knots:
     """A point of the transcription: ``h`` [s], ``q`` (N+1, nq) [rad], ``v`` (N+1, nq)
-    [rad/s], ``a`` (N, nq) [rad/s^2]."""
+    [rad/s], ``a`` (N, nq) [rad/s^2].
+    """
 
     h: float
     q: FloatArray
@@ -168,7 +169,8 @@ class Knots:
         """The motion slowed to the next multiple ``K dt`` of its duration and sampled every
         ``dt`` (module notes); integrated forward from ``start`` with the knots' accelerations
         (no jumps at the knots), and the rounding residue at the end (IPOPT's tolerance, ~1e-9
-        rad) spread linearly over the motion, so that it starts and ends exactly."""
+        rad) spread linearly over the motion, so that it starts and ends exactly.
+        """
         n, h = self.n, self.h
         qf = np.empty_like(self.q)
         vf = np.empty_like(self.v)
@@ -190,7 +192,8 @@ class Knots:
 def knots_from_trajectory(traj: Trajectory, n: int) -> Knots:
     """A warm start for ``n`` segments from a sampled motion: positions interpolated at
     ``n + 1`` equally spaced times, velocities and accelerations by differences (not exactly
-    consistent with the integration: IPOPT makes them so)."""
+    consistent with the integration: IPOPT makes them so).
+    """
     total = max(traj.duration, traj.dt)
     h = total / n
     q = np.stack([traj.sample(i * h) for i in range(n + 1)])
@@ -256,7 +259,8 @@ class MinTimeProblem:
 
     def clearances(self, qs: FloatArray) -> FloatArray:
         """Every ball pair's clearance minus its margin [m] at configurations ``qs`` (P, nq):
-        shape (P, n_pairs)."""
+        shape (P, n_pairs).
+        """
         m = qs.shape[0]
         f = self._batch.get(m)
         if f is None:

@@ -160,7 +160,8 @@ def _check_plant(plant: str) -> None:
 
 def _check_endpoints(problem: MinTimeProblem) -> None:
     """Start and goal must satisfy the NLP's own collision constraints (covering balls and the
-    extra margin), else no motion can: a TaskError names the closest pair."""
+    extra margin), else no motion can: a TaskError names the closest pair.
+    """
     task = problem.task
     for what, q in (("start", task.start), ("goal", task.goal)):
         c = problem.clearances(q[None])[0]

@@ -95,7 +95,8 @@ class Path:
     # ------------------------------------------------------------------ sampling
     def interpolate(self, s: ArrayLike) -> FloatArray:
         """Configurations at arc lengths ``s`` [rad] (clipped to [0, length]), shape (M, nq)
-        for ``s`` of shape (M,), or (nq,) for a scalar."""
+        for ``s`` of shape (M,), or (nq,) for a scalar.
+        """
         sa = np.asarray(s, dtype=float)
         cum = self.cumulative_length()
         flat = np.clip(np.atleast_1d(sa), 0.0, cum[-1])
@@ -140,7 +141,8 @@ class Path:
 
     def vertex_distance(self, q: ArrayLike) -> FloatArray | float:
         """Distance [rad] from ``q`` (shape (nq,) or (M, nq)) to the nearest waypoint - the
-        paper's D(theta) on a resampled path."""
+        paper's D(theta) on a resampled path.
+        """
         qa = self._configs(q)
         d = np.sqrt(np.min(self._sq_dists(qa), axis=1))
         return float(d[0]) if np.ndim(q) == 1 else d
@@ -183,7 +185,8 @@ class Path:
 
     def concatenate(self, other: Path, tol: float = 1e-9) -> Path:
         """This path followed by ``other``; ``other`` must start where this one ends (a shared
-        point is kept once) within ``tol`` [rad], else ConfigError."""
+        point is kept once) within ``tol`` [rad], else ConfigError.
+        """
         return Path.join([self, other], tol=tol)
 
     @staticmethod

@@ -187,7 +187,8 @@ class PlanResult:
 def _check_order(n_points: int, skip_first: bool, skip_last: bool) -> IntArray:
     """Indices of a segment's ``n_points`` points in checking order, known-free ends left out:
     the far end, the near end, then the interior coarse to fine (dyadic: index i comes at the
-    level of the largest power of two dividing it), so a blocked segment is found early."""
+    level of the largest power of two dividing it), so a blocked segment is found early.
+    """
     interior = np.arange(1, n_points - 1, dtype=np.intp)
     lowbit = interior & -interior
     interior = interior[np.argsort(-lowbit, kind="stable")]
@@ -259,7 +260,8 @@ class SegmentChecker:
 
     def points(self, q0: FloatArray, q1: FloatArray) -> FloatArray:
         """The configurations :func:`~reftraj.collision.interpolate_segment` checks, bit for bit
-        (its ``linspace`` is cached per point count), shape (M, nq)."""
+        (its ``linspace`` is cached per point count), shape (M, nq).
+        """
         d = q1 - q0
         length = math.sqrt(float(d.dot(d)))
         m = max(1, math.ceil(length / self.resolution))
@@ -377,7 +379,8 @@ class _Search:
 
     def steer(self, q_from: FloatArray, target: FloatArray) -> tuple[FloatArray, bool]:
         """The point ``step_size`` from ``q_from`` towards ``target`` (or ``target`` itself when
-        closer), and whether it is the target."""
+        closer), and whether it is the target.
+        """
         d = target - q_from
         dist = math.sqrt(float(d.dot(d)))
         if dist <= self.cfg.step_size:
@@ -388,7 +391,8 @@ class _Search:
         self, tree: _Tree, q_parent: FloatArray, q_child: FloatArray, fine: bool
     ) -> bool:
         """Check a new edge in path order: start-tree edges run parent -> child, goal-tree edges
-        child -> parent. The parent is a node (free)."""
+        child -> parent. The parent is a node (free).
+        """
         seg = self.fine if fine else self.search
         if tree is self.start_tree:
             return seg.free(q_parent, q_child, q0_free=True)
@@ -438,7 +442,8 @@ class _Search:
     def verify(self, k_start: int, k_goal: int) -> bool:
         """Lazy mode: certify the unverified edges of the found path (each
         verified edge is remembered); on the first that collides, prune the subtree below it and
-        return False."""
+        return False.
+        """
         for tree, k_end in ((self.start_tree, k_start), (self.goal_tree, k_goal)):
             for k in tree.branch(k_end)[:-1]:
                 if tree.verified[k]:

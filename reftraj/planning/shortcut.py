@@ -290,7 +290,8 @@ def _point_on(
     start_side: bool,
 ) -> tuple[FloatArray, bool]:
     """The point at arc length ``s`` on segment ``k``, and whether it was snapped to the end of
-    the segment that the shortcut keeps (closer than _SNAP), which is then returned exactly."""
+    the segment that the shortcut keeps (closer than _SNAP), which is then returned exactly.
+    """
     a, b = verts[k], verts[k + 1]
     t = (s - cum[k]) / seg_len[k] if seg_len[k] > 0 else 0.0
     end, dist_to_end = (a, t * seg_len[k]) if start_side else (b, (1.0 - t) * seg_len[k])
@@ -316,7 +317,8 @@ def _verify_input_segments(
     verts: list[FloatArray], origin: list[int], segments: SegmentChecker, checker: CollisionChecker
 ) -> None:
     """Check, as one batch, the input segments left in the output (``origin[k] >= 0``: segment k
-    of the output is input segment ``origin[k]``)."""
+    of the output is input segment ``origin[k]``).
+    """
     kept = [k for k, o in enumerate(origin) if o >= 0]
     if not kept:
         return

@@ -79,7 +79,8 @@ class _Yaml12Loader(yaml.SafeLoader):
     """``yaml.SafeLoader`` with the YAML 1.2 core schema's numbers and booleans, as MoveIt's
     yaml-cpp reads them: ``1e-1`` is a float (YAML 1.1 makes it a string), ``010`` is ten (not
     octal eight), ``yes``/``no``/``on``/``off`` are strings; a key given twice in a mapping is
-    an error (PyYAML keeps the last one silently)."""
+    an error (PyYAML keeps the last one silently).
+    """
 
     def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
         seen: set[Any] = set()

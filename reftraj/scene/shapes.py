@@ -1,5 +1,6 @@
 """Obstacle shapes (Box, Sphere, Cylinder, Capsule, Mesh), the rigid :class:`Pose` that places
-them and the :class:`Obstacle` that names a placed shape. Metres and radians."""
+them and the :class:`Obstacle` that names a placed shape. Metres and radians.
+"""
 
 from __future__ import annotations
 

@@ -112,7 +112,8 @@ class GoalRegion:
 
     def resolve_center(self, task: Task, frame: str | None = None) -> FloatArray:
         """The centre [m], shape (3,): ``center``, or the position of ``frame`` (default: the
-        tcp frame) at the goal of ``task``."""
+        tcp frame) at the goal of ``task``.
+        """
         if self.center is not None:
             return np.array(self.center, dtype=float)
         return task.robot.frame_position(task.goal, frame)
@@ -196,7 +197,8 @@ class GoalSet:
     def tasks(self) -> list[Task]:
         """One task per successful sample: ``base_task.with_goal(q)``, named
         ``f"{base_task.name}/goal-{k}"`` where k is the sample's index in ``samples`` (so a
-        name keeps pointing at its target when other samples fail)."""
+        name keeps pointing at its target when other samples fail).
+        """
         base = self.base_task
         return [
             base.with_goal(s.q, name=f"{base.name}/goal-{k}")

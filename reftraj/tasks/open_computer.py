@@ -30,7 +30,8 @@ Z0, Z1 = 0.2, 0.68  # bottom and top of the case [m]
 
 def open_computer_scene() -> Scene:
     """Desk, opened tower case with motherboard, socket, memory, graphics card, power supply,
-    and the connector tray under the start pose."""
+    and the connector tray under the start pose.
+    """
     s = Scene(name="open_computer")
     s.add_box("floor", (3.0, 3.0, 0.05), (0.0, 0.0, -0.03))
     # desk under case and tray: top at z = 0.2

@@ -34,7 +34,8 @@ DEFAULT_GOAL_RADIUS = 0.26
 
 def velocity_time_bound(q0: ArrayLike, q1: ArrayLike, velocity: ArrayLike) -> float:
     """Shortest time [s] to move from q0 to q1 with joint speeds bounded by ``velocity`` alone
-    (accelerations ignored): ``max_i |q1_i - q0_i| / v_i``."""
+    (accelerations ignored): ``max_i |q1_i - q0_i| / v_i``.
+    """
     a, b, v = (np.asarray(x, dtype=float) for x in (q0, q1, velocity))
     return float(np.max(np.abs(b - a) / v))
 
@@ -295,7 +296,8 @@ class Task:
 
     def reach_time_bound(self, dt: float, acceleration_limited: bool = False) -> float:
         """Lower bound [s] on the time to the goal radius for any controller
-        (:func:`reach_time_bound`), with or without the robot's acceleration limits."""
+        (:func:`reach_time_bound`), with or without the robot's acceleration limits.
+        """
         lim = self.robot.limits
         return reach_time_bound(
             self.start,
@@ -309,7 +311,8 @@ class Task:
     def rest_time_bound(self, dt: float) -> float:
         """Lower bound [s] on the time from rest at the start to rest exactly at the goal within
         the robot's velocity and acceleration limits, obstacles ignored
-        (:func:`rest_time_bound`)."""
+        (:func:`rest_time_bound`).
+        """
         lim = self.robot.limits
         return rest_time_bound(self.start, self.goal, lim.velocity, lim.acceleration, dt)
 

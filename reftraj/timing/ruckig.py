@@ -142,7 +142,8 @@ class _Segment:
 
 def _path_limits(e: FloatArray, limits: Limits) -> tuple[float, float, float]:
     """Velocity, acceleration and jerk limits of the speed along the unit direction ``e``:
-    the joint limits divided by the joint's share of the direction, the smallest governs."""
+    the joint limits divided by the joint's share of the direction, the smallest governs.
+    """
     share = np.maximum(np.abs(e), 1e-300)
     return tuple(
         float(np.min(x / share)) for x in (limits.velocity, limits.acceleration, limits.jerk)
@@ -151,7 +152,8 @@ def _path_limits(e: FloatArray, limits: Limits) -> tuple[float, float, float]:
 
 class _Segmenter:
     """Reusable Ruckig calculators for the segments of a path: a 1-DoF one for straight
-    segments (rest or velocities along the segment), an nq-DoF one for the others."""
+    segments (rest or velocities along the segment), an nq-DoF one for the others.
+    """
 
     def __init__(self, limits: Limits, dt: float) -> None:
         self.dt, self.limits = dt, limits
@@ -236,7 +238,8 @@ class _Segmenter:
 def _reach_speed(direction: FloatArray, distance: float, limits: Limits) -> float:
     """Largest speed [rad/s] (Euclidean) along unit ``direction`` reachable from rest within
     ``distance`` [rad] under the joint acceleration and jerk limits (path-wise, the slowest
-    joint governs)."""
+    joint governs).
+    """
     _, a, j = _path_limits(direction, limits)
     if distance * j * j <= a**3:  # maximum acceleration never reached
         return float((distance * distance * j) ** (1.0 / 3.0))

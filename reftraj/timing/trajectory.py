@@ -130,7 +130,8 @@ class Trajectory:
     @classmethod
     def from_positions(cls, q: ArrayLike, dt: float) -> Trajectory:
         """Velocities, accelerations and jerks by backward differences of positions (M, nq);
-        the first sample has zero velocity, acceleration and jerk (the robot starts at rest)."""
+        the first sample has zero velocity, acceleration and jerk (the robot starts at rest).
+        """
         qa = np.asarray(q, dtype=np.float64)
         qd = _diff(qa, dt)
         qdd = _diff(qd, dt)
@@ -189,7 +190,8 @@ class Trajectory:
 
     def limit_violations(self, limits: Limits, tol: float = 1e-6) -> list[str]:
         """Human-readable list of the samples that break a position, velocity, acceleration or
-        jerk limit by more than ``tol`` (relative for the derivative limits); empty if none."""
+        jerk limit by more than ``tol`` (relative for the derivative limits); empty if none.
+        """
         out: list[str] = []
         checks = (
             ("position", self.q < limits.lower - tol, None),
@@ -211,7 +213,8 @@ class Trajectory:
     # ------------------------------------------------------------------ files
     def resolved_joint_names(self, joint_names: Sequence[str] | None = None) -> tuple[str, ...]:
         """The joint names used in files: ``joint_names`` if given (validated), else the
-        trajectory's own :attr:`joint_names`, else ``("j1", ..., "jn")``."""
+        trajectory's own :attr:`joint_names`, else ``("j1", ..., "jn")``.
+        """
         if joint_names is not None:
             return _check_names(joint_names, self.nq, "joint_names")
         if self.joint_names is not None:
@@ -335,7 +338,8 @@ class Trajectory:
 
     def csv_header(self, joint_names: Sequence[str] | None = None) -> list[str]:
         """Column names of :meth:`write_csv`: ``t``, then ``q_<name>``, ``qd_<name>``,
-        ``qdd_<name>`` and ``jerk_<name>`` for every joint (4 nq + 1 columns)."""
+        ``qdd_<name>`` and ``jerk_<name>`` for every joint (4 nq + 1 columns).
+        """
         names = self.resolved_joint_names(joint_names)
         return ["t"] + [f"{k}_{n}" for k in _ARRAYS for n in names]
 

@@ -209,7 +209,8 @@ def _convex_mesh(geom: coal.ConvexBase) -> TriMesh:
 
 def shape_mesh(geom: coal.CollisionGeometry, name: str = "shape") -> TriMesh | None:
     """Triangles of a coal shape in its own frame, or None (with a warning) for a shape the
-    viewers do not draw (planes, half-spaces, height fields)."""
+    viewers do not draw (planes, half-spaces, height fields).
+    """
     if isinstance(geom, coal.Box):
         return box_mesh(2.0 * np.asarray(geom.halfSide))
     if isinstance(geom, coal.Sphere):
@@ -321,7 +322,8 @@ def _is_ground(mesh: TriMesh) -> bool:
 
 def scene_parts(scene: Scene) -> list[Part]:
     """The scene's obstacles as parts fixed in the world (meshes drawn as loaded, not as the
-    convex hull the collision checker uses)."""
+    convex hull the collision checker uses).
+    """
     from reftraj.scene import Mesh
 
     parts = []
@@ -345,7 +347,8 @@ def scene_parts(scene: Scene) -> list[Part]:
 
 def robot_reach(robot: Robot) -> float:
     """A size of the robot [m]: the length of its kinematic chain (the joint offsets and the
-    tcp frame's offset added up), at least 0.1 m."""
+    tcp frame's offset added up), at least 0.1 m.
+    """
     model = robot.model
     chain = sum(
         float(np.linalg.norm(model.jointPlacements[j].translation)) for j in range(1, model.njoints)

@@ -114,7 +114,8 @@ def _curves(
 
     A row with an ``evaluations`` list is one seed's curve (``benchmarks/learning.py``),
     grouped by task, variant and plant; a file of rows with a ``step`` is one curve
-    (``train/eval.jsonl``), named after its run folder (or its own name)."""
+    (``train/eval.jsonl``), named after its run folder (or its own name).
+    """
     groups: dict[str, list[list[dict[str, Any]]]] = {}
     loose: list[dict[str, Any]] = []
     for rows, name in loaded:

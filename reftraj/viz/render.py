@@ -145,7 +145,8 @@ class Camera:
 
     def view(self) -> FloatArray:
         """World-to-camera rotation and translation as a (3, 4) matrix: x right, y down,
-        z forward (the optical axis)."""
+        z forward (the optical axis).
+        """
         eye = self.eye()
         fwd = np.asarray(self.target) - eye
         fwd /= np.linalg.norm(fwd)
@@ -260,7 +261,8 @@ def _clip_near(
 ) -> tuple[NDArray[np.int64], FloatArray]:
     """Clip camera-frame triangles (F, 3, 3) against the plane z = near: those wholly in front
     stay, those behind go, and those crossing become one or two triangles. Returns the source
-    index of every output triangle and the triangles."""
+    index of every output triangle and the triangles.
+    """
     behind = tris[:, :, 2] <= near
     count = behind.sum(axis=1)
     out_ids, out = [ids[count == 0]], [tris[count == 0]]
@@ -416,7 +418,8 @@ def render_rgb(
 
 def has_display() -> bool:
     """Whether a window can be opened: macOS and Windows always; elsewhere an X11 or
-    Wayland display must be set."""
+    Wayland display must be set.
+    """
     if sys.platform in ("darwin", "win32"):
         return True
     return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))

@@ -87,7 +87,8 @@ class FastEngine:
 
     def _make_passes(self, ax: Arena, ay: Arena) -> None:
         """The hand-written passes of a step on the staging buffers, in the order they run
-        (X: the online critic's activations, then the actor's; Y: everything short-lived)."""
+        (X: the online critic's activations, then the actor's; Y: everything short-lived).
+        """
         o, b, n = self._o, self._b, self.nets
         x, xn, xa = self._x, self._xn, self._xa
         pa, pa_t = n.actor.layout.views(n.actor.flat.detach()), n.actor.layout.views(n.actor_target)
@@ -114,7 +115,8 @@ class FastEngine:
     ) -> tuple[F32, float, float]:
         """The critic step on the replay slots ``idx`` with importance weights ``w`` and the
         target-policy noise ``noise`` (B, act_dim), already clipped. Returns the twin TD
-        errors (2, B) (a view, valid until the next step), the critic loss and mean Q1."""
+        errors (2, B) (a view, valid until the next step), the critic loss and mean Q1.
+        """
         x, xn, xa = self._x_np, self._xn_np, self._xa_np
         r, disc, w2, nz = self._r_np, self._disc_np, self._w2_np, self._noise_np
         cols = replay.columns()
@@ -135,7 +137,8 @@ class FastEngine:
     def actor_step(self, bc: tuple[F32, F32, I64] | None) -> tuple[float, float, float]:
         """The actor step on the states of the last critic step (with the top-K rows ``bc``
         = (obs, actions, rows) for the BC loss, or None) and the Polyak update of both
-        targets. Returns the actor loss, the BC loss and the fraction passing the Q-filter."""
+        targets. Returns the actor loss, the BC loss and the fraction passing the Q-filter.
+        """
         c, b, n = self.config, self._b, self.nets
         on = bc is not None
         if bc is not None:

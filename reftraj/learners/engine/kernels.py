@@ -1,5 +1,6 @@
 """The fast engine's minibatch plumbing (numba kernels): replay and top-K rows into the
-staging buffers, and the Q-filtered behaviour-cloning gradient."""
+staging buffers, and the Q-filtered behaviour-cloning gradient.
+"""
 
 from __future__ import annotations
 
@@ -35,7 +36,8 @@ def _stage_kernel(
     rows ``xa[:B]``), in float32: ``x = [s | a]``,
     ``xn[:, :obs_dim] = s'``, ``r``, ``disc = (1 - d) * gamma``, ``w2 = float32(w) * w_scale``
     and ``noise = noise_in``. Returns a checksum of no meaning: the first loop only touches
-    every row (loads without stores, so that the random rows' cache misses overlap)."""
+    every row (loads without stores, so that the random rows' cache misses overlap).
+    """
     o = obs.shape[1]
     na = act.shape[1]
     touch = np.float32(0.0)
@@ -64,7 +66,8 @@ def _stage_kernel(
 @_jit.njit
 def _stage_bc_kernel(rows: I64, obs: F32, act: F32, xa: F32, b: int) -> None:  # pragma: no cover
     """The actor step's top-K rows: ``xa[B:2B, :obs_dim] = xa[2B:, :obs_dim] = obs[rows]``,
-    ``xa[2B:, obs_dim:] = act[rows]``."""
+    ``xa[2B:, obs_dim:] = act[rows]``.
+    """
     o = obs.shape[1]
     for i in range(rows.shape[0]):
         k = rows[i]
@@ -82,7 +85,8 @@ def _bc_grad_kernel(
 ) -> tuple[int, float]:  # pragma: no cover - compiled
     """The Q-filtered BC gradient ``g = scale * mask * (pi - a)`` with
     ``mask = q_sa > q_spi`` (all ones without the filter), in float32. Returns the number of
-    rows kept and ``sum(mask * (pi - a)^2)`` (float64)."""
+    rows kept and ``sum(mask * (pi - a)^2)`` (float64).
+    """
     n_keep = 0
     sq = 0.0
     for i in range(pi.shape[0]):

@@ -117,7 +117,8 @@ class ActorPass:
         """``out = tanh(MLP(x))``; returns ``out``.
 
         With ``noise`` (rows, act_dim): ``out = clip(tanh(MLP(x)) + noise, -1, 1)`` (TD3's
-        target policy smoothing; no backward then)."""
+        target policy smoothing; no backward then).
+        """
         for b, inp, w, buf in self._fw:
             torch.addmm(b, inp, w, out=buf)
             buf.relu_()
@@ -130,7 +131,8 @@ class ActorPass:
 
     def backward(self, grad_out: Tensor) -> None:
         """Write dLoss/dparameters into the gradient views, given ``grad_out`` = dLoss/dout
-        (rows, act_dim) of the last :meth:`forward`."""
+        (rows, act_dim) of the last :meth:`forward`.
+        """
         d = _tanh_backward_out(grad_out, self.pre, grad_input=self._d)
         for inp_t, gw, gb, wt, buf, h in self._bw:
             torch.mm(inp_t, d, out=gw)
@@ -197,7 +199,8 @@ class TwinPass:
 
     def backward(self, grad_q: Tensor) -> None:
         """Write dLoss/dparameters (both critics) into the gradient views, given
-        ``grad_q`` = dLoss/dq, shape (2, rows, 1), of the last :meth:`forward`."""
+        ``grad_q`` = dLoss/dq, shape (2, rows, 1), of the last :meth:`forward`.
+        """
         d = grad_q
         for inp_t, gw, gb, wt, buf, h in self._bw:
             torch.bmm(inp_t, d, out=gw)
