@@ -72,7 +72,9 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> None:
 
 
 def remove_orphan_temporaries(folder: str | Path, names: Iterable[str] | None = None) -> list[Path]:
-    """Delete the temporary files that :func:`atomic_write_bytes` leaves in ``folder`` when the
+    """Delete the temporary files that interrupted atomic writes left in ``folder``.
+
+    Delete the temporary files that :func:`atomic_write_bytes` leaves in ``folder`` when the
     process is killed mid-write (``.<name>.<random>.tmp``); only those of the files in ``names``
     when given. Call it when a program (re)starts writing in a folder it owns: a concurrent
     writer's temporary file would be removed too.
@@ -109,7 +111,9 @@ def _umask() -> int:
 
 
 def jsonable(obj: Any) -> Any:
-    """``obj`` with non-finite floats replaced by None and NumPy values by Python ones, so that
+    """``obj`` made strict-JSON serializable.
+
+    ``obj`` with non-finite floats replaced by None and NumPy values by Python ones, so that
     it serializes as strict JSON (no bare ``NaN``/``Infinity``).
     """
     if isinstance(obj, dict):
@@ -124,7 +128,9 @@ def jsonable(obj: Any) -> Any:
 
 
 def json_dumps(obj: Any, **kwargs: Any) -> str:
-    """Strict JSON of ``obj`` (see :func:`jsonable`): missing numbers are ``null``; values JSON
+    """Strict JSON text of ``obj``.
+
+    Strict JSON of ``obj`` (see :func:`jsonable`): missing numbers are ``null``; values JSON
     cannot hold are written with ``str`` (``default=str``). Keyword arguments go to
     :func:`json.dumps`.
     """

@@ -33,14 +33,18 @@ def available() -> bool:
 
 
 def enabled() -> bool:
-    """Whether compiled kernels are used: numba is installed and ``REFTRAJ_NO_JIT`` is unset
-    (or "0"). Read at each call, so a test can switch it with ``monkeypatch.setenv``.
+    """Whether compiled kernels are used.
+
+    Numba is installed and ``REFTRAJ_NO_JIT`` is unset (or "0"). Read at each call, so a test can
+    switch it with ``monkeypatch.setenv``.
     """
     return _numba is not None and os.environ.get("REFTRAJ_NO_JIT", "0") in ("", "0")
 
 
 def njit(fn: F) -> F:
-    """``numba.njit(cache=True)`` when numba is installed; the plain Python function otherwise
+    """Compile a function with numba when numba is installed.
+
+    ``numba.njit(cache=True)`` when numba is installed; the plain Python function otherwise
     (callers use the numpy path then, never the slow interpreted loop).
     """
     if _numba is None:  # pragma: no cover

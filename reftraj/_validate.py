@@ -23,7 +23,9 @@ FloatArray = NDArray[np.float64]
 
 
 def check_nq(n_expected: int, n_given: int, what: str, task: Task) -> None:
-    """Raise a ConfigError when ``what`` has ``n_given`` joints but ``task``'s robot has
+    """Raise a ConfigError when ``what`` has the wrong number of joints for ``task``'s robot.
+
+    Raise a ConfigError when ``what`` has ``n_given`` joints but ``task``'s robot has
     ``n_expected``.
     """
     if n_given != n_expected:
@@ -36,7 +38,9 @@ def check_nq(n_expected: int, n_given: int, what: str, task: Task) -> None:
 
 
 def real_number(value: Any, name: str, error: type[ConfigError] = ConfigError) -> float:
-    """``value`` as a finite float: a real number (int, float, numpy real scalar), not a bool
+    """``value`` as a finite float, or ``error`` naming ``name``.
+
+    ``value`` as a finite float: a real number (int, float, numpy real scalar), not a bool
     (nor a string, a complex number, an array), or ``error`` naming ``name``
     (:func:`reftraj.limits.as_real` with the error class of the caller).
     """

@@ -54,9 +54,10 @@ def finite_float(value: Any) -> float | None:
 
 
 def not_a_number(value: Any) -> str:
-    """What ``value`` is, when :func:`finite_float` refuses it, for a message: "a boolean",
-    "a string", "an integer too large for a float", "an integer a float cannot hold exactly",
-    "NaN or infinite" or "a <type>".
+    """What ``value`` is, when :func:`finite_float` refuses it, for a message.
+
+    "a boolean", "a string", "an integer too large for a float", "an integer a float cannot hold
+    exactly", "NaN or infinite" or "a <type>".
     """
     if isinstance(value, bool | np.bool_):
         return "a boolean"
@@ -251,7 +252,9 @@ class Limits:
         return out
 
     def excess(self, kind: str, x: ArrayLike, name: str, rtol: float = 0.0) -> str | None:
-        """A message for the first joint whose ``|x_i|`` exceeds its ``kind`` limit
+        """A message for the first joint that exceeds its ``kind`` limit, else None.
+
+        A message for the first joint whose ``|x_i|`` exceeds its ``kind`` limit
         (``"velocity"``, ``"acceleration"`` or ``"jerk"``) by more than ``rtol``, else None.
 
         Args:

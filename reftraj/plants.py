@@ -128,9 +128,10 @@ class Plant(Protocol):
         clipped: BoolArray,
         limit: BoolArray,
     ) -> int:
-        """One step from (q [rad], qd [rad/s]) under ``cmd`` [rad/s], all shape (nq,): the
-        state the previous call produced, or the one given to :meth:`reset` (plants may keep
-        state between calls).
+        """One step from (q [rad], qd [rad/s]) under ``cmd`` [rad/s].
+
+        All shape (nq,): the state the previous call produced, or the one given to :meth:`reset`
+        (plants may keep state between calls).
 
         Writes the next positions, velocities and the step's acceleration [rad/s^2] into the
         ``*_out`` buffers, the joints whose command was not applied exactly into ``clipped`` and
@@ -232,7 +233,9 @@ class VelocityPlant:
         return 1 if hit else 0
 
     def _steps_to_limit(self, q: FloatArray) -> int:
-        """Steps that certainly cannot reach a position limit from ``q`` (each joint moves at
+        """Steps that certainly cannot reach a position limit from ``q``.
+
+        Steps that certainly cannot reach a position limit from ``q`` (each joint moves at
         most v_max * dt per step), less one for rounding; 0 means check every step.
         """
         margin = np.minimum(q - self._lower, self._upper - q) * self._inv_vdt
@@ -243,8 +246,9 @@ class VelocityPlant:
 
 
 class AccelerationPlant:
-    """Velocity follows the command within ``+-a_max dt`` per step, braked near the position
-    limits (see the module docstring for the cap and its proof).
+    """Velocity follows the command within ``+-a_max dt`` per step.
+
+    Braked near the position limits (see the module docstring for the cap and its proof).
 
     Uses the compiled kernel where numba is enabled at construction, numpy otherwise.
     """
@@ -397,7 +401,9 @@ class AccelerationPlant:
         return 1 if hit else 0
 
     def _steps_to_zone(self, q: FloatArray) -> int:
-        """Steps from ``q`` during which no joint can come within braking distance of a limit
+        """Steps from ``q`` during which no joint can come within braking distance of a limit.
+
+        Steps from ``q`` during which no joint can come within braking distance of a limit
         (each moves at most v_max dt per step), less one for rounding.
         """
         margin = (np.minimum(q - self._c[0], self._c[1] - q) - self._zone) * self._inv_vdt
@@ -515,8 +521,9 @@ class JerkPlant:
 
     @property
     def acceleration(self) -> FloatArray:
-        """The acceleration the next step's jerk window is centred on [rad/s^2], shape (nq,)
-        (a copy).
+        """The acceleration the next step's jerk window is centred on [rad/s^2].
+
+        Shape (nq,) (a copy).
         """
         return self._state[0].copy()
 
@@ -553,7 +560,9 @@ def _python(fn: Callable[..., int]) -> Callable[..., int]:
 
 @_jit.njit
 def _ramp(a: float, jd: float, dt: float) -> float:
-    """Velocity gained after this step while an acceleration ``a`` > 0 ramps down to zero at
+    """Velocity gained after this step while an acceleration ``a`` ramps down to zero.
+
+    Velocity gained after this step while an acceleration ``a`` > 0 ramps down to zero at
     the jerk limit: dt * sum_{k >= 1} max(a - k j dt, 0) (0 for a <= 0).
     """
     if a <= 0.0:
@@ -564,7 +573,9 @@ def _ramp(a: float, jd: float, dt: float) -> float:
 
 @_jit.njit
 def _rest_floor(v: float, jd: float, dt: float, amax: float) -> float:
-    """The strongest deceleration (>= -a_max) for the next step from a velocity ``v`` >= 0 that
+    """The strongest deceleration for the next step from a velocity ``v`` >= 0.
+
+    The strongest deceleration (>= -a_max) for the next step from a velocity ``v`` >= 0 that
     still lets the acceleration ramp back to zero at the jerk limit without the velocity going
     below zero: the smallest a with ``v + a dt - ramp(-a) >= 0``. With x = -a,
     h(x) = x dt + ramp(x) = dt ((m + 1) x - j dt m (m + 1) / 2) on x in [m j dt, (m+1) j dt),
@@ -582,11 +593,12 @@ def _rest_floor(v: float, jd: float, dt: float, amax: float) -> float:
 def _upper_ok(
     q: float, v: float, a: float, vmax: float, amax: float, jd: float, dt: float, upper: float
 ) -> bool:
-    """Whether the step with acceleration ``a`` from (q, v) keeps the upper hard conditions:
-    ramping ``a`` to zero keeps v <= v_max, and braking at the jerk limit to rest (each step
-    the strongest deceleration in the jerk window, down to -a_max, that still lets the
-    acceleration return to zero as the velocity reaches zero: :func:`_rest_floor`) stops the
-    joint at or below ``upper``. Decreasing in ``a``.
+    """Whether the step with acceleration ``a`` from (q, v) keeps the upper hard conditions.
+
+    Ramping ``a`` to zero keeps v <= v_max, and braking at the jerk limit to rest (each step the
+    strongest deceleration in the jerk window, down to -a_max, that still lets the acceleration
+    return to zero as the velocity reaches zero: :func:`_rest_floor`) stops the joint at or below
+    ``upper``. Decreasing in ``a``.
     """
     v1 = v + a * dt
     peak = v1 + _ramp(a, jd, dt)
@@ -638,9 +650,10 @@ def _ok(
     lower: float,
     upper: float,
 ) -> bool:
-    """The plant's predicates on the next acceleration ``a``: 0 the upper hard conditions
-    (decreasing in a), 1 the lower ones (increasing), 2 no overshoot of ``target`` from below
-    (decreasing), 3 no overshoot from above (increasing).
+    """The plant's predicates on the next acceleration ``a``.
+
+    0 the upper hard conditions (decreasing in a), 1 the lower ones (increasing), 2 no overshoot of
+    ``target`` from below (decreasing), 3 no overshoot from above (increasing).
     """
     if mode == 0:
         return _upper_ok(q, v, a, vmax, amax, jd, dt, upper)
@@ -667,7 +680,9 @@ def _extreme_ok(
     lower: float,
     upper: float,
 ) -> float:
-    """The acceleration between ``near`` and ``far`` farthest from ``near`` that satisfies the
+    """The acceleration between ``near`` and ``far`` farthest from ``near`` satisfying ``mode``.
+
+    The acceleration between ``near`` and ``far`` farthest from ``near`` that satisfies the
     predicate ``mode``, which is monotone and holds on the ``near`` side (bisection): ``far``
     when it holds there, ``near`` when it holds nowhere. With ``near`` the lower end this is the
     largest acceptable value of a decreasing predicate, with ``near`` the upper end the smallest
@@ -703,7 +718,9 @@ def _jerk_kernel(
     c: FloatArray,
     dt: float,
 ) -> int:
-    """:meth:`JerkPlant.advance` (``state``: last accelerations and commands, updated;
+    """:meth:`JerkPlant.advance` as a kernel.
+
+    :meth:`JerkPlant.advance` (``state``: last accelerations and commands, updated;
     ``c``: the plant's constant rows).
     """
     n = q.shape[0]

@@ -67,8 +67,10 @@ def _cells(line: str) -> list[str]:
 
 
 def _table(lines: list[str]) -> str:
-    """A markdown table (header, separator, rows); a row's trailing empty cells widen its last
-    non-empty one (a failed method's message spans the columns it has no number for).
+    """A markdown table (header, separator, rows).
+
+    A row's trailing empty cells widen its last non-empty one (a failed method's message spans the
+    columns it has no number for).
     """
     head = _cells(lines[0])
     rows = [_cells(line) for line in lines[2:]]
@@ -91,7 +93,9 @@ def _table(lines: list[str]) -> str:
 
 
 def _image(alt: str, src: str, folder: FsPath) -> str:
-    """An image of the folder embedded as base64 (PNG, SVG, JPEG), or a note that it is
+    """An image of the folder embedded as base64, or a note that it is missing.
+
+    An image of the folder embedded as base64 (PNG, SVG, JPEG), or a note that it is
     missing.
     """
     file = folder / src
@@ -117,9 +121,11 @@ def _frames(paragraph: str, folder: FsPath) -> str:
 
 
 def markdown_html(text: str, folder: str | FsPath = ".") -> str:
-    """The HTML body of a report's markdown: ``#``/``##`` headings, paragraphs, tables
-    (``| a | b |`` rows, the second a separator), inline code, links, and images alone on a
-    line (embedded from ``folder``); links to HTML files of ``folder`` also get an iframe.
+    """The HTML body of a report's markdown.
+
+    ``#``/``##`` headings, paragraphs, tables (``| a | b |`` rows, the second a separator), inline
+    code, links, and images alone on a line (embedded from ``folder``); links to HTML files of
+    ``folder`` also get an iframe.
     """
     folder = FsPath(folder)
     blocks: list[str] = []

@@ -195,7 +195,9 @@ def _check_unique(names: list[str], what: str, path: Path) -> None:
 
 
 def _check_urdf(root: ET.Element, path: Path) -> None:
-    """Refuse, naming the element and attribute, what urdfdom would drop silently (a collision
+    """Refuse what urdfdom would drop silently or refuse without saying where.
+
+    Refuse, naming the element and attribute, what urdfdom would drop silently (a collision
     shape it cannot parse, a zero axis, a negative size, a capsule) or refuse without saying
     where (a NaN limit, a missing velocity).
     """
@@ -355,8 +357,9 @@ class Robot:
     # ------------------------------------------------------------------ loading
     @classmethod
     def load(cls, name: str, limits_profile: str | None = None) -> Robot:
-        """Load a robot by name: ``melfa_rv4frl`` (bundled) or ``ur3``, ``ur5``, ``ur10``,
-        ``panda`` from example-robot-data.
+        """Load a robot by name.
+
+        ``melfa_rv4frl`` (bundled) or ``ur3``, ``ur5``, ``ur10``, ``panda`` from example-robot-data.
 
         Where the acceleration and jerk limits come from (``docs/robots.md`` has the table):
         the MELFA's accelerations are Mitsubishi's published ones (its MoveIt configuration),
@@ -808,7 +811,9 @@ class Robot:
         return np.radians(as_vector(values, self.nq, name))
 
     def with_limits(self, limits: Limits) -> Robot:
-        """The same robot (shared model and geometry, treat them as read-only) with other joint
+        """The same robot with other joint limits.
+
+        The same robot (shared model and geometry, treat them as read-only) with other joint
         limits, e.g. ``robot.with_limits(robot.limits.scaled(acceleration=0.5))``.
 
         Raises:

@@ -93,7 +93,9 @@ class Rollout:
 
     @property
     def time_to_rest(self) -> float | None:
-        """``rest_step * dt`` [s]: when the robot arrived at the goal to stay there at rest; None
+        """When the robot arrived at the goal to stay there at rest [s], or None.
+
+        ``rest_step * dt`` [s]: when the robot arrived at the goal to stay there at rest; None
         if it did not.
         """
         return None if self.rest_step is None else self.rest_step * self.dt

@@ -286,9 +286,10 @@ def resume_command(
     checkpoint_every: int | None = None,
     checkpoint_seconds: float | None = None,
 ) -> str:
-    """The ``reftraj run`` command line that resumes the run with these settings, every word
-    shell-quoted (:func:`shlex.join`): the settings that change the numbers, and those given
-    that cannot (progress, wall-time limit, checkpoint cadence) as they were.
+    """The ``reftraj run`` command line that resumes the run with these settings.
+
+    Every word shell-quoted (:func:`shlex.join`): the settings that change the numbers, and those
+    given that cannot (progress, wall-time limit, checkpoint cadence) as they were.
     """
     words = ["reftraj", "run", task_name, f"--out={out_dir}", "--seed", str(seed)]
     words += ["--budget", str(budget), "--variant", variant_name, "--plant", plant]
@@ -304,8 +305,9 @@ def resume_command(
 
 
 def is_run_folder(path: str | FsPath) -> bool:
-    """Whether ``path`` is a reftraj run folder: its ``config.json`` is a JSON object whose
-    ``"format"`` is :data:`RUN_FORMAT`.
+    """Whether ``path`` is a reftraj run folder.
+
+    Its ``config.json`` is a JSON object whose ``"format"`` is :data:`RUN_FORMAT`.
     """
     return _stored_config(FsPath(path)) is not None
 
@@ -414,7 +416,9 @@ def _check_writable(out: FsPath) -> None:
 
 
 def _write_trajectories(out: FsPath, task_name: str, results: list[MethodResult]) -> None:
-    """``trajectories/<method>.npz``, ``.csv`` and ``.verdict.json`` for every method with a
+    """Write the trajectory files of every method with a motion.
+
+    ``trajectories/<method>.npz``, ``.csv`` and ``.verdict.json`` for every method with a
     motion; each file records the command, the commit and the date that made it.
     """
     folder = out / "trajectories"
@@ -435,7 +439,9 @@ def _write_trajectories(out: FsPath, task_name: str, results: list[MethodResult]
 
 
 def provenance() -> dict[str, str]:
-    """The command line, the git commit (or "unknown"), the package version and the UTC date,
+    """Provenance for result files.
+
+    The command line, the git commit (or "unknown"), the package version and the UTC date,
     for result files.
     """
     import datetime
@@ -506,7 +512,9 @@ def _num(row: dict[str, Any], key: str, fmt: str, unit: str = "", missing: str =
 
 
 def _write_views(out: FsPath, results: list[MethodResult]) -> list[str]:
-    """Write the run's plots and 3-D replay (:func:`reftraj.viz.write_run_views`, the ``viz``
+    """Write the run's plots and 3-D replay and return the report's section on them.
+
+    Write the run's plots and 3-D replay (:func:`reftraj.viz.write_run_views`, the ``viz``
     extra) and return the report's section that shows them, or says what is missing and why.
     """
     import importlib.util

@@ -185,12 +185,14 @@ class KinematicSim:
     def reset(
         self, q: ArrayLike, qd: ArrayLike | None = None, qdd: ArrayLike | None = None
     ) -> None:
-        """Set the state. ``q`` [rad] must lie inside the position limits, ``qd`` [rad/s]
-        (default zero) inside the velocity limits, ``qdd`` [rad/s^2] (default zero; the last
-        step's acceleration, which the jerk plant continues from) inside the acceleration limits
-        on the acceleration and jerk plants. A state that cannot stop before a position limit is
-        accepted: the next steps brake as hard as the plant allows and clamp the joint at the
-        limit if it still gets there (``StepInfo.limit_hit``).
+        """Set the state.
+
+        ``q`` [rad] must lie inside the position limits, ``qd`` [rad/s] (default zero) inside the
+        velocity limits, ``qdd`` [rad/s^2] (default zero; the last step's acceleration, which the
+        jerk plant continues from) inside the acceleration limits on the acceleration and jerk
+        plants. A state that cannot stop before a position limit is accepted: the next steps brake
+        as hard as the plant allows and clamp the joint at the limit if it still gets there
+        (``StepInfo.limit_hit``).
 
         Raises:
             CommandError: wrong shape, NaN, or outside the limits (the state is left as it was).

@@ -394,7 +394,9 @@ def _limit_check(
     dt: float,
     m: int,
 ) -> tuple[FloatArray, int, Violation | None]:
-    """Per-joint max ratio, number of failing samples and the first violation of one
+    """Per-joint max ratio, failing samples and first violation of one derivative kind.
+
+    Per-joint max ratio, number of failing samples and the first violation of one
     derivative kind; ``x`` of shape (M + hold, nq).
     """
     ratio = np.abs(x) / limit

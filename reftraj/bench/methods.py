@@ -62,8 +62,10 @@ OPTIMAL = "optimal"
 
 
 def baselines_for(plant: str) -> tuple[str, ...]:
-    """The baselines that make sense on ``plant``: all four on the velocity plant, the three
-    that differ on a plant that enforces the acceleration limits.
+    """The baselines that make sense on ``plant``.
+
+    All four on the velocity plant, the three that differ on a plant that enforces the acceleration
+    limits.
     """
     if plant == "velocity":
         return BASELINES
@@ -94,7 +96,9 @@ class MethodResult:
 
     @property
     def success(self) -> bool:
-        """The motion is executable: verified rest to rest within the plant's limits, without
+        """Whether the motion is executable.
+
+        The motion is executable: verified rest to rest within the plant's limits, without
         collision (False when the method failed to set up).
         """
         return self.metrics is not None and self.metrics.success
@@ -226,7 +230,9 @@ def evaluate(
     plant: str = DEFAULT_PLANT,
     paper: bool = False,
 ) -> MethodResult:
-    """Roll ``controller`` out on ``task`` on ``plant`` and score it (clearance at every
+    """Roll ``controller`` out on ``task`` on ``plant`` and score it.
+
+    Roll ``controller`` out on ``task`` on ``plant`` and score it (clearance at every
     sample, the verifier on the whole motion).
 
     The rollout runs until the robot is at rest at the goal (or ``max_steps``); with ``paper``
@@ -258,10 +264,11 @@ def run_baseline(
     plant: str = DEFAULT_PLANT,
     paper: bool = False,
 ) -> MethodResult:
-    """Build and evaluate one baseline on ``plant``. A baseline that cannot be set up on this
-    path (e.g. no tuned PID reaches the goal within the limits, no collision-free hand-over: a
-    PlanningError) is a failed result with the reason in ``details["error"]``, not an
-    exception.
+    """Build and evaluate one baseline on ``plant``.
+
+    A baseline that cannot be set up on this path (e.g. no tuned PID reaches the goal within the
+    limits, no collision-free hand-over: a PlanningError) is a failed result with the reason in
+    ``details["error"]``, not an exception.
     """
     from reftraj.errors import PlanningError
 
@@ -285,7 +292,9 @@ def evaluate_policy_method(
     plant: str | None = None,
     paper: bool = False,
 ) -> MethodResult:
-    """Evaluate a trained policy: on an executable plant handed over to the finisher (a
+    """Evaluate a trained policy on ``task``.
+
+    Evaluate a trained policy: on an executable plant handed over to the finisher (a
     hand-over that cannot be made collision-free is a failed result), as in the paper with
     ``paper``. ``plant`` defaults to the policy's own (``policy.plant``).
     """
@@ -316,8 +325,10 @@ def _fmt(x: Any, digits: int = 3) -> str:
 
 
 def results_table(results: list[MethodResult]) -> str:
-    """The executable yardstick as a markdown table: verdict, time to rest at the goal (and its
-    ratio to the obstacle-free rest-to-rest bound), limit ratios, violations, clearance.
+    """The executable yardstick as a markdown table.
+
+    Verdict, time to rest at the goal (and its ratio to the obstacle-free rest-to-rest bound), limit
+    ratios, violations, clearance.
 
     Every number comes from the rollout on the result's plant and the independent verifier; a
     motion that breaks a limit of its plant's constraint set is "no" in the verified column.
@@ -350,10 +361,12 @@ def results_table(results: list[MethodResult]) -> str:
 
 
 def paper_table(results: list[MethodResult]) -> str:
-    """The paper's yardstick as a markdown table: time to the first entry into the goal radius
-    (whatever the speed there), reached without collision, accelerations in rad/s^2, and the
-    lower bounds on that time. Label it as such wherever it is shown: these motions need not
-    stop, and on the velocity plant need not respect the acceleration limits.
+    """The paper's yardstick as a markdown table.
+
+    Time to the first entry into the goal radius (whatever the speed there), reached without
+    collision, accelerations in rad/s^2, and the lower bounds on that time. Label it as such
+    wherever it is shown: these motions need not stop, and on the velocity plant need not respect
+    the acceleration limits.
     """
     head = (
         "| task | method | plant | reached w/o collision | time to goal radius [s] "

@@ -1,5 +1,6 @@
-"""Certified continuous collision checks: a straight joint-space motion is reported free only
-when *every* configuration on it is free.
+"""Certified continuous collision checks.
+
+A straight joint-space motion is reported free only when *every* configuration on it is free.
 
 
 The checker's ``motion_function``, ``motion_free``, ``segment_free``, ``path_free`` and
@@ -100,7 +101,9 @@ _EXACT_ROUNDS = 1
 def half_step_kernel(
     q_from: FloatArray, q_to: FloatArray, unit: FloatArray, mid: FloatArray, absd: FloatArray
 ) -> float:
-    """Write the middle of the motion q_from -> q_to into ``mid`` and return the fraction of a
+    """Write the middle of the motion q_from -> q_to into ``mid``; return its half-step fraction.
+
+    Write the middle of the motion q_from -> q_to into ``mid`` and return the fraction of a
     full-speed step that bounds its half: ``max_p sum_j |q_to_j - q_from_j| unit[j, p] / 2``
     (compiled path; ``absd`` is scratch of shape (nq,)).
     """
@@ -127,7 +130,9 @@ def half_step_numpy(
     absd: FloatArray,
     acc: FloatArray,
 ) -> float:
-    """:func:`half_step_kernel` in numpy (the reference and the fallback); ``acc`` is scratch
+    """:func:`half_step_kernel` in numpy.
+
+    :func:`half_step_kernel` in numpy (the reference and the fallback); ``acc`` is scratch
     of shape (n_pairs,).
     """
     np.subtract(q_to, q_from, out=absd)
@@ -241,7 +246,9 @@ class MotionCertifier:
         self._level_mgr[-1] = manager
 
     def level_margins(self, level: int) -> FloatArray:
-        """Pair margins [m] of level ``level`` in 0..finest, shape (n_pairs,): ``base +
+        """Pair margins [m] of level ``level``, shape (n_pairs,).
+
+        Pair margins [m] of level ``level`` in 0..finest, shape (n_pairs,): ``base +
         step_bound 2^(-level/L)`` (with a relative slack of 1e-9 against rounding).
         """
         assert self.step_bound is not None
@@ -249,7 +256,9 @@ class MotionCertifier:
         return self._margins + self.step_bound * scale
 
     def motion_function(self) -> Callable[[FloatArray, FloatArray], bool]:
-        """The checker's :meth:`~reftraj.collision.CollisionChecker.motion_function`: ``f(q_from,
+        """The checker's motion function ``f(q_from, q_to) -> bool``.
+
+        The checker's :meth:`~reftraj.collision.CollisionChecker.motion_function`: ``f(q_from,
         q_to) -> bool``, True when the motion collides or cannot be certified free (steps 3-5).
         """
         compute, model, data = pin.computeCollisions, self.model, self.data
@@ -317,7 +326,9 @@ class MotionCertifier:
         return self._level_pool[k]
 
     def _check_level(self, k: int, qs: FloatArray) -> BoolArray:
-        """Collision status at level ``k`` (``finest + 1``: base margins) of each row of
+        """Collision status at level ``k`` of each row of ``qs``.
+
+        Collision status at level ``k`` (``finest + 1``: base margins) of each row of
         ``qs`` (shape (M, nq)).
         """
         if qs.shape[0] <= _SMALL_BATCH:
@@ -330,7 +341,9 @@ class MotionCertifier:
         return np.asarray(res, dtype=bool)
 
     def _fractions(self, d: FloatArray) -> FloatArray:
-        """Per row of the piece displacements ``d`` (shape (M, nq)): the fraction of a
+        """Per piece, the fraction of a full-speed step that bounds half the piece, shape (M,).
+
+        Per row of the piece displacements ``d`` (shape (M, nq)): the fraction of a
         full-speed step that bounds half the piece for every pair, shape (M,).
         """
         if self.n_pairs == 0:
@@ -338,7 +351,9 @@ class MotionCertifier:
         return 0.5 * (np.abs(d) @ self.unit).max(axis=1)
 
     def _levels(self, half_s: FloatArray) -> IntArray:
-        """Finest level k <= finest with 2^(-k/L) >= s for each half-piece fraction ``s`` in
+        """Finest margin level for each half-piece fraction ``s``.
+
+        Finest level k <= finest with 2^(-k/L) >= s for each half-piece fraction ``s`` in
         [0, 1]; the exact level (finest + 1) where s == 0.
         """
         moving = half_s > 0.0
@@ -351,7 +366,9 @@ class MotionCertifier:
     def first_pieces(
         self, q0s: FloatArray, q1s: FloatArray, resolution: float
     ) -> tuple[FloatArray, FloatArray, IntArray]:
-        """Cut each segment ``q0s[k] -> q1s[k]`` into equal pieces at most ``resolution``
+        """Cut each segment ``q0s[k] -> q1s[k]`` into short pieces.
+
+        Cut each segment ``q0s[k] -> q1s[k]`` into equal pieces at most ``resolution``
         long and at most two full-speed steps: (piece starts, piece ends, owner segment).
         """
         d = q1s - q0s
@@ -367,7 +384,9 @@ class MotionCertifier:
         return q0s[owner] + f0 * d[owner], q0s[owner] + f1 * d[owner], owner
 
     def resolve(self, a: FloatArray, b: FloatArray, owner: IntArray) -> int | None:
-        """Certify the pieces ``a[i] -> b[i]`` (each at most two full-speed steps) of owners
+        """Certify the pieces ``a[i] -> b[i]``; return the smallest failing owner, or None.
+
+        Certify the pieces ``a[i] -> b[i]`` (each at most two full-speed steps) of owners
         ``owner[i]``; the smallest owner with a piece that collides or cannot be certified, or
         None (steps 3-5 above).
         """
@@ -411,7 +430,9 @@ class MotionCertifier:
         return self.resolve(*pieces) is not None
 
     def segment_collides(self, q0: FloatArray, q1: FloatArray, resolution: float) -> bool:
-        """Whether the segment q0 -> q1 (float64, shape (nq,), finite) collides or cannot be
+        """Whether the segment q0 -> q1 collides or cannot be certified free.
+
+        Whether the segment q0 -> q1 (float64, shape (nq,), finite) collides or cannot be
         certified free, cut first into pieces at most ``resolution`` [rad] long (> 0).
         """
         a, b, owner = self.first_pieces(q0[None], q1[None], resolution)

@@ -1,4 +1,6 @@
-"""The :class:`CollisionChecker`: point, distance, batch and certified motion queries of one
+"""The :class:`CollisionChecker` of one robot in one scene.
+
+The :class:`CollisionChecker`: point, distance, batch and certified motion queries of one
 robot in one scene.
 """
 
@@ -190,7 +192,9 @@ class CollisionChecker:
     def _build_levels(
         self, gm: pin.GeometryModel, n_robot: int, pairs: list[tuple[int, int]]
     ) -> None:
-        """Reach bounds, per-pair motion bounds and the (lazily built) margin levels of the
+        """Bounds and margin levels of the continuous checks.
+
+        Reach bounds, per-pair motion bounds and the (lazily built) margin levels of the
         continuous checks (:mod:`reftraj.collision.certify`).
         """
         reach, why = joint_reach(self.robot, gm, n_robot)
@@ -215,7 +219,9 @@ class CollisionChecker:
         self.step_bound: FloatArray | None = self._certifier.step_bound
 
     def _new_geom_data(self, margins: FloatArray | None = None) -> pin.GeometryData:
-        """Geometry data with the pair margins (default: the base ones) set and placements
+        """Geometry data with the pair margins set and placements computed.
+
+        Geometry data with the pair margins (default: the base ones) set and placements
         computed (at the middle of the joint ranges): a broad phase built on uninitialised
         placements can fail.
         """
@@ -278,13 +284,17 @@ class CollisionChecker:
         )
 
     def collides_unchecked(self, q: FloatArray) -> bool:
-        """:meth:`in_collision` without input validation, for callers that validated ``q``
-        (float64, shape (nq,), finite) themselves, e.g. the simulator's step.
+        """:meth:`in_collision` without input validation.
+
+        For callers that validated ``q`` (float64, shape (nq,), finite) themselves, e.g. the
+        simulator's step.
         """
         return bool(pin.computeCollisions(self.robot.model, self.data, self._manager, q, True))
 
     def collision_function(self) -> Callable[[FloatArray], bool]:
-        """A fast callable ``f(q) -> bool`` equivalent to :meth:`collides_unchecked` (no input
+        """A fast callable ``f(q) -> bool`` equivalent to :meth:`collides_unchecked`.
+
+        A fast callable ``f(q) -> bool`` equivalent to :meth:`collides_unchecked` (no input
         validation, no attribute lookups), for hot loops such as the simulator's step.
         """
         compute, model, data, manager = (
@@ -314,8 +324,9 @@ class CollisionChecker:
         ]
 
     def distances(self, q: ArrayLike) -> FloatArray:
-        """Signed distance [m] of every checked pair at ``q``, shape (n_pairs,), in
-        :attr:`pair_names` order (margins not subtracted).
+        """Signed distance [m] of every checked pair at ``q``, shape (n_pairs,).
+
+        In :attr:`pair_names` order (margins not subtracted).
         """
         qa = self._q(q)
         gd = self._dist_geom_data
@@ -396,7 +407,9 @@ class CollisionChecker:
         return bool(np.any(res))
 
     def segment_free(self, q0: ArrayLike, q1: ArrayLike, resolution: float | None = None) -> bool:
-        """Whether the whole straight joint-space segment q0 -> q1 is collision-free, certified
+        """Whether the straight joint-space segment q0 -> q1 is certified collision-free.
+
+        Whether the whole straight joint-space segment q0 -> q1 is collision-free, certified
         (:mod:`reftraj.collision.certify`; the ends included).
 
         Args:
@@ -409,7 +422,9 @@ class CollisionChecker:
         return not self.segment_collides_unchecked(a, b, self._resolution(resolution))
 
     def segment_collides_unchecked(self, q0: FloatArray, q1: FloatArray, resolution: float) -> bool:
-        """``not segment_free(q0, q1, resolution)`` without input validation (float64 arrays of
+        """``not segment_free(q0, q1, resolution)`` without input validation.
+
+        ``not segment_free(q0, q1, resolution)`` without input validation (float64 arrays of
         shape (nq,), finite; resolution > 0), for the planners, which check edges exactly as
         :meth:`path_free` does through it.
         """
@@ -417,7 +432,9 @@ class CollisionChecker:
         return self._certifier.segment_collides(q0, q1, resolution)
 
     def path_free(self, path: Any, resolution: float | None = None) -> bool:
-        """Whether a piecewise-linear path is collision-free along all of its segments,
+        """Whether a piecewise-linear path is certified collision-free.
+
+        Whether a piecewise-linear path is collision-free along all of its segments,
         certified (:mod:`reftraj.collision.certify`).
 
         Args:
@@ -428,7 +445,9 @@ class CollisionChecker:
         return self.first_collision(path, resolution) is None
 
     def first_collision(self, path: Any, resolution: float | None = None) -> int | None:
-        """Index of the first segment of ``path`` that is not certified free (segment k joins
+        """Index of the first segment of ``path`` that is not certified free, or None.
+
+        Index of the first segment of ``path`` that is not certified free (segment k joins
         waypoints k and k+1; a single colliding waypoint counts as segment 0), or None when the
         path is free. Same arguments as :meth:`path_free`.
         """
@@ -444,7 +463,9 @@ class CollisionChecker:
     def first_colliding_segment(
         self, q0s: ArrayLike, q1s: ArrayLike, resolution: float | None = None
     ) -> int | None:
-        """Index k of the first of the independent segments ``q0s[k] -> q1s[k]`` that is not
+        """Index of the first of the segments ``q0s[k] -> q1s[k]`` not certified free, or None.
+
+        Index k of the first of the independent segments ``q0s[k] -> q1s[k]`` that is not
         certified free, or None when all are free; checked as :meth:`segment_free` does, in
         one batch.
 
@@ -466,7 +487,9 @@ class CollisionChecker:
 
     # ------------------------------------------------------------------ continuous checks
     def motion_function(self) -> Callable[[FloatArray, FloatArray], bool]:
-        """A fast callable ``f(q_from, q_to) -> bool``: True when the straight joint-space
+        """A fast callable ``f(q_from, q_to) -> bool``: whether the motion is not certified free.
+
+        A fast callable ``f(q_from, q_to) -> bool``: True when the straight joint-space
         motion q_from -> q_to collides or cannot be certified free
         (:mod:`reftraj.collision.certify`), False when every configuration on it is free.
 
@@ -482,7 +505,9 @@ class CollisionChecker:
         return self._certifier.motion_function()
 
     def motion_free(self, q0: ArrayLike, q1: ArrayLike) -> bool:
-        """Whether the whole straight motion q0 -> q1 (joint positions [rad], shape (nq,)) is
+        """Whether the straight motion q0 -> q1 is collision-free, both ends included.
+
+        Whether the whole straight motion q0 -> q1 (joint positions [rad], shape (nq,)) is
         collision-free, both ends included: :meth:`motion_function` with input validation.
         """
         a, b = self._q(q0, "q0"), self._q(q1, "q1")
@@ -491,7 +516,9 @@ class CollisionChecker:
         return not self.motion_function()(a, b)
 
     def pair_motion_bounds(self, dq: ArrayLike) -> FloatArray:
-        """Per pair (:attr:`pair_names` order), shape (n_pairs,) [m]: bound on how much the
+        """Per pair, a bound [m] on the change of distance along a straight motion by ``dq``.
+
+        Per pair (:attr:`pair_names` order), shape (n_pairs,) [m]: bound on how much the
         distance between the pair's geometries can change along a straight motion by ``dq``
         (joint displacement [rad], shape (nq,)). Obstacle pairs: ``b_g(dq)``; self pairs:
         both geometries' bounds over the joints below their common ancestor.
@@ -501,7 +528,9 @@ class CollisionChecker:
         return d @ self._certifier.pair_reach
 
     def motion_bound(self, dq: ArrayLike) -> float:
-        """Bound [m] on how far any point of the robot moves along a straight joint-space
+        """Bound [m] on how far any point of the robot moves along a straight motion by ``dq``.
+
+        Bound [m] on how far any point of the robot moves along a straight joint-space
         motion by ``dq`` (joint displacement [rad], shape (nq,)): ``max_g sum_j |dq_j| R[j,
         g]``.
         """

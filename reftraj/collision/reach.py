@@ -21,7 +21,9 @@ _PRISMATIC_AXES = {"JointModelPX": 0, "JointModelPY": 1, "JointModelPZ": 2}
 
 
 def hull_points(obj: pin.GeometryObject) -> tuple[FloatArray, float]:
-    """Points (in the parent joint's frame, shape (P, 3)) and a radius [m] such that the
+    """Points and a radius [m] whose grown convex hull contains the geometry.
+
+    Points (in the parent joint's frame, shape (P, 3)) and a radius [m] such that the
     geometry lies in their convex hull grown by the radius: capsule ends, sphere centre, or
     the corners of the shape's local bounding box.
     """

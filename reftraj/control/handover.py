@@ -43,7 +43,9 @@ def _goal_ball(step: int, q: FloatArray, qd: FloatArray, task: Task) -> bool:
 
 
 class Handover:
-    """A controller that hands over to a finisher: ``inner`` until the switch, then a Ruckig
+    """A controller that hands over to a Ruckig finisher.
+
+    A controller that hands over to a finisher: ``inner`` until the switch, then a Ruckig
     motion to the goal at rest (see the module docstring), played as velocity commands.
 
     Before the switch the command is ``inner.act(q, qd)``. At the first step the switch rule
@@ -221,8 +223,10 @@ class Handover:
         return True
 
     def act(self, q: FloatArray, qd: FloatArray) -> FloatArray:
-        """Velocity command [rad/s], shape (nq,): the inner controller's before the switch, the
-        finisher's after. Returns the inner controller's array or an internal buffer.
+        """Velocity command [rad/s], shape (nq,).
+
+        The inner controller's before the switch, the finisher's after. Returns the inner
+        controller's array or an internal buffer.
         """
         task = self._task
         if task is None:

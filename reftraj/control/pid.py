@@ -230,8 +230,10 @@ class PIDTracker:
         return self.path.time_bound(self._v) / self.config.speed
 
     def reset(self, task: Task) -> None:
-        """Start an episode: step clock, integral and derivative memory to zero; the reference
-        is built from the task robot's velocity limits (once per robot limits).
+        """Start an episode.
+
+        Step clock, integral and derivative memory to zero; the reference is built from the task
+        robot's velocity limits (once per robot limits).
         """
         check_nq(task.robot.nq, self.path.nq, "path", task)
         v = np.asarray(task.robot.limits.velocity, dtype=np.float64)

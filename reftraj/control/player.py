@@ -63,7 +63,9 @@ class TrajectoryPlayer:
         self._ready = True
 
     def act(self, q: FloatArray, qd: FloatArray) -> FloatArray:
-        """Velocity command [rad/s], shape (nq,) (``qd`` is unused); an internal buffer that the
+        """Velocity command [rad/s], shape (nq,).
+
+        Velocity command [rad/s], shape (nq,) (``qd`` is unused); an internal buffer that the
         next call overwrites.
         """
         if not self._ready:

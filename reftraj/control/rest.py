@@ -190,7 +190,9 @@ class RestPlanner:
     def initial_state(
         self, qd: FloatArray, qdd: FloatArray, jerk: FloatArray
     ) -> tuple[FloatArray, FloatArray]:
-        """Ruckig's initial velocity [rad/s] and acceleration [rad/s^2], shape (nq,) each, for
+        """Ruckig's initial velocity and acceleration for the last step's history.
+
+        Ruckig's initial velocity [rad/s] and acceleration [rad/s^2], shape (nq,) each, for
         the discrete history (qd, qdd, jerk) of the last step (see the module docstring): the
         jerk is used only when jerk-limited; both are clipped into the planning limits, and
         the acceleration so that the velocity it still adds before it can be ramped to zero,
@@ -224,8 +226,9 @@ class RestPlanner:
     def _solutions(
         self, q: FloatArray, qd: FloatArray, qdd: FloatArray, goal: FloatArray, jerk: FloatArray
     ) -> tuple[list[tuple[float, float]], str]:
-        """(duration, jerk factor) of every initial-state hypothesis Ruckig solves, shortest
-        first, and the reason of the last failure.
+        """(duration, jerk factor) of every initial-state hypothesis Ruckig solves.
+
+        Shortest first, and the reason of the last failure.
         """
         out, why = [], ""
         for c in _JERK_HYPOTHESES if self.jerk_limited else (0.0,):
@@ -245,7 +248,9 @@ class RestPlanner:
         goal: ArrayLike,
         jerk: ArrayLike | None = None,
     ) -> float | None:
-        """Ruckig's shortest duration [s] (a multiple of dt) from the hand-over state to the
+        """Ruckig's shortest duration [s] from the hand-over state to the goal at rest, or None.
+
+        Ruckig's shortest duration [s] (a multiple of dt) from the hand-over state to the
         goal at rest, over the initial-state hypotheses; None when Ruckig finds no motion.
         Arguments as in :func:`ruckig_to_rest`; no limit checks, so :meth:`plan` may return a
         longer motion (never a shorter one).
@@ -291,7 +296,9 @@ class RestPlanner:
     def _checked(
         self, pos: FloatArray, qd0: FloatArray, qdd0: FloatArray, jerk0: FloatArray
     ) -> Trajectory:
-        """Finite differences continuing the history (qd0, qdd0, jerk0) at sample 0, checked
+        """Finite differences continuing the history (qd0, qdd0, jerk0), checked against the limits.
+
+        Finite differences continuing the history (qd0, qdd0, jerk0) at sample 0, checked
         against the limits from sample 1 on (PlanningError naming the first violation).
         """
         dt, lim = self.dt, self.limits

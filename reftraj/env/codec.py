@@ -68,7 +68,9 @@ class ObservationCodec:
     def state(
         self, q: FloatArray, qd: FloatArray, qdd: FloatArray | None, out: FloatArray
     ) -> FloatArray:
-        """Write the state part of an observation into ``out[:state_dim]`` (float64; no
+        """Write the state part of an observation into ``out[:state_dim]``.
+
+        Write the state part of an observation into ``out[:state_dim]`` (float64; no
         allocation): ``q`` [rad], ``qd`` [rad/s] and, with ``acceleration``, ``qdd``
         [rad/s^2], each of shape (nq,). Returns ``out``.
         """
@@ -81,8 +83,9 @@ class ObservationCodec:
         return out
 
     def goal(self, goal: ArrayLike, out: FloatArray) -> FloatArray:
-        """Write the goal part (``out[state_dim:]``) of a goal-conditioned observation: the goal
-        [rad] (nq,) normalised like the positions. Returns ``out``.
+        """Write the goal part (``out[state_dim:]``) of a goal-conditioned observation.
+
+        The goal [rad] (nq,) normalised like the positions. Returns ``out``.
         """
         self.positions(goal, out=out[self.state_dim :])
         return out
@@ -93,7 +96,9 @@ class ObservationCodec:
 
     # ------------------------------------------------------------------ actions
     def command(self, action: ArrayLike, out: FloatArray | None = None) -> FloatArray:
-        """Action in [-1, 1]^nq -> joint velocity command [rad/s] (``action * v_max``; the
+        """Action in [-1, 1]^nq -> joint velocity command [rad/s].
+
+        Action in [-1, 1]^nq -> joint velocity command [rad/s] (``action * v_max``; the
         simulator clips it to the limits, which is clipping the action to [-1, 1]).
         """
         return np.multiply(action, self.v_max, out=out)

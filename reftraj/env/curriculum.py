@@ -118,7 +118,9 @@ class Curriculum:
         return c.penalty_final * frac
 
     def smoothing_scale(self, goals: int | None = None) -> float:
-        """Fraction in [0, 1] of the acceleration weight w9 that applies after ``goals`` goals
+        """Fraction in [0, 1] of the acceleration weight w9 that applies after ``goals`` goals.
+
+        Fraction in [0, 1] of the acceleration weight w9 that applies after ``goals`` goals
         (default: the current count).
         """
         c, t = self.config, self.goals_reached if goals is None else goals
@@ -131,7 +133,9 @@ class Curriculum:
         return min(1.0, (t - c.penalty_end_goals) / c.smoothing_goals)
 
     def options(self, reward: RewardWeights, training: bool = True) -> dict[str, float]:
-        """The values of the next episode, as :meth:`ReachEnv.reset
+        """The values of the next episode, as reset options.
+
+        The values of the next episode, as :meth:`ReachEnv.reset
         <reftraj.env.ReachEnv.reset>` options: ``goal_radius`` [rad], ``collision_weight``
         (w3) and ``acceleration_weight`` (w9 of ``reward`` scaled by :meth:`smoothing_scale`).
 

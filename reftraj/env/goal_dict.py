@@ -109,8 +109,10 @@ class GoalDictWrapper(gym.Wrapper[dict[str, NDArray[np.float32]], NDArray[np.flo
     def step(
         self, action: ArrayLike
     ) -> tuple[dict[str, NDArray[np.float32]], float, bool, bool, dict[str, Any]]:
-        """As :meth:`ReachEnv.step`, with a dict observation; ``info`` also carries
-        ``r_goal_free`` (the reward less its goal terms) and ``goal_radius`` (of this step).
+        """As :meth:`ReachEnv.step`, with a dict observation.
+
+        ``info`` also carries ``r_goal_free`` (the reward less its goal terms) and ``goal_radius``
+        (of this step).
 
         Raises:
             CommandError, ConfigError: as :meth:`ReachEnv.step` (a bad action, or a step after

@@ -152,7 +152,9 @@ _NOT_STARTED = "no episode has started"
 
 
 def _check_render_mode(mode: Any) -> str | None:
-    """``mode`` if it is None or one of ReachEnv's render modes, else a ConfigError; "human" also
+    """``mode`` if it is a valid render mode, else a ConfigError.
+
+    ``mode`` if it is None or one of ReachEnv's render modes, else a ConfigError; "human" also
     needs a display.
     """
     modes = ReachEnv.metadata["render_modes"]
@@ -314,14 +316,17 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         return int(k)
 
     def reference(self, goal_index: int = 0) -> Path:
-        """The reference path of a goal given at construction (ending exactly at the goal): the
+        """The reference path of a goal given at construction.
+
+        The reference path of a goal given at construction (ending exactly at the goal): the
         one an episode follows unless ``reset(options={"reference": ...})`` passes another.
         """
         return self._progress[self._check_goal_index(goal_index, "goal_index")].reference
 
     def prepare_reference(self, path: Path, goal_index: int = 0) -> Path:
-        """``path`` as this env uses it as the reference of goal ``goal_index``: checked and
-        ending exactly at the goal (appended when it ends within the tolerance). Changes
+        """``path`` as this env uses it as the reference of goal ``goal_index``.
+
+        Checked and ending exactly at the goal (appended when it ends within the tolerance). Changes
         nothing; pass the result as ``reset(options={"reference": ...})``.
 
         Raises:
@@ -431,11 +436,12 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         return self._observe(), {"from_reference": from_ref, "goal_index": k}
 
     def _reset_options(self, seed: Any, options: Any) -> dict[str, Any]:
-        """The checked ``seed`` and ``options`` of :meth:`reset`: ``options`` with a valid
-        ``goal_index`` (an int), ``start`` (a float64 configuration inside the position limits),
-        ``from_reference`` (a bool), ``reference_point`` (a float in [0, 1)), ``reference``
-        (its PathProgress), the radius and the weights (floats); a ConfigError (CommandError
-        for ``start``) otherwise.
+        """The checked ``seed`` and ``options`` of :meth:`reset`.
+
+        ``options`` with a valid ``goal_index`` (an int), ``start`` (a float64 configuration inside
+        the position limits), ``from_reference`` (a bool), ``reference_point`` (a float in [0, 1)),
+        ``reference`` (its PathProgress), the radius and the weights (floats); a ConfigError
+        (CommandError for ``start``) otherwise.
         """
         if seed is not None and (
             isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0
@@ -637,7 +643,9 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
 
     # ------------------------------------------------------------------ rendering
     def render(self) -> NDArray[np.uint8] | None:
-        """The image of the arm now, in its scene, the episode's goal marked by a green ball at
+        """The image of the arm now, in its scene, with the episode's goal marked.
+
+        The image of the arm now, in its scene, the episode's goal marked by a green ball at
         its tool centre point: shape (height, width, 3) = (360, 480, 3), uint8 (``"rgb_array"``;
         ``"human"`` also shows it). None without a ``render_mode`` (Gymnasium's convention).
 
@@ -713,7 +721,9 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
 
 
 def _real(value: Any) -> float | None:
-    """``value`` as a finite float, or None when it is not a finite real number (bools are
+    """``value`` as a finite float, or None when it is not a finite real number.
+
+    ``value`` as a finite float, or None when it is not a finite real number (bools are
     not numbers here).
     """
     if isinstance(value, bool | np.bool_) or not isinstance(

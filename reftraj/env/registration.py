@@ -53,9 +53,10 @@ def make_reach_env(
     render_mode: str | None = None,
     **kwargs: Any,
 ) -> ReachEnv:
-    """A :class:`ReachEnv` for a registered task, its reference planned by RRT-Connect +
-    shortcutting with ``reference_seed``. ``kwargs`` go to :class:`EnvConfig` when ``config``
-    is None; ``render_mode``: see :class:`ReachEnv`.
+    """A :class:`ReachEnv` for a registered task.
+
+    Its reference planned by RRT-Connect + shortcutting with ``reference_seed``. ``kwargs`` go to
+    :class:`EnvConfig` when ``config`` is None; ``render_mode``: see :class:`ReachEnv`.
     """
     from reftraj.planning.reference import plan_reference
 
@@ -75,7 +76,9 @@ def make_goal_env(
     config: EnvConfig | None = None,
     render_mode: str | None = None,
 ) -> ReachEnv:
-    """Goal-conditioned env: ``n_goals`` IK goals in a W x H mm rectangle around the task's goal
+    """Goal-conditioned env with ``n_goals`` IK goals around the task's goal.
+
+    Goal-conditioned env: ``n_goals`` IK goals in a W x H mm rectangle around the task's goal
     (see :mod:`reftraj.tasks.goals`), each with its own planned reference; ``render_mode``: see
     :class:`ReachEnv`.
     """
@@ -107,8 +110,9 @@ MAX_EPISODE_STEPS = EnvConfig().max_steps
 
 
 def register_envs() -> None:
-    """Register every reftraj environment id with Gymnasium (idempotent), each with
-    ``max_episode_steps`` = :data:`MAX_EPISODE_STEPS`.
+    """Register every reftraj environment id with Gymnasium (idempotent).
+
+    Each with ``max_episode_steps`` = :data:`MAX_EPISODE_STEPS`.
     """
     for env_id, task in ENV_IDS.items():
         if env_id not in gym.registry:

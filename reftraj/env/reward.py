@@ -217,10 +217,12 @@ class PathProgress:
 def _step_distance_kernel(
     q_prev: FloatArray, q: FloatArray, points: FloatArray, fractions: FloatArray, work: FloatArray
 ) -> tuple[float, int]:
-    """Compiled :meth:`PathProgress.step_distance`: for the point q_prev + f (q - q_prev),
-    |point - p_j|^2 = A_j + f B_j + f^2 C with A_j = |q_prev - p_j|^2,
-    B_j = 2 (q_prev - p_j) . (q - q_prev), C = |q - q_prev|^2: one pass over the points for A
-    and B (kept in ``work``, shape (2, N')), then a cheap pass per fraction.
+    """Compiled :meth:`PathProgress.step_distance`.
+
+    For the point q_prev + f (q - q_prev), |point - p_j|^2 = A_j + f B_j + f^2 C with
+    A_j = |q_prev - p_j|^2, B_j = 2 (q_prev - p_j) . (q - q_prev), C = |q - q_prev|^2:
+    one pass over the points for A and B (kept in ``work``, shape (2, N')), then a cheap pass per
+    fraction.
     """
     n = q.shape[0]
     m = points.shape[0]
@@ -332,7 +334,9 @@ def reward_terms(
     collision_weight: float | None = None,
     smoothing_weight: float | None = None,
 ) -> RewardTerms:
-    """Weighted reward terms of one step (pure function; the env computes the inputs and
+    """Weighted reward terms of one step.
+
+    Weighted reward terms of one step (pure function; the env computes the inputs and
     passes them positionally, in this order).
 
     Args:

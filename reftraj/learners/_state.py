@@ -103,8 +103,10 @@ def check_state(
     equal: tuple[str, ...] = (),
     opaque: tuple[str, ...] = (),
 ) -> None:
-    """Check a ``state_dict`` being loaded against ``template``, a fresh object's own
-    ``state_dict()``; change nothing, raise a CheckpointError naming the first bad key.
+    """Check a ``state_dict`` being loaded against ``template``.
+
+    A fresh object's own ``state_dict()``; change nothing, raise a CheckpointError naming the first
+    bad key.
 
     Recursively, by the template's value at each key:
 
@@ -199,7 +201,9 @@ def _same(a: Any, b: Any) -> bool:
 
 
 def torch_generator_state(value: Any, where: str, name: str) -> None:
-    """Check that ``value`` is a state a CPU ``torch.Generator`` accepts (else a
+    """Check that ``value`` is a state a CPU ``torch.Generator`` accepts.
+
+    Check that ``value`` is a state a CPU ``torch.Generator`` accepts (else a
     CheckpointError naming ``name``).
     """
     try:

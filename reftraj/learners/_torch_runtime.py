@@ -1,5 +1,6 @@
-"""Scoped torch settings of the learner's update (package-private): torch's intra-op thread
-count and denormal flushing, restored when the block ends.
+"""Scoped torch settings of the learner's update (package-private).
+
+Torch's intra-op thread count and denormal flushing, restored when the block ends.
 """
 
 from __future__ import annotations

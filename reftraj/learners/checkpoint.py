@@ -86,7 +86,9 @@ def _header(body: bytes) -> bytes:
 
 
 def save_checkpoint(path: str | Path, kind: str, state: dict[str, Any]) -> None:
-    """Write ``state`` to ``path`` atomically (a crash leaves the previous file intact), with a
+    """Write ``state`` to ``path`` atomically, with a content hash.
+
+    Write ``state`` to ``path`` atomically (a crash leaves the previous file intact), with a
     content hash that :func:`load_checkpoint` verifies before reading anything.
     """
     payload = {"format": FORMAT, "version": VERSION, "kind": kind, "state": to_storable(state)}
@@ -139,8 +141,9 @@ def _verified_archive(p: Path, data: bytes) -> bytes:
 
 
 def load_checkpoint(path: str | Path, kind: str) -> dict[str, Any]:
-    """Read a checkpoint of ``kind`` written by :func:`save_checkpoint`, verifying its content
-    hash before anything is unpickled.
+    """Read a checkpoint of ``kind`` written by :func:`save_checkpoint`.
+
+    Verifying its content hash before anything is unpickled.
 
     Raises:
         CheckpointError: missing, unreadable, corrupted (any changed byte), foreign (not a
@@ -185,14 +188,18 @@ def load_checkpoint(path: str | Path, kind: str) -> dict[str, Any]:
 
 
 def save_policy(path: str | Path, learner: str, state: dict[str, Any]) -> None:
-    """Write a trained policy file: the learner's name and its ``policy_state()`` (the same
-    verified format as :func:`save_checkpoint`).
+    """Write a trained policy file.
+
+    The learner's name and its ``policy_state()`` (the same verified format as
+    :func:`save_checkpoint`).
     """
     save_checkpoint(path, "policy", {"learner": learner, "policy": state})
 
 
 def load_policy(path: str | Path) -> Any:
-    """Read a policy file written by :func:`save_policy` and rebuild the
+    """Read a policy file written by :func:`save_policy` and rebuild the policy.
+
+    Read a policy file written by :func:`save_policy` and rebuild the
     :class:`~reftraj.learners.protocol.Policy` (a Controller).
 
     Raises:

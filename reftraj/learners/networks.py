@@ -201,8 +201,9 @@ class TwinCritic(_FlatNet):
         super().__init__(obs_dim, act_dim, layout, device, generator)
 
     def forward(self, obs: Tensor, act: Tensor, flat: Tensor | None = None) -> Tensor:
-        """Both critics' values, shape (2, B, 1), for obs (B, obs_dim) and act (B, act_dim)
-        (autograd-capable).
+        """Both critics' values, shape (2, B, 1).
+
+        For obs (B, obs_dim) and act (B, act_dim) (autograd-capable).
         """
         layers = self.layout.views(self.flat if flat is None else flat)
         x = torch.cat([obs, act], dim=1)
@@ -327,7 +328,9 @@ class FlatAdam:
         )
 
     def step(self, grad: Tensor | None = None) -> None:
-        """One Adam step with the gradient ``grad`` (shape (n,); default: :attr:`grad`, which
+        """One Adam step with the gradient ``grad``.
+
+        One Adam step with the gradient ``grad`` (shape (n,); default: :attr:`grad`, which
         the fast engine's passes fill in place).
         """
         b1, b2 = self.betas

@@ -173,7 +173,9 @@ class Policy:
         self._qdd = np.zeros(task.robot.nq)
 
     def observation(self, q: FloatArray, qd: FloatArray) -> NDArray[np.float32]:
-        """The env's observation for state (q [rad], qd [rad/s]) (the env's
+        """The env's observation for state (q [rad], qd [rad/s]).
+
+        The env's observation for state (q [rad], qd [rad/s]) (the env's
         :class:`~reftraj.env.codec.ObservationCodec`, clipped to [-1, 1]); with
         ``observe_acceleration`` each call also advances the previous-velocity record.
         """
@@ -201,7 +203,9 @@ _POLICY_LOADERS: dict[str, Callable[[dict[str, Any]], Policy]] = {}
 
 
 def register_policy_loader(name: str, loader: Callable[[dict[str, Any]], Policy]) -> None:
-    """Register how to rebuild a :class:`Policy` of learner ``name`` from the state its
+    """Register how to rebuild a :class:`Policy` of learner ``name`` from its state.
+
+    Register how to rebuild a :class:`Policy` of learner ``name`` from the state its
     ``policy_state()`` returns (what policy files and best-policy snapshots hold).
     """
     _POLICY_LOADERS[name] = loader
@@ -218,8 +222,9 @@ def policy_loader(name: str) -> Callable[[dict[str, Any]], Policy]:
 def register_learner(
     name: str, factory: Callable[..., Learner], *, overwrite: bool = False
 ) -> None:
-    """Register a learner factory ``factory(env, seed: int, **kwargs) -> Learner``; ``env`` is
-    a :class:`~reftraj.env.ReachEnv` or a Gymnasium wrapper of one (its spaces are the
+    """Register a learner factory ``factory(env, seed: int, **kwargs) -> Learner``.
+
+    ``env`` is a :class:`~reftraj.env.ReachEnv` or a Gymnasium wrapper of one (its spaces are the
     wrapper's; ``env.unwrapped`` is the ReachEnv).
     """
     if name in _LEARNERS and not overwrite:

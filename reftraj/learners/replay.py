@@ -243,7 +243,9 @@ class UniformReplay:
         return batch_size
 
     def gather(self, indices: I64, weights: F32) -> Batch:
-        """The :class:`Batch` of the slots ``indices`` (int64, filled slots; unchecked) with
+        """The :class:`Batch` of the slots ``indices`` with the importance weights ``weights``.
+
+        The :class:`Batch` of the slots ``indices`` (int64, filled slots; unchecked) with
         the importance weights ``weights`` (shape like ``indices``).
         """
         return Batch(
@@ -257,14 +259,18 @@ class UniformReplay:
         )
 
     def columns(self) -> tuple[F32, F32, F32, F32, F32]:
-        """The storage arrays ``(obs, actions, rewards, next_obs, dones)`` over the whole
+        """The storage arrays over the whole capacity (read only).
+
+        The storage arrays ``(obs, actions, rewards, next_obs, dones)`` over the whole
         capacity (rows past ``len(self)`` are zero), for a learner that gathers the rows of
         :meth:`slots` itself; read only.
         """
         return self._obs, self._actions, self._rewards, self._next_obs, self._dones
 
     def draw(self, n: int) -> Any:
-        """Unchecked (``n`` >= 1, buffer not empty): the randomness of ``n`` sampled slots in
+        """The randomness of ``n`` sampled slots in one generator call (unchecked).
+
+        Unchecked (``n`` >= 1, buffer not empty): the randomness of ``n`` sampled slots in
         one generator call, for :meth:`slots` in chunks of the batch size: here the slots
         themselves, uniform in ``[0, len(self))``, shape (n,), int64. ``sample(b)`` is
         ``gather(*slots(draw(b)))``.
@@ -272,7 +278,9 @@ class UniformReplay:
         return self._rng.integers(0, self._size, size=n)
 
     def slots(self, draws: Any, out: tuple[I64, F64] | None = None) -> tuple[I64, F64]:
-        """The slots and the importance weights (float64, here all 1) that ``draws`` (a slice
+        """The slots and the importance weights that ``draws`` select.
+
+        The slots and the importance weights (float64, here all 1) that ``draws`` (a slice
         of :meth:`draw`'s output, shape (b,)) select from the buffer as it is now. ``out`` is
         for :class:`PrioritizedReplay` (ignored here).
         """
@@ -295,7 +303,9 @@ class UniformReplay:
         return self.gather(idx, w.astype(np.float32))
 
     def update_from_td(self, indices: I64, td: F32) -> None:
-        """Unchecked :meth:`update_priorities` of sampled ``indices`` with the TD error
+        """Unchecked :meth:`update_priorities` from TD errors (no-op here).
+
+        Unchecked :meth:`update_priorities` of sampled ``indices`` with the TD error
         ``max_k |td[k, i]|`` of ``td`` (shape (K, B), float32: the twin critics' errors).
         No-op here.
         """
@@ -486,14 +496,18 @@ class PrioritizedReplay(UniformReplay):
         return super().sample(batch_size)
 
     def draw(self, n: int) -> Any:
-        """Unchecked (``n`` >= 1): the uniform draws in [0, 1) of ``n`` sampled slots, float64,
+        """The uniform draws of ``n`` sampled slots in one generator call (unchecked).
+
+        Unchecked (``n`` >= 1): the uniform draws in [0, 1) of ``n`` sampled slots, float64,
         shape (n,), in one generator call; :meth:`slots` turns a batch's share of them into
         slots with the priorities of that moment.
         """
         return self._rng.random(n)
 
     def slots(self, draws: Any, out: tuple[I64, F64] | None = None) -> tuple[I64, F64]:
-        """The slots and importance weights (float64; :meth:`sample` rounds them to float32)
+        """The slots and importance weights that the uniform ``draws`` select.
+
+        The slots and importance weights (float64; :meth:`sample` rounds them to float32)
         that the uniform ``draws`` (shape (b,), overwritten) select by stratified sampling
         from the current priorities. ``out``: arrays of shape (b,) to write them into (new
         arrays otherwise).
@@ -551,7 +565,9 @@ class PrioritizedReplay(UniformReplay):
         self.update_from_td(idx, td[None, :])
 
     def update_from_td(self, indices: I64, td: Any) -> None:
-        """Unchecked :meth:`update_priorities` for sampled ``indices`` (shape (B,), filled
+        """Unchecked :meth:`update_priorities` from TD errors.
+
+        Unchecked :meth:`update_priorities` for sampled ``indices`` (shape (B,), filled
         slots) with the TD error ``max_k |td[k, i]|`` of ``td`` (shape (K, B), float32 or
         float64; e.g. the twin critics' errors): the same as
         ``update_priorities(indices, np.abs(td).max(axis=0))``.
@@ -613,7 +629,8 @@ class PrioritizedReplay(UniformReplay):
 
 @_jit.njit
 def _weights_kernel(p: F64, beta: float) -> None:  # pragma: no cover - compiled
-    """The importance weights of a batch whose priorities are ``p``, in place:
+    """The importance weights of a batch whose priorities are ``p``, in place.
+
     ``(min(p) / p) ** beta``.
     """
     pmin = p[0]
@@ -626,7 +643,9 @@ def _weights_kernel(p: F64, beta: float) -> None:  # pragma: no cover - compiled
 
 @_jit.njit
 def _priorities_kernel(td: Any, eps: float, alpha: float, out: F64) -> bool:  # pragma: no cover
-    """``out[i] = (max_k |td[k, i]| + eps) ** alpha`` in float64; False if some ``td`` is not
+    """Priorities from TD errors; False if some ``td`` is not finite.
+
+    ``out[i] = (max_k |td[k, i]| + eps) ** alpha`` in float64; False if some ``td`` is not
     finite.
     """
     for i in range(td.shape[1]):

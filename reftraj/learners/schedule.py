@@ -38,8 +38,10 @@ __all__ = ["EpisodeSchedule", "ReferenceRecord", "should_update_reference"]
 
 @dataclass(frozen=True)
 class ReferenceRecord:
-    """The episode the current reference came from: steps, return, and the goal radius then
-    in force (None: the planner's path, which any clean episode may replace).
+    """The episode the current reference came from.
+
+    Steps, return, and the goal radius then in force (None: the planner's path, which any clean
+    episode may replace).
     """
 
     steps: int | None = None
@@ -48,7 +50,9 @@ class ReferenceRecord:
 
 
 def should_update_reference(episode: Episode, record: ReferenceRecord, radius: float) -> bool:
-    """The paper's rule: replace the reference by the episode's path when the episode started at
+    """Whether the episode's path should replace the reference (the paper's rule).
+
+    The paper's rule: replace the reference by the episode's path when the episode started at
     the task's start, reached the goal without collision, took fewer steps and earned a higher
     return than the reference's episode.
 
@@ -102,8 +106,10 @@ class EpisodeSchedule:
         return self._values["collision_weight"]
 
     def options(self) -> dict[str, Any]:
-        """The ``reset`` options of the next episode: its goal, start (on the reference or not,
-        and where), reference, goal radius and weights. Draws from :attr:`rng`.
+        """The ``reset`` options of the next episode.
+
+        Its goal, start (on the reference or not, and where), reference, goal radius and weights.
+        Draws from :attr:`rng`.
         """
         rng = self.rng
         k = int(rng.integers(len(self.references)))
@@ -118,7 +124,9 @@ class EpisodeSchedule:
         }
 
     def end_episode(self, episode: Episode, info: dict[str, Any]) -> bool:
-        """Count a goal reached, and replace the episode's reference by its path when it is
+        """Count a goal reached and replace the reference when the episode is better.
+
+        Count a goal reached, and replace the episode's reference by its path when it is
         better (:func:`should_update_reference`, with the goal radius now in force); returns
         whether it was replaced.
 
@@ -141,8 +149,9 @@ class EpisodeSchedule:
 
     # ------------------------------------------------------------------ checkpoints
     def state_dict(self) -> dict[str, Any]:
-        """What a checkpoint stores: the generator's state, the curriculum's, the references'
-        waypoints and the records.
+        """What a checkpoint stores.
+
+        The generator's state, the curriculum's, the references' waypoints and the records.
         """
         return {
             "rng": self.rng.bit_generator.state,
@@ -152,9 +161,10 @@ class EpisodeSchedule:
         }
 
     def load_state_dict(self, state: Any, where: str = "train", key: str = "schedule") -> None:
-        """Restore :meth:`state_dict` output. Everything is checked first (field types and
-        shapes, the generator state, the curriculum count, each reference against the env,
-        the records); a refusal changes nothing.
+        """Restore :meth:`state_dict` output.
+
+        Everything is checked first (field types and shapes, the generator state, the curriculum
+        count, each reference against the env, the records); a refusal changes nothing.
 
         Raises:
             CheckpointError: naming the bad field as ``{key}.<field>`` (``where``: the owner
@@ -191,7 +201,9 @@ class EpisodeSchedule:
 
 
 def _records(value: Any, n_goals: int, where: str, key: str) -> list[ReferenceRecord]:
-    """``value`` as the list of ``n_goals`` reference records, or a CheckpointError naming the
+    """``value`` as the list of reference records, or a CheckpointError.
+
+    ``value`` as the list of ``n_goals`` reference records, or a CheckpointError naming the
     bad one.
     """
     if not isinstance(value, list) or len(value) != n_goals:

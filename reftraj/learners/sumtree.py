@@ -112,7 +112,9 @@ class SumTree:
         return tuple(out)
 
     def prefix_sums(self) -> F64:
-        """``[0, cumsum(top)]``: the exclusive prefix sums of the top level, then the total
+        """The exclusive prefix sums of the top level, then the total.
+
+        ``[0, cumsum(top)]``: the exclusive prefix sums of the top level, then the total
         (read only; refreshed after writes).
         """
         if self._dirty:
@@ -224,7 +226,9 @@ class SumTree:
         self.assign(idx, p)
 
     def assign(self, idx: I64, p: F64) -> bool:
-        """Unchecked :meth:`update`: ``idx`` (int64, in range, may repeat: the last write
+        """Unchecked :meth:`update` of priorities ``p`` at ``idx``.
+
+        Unchecked :meth:`update`: ``idx`` (int64, in range, may repeat: the last write
         wins) and priorities ``p`` (float64, >= 0 where finite). Returns False, changing
         nothing, if some priority is NaN or infinite (the caller raises).
         """
@@ -242,7 +246,9 @@ class SumTree:
         self.assign(self._one_i, self._one_p)
 
     def restore(self, leaves: F64) -> None:
-        """Reset: the first ``len(leaves)`` leaves := ``leaves`` (finite, > 0; the caller
+        """Reset the leaves to ``leaves`` and recompute the tree.
+
+        Reset: the first ``len(leaves)`` leaves := ``leaves`` (finite, > 0; the caller
         checks), the rest 0, every internal node recomputed; the maximum becomes
         ``leaves.max()`` (0 if empty).
         """
@@ -275,7 +281,9 @@ def _node_sum(nodes: F64, base: int, fanout: int) -> float:  # pragma: no cover 
 def _assign_kernel(
     nodes: F64, offsets: I64, fanout: int, idx: I64, p: F64
 ) -> float:  # pragma: no cover - compiled
-    """``leaves[idx] = p`` in order (repeats: the last write wins), each write followed by its
+    """Write ``leaves[idx] = p`` in order, recomputing ancestors; return the largest value.
+
+    ``leaves[idx] = p`` in order (repeats: the last write wins), each write followed by its
     ancestors' recomputation from their children; returns the largest value kept (NaN,
     writing nothing, if some ``p`` is NaN or infinite).
     """
@@ -300,7 +308,9 @@ def _assign_kernel(
 
 @_jit.njit
 def _rebuild_kernel(nodes: F64, offsets: I64, fanout: int) -> None:  # pragma: no cover
-    """Recompute every internal node from its children, bottom up (the sums of
+    """Recompute every internal node from its children, bottom up.
+
+    Recompute every internal node from its children, bottom up (the sums of
     :func:`_assign_kernel`).
     """
     for lvl in range(offsets.shape[0] - 2):
@@ -320,7 +330,9 @@ def _descend_kernel(
     out_j: I64,
     out_v: F64,
 ) -> bool:  # pragma: no cover - compiled
-    """For each prefix sum the leaf index (``out_j``) and its priority (``out_v``): a search of
+    """For each prefix sum, the leaf index and its priority.
+
+    For each prefix sum the leaf index (``out_j``) and its priority (``out_v``): a search of
     the top's prefix sums ``excl``, then per level the last child whose exclusive prefix sum
     (added in order) is <= the residual. With ``stratified`` the prefixes are first made
     ``(u_i + i) * total / b`` from the uniforms ``u`` in ``prefix``. Sorted prefixes are

@@ -179,7 +179,9 @@ class ReferenceEngine:
     def critic_step(
         self, replay: UniformReplay, idx: I64, w: F64, noise: F32
     ) -> tuple[F32, float, float]:
-        """The critic step on the replay slots ``idx`` (importance weights ``w``, target
+        """The critic step on the replay slots ``idx``.
+
+        The critic step on the replay slots ``idx`` (importance weights ``w``, target
         noise ``noise``); returns the TD errors (2, B), the critic loss and mean Q1.
         """
         c, n = self.config, self.nets
@@ -206,7 +208,9 @@ class ReferenceEngine:
         return td.detach()[:, :, 0].cpu().numpy(), float(loss.detach()), q1_mean
 
     def actor_step(self, bc: tuple[F32, F32, I64] | None) -> tuple[float, float, float]:
-        """The actor step on the last critic step's states (with the top-K rows ``bc`` =
+        """The actor step on the last critic step's states, and the targets' Polyak update.
+
+        The actor step on the last critic step's states (with the top-K rows ``bc`` =
         (obs, actions, rows), or None) and the targets' Polyak update; returns the actor
         loss, the BC loss and the fraction passing the Q-filter.
         """
@@ -336,7 +340,9 @@ class TD3:
 
     @classmethod
     def from_env(cls, env: Any, config: TD3Config | None = None, seed: int = 0) -> TD3:
-        """A learner for ``env`` (a :class:`~reftraj.env.ReachEnv`, possibly gymnasium-wrapped):
+        """A learner for ``env``.
+
+        A learner for ``env`` (a :class:`~reftraj.env.ReachEnv`, possibly gymnasium-wrapped):
         dimensions from its spaces, ``n_goals`` from ``len(env.goals)``, goal conditioning from
         its config.
         """
@@ -421,14 +427,18 @@ class TD3:
             self.top_k.offer(episode)
 
     def policy(self) -> Policy:
-        """The current greedy actor as a :class:`~reftraj.learners.protocol.Policy` (a snapshot:
+        """The current greedy actor as a :class:`~reftraj.learners.protocol.Policy`.
+
+        The current greedy actor as a :class:`~reftraj.learners.protocol.Policy` (a snapshot:
         later training does not change it).
         """
         act = numpy_actor(self.actor.flat.detach().cpu().numpy().copy(), self.actor.layout.sizes)
         return _policy(act, self.goal_conditioned, self.plant)
 
     def policy_state(self) -> dict[str, Any]:
-        """The greedy actor as plain data (float32 weights, layer sizes, goal conditioning):
+        """The greedy actor as plain data.
+
+        The greedy actor as plain data (float32 weights, layer sizes, goal conditioning):
         what :meth:`policy_from_state` rebuilds, and what policy files hold.
         """
         return {
@@ -524,9 +534,11 @@ class TD3:
         return out
 
     def _minibatch_randomness(self, n: int) -> Iterator[tuple[F32, Any]]:
-        """The random numbers of ``n`` steps, ``_CHUNK`` steps per generator call (the same
-        numbers as step by step): the clipped target-policy noise (k, B, act_dim) and the
-        replay's draws of k minibatches (:meth:`UniformReplay.draw`).
+        """The random numbers of ``n`` steps.
+
+        ``_CHUNK`` steps per generator call (the same numbers as step by step): the clipped
+        target-policy noise (k, B, act_dim) and the replay's draws of k minibatches
+        (:meth:`UniformReplay.draw`).
         """
         c = self.config
         done = 0
@@ -552,8 +564,10 @@ class TD3:
 
     # ------------------------------------------------------------------ checkpoints
     def state_dict(self) -> dict[str, Any]:
-        """Everything needed to continue bit-identically: online and target weights, Adam
-        states, replay and top-K buffers, every generator's state and the step counters.
+        """Everything needed to continue bit-identically.
+
+        Online and target weights, Adam states, replay and top-K buffers, every generator's state
+        and the step counters.
         """
         return {
             "version": _STATE_VERSION,
@@ -582,9 +596,11 @@ class TD3:
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
-        """Restore :meth:`state_dict` output. Everything is validated before anything changes:
-        against this learner's own :meth:`state_dict` (keys, types, shapes, dtypes,
-        finiteness, generator states), the buffers by fresh buffers' own restore.
+        """Restore :meth:`state_dict` output.
+
+        Everything is validated before anything changes: against this learner's own
+        :meth:`state_dict` (keys, types, shapes, dtypes, finiteness, generator states), the buffers
+        by fresh buffers' own restore.
 
         Raises:
             CheckpointError: a key is missing, unexpected or malformed; the message names it

@@ -192,7 +192,9 @@ class TopKEpisodes:
         return _draw_pairs(self._rng, *self._arrays(), b, "top-K")
 
     def draw_rows(self, batch_size: int) -> tuple[F32, F32, I64]:
-        """Unchecked :meth:`sample` (``batch_size`` >= 1, not empty) before the gather: all
+        """Unchecked :meth:`sample` before the gather: the stored arrays and the drawn rows.
+
+        Unchecked :meth:`sample` (``batch_size`` >= 1, not empty) before the gather: all
         stored ``(obs, actions)`` (read only) and the drawn row indices; ``obs[rows],
         actions[rows]`` is what :meth:`sample` returns for the same generator state. For a
         learner that gathers the rows itself, many minibatches per call.
@@ -219,7 +221,9 @@ class TopKEpisodes:
         }
 
     def _validate_state(self, state: dict[str, Any]) -> dict[str, Any]:
-        """Check ``state`` against a fresh buffer's own; return the episodes (nothing is
+        """Check ``state`` against a fresh buffer's own; return the episodes.
+
+        Check ``state`` against a fresh buffer's own; return the episodes (nothing is
         changed).
         """
         w = self._KIND

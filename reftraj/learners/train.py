@@ -201,7 +201,9 @@ def variant(name: str, base: TrainConfig | None = None) -> TrainConfig:
 def evaluate_policy(
     learner: Learner, tasks: list[Task], max_steps: int, plant: str | None = None
 ) -> dict[str, float]:
-    """Greedy rollouts (no exploration) of the learner's policy on each task, final goal
+    """Greedy rollouts of the learner's policy on each task.
+
+    Greedy rollouts (no exploration) of the learner's policy on each task, final goal
     radius, on ``plant`` (default: the policy's own, i.e. the training env's).
 
     Two yardsticks. The paper's: success rate (goal radius reached without collision), mean time
@@ -260,10 +262,12 @@ def evaluate_policy(
 
 
 def _better(ev: dict[str, Any], best: dict[str, Any] | None) -> bool:
-    """Whether evaluation ``ev`` beats ``best``. On an executable plant: more verified motions
-    (rest to rest within the limits, collision-free), then a shorter time to rest, then the
-    paper's success rate and time to goal. On the velocity plant (``eval_verified`` NaN): higher
-    success rate, then shorter time to goal, then lower maximum acceleration.
+    """Whether evaluation ``ev`` beats ``best``.
+
+    On an executable plant: more verified motions (rest to rest within the limits, collision-free),
+    then a shorter time to rest, then the paper's success rate and time to goal. On the velocity
+    plant (``eval_verified`` NaN): higher success rate, then shorter time to goal, then lower
+    maximum acceleration.
     """
     if best is None:
         return True
@@ -324,7 +328,9 @@ class TrainResult:
     removed_temporaries: list[FsPath] = field(default_factory=list)
 
     def policy(self) -> Policy:
-        """The best evaluated policy (on an executable plant: the fastest verified one, rest to
+        """The best evaluated policy, or the final one.
+
+        The best evaluated policy (on an executable plant: the fastest verified one, rest to
         rest within the limits; on the velocity plant: success rate first, then time to goal,
         then maximum acceleration), or the final one when no evaluation kept a snapshot.
         """
@@ -366,11 +372,12 @@ def _reach_env(env: Any) -> ReachEnv:
 
 
 def task_identity(env: gym.Env[Any, Any]) -> dict[str, Any]:
-    """What makes a training env's task: the robot (name, joints, limits), the scene (every
-    obstacle's shape and pose, by name), the start, the goals, goal radius and collision margin,
-    the plant, and the SHA-256 of each goal's reference (as the env holds it now: call this
-    before training changes them). A checkpoint stores it; a resume against an env whose
-    identity differs is refused, naming the differing keys.
+    """What makes a training env's task.
+
+    The robot (name, joints, limits), the scene (every obstacle's shape and pose, by name), the
+    start, the goals, goal radius and collision margin, the plant, and the SHA-256 of each goal's
+    reference (as the env holds it now: call this before training changes them). A checkpoint stores
+    it; a resume against an env whose identity differs is refused, naming the differing keys.
 
     Args:
         env: a ReachEnv or a wrapper of one.
@@ -411,7 +418,9 @@ _STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 @contextmanager
 def _stop_flag() -> Iterator[dict[str, bool]]:
-    """Turn SIGINT (Ctrl-C) and SIGTERM into a request to stop at the next episode boundary; a
+    """Turn SIGINT and SIGTERM into a request to stop at the next episode boundary.
+
+    Turn SIGINT (Ctrl-C) and SIGTERM into a request to stop at the next episode boundary; a
     second signal restores the previous handlers and acts at once (KeyboardInterrupt for
     SIGINT, the previous disposition for SIGTERM). The previous handlers are restored on exit.
     """
@@ -502,7 +511,9 @@ def _optional_dict(state: Any, key: str) -> dict[str, Any] | None:
 
 
 def _check_fields(state: Any) -> None:
-    """The checkpoint's fields have the types and shapes train() writes (the learner's state,
+    """Check that the checkpoint's fields have the types and shapes train() writes.
+
+    The checkpoint's fields have the types and shapes train() writes (the learner's state,
     the config, the task, the rows and the schedule are checked by their own readers).
     """
     template = {
@@ -525,7 +536,9 @@ def _check_fields(state: Any) -> None:
 def _check_same_run(
     path: FsPath, state: Any, config: dict[str, Any], identity: dict[str, Any]
 ) -> None:
-    """Refuse a checkpoint of another configuration (but for :data:`RESUME_FREE_KEYS`) or of
+    """Refuse a checkpoint of another configuration or of another task.
+
+    Refuse a checkpoint of another configuration (but for :data:`RESUME_FREE_KEYS`) or of
     another task, naming the differing keys with their old -> new values.
     """
     for key, new, ignore, what in (
@@ -718,7 +731,9 @@ def train(
         )
 
     def check_losses(losses: dict[str, float]) -> None:
-        """inf: diverged; NaN: diverged when the learner's state is non-finite too (a learner
+        """Whether a loss value means the learner diverged.
+
+        inf: diverged; NaN: diverged when the learner's state is non-finite too (a learner
         reports NaN for a loss of a kind of step that did not run, e.g. TD3's delayed actor).
         """
         bad = [k for k, v in losses.items() if not math.isfinite(v)]

@@ -1,5 +1,6 @@
-"""Time-optimal rest-to-rest motions around the obstacles: the yardstick every method is
-measured against (CasADi + IPOPT on the simulator's own model).
+"""Time-optimal rest-to-rest motions around the obstacles.
+
+The yardstick every method is measured against (CasADi + IPOPT on the simulator's own model).
 
 * :mod:`~reftraj.optimize.kinematics`: covering balls of the robot's capsules, their centres
   as CasADi expressions;

@@ -70,13 +70,17 @@ class Primitive:
 
     @property
     def family(self) -> str:
-        """The formula: ``"box"``, ``"capsule"`` (a sphere is a capsule of length 0) or
+        """The formula: ``"box"``, ``"capsule"`` or ``"cylinder"``.
+
+        The formula: ``"box"``, ``"capsule"`` (a sphere is a capsule of length 0) or
         ``"cylinder"``.
         """
         return "capsule" if self.kind == "sphere" else self.kind
 
     def params(self) -> FloatArray:
-        """The obstacle as numbers: its rotation's transpose (9, column-major), its centre (3)
+        """The obstacle as numbers: rotation transpose, centre and sizes.
+
+        The obstacle as numbers: its rotation's transpose (9, column-major), its centre (3)
         and its sizes (3): box half sides; capsule/cylinder radius, half length, 0.
         """
         size = np.zeros(3)
@@ -88,7 +92,9 @@ class Primitive:
 
 
 def _sdf(family: str, c: ca.SX, par: ca.SX | ca.DM) -> ca.SX:
-    """Signed distance of ``c`` (3, 1) to the obstacle whose :meth:`Primitive.params` is
+    """Signed distance of ``c`` to the obstacle whose parameters are ``par``.
+
+    Signed distance of ``c`` (3, 1) to the obstacle whose :meth:`Primitive.params` is
     ``par`` (15, 1).
     """
     rt = ca.reshape(par[:9], 3, 3)
@@ -191,7 +197,9 @@ def ball_pairs(
 def pair_distances(
     centres: ca.SX, spheres: RobotSpheres, prims: list[Primitive], pairs: BallPairs
 ) -> ca.SX:
-    """Clearances [m] of every ball pair minus its margin (>= 0 means apart by the margin), in
+    """Clearances [m] of every ball pair minus its margin.
+
+    Clearances [m] of every ball pair minus its margin (>= 0 means apart by the margin), in
     the order self pairs then scene pairs; ``centres`` of shape (3, S).
     """
     r = spheres.radii

@@ -69,7 +69,9 @@ class RobotSpheres:
 
 
 def _capsule_count(radius: float, length: float, inflation: float) -> int:
-    """Fewest balls on a segment of ``length`` [m] whose covering radius exceeds ``radius`` by at
+    """Fewest balls covering a segment of ``length`` [m] within ``inflation``.
+
+    Fewest balls on a segment of ``length`` [m] whose covering radius exceeds ``radius`` by at
     most ``inflation`` [m].
     """
     if length <= 0.0:
@@ -147,7 +149,9 @@ def _joint_frame(model: pin.Model, joint: int) -> int:
 
 
 def sphere_centres_function(model: pin.Model, spheres: RobotSpheres) -> ca.Function:
-    """``centres(q) -> C``: the balls' centres in the world frame [m], C of shape (3, S), for
+    """Symbolic ``centres(q) -> C``: the balls' centres in the world frame [m].
+
+    ``centres(q) -> C``: the balls' centres in the world frame [m], C of shape (3, S), for
     joint positions q [rad] of shape (nq, 1); symbolic, built once per robot.
     """
     q = ca.SX.sym("q", model.nq)

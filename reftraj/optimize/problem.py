@@ -140,8 +140,9 @@ class OptimizeConfig:
 
 @dataclass(frozen=True)
 class Knots:
-    """A point of the transcription: ``h`` [s], ``q`` (N+1, nq) [rad], ``v`` (N+1, nq)
-    [rad/s], ``a`` (N, nq) [rad/s^2].
+    """A point of the transcription.
+
+    ``h`` [s], ``q`` (N+1, nq) [rad], ``v`` (N+1, nq) [rad/s], ``a`` (N, nq) [rad/s^2].
     """
 
     h: float
@@ -166,7 +167,9 @@ class Knots:
         return self.q[i] + self.v[i] * tau + 0.5 * self.a[i] * tau**2
 
     def to_trajectory(self, start: FloatArray, goal: FloatArray, dt: float) -> Trajectory:
-        """The motion slowed to the next multiple ``K dt`` of its duration and sampled every
+        """The motion slowed to the next multiple ``K dt`` of its duration and sampled every ``dt``.
+
+        The motion slowed to the next multiple ``K dt`` of its duration and sampled every
         ``dt`` (module notes); integrated forward from ``start`` with the knots' accelerations
         (no jumps at the knots), and the rounding residue at the end (IPOPT's tolerance, ~1e-9
         rad) spread linearly over the motion, so that it starts and ends exactly.
@@ -190,9 +193,10 @@ class Knots:
 
 
 def knots_from_trajectory(traj: Trajectory, n: int) -> Knots:
-    """A warm start for ``n`` segments from a sampled motion: positions interpolated at
-    ``n + 1`` equally spaced times, velocities and accelerations by differences (not exactly
-    consistent with the integration: IPOPT makes them so).
+    """A warm start for ``n`` segments from a sampled motion.
+
+    Positions interpolated at ``n + 1`` equally spaced times, velocities and accelerations by
+    differences (not exactly consistent with the integration: IPOPT makes them so).
     """
     total = max(traj.duration, traj.dt)
     h = total / n
@@ -205,8 +209,10 @@ def knots_from_trajectory(traj: Trajectory, n: int) -> Knots:
 
 
 class MinTimeProblem:
-    """The NLP of one task: covering balls, primitives, ball pairs and limits, built once; each
-    :meth:`solve` transcribes it with a given set of active collision constraints.
+    """The NLP of one task.
+
+    Covering balls, primitives, ball pairs and limits, built once; each :meth:`solve` transcribes it
+    with a given set of active collision constraints.
 
     Args:
         task: the task (robot, scene, start, goal, checker margins).
@@ -258,7 +264,9 @@ class MinTimeProblem:
         return self.spheres, self.primitives, sub
 
     def clearances(self, qs: FloatArray) -> FloatArray:
-        """Every ball pair's clearance minus its margin [m] at configurations ``qs`` (P, nq):
+        """Every ball pair's clearance minus its margin [m] at configurations ``qs``.
+
+        Every ball pair's clearance minus its margin [m] at configurations ``qs`` (P, nq):
         shape (P, n_pairs).
         """
         m = qs.shape[0]
@@ -288,7 +296,9 @@ class MinTimeProblem:
     def solve(
         self, guess: Knots, active: dict[int, IntArray], h_max: float
     ) -> tuple[Knots, str, bool, int]:
-        """One IPOPT solve from ``guess`` with the collision constraints ``active`` (evaluation
+        """One IPOPT solve from ``guess`` with the collision constraints ``active``.
+
+        One IPOPT solve from ``guess`` with the collision constraints ``active`` (evaluation
         point index -> ball pair indices), ``h`` in (0, h_max].
 
         Returns:

@@ -159,7 +159,9 @@ def _check_plant(plant: str) -> None:
 
 
 def _check_endpoints(problem: MinTimeProblem) -> None:
-    """Start and goal must satisfy the NLP's own collision constraints (covering balls and the
+    """Check that start and goal satisfy the NLP's own collision constraints.
+
+    Start and goal must satisfy the NLP's own collision constraints (covering balls and the
     extra margin), else no motion can: a TaskError names the closest pair.
     """
     task = problem.task
@@ -307,9 +309,10 @@ def optimize(
 
 
 def ruckig_start(task: Task, seed: int, mode: str = "blend", dt: float = 0.0035) -> Trajectory:
-    """The initial motion of RRT seed ``seed``: RRT + shortcut (:func:`plan_reference` with
-    ``numpy.random.default_rng(seed)``), time-parameterized by Ruckig in ``mode``, as the
-    ``rrt-ruckig-*`` baselines build it.
+    """The initial motion of RRT seed ``seed``.
+
+    RRT + shortcut (:func:`plan_reference` with ``numpy.random.default_rng(seed)``),
+    time-parameterized by Ruckig in ``mode``, as the ``rrt-ruckig-*`` baselines build it.
 
     Raises:
         PlanningError: the planner or Ruckig failed.

@@ -81,8 +81,9 @@ class Path:
         return np.concatenate([[0.0], np.cumsum(self.segment_lengths())])
 
     def time_bound(self, velocity: ArrayLike) -> float:
-        """Velocity-only lower bound [s] on traversing the path: every segment at the speed of
-        its slowest-limited joint, accelerations ignored.
+        """Velocity-only lower bound [s] on traversing the path.
+
+        Every segment at the speed of its slowest-limited joint, accelerations ignored.
 
         Args:
             velocity: joint speed limits [rad/s], shape (nq,).
@@ -94,7 +95,9 @@ class Path:
 
     # ------------------------------------------------------------------ sampling
     def interpolate(self, s: ArrayLike) -> FloatArray:
-        """Configurations at arc lengths ``s`` [rad] (clipped to [0, length]), shape (M, nq)
+        """Configurations at arc lengths ``s`` [rad].
+
+        Configurations at arc lengths ``s`` [rad] (clipped to [0, length]), shape (M, nq)
         for ``s`` of shape (M,), or (nq,) for a scalar.
         """
         sa = np.asarray(s, dtype=float)
@@ -108,7 +111,9 @@ class Path:
         return out[0] if sa.ndim == 0 else out
 
     def resample(self, step: float) -> Path:
-        """The paper's "divide the path at regular intervals": points every ``step`` [rad] of arc
+        """The path resampled every ``step`` [rad] of arc length.
+
+        The paper's "divide the path at regular intervals": points every ``step`` [rad] of arc
         length (Euclidean), the original waypoints kept so the shape is exactly the same.
 
         Every segment is divided into ceil(length / step) equal parts, so consecutive points are
@@ -140,7 +145,9 @@ class Path:
         return int(idx[0]) if np.ndim(q) == 1 else idx
 
     def vertex_distance(self, q: ArrayLike) -> FloatArray | float:
-        """Distance [rad] from ``q`` (shape (nq,) or (M, nq)) to the nearest waypoint - the
+        """Distance [rad] from ``q`` to the nearest waypoint.
+
+        Distance [rad] from ``q`` (shape (nq,) or (M, nq)) to the nearest waypoint - the
         paper's D(theta) on a resampled path.
         """
         qa = self._configs(q)
@@ -184,8 +191,10 @@ class Path:
         return Path(self.waypoints[::-1].copy())
 
     def concatenate(self, other: Path, tol: float = 1e-9) -> Path:
-        """This path followed by ``other``; ``other`` must start where this one ends (a shared
-        point is kept once) within ``tol`` [rad], else ConfigError.
+        """This path followed by ``other``.
+
+        ``other`` must start where this one ends (a shared point is kept once) within ``tol`` [rad],
+        else ConfigError.
         """
         return Path.join([self, other], tol=tol)
 

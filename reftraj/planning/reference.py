@@ -1,4 +1,6 @@
-"""The reference path of a task: RRT, then random shortcutting (the paper's Algorithm 1, lines 4-5:
+"""The reference path of a task: RRT, then random shortcutting.
+
+The reference path of a task: RRT, then random shortcutting (the paper's Algorithm 1, lines 4-5:
 "compute a reference trajectory tau using RRT; smooth out tau by short-cutting").
 
 The learning environment follows this path, and the PID and Ruckig baselines track or
@@ -93,7 +95,9 @@ class Reference:
 def plan_reference(
     task: Task, rng: np.random.Generator, config: ReferenceConfig | None = None
 ) -> Reference:
-    """Plan the task's reference path: RRT from ``task.start`` to ``task.goal`` with the task's
+    """Plan the task's reference path: RRT, then random shortcutting.
+
+    Plan the task's reference path: RRT from ``task.start`` to ``task.goal`` with the task's
     checker, then random shortcutting; both draw from ``rng`` (same seed, same path).
 
     Args:

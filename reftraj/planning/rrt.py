@@ -91,8 +91,10 @@ def config_from_dict(cls: type, data: Mapping[str, Any], what: str) -> Any:
 
 @dataclass(frozen=True)
 class RRTConfig:
-    """Settings of :func:`plan`. The defaults were chosen by measurement on the seven paper tasks
-    (BookShelf 1-6, OpenComputer; see ``benchmarks/ompl_compare.py`` and the planning tests).
+    """Settings of :func:`plan`.
+
+    The defaults were chosen by measurement on the seven paper tasks (BookShelf 1-6, OpenComputer;
+    see ``benchmarks/ompl_compare.py`` and the planning tests).
 
     Attributes:
         algorithm: ``"rrt_connect"`` (default) or ``"rrt"``.
@@ -185,9 +187,11 @@ class PlanResult:
 
 @lru_cache(maxsize=1024)
 def _check_order(n_points: int, skip_first: bool, skip_last: bool) -> IntArray:
-    """Indices of a segment's ``n_points`` points in checking order, known-free ends left out:
-    the far end, the near end, then the interior coarse to fine (dyadic: index i comes at the
-    level of the largest power of two dividing it), so a blocked segment is found early.
+    """Indices of a segment's ``n_points`` points in checking order.
+
+    Known-free ends left out: the far end, the near end, then the interior coarse to fine (dyadic:
+    index i comes at the level of the largest power of two dividing it), so a blocked segment is
+    found early.
     """
     interior = np.arange(1, n_points - 1, dtype=np.intp)
     lowbit = interior & -interior
@@ -201,7 +205,9 @@ def _check_order(n_points: int, skip_first: bool, skip_last: bool) -> IntArray:
 
 
 class SegmentChecker:
-    """Checks straight joint-space segments: certified, exactly as ``checker.path_free`` would
+    """Checks straight joint-space segments, certified or sampled.
+
+    Checks straight joint-space segments: certified, exactly as ``checker.path_free`` would
     (the default), or sampled (the lazy search's filter).
 
     Certified: the unknown end first on its own, then
@@ -259,7 +265,9 @@ class SegmentChecker:
         return not checker.any_in_collision(pts[order])
 
     def points(self, q0: FloatArray, q1: FloatArray) -> FloatArray:
-        """The configurations :func:`~reftraj.collision.interpolate_segment` checks, bit for bit
+        """The configurations :func:`~reftraj.collision.interpolate_segment` checks, bit for bit.
+
+        The configurations :func:`~reftraj.collision.interpolate_segment` checks, bit for bit
         (its ``linspace`` is cached per point count), shape (M, nq).
         """
         d = q1 - q0
@@ -378,7 +386,9 @@ class _Search:
         return self._samples[k], float(self._coins[k])
 
     def steer(self, q_from: FloatArray, target: FloatArray) -> tuple[FloatArray, bool]:
-        """The point ``step_size`` from ``q_from`` towards ``target`` (or ``target`` itself when
+        """The point ``step_size`` from ``q_from`` towards ``target``.
+
+        The point ``step_size`` from ``q_from`` towards ``target`` (or ``target`` itself when
         closer), and whether it is the target.
         """
         d = target - q_from
@@ -390,8 +400,10 @@ class _Search:
     def _edge_free(
         self, tree: _Tree, q_parent: FloatArray, q_child: FloatArray, fine: bool
     ) -> bool:
-        """Check a new edge in path order: start-tree edges run parent -> child, goal-tree edges
-        child -> parent. The parent is a node (free).
+        """Check a new edge in path order.
+
+        Start-tree edges run parent -> child, goal-tree edges child -> parent. The parent is a node
+        (free).
         """
         seg = self.fine if fine else self.search
         if tree is self.start_tree:
@@ -440,7 +452,9 @@ class _Search:
             near = k
 
     def verify(self, k_start: int, k_goal: int) -> bool:
-        """Lazy mode: certify the unverified edges of the found path (each
+        """Lazy mode: certify the unverified edges of the found path.
+
+        Lazy mode: certify the unverified edges of the found path (each
         verified edge is remembered); on the first that collides, prune the subtree below it and
         return False.
         """

@@ -1,4 +1,6 @@
-"""Random shortcutting of a joint-space path (the paper's smoothing step, after Hauser &
+"""Random shortcutting of a joint-space path.
+
+Random shortcutting of a joint-space path (the paper's smoothing step, after Hauser &
 Ng-Thow-Hing 2010).
 
 The paper: "we randomly pick two vertices, and divide the trajectory that connects the two points
@@ -289,8 +291,10 @@ def _point_on(
     *,
     start_side: bool,
 ) -> tuple[FloatArray, bool]:
-    """The point at arc length ``s`` on segment ``k``, and whether it was snapped to the end of
-    the segment that the shortcut keeps (closer than _SNAP), which is then returned exactly.
+    """The point at arc length ``s`` on segment ``k``, and whether it was snapped.
+
+    The point is snapped to the end of the segment that the shortcut keeps when closer
+    than _SNAP, and that end is then returned exactly.
     """
     a, b = verts[k], verts[k + 1]
     t = (s - cum[k]) / seg_len[k] if seg_len[k] > 0 else 0.0
@@ -316,7 +320,9 @@ def _draw_pair(ids: list[int], pairs: _Pairs, rng: np.random.Generator) -> tuple
 def _verify_input_segments(
     verts: list[FloatArray], origin: list[int], segments: SegmentChecker, checker: CollisionChecker
 ) -> None:
-    """Check, as one batch, the input segments left in the output (``origin[k] >= 0``: segment k
+    """Check, as one batch, the input segments left in the output.
+
+    Check, as one batch, the input segments left in the output (``origin[k] >= 0``: segment k
     of the output is input segment ``origin[k]``).
     """
     kept = [k for k, o in enumerate(origin) if o >= 0]

@@ -76,10 +76,11 @@ _YAML_INT = re.compile(r"(?:[-+]?[0-9]+|0o[0-7]+|0x[0-9a-fA-F]+)$")
 
 
 class _Yaml12Loader(yaml.SafeLoader):
-    """``yaml.SafeLoader`` with the YAML 1.2 core schema's numbers and booleans, as MoveIt's
-    yaml-cpp reads them: ``1e-1`` is a float (YAML 1.1 makes it a string), ``010`` is ten (not
-    octal eight), ``yes``/``no``/``on``/``off`` are strings; a key given twice in a mapping is
-    an error (PyYAML keeps the last one silently).
+    """``yaml.SafeLoader`` with the YAML 1.2 core schema's numbers and booleans.
+
+    As MoveIt's yaml-cpp reads them: ``1e-1`` is a float (YAML 1.1 makes it a string), ``010`` is
+    ten (not octal eight), ``yes``/``no``/``on``/``off`` are strings; a key given twice in a mapping
+    is an error (PyYAML keeps the last one silently).
     """
 
     def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:

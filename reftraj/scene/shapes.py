@@ -1,4 +1,6 @@
-"""Obstacle shapes (Box, Sphere, Cylinder, Capsule, Mesh), the rigid :class:`Pose` that places
+"""Obstacle shapes, the rigid :class:`Pose` that places them and named obstacles.
+
+Obstacle shapes (Box, Sphere, Cylinder, Capsule, Mesh), the rigid :class:`Pose` that places
 them and the :class:`Obstacle` that names a placed shape. Metres and radians.
 """
 

@@ -111,8 +111,9 @@ class GoalRegion:
         return self._axes
 
     def resolve_center(self, task: Task, frame: str | None = None) -> FloatArray:
-        """The centre [m], shape (3,): ``center``, or the position of ``frame`` (default: the
-        tcp frame) at the goal of ``task``.
+        """The centre [m], shape (3,).
+
+        ``center``, or the position of ``frame`` (default: the tcp frame) at the goal of ``task``.
         """
         if self.center is not None:
             return np.array(self.center, dtype=float)
@@ -195,9 +196,10 @@ class GoalSet:
         )
 
     def tasks(self) -> list[Task]:
-        """One task per successful sample: ``base_task.with_goal(q)``, named
-        ``f"{base_task.name}/goal-{k}"`` where k is the sample's index in ``samples`` (so a
-        name keeps pointing at its target when other samples fail).
+        """One task per successful sample.
+
+        ``base_task.with_goal(q)``, named ``f"{base_task.name}/goal-{k}"`` where k is the sample's
+        index in ``samples`` (so a name keeps pointing at its target when other samples fail).
         """
         base = self.base_task
         return [

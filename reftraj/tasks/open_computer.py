@@ -29,7 +29,9 @@ Z0, Z1 = 0.2, 0.68  # bottom and top of the case [m]
 
 
 def open_computer_scene() -> Scene:
-    """Desk, opened tower case with motherboard, socket, memory, graphics card, power supply,
+    """Desk, opened tower case and connector tray.
+
+    Desk, opened tower case with motherboard, socket, memory, graphics card, power supply,
     and the connector tray under the start pose.
     """
     s = Scene(name="open_computer")

@@ -21,7 +21,9 @@ _FACTORIES: dict[str, Callable[[], Task]] = {}
 
 
 def register_task(name: str, factory: Callable[[], Task], *, overwrite: bool = False) -> None:
-    """Register a task factory (called with no argument, returning a :class:`Task`) under
+    """Register a task factory under ``name``.
+
+    Register a task factory (called with no argument, returning a :class:`Task`) under
     ``name``.
 
     Raises:

@@ -33,7 +33,9 @@ DEFAULT_GOAL_RADIUS = 0.26
 
 
 def velocity_time_bound(q0: ArrayLike, q1: ArrayLike, velocity: ArrayLike) -> float:
-    """Shortest time [s] to move from q0 to q1 with joint speeds bounded by ``velocity`` alone
+    """Shortest time [s] to move from q0 to q1 with joint speeds bounded by ``velocity``.
+
+    Shortest time [s] to move from q0 to q1 with joint speeds bounded by ``velocity`` alone
     (accelerations ignored): ``max_i |q1_i - q0_i| / v_i``.
     """
     a, b, v = (np.asarray(x, dtype=float) for x in (q0, q1, velocity))
@@ -48,7 +50,9 @@ def reach_time_bound(
     dt: float,
     acceleration: ArrayLike | None = None,
 ) -> float:
-    """Shortest time [s] in which *any* controller can bring the robot from rest at ``start``
+    """Shortest time [s] for any controller to reach ``goal`` within ``radius``.
+
+    Shortest time [s] in which *any* controller can bring the robot from rest at ``start``
     to within ``radius`` of ``goal``, in the simulator's model (velocity commands held for
     ``dt``, |qd_i| <= v_i and, if given, |qd_i(k) - qd_i(k-1)| <= a_i dt), obstacles ignored.
 
@@ -89,7 +93,9 @@ def reach_time_bound(
 def rest_time_bound(
     start: ArrayLike, goal: ArrayLike, velocity: ArrayLike, acceleration: ArrayLike, dt: float
 ) -> float:
-    """Shortest time [s] in which *any* motion brings the robot from rest at ``start`` to rest
+    """Shortest time [s] for any motion from rest at ``start`` to rest at ``goal``.
+
+    Shortest time [s] in which *any* motion brings the robot from rest at ``start`` to rest
     exactly at ``goal`` within the velocity and acceleration limits, obstacles ignored, in the
     discrete model every plant and the verifier use (the velocity ``qd_k`` held during step k,
     ``|qd_k| <= v``, ``|qd_k - qd_{k-1}| <= a dt``, ``qd_0 = 0``, and held still after the
@@ -127,8 +133,9 @@ def rest_time_bound(
 
 @dataclass(eq=False)
 class Task:
-    """A reaching task. Angles are radians inside (task definitions in degrees use
-    :meth:`from_degrees`).
+    """A reaching task.
+
+    Angles are radians inside (task definitions in degrees use :meth:`from_degrees`).
 
     Args:
         name: task name.
@@ -267,7 +274,9 @@ class Task:
         return t
 
     def with_limits(self, limits: Limits, name: str | None = None) -> Task:
-        """The same task for the robot with other joint limits (:meth:`Robot.with_limits`,
+        """The same task for the robot with other joint limits.
+
+        The same task for the robot with other joint limits (:meth:`Robot.with_limits`,
         e.g. ``task.with_limits(task.robot.limits.scaled(acceleration=0.5))``); shares the
         scene, builds its own checker. Start and goal are validated against the new limits.
 
@@ -295,7 +304,9 @@ class Task:
         return velocity_time_bound(self.start, self.goal, self.robot.limits.velocity)
 
     def reach_time_bound(self, dt: float, acceleration_limited: bool = False) -> float:
-        """Lower bound [s] on the time to the goal radius for any controller
+        """Lower bound [s] on the time to the goal radius for any controller.
+
+        Lower bound [s] on the time to the goal radius for any controller
         (:func:`reach_time_bound`), with or without the robot's acceleration limits.
         """
         lim = self.robot.limits
@@ -309,7 +320,9 @@ class Task:
         )
 
     def rest_time_bound(self, dt: float) -> float:
-        """Lower bound [s] on the time from rest at the start to rest exactly at the goal within
+        """Lower bound [s] on the time from rest at the start to rest exactly at the goal.
+
+        Lower bound [s] on the time from rest at the start to rest exactly at the goal within
         the robot's velocity and acceleration limits, obstacles ignored
         (:func:`rest_time_bound`).
         """

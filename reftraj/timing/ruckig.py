@@ -141,8 +141,9 @@ class _Segment:
 
 
 def _path_limits(e: FloatArray, limits: Limits) -> tuple[float, float, float]:
-    """Velocity, acceleration and jerk limits of the speed along the unit direction ``e``:
-    the joint limits divided by the joint's share of the direction, the smallest governs.
+    """Velocity, acceleration and jerk limits of the speed along the unit direction ``e``.
+
+    The joint limits divided by the joint's share of the direction, the smallest governs.
     """
     share = np.maximum(np.abs(e), 1e-300)
     return tuple(
@@ -151,8 +152,10 @@ def _path_limits(e: FloatArray, limits: Limits) -> tuple[float, float, float]:
 
 
 class _Segmenter:
-    """Reusable Ruckig calculators for the segments of a path: a 1-DoF one for straight
-    segments (rest or velocities along the segment), an nq-DoF one for the others.
+    """Reusable Ruckig calculators for the segments of a path.
+
+    A 1-DoF one for straight segments (rest or velocities along the segment), an nq-DoF one for the
+    others.
     """
 
     def __init__(self, limits: Limits, dt: float) -> None:
@@ -172,8 +175,10 @@ class _Segmenter:
     def compute(
         self, k: int, q0: FloatArray, v0: FloatArray, q1: FloatArray, v1: FloatArray
     ) -> _Segment | None:
-        """Segment k from (q0, v0, 0) to (q1, v1, 0); None when Ruckig finds no motion for a
-        blended segment; PlanningError when it fails for a rest-to-rest one.
+        """Segment k from (q0, v0, 0) to (q1, v1, 0).
+
+        None when Ruckig finds no motion for a blended segment; PlanningError when it fails for a
+        rest-to-rest one.
 
         A straight segment (end velocities zero or along it) is solved in its arc length; see
         the module docstring.
@@ -236,7 +241,9 @@ class _Segmenter:
 
 
 def _reach_speed(direction: FloatArray, distance: float, limits: Limits) -> float:
-    """Largest speed [rad/s] (Euclidean) along unit ``direction`` reachable from rest within
+    """Largest speed [rad/s] along ``direction`` reachable from rest within ``distance``.
+
+    Largest speed [rad/s] (Euclidean) along unit ``direction`` reachable from rest within
     ``distance`` [rad] under the joint acceleration and jerk limits (path-wise, the slowest
     joint governs).
     """
@@ -302,7 +309,9 @@ def time_parameterize(
     config: TimingConfig | None = None,
     checker: CollisionChecker | None = None,
 ) -> TimingResult:
-    """Time-optimal, jerk-limited trajectory through the waypoints of ``path`` (see the module
+    """Time-optimal, jerk-limited trajectory through the waypoints of ``path``.
+
+    Time-optimal, jerk-limited trajectory through the waypoints of ``path`` (see the module
     docstring for the two modes).
 
     Args:

@@ -129,7 +129,9 @@ class Trajectory:
 
     @classmethod
     def from_positions(cls, q: ArrayLike, dt: float) -> Trajectory:
-        """Velocities, accelerations and jerks by backward differences of positions (M, nq);
+        """Velocities, accelerations and jerks by backward differences of positions.
+
+        Velocities, accelerations and jerks by backward differences of positions (M, nq);
         the first sample has zero velocity, acceleration and jerk (the robot starts at rest).
         """
         qa = np.asarray(q, dtype=np.float64)
@@ -189,7 +191,9 @@ class Trajectory:
         return Path(self.q)
 
     def limit_violations(self, limits: Limits, tol: float = 1e-6) -> list[str]:
-        """Human-readable list of the samples that break a position, velocity, acceleration or
+        """Human-readable list of the samples that break a limit by more than ``tol``.
+
+        Human-readable list of the samples that break a position, velocity, acceleration or
         jerk limit by more than ``tol`` (relative for the derivative limits); empty if none.
         """
         out: list[str] = []
@@ -212,8 +216,10 @@ class Trajectory:
 
     # ------------------------------------------------------------------ files
     def resolved_joint_names(self, joint_names: Sequence[str] | None = None) -> tuple[str, ...]:
-        """The joint names used in files: ``joint_names`` if given (validated), else the
-        trajectory's own :attr:`joint_names`, else ``("j1", ..., "jn")``.
+        """The joint names used in files.
+
+        ``joint_names`` if given (validated), else the trajectory's own :attr:`joint_names`, else
+        ``("j1", ..., "jn")``.
         """
         if joint_names is not None:
             return _check_names(joint_names, self.nq, "joint_names")
@@ -337,8 +343,10 @@ class Trajectory:
         return meta
 
     def csv_header(self, joint_names: Sequence[str] | None = None) -> list[str]:
-        """Column names of :meth:`write_csv`: ``t``, then ``q_<name>``, ``qd_<name>``,
-        ``qdd_<name>`` and ``jerk_<name>`` for every joint (4 nq + 1 columns).
+        """Column names of :meth:`write_csv`.
+
+        ``t``, then ``q_<name>``, ``qd_<name>``, ``qdd_<name>`` and ``jerk_<name>`` for every joint
+        (4 nq + 1 columns).
         """
         names = self.resolved_joint_names(joint_names)
         return ["t"] + [f"{k}_{n}" for k in _ARRAYS for n in names]

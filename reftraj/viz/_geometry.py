@@ -208,7 +208,9 @@ def _convex_mesh(geom: coal.ConvexBase) -> TriMesh:
 
 
 def shape_mesh(geom: coal.CollisionGeometry, name: str = "shape") -> TriMesh | None:
-    """Triangles of a coal shape in its own frame, or None (with a warning) for a shape the
+    """Triangles of a coal shape in its own frame, or None.
+
+    Triangles of a coal shape in its own frame, or None (with a warning) for a shape the
     viewers do not draw (planes, half-spaces, height fields).
     """
     if isinstance(geom, coal.Box):
@@ -321,7 +323,9 @@ def _is_ground(mesh: TriMesh) -> bool:
 
 
 def scene_parts(scene: Scene) -> list[Part]:
-    """The scene's obstacles as parts fixed in the world (meshes drawn as loaded, not as the
+    """The scene's obstacles as parts fixed in the world.
+
+    The scene's obstacles as parts fixed in the world (meshes drawn as loaded, not as the
     convex hull the collision checker uses).
     """
     from reftraj.scene import Mesh
@@ -346,8 +350,10 @@ def scene_parts(scene: Scene) -> list[Part]:
 
 
 def robot_reach(robot: Robot) -> float:
-    """A size of the robot [m]: the length of its kinematic chain (the joint offsets and the
-    tcp frame's offset added up), at least 0.1 m.
+    """A size of the robot [m].
+
+    The length of its kinematic chain (the joint offsets and the tcp frame's offset added up), at
+    least 0.1 m.
     """
     model = robot.model
     chain = sum(

@@ -150,7 +150,9 @@ def plot_learning_curves(
     path: str | FsPath | None = None,
     dpi: int = 120,
 ) -> Figure:
-    """Learning curves: each metric of the greedy evaluations against env steps, the median
+    """Learning curves of the greedy evaluations against env steps.
+
+    Learning curves: each metric of the greedy evaluations against env steps, the median
     over seeds as a line and their spread as a band, one colour per group.
 
     Args:
@@ -382,8 +384,9 @@ def plot_frontier(
     path: str | FsPath | None = None,
     dpi: int = 120,
 ) -> Figure:
-    """The frontier: time to rest at the goal against the acceleration cap, one line per
-    method (verified motions only), the rest-to-rest bound dashed.
+    """The frontier: time to rest at the goal against the acceleration cap.
+
+    One line per method (verified motions only), the rest-to-rest bound dashed.
 
     Args:
         rows: ``benchmarks/frontier.py`` rows (``task``, ``cap``, ``method``,

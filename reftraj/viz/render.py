@@ -98,8 +98,9 @@ class Camera:
 
     @classmethod
     def fit(cls, robot: Robot, scene: Scene | None = None, **overrides: Any) -> Camera:
-        """A camera that frames the robot's workspace and the obstacles within its reach, seen
-        across the robot towards them (the same view for every configuration); ``overrides``
+        """A camera that frames the robot's workspace and the obstacles within its reach.
+
+        Seen across the robot towards them (the same view for every configuration); ``overrides``
         set any attribute.
 
         Args:
@@ -144,8 +145,9 @@ class Camera:
         return np.asarray(self.target) + self.distance * offset
 
     def view(self) -> FloatArray:
-        """World-to-camera rotation and translation as a (3, 4) matrix: x right, y down,
-        z forward (the optical axis).
+        """World-to-camera rotation and translation as a (3, 4) matrix.
+
+        X right, y down, z forward (the optical axis).
         """
         eye = self.eye()
         fwd = np.asarray(self.target) - eye
@@ -259,9 +261,10 @@ def _background(width: int, height: int) -> FloatArray:
 def _clip_near(
     ids: NDArray[np.int64], tris: FloatArray, near: float
 ) -> tuple[NDArray[np.int64], FloatArray]:
-    """Clip camera-frame triangles (F, 3, 3) against the plane z = near: those wholly in front
-    stay, those behind go, and those crossing become one or two triangles. Returns the source
-    index of every output triangle and the triangles.
+    """Clip camera-frame triangles (F, 3, 3) against the plane z = near.
+
+    Those wholly in front stay, those behind go, and those crossing become one or two triangles.
+    Returns the source index of every output triangle and the triangles.
     """
     behind = tris[:, :, 2] <= near
     count = behind.sum(axis=1)
@@ -417,8 +420,9 @@ def render_rgb(
 
 
 def has_display() -> bool:
-    """Whether a window can be opened: macOS and Windows always; elsewhere an X11 or
-    Wayland display must be set.
+    """Whether a window can be opened.
+
+    macOS and Windows always; elsewhere an X11 or Wayland display must be set.
     """
     if sys.platform in ("darwin", "win32"):
         return True

@@ -58,7 +58,9 @@ TRACE_RADIUS = 0.004
 
 
 def meshcat_viewer_js() -> str:
-    """The source of meshcat's browser viewer (``main.min.js``, about 850 kB), read from the
+    """The source of meshcat's browser viewer (``main.min.js``).
+
+    The source of meshcat's browser viewer (``main.min.js``, about 850 kB), read from the
     installed ``meshcat`` package without importing it (its server needs zmq and IPython).
 
     Raises:
@@ -293,9 +295,10 @@ def replay_html(
 def read_run(
     run_dir: str | FsPath,
 ) -> tuple[str, dict[str, Trajectory], np.ndarray | None]:
-    """What a ``reftraj run`` folder holds for the viewers: the task's name (``config.json``),
-    every ``trajectories/<method>.npz`` and the reference waypoints (``reference.npy``, or
-    None).
+    """What a ``reftraj run`` folder holds for the viewers.
+
+    The task's name (``config.json``), every ``trajectories/<method>.npz`` and the reference
+    waypoints (``reference.npy``, or None).
 
     Raises:
         ConfigError: the folder has no ``config.json`` naming a task, or no trajectory.

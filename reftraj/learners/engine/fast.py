@@ -40,7 +40,9 @@ def supports(config: TD3Config) -> bool:
 
 
 class FastEngine:
-    """TD3's update step (critic step; delayed actor step with Q-filtered BC and the Polyak
+    """TD3's update step for the networks ``nets``, updated in place.
+
+    TD3's update step (critic step; delayed actor step with Q-filtered BC and the Polyak
     update of the targets) for the networks ``nets``, updated in place.
 
     Args:
@@ -86,7 +88,9 @@ class FastEngine:
         self._actor_p, self._critic_p = nets.actor.flat.detach(), nets.critic.flat.detach()
 
     def _make_passes(self, ax: Arena, ay: Arena) -> None:
-        """The hand-written passes of a step on the staging buffers, in the order they run
+        """The hand-written passes of a step on the staging buffers, in the order they run.
+
+        The hand-written passes of a step on the staging buffers, in the order they run
         (X: the online critic's activations, then the actor's; Y: everything short-lived).
         """
         o, b, n = self._o, self._b, self.nets
@@ -113,7 +117,9 @@ class FastEngine:
     def critic_step(
         self, replay: UniformReplay, idx: I64, w: F64, noise: F32
     ) -> tuple[F32, float, float]:
-        """The critic step on the replay slots ``idx`` with importance weights ``w`` and the
+        """The critic step on the replay slots ``idx``.
+
+        The critic step on the replay slots ``idx`` with importance weights ``w`` and the
         target-policy noise ``noise`` (B, act_dim), already clipped. Returns the twin TD
         errors (2, B) (a view, valid until the next step), the critic loss and mean Q1.
         """
@@ -135,7 +141,9 @@ class FastEngine:
         return self._td_rows, loss, q_mean
 
     def actor_step(self, bc: tuple[F32, F32, I64] | None) -> tuple[float, float, float]:
-        """The actor step on the states of the last critic step (with the top-K rows ``bc``
+        """The actor step on the states of the last critic step, and the Polyak update.
+
+        The actor step on the states of the last critic step (with the top-K rows ``bc``
         = (obs, actions, rows) for the BC loss, or None) and the Polyak update of both
         targets. Returns the actor loss, the BC loss and the fraction passing the Q-filter.
         """

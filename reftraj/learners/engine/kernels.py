@@ -1,5 +1,6 @@
-"""The fast engine's minibatch plumbing (numba kernels): replay and top-K rows into the
-staging buffers, and the Q-filtered behaviour-cloning gradient.
+"""The fast engine's minibatch plumbing (numba kernels).
+
+Replay and top-K rows into the staging buffers, and the Q-filtered behaviour-cloning gradient.
 """
 
 from __future__ import annotations
@@ -32,7 +33,9 @@ def _stage_kernel(
     gamma: np.float32,
     w_scale: np.float32,
 ) -> np.float32:  # pragma: no cover - compiled
-    """A step's critic inputs from the replay rows ``idx`` (and the obs columns of the actor
+    """Gather a step's critic inputs from the replay rows ``idx``, in float32.
+
+    A step's critic inputs from the replay rows ``idx`` (and the obs columns of the actor
     rows ``xa[:B]``), in float32: ``x = [s | a]``,
     ``xn[:, :obs_dim] = s'``, ``r``, ``disc = (1 - d) * gamma``, ``w2 = float32(w) * w_scale``
     and ``noise = noise_in``. Returns a checksum of no meaning: the first loop only touches
@@ -65,7 +68,9 @@ def _stage_kernel(
 
 @_jit.njit
 def _stage_bc_kernel(rows: I64, obs: F32, act: F32, xa: F32, b: int) -> None:  # pragma: no cover
-    """The actor step's top-K rows: ``xa[B:2B, :obs_dim] = xa[2B:, :obs_dim] = obs[rows]``,
+    """Gather the actor step's top-K rows.
+
+    The actor step's top-K rows: ``xa[B:2B, :obs_dim] = xa[2B:, :obs_dim] = obs[rows]``,
     ``xa[2B:, obs_dim:] = act[rows]``.
     """
     o = obs.shape[1]
@@ -83,7 +88,9 @@ def _stage_bc_kernel(rows: I64, obs: F32, act: F32, xa: F32, b: int) -> None:  #
 def _bc_grad_kernel(
     pi: F32, a: F32, q_sa: F32, q_spi: F32, q_filter: bool, scale: np.float32, g: F32
 ) -> tuple[int, float]:  # pragma: no cover - compiled
-    """The Q-filtered BC gradient ``g = scale * mask * (pi - a)`` with
+    """The Q-filtered BC gradient, in float32.
+
+    The Q-filtered BC gradient ``g = scale * mask * (pi - a)`` with
     ``mask = q_sa > q_spi`` (all ones without the filter), in float32. Returns the number of
     rows kept and ``sum(mask * (pi - a)^2)`` (float64).
     """

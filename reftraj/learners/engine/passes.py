@@ -130,8 +130,9 @@ class ActorPass:
         return self.out.copy_(pre)
 
     def backward(self, grad_out: Tensor) -> None:
-        """Write dLoss/dparameters into the gradient views, given ``grad_out`` = dLoss/dout
-        (rows, act_dim) of the last :meth:`forward`.
+        """Write dLoss/dparameters into the gradient views.
+
+        Given ``grad_out`` = dLoss/dout (rows, act_dim) of the last :meth:`forward`.
         """
         d = _tanh_backward_out(grad_out, self.pre, grad_input=self._d)
         for inp_t, gw, gb, wt, buf, h in self._bw:
@@ -198,8 +199,9 @@ class TwinPass:
         return self.q
 
     def backward(self, grad_q: Tensor) -> None:
-        """Write dLoss/dparameters (both critics) into the gradient views, given
-        ``grad_q`` = dLoss/dq, shape (2, rows, 1), of the last :meth:`forward`.
+        """Write dLoss/dparameters (both critics) into the gradient views.
+
+        Given ``grad_q`` = dLoss/dq, shape (2, rows, 1), of the last :meth:`forward`.
         """
         d = grad_q
         for inp_t, gw, gb, wt, buf, h in self._bw:
