@@ -130,8 +130,8 @@ class Plant(Protocol):
     ) -> int:
         """One step from (q [rad], qd [rad/s]) under ``cmd`` [rad/s].
 
-        All shape (nq,): the state the previous call produced, or the one given to :meth:`reset`
-        (plants may keep state between calls).
+        All of shape (nq,); (q, qd) is the state the previous call produced, or the one given to
+        :meth:`reset` (plants may keep state between calls).
 
         Writes the next positions, velocities and the step's acceleration [rad/s^2] into the
         ``*_out`` buffers, the joints whose command was not applied exactly into ``clipped`` and
@@ -184,9 +184,11 @@ class VelocityPlant:
         self._safe_steps = 0
 
     def reset(self, qdd: FloatArray) -> None:
+        """Start again from a state whose last acceleration is ``qdd`` (see :class:`Plant`)."""
         self._safe_steps = 0
 
     def stop(self) -> None:
+        """The simulator stopped the robot dead: restart at rest (see :class:`Plant`)."""
         self._safe_steps = 0
 
     def advance(
@@ -200,6 +202,7 @@ class VelocityPlant:
         clipped: BoolArray,
         limit: BoolArray,
     ) -> int:
+        """One step (see :meth:`Plant.advance`)."""
         np.minimum(cmd, self._vmax, out=qd_out)
         np.maximum(qd_out, self._vmin, out=qd_out)
         # clipped: entries changed by the clip; NaN != NaN and inf gets clipped, so a
@@ -287,9 +290,11 @@ class AccelerationPlant:
         self._safe_steps = 0
 
     def reset(self, qdd: FloatArray) -> None:
+        """Start again from a state whose last acceleration is ``qdd`` (see :class:`Plant`)."""
         self._safe_steps = 0
 
     def stop(self) -> None:
+        """The simulator stopped the robot dead: restart at rest (see :class:`Plant`)."""
         self._safe_steps = 0
 
     def advance(
@@ -303,6 +308,7 @@ class AccelerationPlant:
         clipped: BoolArray,
         limit: BoolArray,
     ) -> int:
+        """One step (see :meth:`Plant.advance`)."""
         if self._jit:
             return int(
                 _acceleration_kernel(
@@ -528,10 +534,12 @@ class JerkPlant:
         return self._state[0].copy()
 
     def reset(self, qdd: FloatArray) -> None:
+        """Start again from a state whose last acceleration is ``qdd`` (see :class:`Plant`)."""
         self._state[0] = qdd
         self._state[1] = np.nan
 
     def stop(self) -> None:
+        """The simulator stopped the robot dead: restart at rest (see :class:`Plant`)."""
         self.reset(np.zeros(self._state.shape[1]))
 
     def advance(
@@ -545,6 +553,7 @@ class JerkPlant:
         clipped: BoolArray,
         limit: BoolArray,
     ) -> int:
+        """One step (see :meth:`Plant.advance`)."""
         return int(
             self._kernel(
                 q, qd, cmd, q_out, qd_out, qdd_out, clipped, limit, self._state, self._c, self.dt

@@ -143,6 +143,11 @@ def _urdf_numbers(
     """The ``n`` numbers of attribute ``attr`` of ``el`` (None when absent and not required).
 
     Args:
+        el: the URDF element.
+        attr: the attribute's name.
+        n: how many numbers the attribute must hold.
+        where: the element for messages (file, element, name).
+        required: raise when the attribute is absent (else return None).
         sign: "" any finite value, ">=0" or ">0" a bound every number must meet.
 
     Raises:

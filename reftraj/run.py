@@ -114,6 +114,7 @@ class RunReport:
 
     @property
     def markdown(self) -> str:
+        """The text of the run's ``report.md``."""
         return (self.out_dir / "report.md").read_text()
 
     def payload(self) -> list[dict[str, Any]]:

@@ -172,14 +172,17 @@ class KinematicSim:
 
     @property
     def q(self) -> FloatArray:
+        """Joint positions [rad], shape (nq,) (a read-only view)."""
         return self._ro[id(self._q)]
 
     @property
     def qd(self) -> FloatArray:
+        """Joint velocities [rad/s], shape (nq,) (a read-only view)."""
         return self._ro[id(self._qd)]
 
     @property
     def qdd(self) -> FloatArray:
+        """Acceleration of the last step [rad/s^2], shape (nq,) (a read-only view)."""
         return self._ro[id(self._acc)]
 
     def reset(

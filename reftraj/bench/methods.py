@@ -104,6 +104,7 @@ class MethodResult:
         return self.metrics is not None and self.metrics.success
 
     def row(self) -> dict[str, Any]:
+        """The result as one flat row of the report tables and ``results.json``."""
         m = self.metrics
         if m is None:
             return {

@@ -143,6 +143,10 @@ class EnvConfig:
 
     @property
     def reference_end_tolerance(self) -> float:
+        """How far [rad] a reference may end from its goal.
+
+        ``end_tolerance`` if set, else the larger of the curriculum's start and end goal radii.
+        """
         if self.end_tolerance is not None:
             return self.end_tolerance
         return max(self.curriculum.radius_start, self.curriculum.radius_end)

@@ -184,6 +184,7 @@ class PathProgress:
 
     @property
     def n_points(self) -> int:
+        """Number of subdivision points of the reference path."""
         return int(self.points.shape[0])
 
     def nearest(self, q: FloatArray) -> int:
@@ -336,14 +337,20 @@ def reward_terms(
 ) -> RewardTerms:
     """Weighted reward terms of one step.
 
-    Weighted reward terms of one step (pure function; the env computes the inputs and
-    passes them positionally, in this order).
+    A pure function: the env computes the inputs and passes them positionally, in this order.
 
     Args:
+        weights: the reward weights w1..w9.
+        goal_distance: distance to the goal [rad] (weighted by w1).
+        reached: whether the goal was reached this step (bonus w2).
+        collision: whether the step collided (penalty w3).
+        limit_hit: whether a joint hit its position limit (penalty w4).
         acceleration_norm: ||qdd|| [rad/s^2].
         acceleration_squared: sum_i (qdd_i / qdd_max_i)^2 [-].
         collision_weight: w3 to use instead of ``weights.w3`` (the curriculum's value).
         smoothing_weight: w9 to use instead of ``weights.w9`` (the curriculum's value).
+        path_distance: distance to the reference path [rad] (weighted by w7).
+        progress: reference points of progress this step (weighted by w8).
     """
     w3 = weights.w3 if collision_weight is None else collision_weight
     w9 = weights.w9 if smoothing_weight is None else smoothing_weight

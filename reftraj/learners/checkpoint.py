@@ -1,11 +1,11 @@
-"""Checkpoint files: written atomically, verified before they are read.
+r"""Checkpoint files: written atomically, verified before they are read.
 
 A checkpoint is a nested dict of tensors, numbers, strings, lists and dicts. NumPy arrays are
 stored as tensors tagged so they come back as arrays.
 
 File format (version 2)::
 
-    reftraj-checkpoint 2 sha256=<64 hex digits of the SHA-256 of everything after this line>\\n
+    reftraj-checkpoint 2 sha256=<64 hex digits of the SHA-256 of everything after this line>\n
     <a torch.save archive of {"format", "version", "kind", "state"}>
 
 :func:`load_checkpoint` reads the whole file, recomputes the hash and compares the first line

@@ -75,10 +75,12 @@ class MLPLayout:
 
     @property
     def n_layers(self) -> int:
+        """Number of linear layers."""
         return len(self.sizes) - 1
 
     @property
     def n_params(self) -> int:
+        """Number of parameters (weights and biases of every layer, times the stack size)."""
         k = max(self.stack, 1)
         return k * sum((i + 1) * o for i, o in zip(self.sizes[:-1], self.sizes[1:], strict=True))
 

@@ -67,10 +67,12 @@ class Episode:
 
     @property
     def length(self) -> int:
+        """Number of steps of the episode."""
         return int(self.actions.shape[0])
 
     @property
     def episode_return(self) -> float:
+        """Sum of the episode's rewards (undiscounted)."""
         return float(np.sum(self.rewards))
 
     @property

@@ -144,6 +144,7 @@ class TrainConfig:
             )
 
     def to_dict(self) -> dict[str, Any]:
+        """The configuration as a plain dict (what ``config.json`` and checkpoints store)."""
         d = asdict(self)
         d["learner_options"] = dict(self.learner_options)
         return d

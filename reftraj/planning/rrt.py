@@ -416,6 +416,9 @@ class _Search:
         """One step of ``tree`` from node ``near`` towards ``target``.
 
         Args:
+            tree: the tree to extend (start or goal tree).
+            target: the configuration to steer towards [rad], shape (nq,).
+            near: index in ``tree`` of the node to extend from.
             fine_if_reached: check the edge at the fine resolution when it reaches ``target``
                 (plain RRT's goal edge: a lazy goal edge that fails verification would be
                 proposed again and again, the goal being a fixed target).

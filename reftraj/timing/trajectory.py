@@ -147,6 +147,7 @@ class Trajectory:
             q0: start positions [rad], shape (nq,).
             qd: executed velocities [rad/s], shape (K, nq); the trajectory has K + 1 samples,
                 starting and ending at rest velocity 0 for the first sample.
+            dt: sampling period [s] (> 0).
         """
         q0a = np.asarray(q0, dtype=np.float64)
         qda = np.asarray(qd, dtype=np.float64)
