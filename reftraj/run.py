@@ -80,7 +80,9 @@ __all__ = [
 DEFAULT_BUDGET = 300_000
 #: How long training :data:`DEFAULT_BUDGET` steps takes: the one statement of it
 #: (``reftraj run --help`` quotes it).
-DEFAULT_BUDGET_DURATION = "training alone takes about 5-7 minutes on 2 cores"
+DEFAULT_BUDGET_DURATION = (
+    "training alone takes about 4 minutes on 2 cores, longer when other jobs share them"
+)
 
 #: The ``"format"`` of a run folder's ``config.json``: what marks a folder as a reftraj run.
 RUN_FORMAT = "reftraj-run"
