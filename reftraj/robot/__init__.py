@@ -1,0 +1,18 @@
+"""Robot: a Pinocchio kinematic model, its collision geometry and its joint limits.
+
+A :class:`Robot` is built from a URDF (plus an optional SRDF that disables self-collision
+pairs, and an optional limits file for acceleration and jerk). Load the bundled MELFA RV-4FRL
+or an arm of ``example-robot-data`` by name with :meth:`Robot.load`, or your own files with
+:meth:`Robot.from_urdf`.
+
+Only joints with one position coordinate per velocity (``nq == nv``: revolute with limits,
+prismatic) are supported. Continuous joints are refused unless the caller gives them finite
+limits (``continuous_limits=``), which turns them into limited revolute joints.
+"""
+
+from __future__ import annotations
+
+from reftraj.robot.model import Robot
+from reftraj.robot.registry import DEFAULT_ACCEL_TIME, DEFAULT_JERK_TIME, available_robots
+
+__all__ = ["DEFAULT_ACCEL_TIME", "DEFAULT_JERK_TIME", "Robot", "available_robots"]
