@@ -38,9 +38,7 @@ reset and step shows that image in a matplotlib window (where a display exists).
 
 from __future__ import annotations
 
-import math
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from collections.abc import Sequence
 from typing import Any
 
 import gymnasium as gym
@@ -49,136 +47,23 @@ from numpy.typing import ArrayLike, NDArray
 
 from reftraj._validate import real_vector
 from reftraj.env.codec import ObservationCodec
-from reftraj.env.curriculum import Curriculum, CurriculumConfig
-from reftraj.env.reward import PathProgress, RewardWeights, reward_terms, step_measures
+from reftraj.env.curriculum import Curriculum
+from reftraj.env.env_config import EnvConfig
+from reftraj.env.rendering import RENDER_MODES, RENDER_SIZE, EnvView, _check_render_mode
+from reftraj.env.reset_options import RESET_OPTIONS, check_reset_options
+from reftraj.env.reward import PathProgress, reward_terms, step_measures
 from reftraj.errors import CommandError, ConfigError
 from reftraj.planning.path import Path
-from reftraj.sim import DEFAULT_DT, DEFAULT_PLANT, PLANTS, KinematicSim
+from reftraj.sim import DEFAULT_DT, KinematicSim
 from reftraj.tasks.task import Task
 
 __all__ = ["RENDER_SIZE", "RESET_OPTIONS", "EnvConfig", "ReachEnv"]
 
 FloatArray = NDArray[np.float64]
 
-#: the keys :meth:`ReachEnv.reset` takes in ``options`` (see its docstring)
-RESET_OPTIONS = (
-    "goal_index",
-    "start",
-    "from_reference",
-    "reference_point",
-    "reference",
-    "goal_radius",
-    "collision_weight",
-    "acceleration_weight",
-)
-#: the reset options that set a weight of the reward (finite, <= 0)
-_WEIGHT_OPTIONS = ("collision_weight", "acceleration_weight")
 _ACTION_DTYPES = (np.dtype(np.float32), np.dtype(np.float64))
-#: (width, height) [pixels] of the images :meth:`ReachEnv.render` returns
-RENDER_SIZE = (480, 360)
-
-
-@dataclass(frozen=True)
-class EnvConfig:
-    """Settings of :class:`ReachEnv` (defaults: the paper's).
-
-    Attributes:
-        max_steps: episode length limit (truncation) of the env itself, > 0 (``gymnasium.make``
-            also wraps it in a ``TimeLimit`` of ``spec.max_episode_steps``, 300 too: the
-            episode ends at the smaller of the two).
-        p_reset: probability of starting from a point of the reference, in [0, 1].
-        dt: control period [s].
-        reward: reward weights.
-        curriculum: goal radius and collision penalty schedule, run by the training loop
-            (:class:`~reftraj.learners.schedule.EpisodeSchedule`); the env itself uses its
-            final values (and its largest radius as the default ``end_tolerance``).
-        training: read by the training loop: True = the curriculum advances when goals are
-            reached; False = its final radius and penalties from the start.
-        goal_conditioned: append the goal to the observation.
-        start_tolerance: a reference must start this close to the start [rad].
-        end_tolerance: a reference must end this close to its goal [rad] (the goal is then
-            appended to it); default: the curriculum's largest goal radius.
-        plant: the simulator's plant (:data:`reftraj.sim.PLANTS`): ``"acceleration"`` (default),
-            ``"velocity"`` (the paper's) or ``"jerk"``.
-        arrival_speed: None (the paper's): the goal counts as reached at the first step within
-            the goal radius, whatever the speed. A value in (0, 1]: it counts only when also
-            every joint's speed is at most this fraction of its velocity limit - the agent
-            itself learns to arrive slowly (what the finisher then has to stop is small).
-    """
-
-    max_steps: int = 300
-    p_reset: float = 0.3
-    dt: float = DEFAULT_DT
-    reward: RewardWeights = field(default_factory=RewardWeights)
-    curriculum: CurriculumConfig = field(default_factory=CurriculumConfig)
-    training: bool = True
-    goal_conditioned: bool = False
-    start_tolerance: float = 1e-3
-    end_tolerance: float | None = None
-    plant: str = DEFAULT_PLANT
-    arrival_speed: float | None = None
-
-    def __post_init__(self) -> None:
-        a = self.arrival_speed
-        if a is not None and not (math.isfinite(a) and 0.0 < a <= 1.0):
-            raise ConfigError(
-                f"arrival_speed must be None or in (0, 1], got {a!r}", input="arrival_speed"
-            )
-        if self.plant not in PLANTS:
-            from reftraj.errors import UnknownNameError
-
-            raise UnknownNameError("plant", str(self.plant), list(PLANTS), input="plant")
-        if int(self.max_steps) != self.max_steps or self.max_steps < 1:
-            raise ConfigError(
-                f"max_steps must be an integer >= 1, got {self.max_steps}", input="max_steps"
-            )
-        if not (0.0 <= self.p_reset <= 1.0):
-            raise ConfigError(f"p_reset must be in [0, 1], got {self.p_reset}", input="p_reset")
-        if not (math.isfinite(self.dt) and self.dt > 0):
-            raise ConfigError(f"dt must be > 0 [s], got {self.dt}", input="dt")
-        for name in ("start_tolerance", "end_tolerance"):
-            v = getattr(self, name)
-            if v is not None and not (math.isfinite(v) and v >= 0):
-                raise ConfigError(f"{name} must be >= 0 [rad], got {v}", input=name)
-
-    @property
-    def reference_end_tolerance(self) -> float:
-        """How far [rad] a reference may end from its goal.
-
-        ``end_tolerance`` if set, else the larger of the curriculum's start and end goal radii.
-        """
-        if self.end_tolerance is not None:
-            return self.end_tolerance
-        return max(self.curriculum.radius_start, self.curriculum.radius_end)
-
 
 _NOT_STARTED = "no episode has started"
-
-
-def _check_render_mode(mode: Any) -> str | None:
-    """``mode`` if it is a valid render mode, else a ConfigError.
-
-    ``mode`` if it is None or one of ReachEnv's render modes, else a ConfigError; "human" also
-    needs a display.
-    """
-    modes = ReachEnv.metadata["render_modes"]
-    if mode is not None and mode not in modes:
-        raise ConfigError(
-            f"render_mode must be None or one of {', '.join(map(repr, modes))}, got {mode!r}",
-            input="render_mode",
-            value=mode,
-        )
-    if mode == "human":
-        from reftraj.viz.render import has_display
-
-        if not has_display():
-            raise ConfigError(
-                "render_mode 'human' needs a display (DISPLAY or WAYLAND_DISPLAY is not set); "
-                "use render_mode='rgb_array' for offscreen images",
-                input="render_mode",
-                value=mode,
-            )
-    return str(mode) if mode is not None else None
 
 
 class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
@@ -200,7 +85,7 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
 
     #: ``render_fps``: the control rate, 1 / dt of the default dt (each instance: its own dt)
     metadata = {  # noqa: RUF012 - gymnasium's class attribute
-        "render_modes": ["rgb_array", "human"],
+        "render_modes": list(RENDER_MODES),
         "render_fps": 1.0 / DEFAULT_DT,
     }
 
@@ -218,9 +103,6 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self.config = cfg = config or EnvConfig()
         self.render_mode = _check_render_mode(render_mode)
         self.metadata = {**self.metadata, "render_fps": 1.0 / cfg.dt}
-        self._renderer: Any = None  # a reftraj.viz.Renderer, built at the first render()
-        self._window: Any = None  # a reftraj.viz.HumanWindow ("human")
-        self._goal_marks: dict[int, FloatArray] = {}  # goal index -> its tool centre point [m]
         robot = task.robot
         self.robot = robot
         n = robot.nq
@@ -250,6 +132,7 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             g = real_vector(goal, n, f"goals[{k}] goal", ConfigError)
             self.goals.append(g)
             self._progress.append(self._make_progress(ref, g, f"goals[{k}] reference"))
+        self._view = EnvView(task, self.goals, cfg.dt)  # the renderer and window, when needed
         # the reference last passed in options per goal, and its PathProgress (a memo: the
         # training loop passes the same Path object episode after episode)
         self._passed: list[tuple[Path, PathProgress] | None] = [None] * len(self.goals)
@@ -440,86 +323,8 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         return self._observe(), {"from_reference": from_ref, "goal_index": k}
 
     def _reset_options(self, seed: Any, options: Any) -> dict[str, Any]:
-        """The checked ``seed`` and ``options`` of :meth:`reset`.
-
-        ``options`` with a valid ``goal_index`` (an int), ``start`` (a float64 configuration inside
-        the position limits), ``from_reference`` (a bool), ``reference_point`` (a float in [0, 1)),
-        ``reference`` (its PathProgress), the radius and the weights (floats); a ConfigError
-        (CommandError for ``start``) otherwise.
-        """
-        if seed is not None and (
-            isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0
-        ):
-            raise ConfigError(
-                f"seed must be None or an int >= 0, got {type(seed).__name__} {seed!r}",
-                input="seed",
-                value=seed,
-            )
-        if options is None:
-            return {}
-        if not isinstance(options, Mapping):
-            raise ConfigError(
-                f"options must be a dict with keys among {list(RESET_OPTIONS)}, got "
-                f"{type(options).__name__}",
-                input="options",
-            )
-        unknown = [key for key in options if key not in RESET_OPTIONS]
-        if unknown:
-            raise ConfigError(
-                f"unknown reset option(s) {', '.join(map(repr, unknown))}; valid options are: "
-                f"{', '.join(RESET_OPTIONS)}",
-                input="options",
-                value=unknown,
-            )
-        opts = dict(options)
-        if "goal_index" in opts:
-            self._check_goal_index(opts["goal_index"], "options['goal_index']")
-        if "from_reference" in opts and not isinstance(opts["from_reference"], bool | np.bool_):
-            v = opts["from_reference"]
-            raise ConfigError(
-                f"options['from_reference'] must be True or False, got {type(v).__name__} {v!r}",
-                input="from_reference",
-                value=v,
-            )
-        for name, ok, expected in (
-            ("reference_point", lambda x: 0.0 <= x < 1.0, "a number in [0, 1)"),
-            ("goal_radius", lambda x: x > 0.0, "a number > 0 [rad]"),
-            *((w, lambda x: x <= 0.0, "a number <= 0") for w in _WEIGHT_OPTIONS),
-        ):
-            if name in opts:
-                v = opts[name]
-                x = _real(v)
-                if x is None or not ok(x):
-                    raise ConfigError(
-                        f"options[{name!r}] must be {expected}, got {type(v).__name__} {v!r}",
-                        input=name,
-                        value=v,
-                    )
-                opts[name] = x
-        if "reference" in opts:
-            k = opts.get("goal_index", 0 if len(self.goals) == 1 else None)
-            if k is None:
-                raise ConfigError(
-                    "options['reference'] needs options['goal_index'] (the goal it leads to)",
-                    input="reference",
-                )
-            path = opts["reference"]
-            memo = self._passed[k]
-            if memo is not None and memo[0] is path:
-                opts["reference"] = memo[1]
-            else:
-                opts["reference"] = self._make_progress(path, self.goals[k], "options['reference']")
-        if "start" in opts:
-            start = real_vector(opts["start"], self._n, "options['start']")
-            bad = self.robot.limits.violations(start)
-            if bad:
-                raise CommandError(
-                    f"options['start'] is outside the position limits: {'; '.join(bad)}",
-                    input="options['start']",
-                    value=start.tolist(),
-                )
-            opts["start"] = start
-        return opts
+        """The checked ``seed`` and ``options`` of :meth:`reset` (:func:`check_reset_options`)."""
+        return check_reset_options(self, seed, options)
 
     def _reference_point(self, prog: PathProgress, u: float) -> FloatArray:
         pts = prog.points
@@ -663,32 +468,16 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         return self._frame()
 
     def _frame(self) -> NDArray[np.uint8]:
-        if self._renderer is None:  # the meshes and the camera, once
-            from reftraj.viz import Renderer
-
-            width, height = RENDER_SIZE
-            self._renderer = Renderer(self.robot, self.task.scene, width, height)
-        k = self._goal_index
-        if k not in self._goal_marks:
-            self._goal_marks[k] = self.robot.frame_position(self.goals[k])
         q = self.task.start if self._ended == _NOT_STARTED else self.sim.q
-        image: NDArray[np.uint8] = self._renderer.render(q, goal=self._goal_marks[k])
-        return image
+        return self._view.frame(q, self._goal_index)
 
     def _show(self) -> NDArray[np.uint8]:
-        if self._window is None:
-            from reftraj.viz import HumanWindow
-
-            self._window = HumanWindow(f"reftraj: {self.task.name}")
-        image = self._frame()
-        self._window.show(image, pause=self.config.dt)
-        return image
+        q = self.task.start if self._ended == _NOT_STARTED else self.sim.q
+        return self._view.show(q, self._goal_index)
 
     def close(self) -> None:
         """Close the ``"human"`` window (if open)."""
-        if self._window is not None:
-            self._window.close()
-            self._window = None
+        self._view.close()
         super().close()
 
     # ------------------------------------------------------------------ episode record
@@ -722,17 +511,3 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     def normalize_q(self, q: ArrayLike) -> FloatArray:
         """Joint positions [rad] -> the observation's [-1, 1] scale (:attr:`codec`)."""
         return self.codec.positions(q)
-
-
-def _real(value: Any) -> float | None:
-    """``value`` as a finite float, or None when it is not a finite real number.
-
-    ``value`` as a finite float, or None when it is not a finite real number (bools are
-    not numbers here).
-    """
-    if isinstance(value, bool | np.bool_) or not isinstance(
-        value, int | float | np.integer | np.floating
-    ):
-        return None
-    x = float(value)
-    return x if math.isfinite(x) else None

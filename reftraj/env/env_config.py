@@ -1,0 +1,87 @@
+"""The settings of :class:`~reftraj.env.ReachEnv` (defaults: the paper's)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from reftraj.env.curriculum import CurriculumConfig
+from reftraj.env.reward import RewardWeights
+from reftraj.errors import ConfigError
+from reftraj.sim import DEFAULT_DT, DEFAULT_PLANT, PLANTS
+
+__all__ = ["EnvConfig"]
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """Settings of :class:`ReachEnv` (defaults: the paper's).
+
+    Attributes:
+        max_steps: episode length limit (truncation) of the env itself, > 0 (``gymnasium.make``
+            also wraps it in a ``TimeLimit`` of ``spec.max_episode_steps``, 300 too: the
+            episode ends at the smaller of the two).
+        p_reset: probability of starting from a point of the reference, in [0, 1].
+        dt: control period [s].
+        reward: reward weights.
+        curriculum: goal radius and collision penalty schedule, run by the training loop
+            (:class:`~reftraj.learners.schedule.EpisodeSchedule`); the env itself uses its
+            final values (and its largest radius as the default ``end_tolerance``).
+        training: read by the training loop: True = the curriculum advances when goals are
+            reached; False = its final radius and penalties from the start.
+        goal_conditioned: append the goal to the observation.
+        start_tolerance: a reference must start this close to the start [rad].
+        end_tolerance: a reference must end this close to its goal [rad] (the goal is then
+            appended to it); default: the curriculum's largest goal radius.
+        plant: the simulator's plant (:data:`reftraj.sim.PLANTS`): ``"acceleration"`` (default),
+            ``"velocity"`` (the paper's) or ``"jerk"``.
+        arrival_speed: None (the paper's): the goal counts as reached at the first step within
+            the goal radius, whatever the speed. A value in (0, 1]: it counts only when also
+            every joint's speed is at most this fraction of its velocity limit - the agent
+            itself learns to arrive slowly (what the finisher then has to stop is small).
+    """
+
+    max_steps: int = 300
+    p_reset: float = 0.3
+    dt: float = DEFAULT_DT
+    reward: RewardWeights = field(default_factory=RewardWeights)
+    curriculum: CurriculumConfig = field(default_factory=CurriculumConfig)
+    training: bool = True
+    goal_conditioned: bool = False
+    start_tolerance: float = 1e-3
+    end_tolerance: float | None = None
+    plant: str = DEFAULT_PLANT
+    arrival_speed: float | None = None
+
+    def __post_init__(self) -> None:
+        a = self.arrival_speed
+        if a is not None and not (math.isfinite(a) and 0.0 < a <= 1.0):
+            raise ConfigError(
+                f"arrival_speed must be None or in (0, 1], got {a!r}", input="arrival_speed"
+            )
+        if self.plant not in PLANTS:
+            from reftraj.errors import UnknownNameError
+
+            raise UnknownNameError("plant", str(self.plant), list(PLANTS), input="plant")
+        if int(self.max_steps) != self.max_steps or self.max_steps < 1:
+            raise ConfigError(
+                f"max_steps must be an integer >= 1, got {self.max_steps}", input="max_steps"
+            )
+        if not (0.0 <= self.p_reset <= 1.0):
+            raise ConfigError(f"p_reset must be in [0, 1], got {self.p_reset}", input="p_reset")
+        if not (math.isfinite(self.dt) and self.dt > 0):
+            raise ConfigError(f"dt must be > 0 [s], got {self.dt}", input="dt")
+        for name in ("start_tolerance", "end_tolerance"):
+            v = getattr(self, name)
+            if v is not None and not (math.isfinite(v) and v >= 0):
+                raise ConfigError(f"{name} must be >= 0 [rad], got {v}", input=name)
+
+    @property
+    def reference_end_tolerance(self) -> float:
+        """How far [rad] a reference may end from its goal.
+
+        ``end_tolerance`` if set, else the larger of the curriculum's start and end goal radii.
+        """
+        if self.end_tolerance is not None:
+            return self.end_tolerance
+        return max(self.curriculum.radius_start, self.curriculum.radius_end)
