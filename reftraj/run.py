@@ -40,12 +40,6 @@ differ on resume; the output paths are not part of the configuration.
 
 from __future__ import annotations
 
-import contextlib
-import json
-import math
-import os
-import shlex
-import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path as FsPath
@@ -53,15 +47,31 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from reftraj._diff import describe_differences, differences
 from reftraj._io import atomic_write_bytes, atomic_write_text, json_dumps
 from reftraj.errors import ConfigError
+from reftraj.run_folder import (
+    RUN_FORMAT,
+    _accept_out_dir,
+    _check_writable,
+    _run_config,
+    is_run_folder,
+    package_version,
+    resume_command,
+)
+from reftraj.run_folder import RUN_FORMAT_VERSION as RUN_FORMAT_VERSION
+from reftraj.run_folder import _resume_free_keys as _resume_free_keys
+from reftraj.run_report import (
+    _write_report,
+    _write_trajectories,
+    _write_views,
+)
+from reftraj.run_report import provenance as provenance
 from reftraj.sim import DEFAULT_PLANT
 from reftraj.tasks import make_task
 
 if TYPE_CHECKING:  # the learners import torch: loaded when a run starts, not for ``--help``
     from reftraj.bench.methods import MethodResult
-    from reftraj.learners.train import TrainConfig, TrainResult
+    from reftraj.learners.train import TrainResult
 
 __all__ = [
     "DEFAULT_BUDGET",
@@ -84,10 +94,6 @@ DEFAULT_BUDGET_DURATION = (
     "training alone takes about 4 minutes on 2 cores, longer when other jobs share them"
 )
 
-#: The ``"format"`` of a run folder's ``config.json``: what marks a folder as a reftraj run.
-RUN_FORMAT = "reftraj-run"
-#: Version of the run folder layout (``config.json["format_version"]``); a resume needs the same.
-RUN_FORMAT_VERSION = 1
 #: Largest seed + 1 (torch's generators take 64-bit seeds).
 _SEED_END = 2**64
 
@@ -274,402 +280,3 @@ def run_task(
     views = _write_views(out, results)
     _write_report(out, task_name, seed, budget, ref, plan_time, cfg, report, views)
     return report
-
-
-def resume_command(
-    task_name: str,
-    out_dir: str | FsPath,
-    *,
-    seed: int,
-    budget: int,
-    variant_name: str,
-    plant: str,
-    progress: bool = True,
-    max_wall_time: float | None = None,
-    checkpoint_every: int | None = None,
-    checkpoint_seconds: float | None = None,
-) -> str:
-    """The ``reftraj run`` command line that resumes the run with these settings.
-
-    Every word shell-quoted (:func:`shlex.join`): the settings that change the numbers, and those
-    given that cannot (progress, wall-time limit, checkpoint cadence) as they were.
-    """
-    words = ["reftraj", "run", task_name, f"--out={out_dir}", "--seed", str(seed)]
-    words += ["--budget", str(budget), "--variant", variant_name, "--plant", plant]
-    if not progress:
-        words.append("--no-progress")
-    if max_wall_time is not None:
-        words += ["--max-time", repr(float(max_wall_time))]
-    if checkpoint_every is not None:
-        words += ["--checkpoint-every", str(checkpoint_every)]
-    if checkpoint_seconds is not None:
-        words += ["--checkpoint-seconds", repr(float(checkpoint_seconds))]
-    return shlex.join([*words, "--resume"])
-
-
-def is_run_folder(path: str | FsPath) -> bool:
-    """Whether ``path`` is a reftraj run folder.
-
-    Its ``config.json`` is a JSON object whose ``"format"`` is :data:`RUN_FORMAT`.
-    """
-    return _stored_config(FsPath(path)) is not None
-
-
-def _stored_config(out: FsPath) -> dict[str, Any] | None:
-    """The run configuration stored in ``out/config.json``, or None when ``out`` is no run."""
-    try:
-        data = json.loads((out / "config.json").read_text(encoding="utf-8"))
-    except (OSError, ValueError):  # missing, unreadable, not UTF-8, not JSON
-        return None
-    if isinstance(data, dict) and data.get("format") == RUN_FORMAT:
-        return data
-    return None
-
-
-def _run_config(
-    task_name: str, seed: int, variant_name: str, plant: str, cfg: TrainConfig
-) -> dict[str, Any]:
-    """The content of ``config.json``, as it reads back (JSON types: lists, None)."""
-    config = {
-        "format": RUN_FORMAT,
-        "format_version": RUN_FORMAT_VERSION,
-        "reftraj_version": package_version(),
-        "task": task_name,
-        "seed": seed,
-        "variant": variant_name,
-        "plant": plant,
-        "train": cfg.to_dict(),
-    }
-    return dict(json.loads(json_dumps(config)))
-
-
-def _accept_out_dir(out: FsPath, config: dict[str, Any], *, resume: bool, force: bool) -> None:
-    """Refuse ``out`` (a ConfigError naming it) unless this run may write there; reads only."""
-    if out.exists() and not out.is_dir():
-        raise ConfigError(
-            f"out_dir {out} is not a folder; choose a folder (missing, empty or a run folder)",
-            input="out_dir",
-            value=str(out),
-        )
-    try:
-        entries = sorted(p.name for p in out.iterdir()) if out.is_dir() else []
-    except OSError as exc:
-        raise ConfigError(
-            f"out_dir {out} cannot be read: {exc.strerror or exc}", input="out_dir", value=str(out)
-        ) from exc
-    stored = _stored_config(out) if entries else None
-    if resume:
-        if stored is None:
-            raise ConfigError(
-                f"out_dir {out} holds no reftraj run to resume (no config.json with format "
-                f"{RUN_FORMAT!r}); drop --resume to start a run",
-                input="out_dir",
-                value=str(out),
-            )
-        keys = differences(stored, config, ignore=_resume_free_keys())
-        if keys:
-            raise ConfigError(
-                f"cannot resume the run in {out}: its config.json differs from these settings "
-                f"in {describe_differences(stored, config, keys)} (old -> new); resume with the "
-                "run's settings (as printed when it stopped) or choose another folder",
-                input="out_dir",
-                value=keys,
-            )
-        return
-    if not entries or force:
-        return
-    if stored is not None:
-        raise ConfigError(
-            f"out_dir {out} already holds a run; pass resume=True (--resume) to continue it, "
-            "force=True (--force) to start afresh there, or choose another folder",
-            input="out_dir",
-            value=str(out),
-        )
-    shown = ", ".join(entries[:5]) + (f" and {len(entries) - 5} more" if len(entries) > 5 else "")
-    raise ConfigError(
-        f"out_dir {out} holds files that are not a reftraj run ({shown}); choose a new or "
-        "empty folder, or pass force=True (--force) to write the run there (its files "
-        "overwrite those of the same name)",
-        input="out_dir",
-        value=str(out),
-    )
-
-
-def _resume_free_keys() -> list[str]:
-    """Dotted keys of ``config.json`` that may differ on resume (they cannot change numbers)."""
-    from reftraj.learners.train import RESUME_FREE_KEYS
-
-    return ["reftraj_version", *(f"train.{k}" for k in RESUME_FREE_KEYS)]
-
-
-def _check_writable(out: FsPath) -> None:
-    """Create ``out`` and a probe file in it (removed), or raise a ConfigError naming it."""
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        fd, probe = tempfile.mkstemp(prefix=".reftraj-probe.", dir=out)
-        os.close(fd)
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(probe)
-    except OSError as exc:
-        raise ConfigError(
-            f"out_dir {out} is not a writable folder: {exc.strerror or exc}",
-            input="out_dir",
-            value=str(out),
-        ) from exc
-
-
-def _write_trajectories(out: FsPath, task_name: str, results: list[MethodResult]) -> None:
-    """Write the trajectory files of every method with a motion.
-
-    ``trajectories/<method>.npz``, ``.csv`` and ``.verdict.json`` for every method with a
-    motion; each file records the command, the commit and the date that made it.
-    """
-    folder = out / "trajectories"
-    folder.mkdir(parents=True, exist_ok=True)
-    stamp = provenance()
-    for r in results:
-        if r.trajectory is None or r.metrics is None:
-            continue
-        meta = {"method": r.method, "task": task_name, "plant": r.metrics.plant, **stamp}
-        r.trajectory.save(folder / f"{r.method}.npz", metadata=meta)
-        names = make_task(task_name).robot.joint_names
-        r.trajectory.write_csv(folder / f"{r.method}.csv", names)
-        verdict = r.metrics.verdict.to_dict() if r.metrics.verdict is not None else None
-        atomic_write_text(
-            folder / f"{r.method}.verdict.json",
-            json_dumps({**meta, "verdict": verdict}, indent=2),
-        )
-
-
-def provenance() -> dict[str, str]:
-    """Provenance for result files.
-
-    The command line, the git commit (or "unknown"), the package version and the UTC date,
-    for result files.
-    """
-    import datetime
-    import subprocess
-    import sys
-
-    try:
-        commit = subprocess.run(
-            ["git", "rev-parse", "HEAD"],
-            capture_output=True,
-            text=True,
-            check=True,
-            cwd=FsPath(__file__).parent,
-            timeout=10,
-        ).stdout.strip()
-    except (OSError, subprocess.SubprocessError):
-        commit = "unknown"
-    return {
-        "command": " ".join(sys.argv),
-        "commit": commit,
-        "version": package_version(),
-        "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
-    }
-
-
-def package_version() -> str:
-    """The installed reftraj's version (package metadata; else ``reftraj.__version__``)."""
-    import importlib.metadata
-
-    try:
-        return importlib.metadata.version("reftraj")
-    except importlib.metadata.PackageNotFoundError:
-        import reftraj
-
-        return str(getattr(reftraj, "__version__", "unknown"))
-
-
-def _optimum_gap(results: list[MethodResult]) -> list[str]:
-    """Report lines: each verified method's time to rest over the optimum's (when verified)."""
-    opt = next((r for r in results if r.method == "optimal"), None)
-    t_opt = opt.metrics.time_to_rest if opt is not None and opt.metrics is not None else None
-    if opt is None or t_opt is None or not opt.metrics.success:  # type: ignore[union-attr]
-        return []
-    parts = [
-        f"{r.method} {r.metrics.time_to_rest / t_opt:.2f}x"
-        for r in results
-        if r.method != "optimal"
-        and r.metrics is not None
-        and r.metrics.success
-        and r.metrics.time_to_rest is not None
-    ]
-    return [
-        "",
-        f"Against the optimum ({t_opt:.4f} s, the time-optimal verified motion around the "
-        "obstacles, `reftraj.optimize`): "
-        + (", ".join(parts) if parts else "no other method verified")
-        + ".",
-        "",
-    ]
-
-
-def _num(row: dict[str, Any], key: str, fmt: str, unit: str = "", missing: str = "-") -> str:
-    """``row[key]`` formatted with its unit, or ``missing`` where it is absent or not finite."""
-    x = row.get(key)
-    if not isinstance(x, int | float) or not math.isfinite(x):
-        return missing
-    return f"{x:{fmt}}{unit}"
-
-
-def _write_views(out: FsPath, results: list[MethodResult]) -> list[str]:
-    """Write the run's plots and 3-D replay and return the report's section on them.
-
-    Write the run's plots and 3-D replay (:func:`reftraj.viz.write_run_views`, the ``viz``
-    extra) and return the report's section that shows them, or says what is missing and why.
-    """
-    import importlib.util
-
-    from reftraj.errors import ReftrajError
-
-    lines = ["## Plots and 3-D replay", ""]
-    has_plots = importlib.util.find_spec("matplotlib") is not None
-    has_replay = importlib.util.find_spec("meshcat") is not None
-    written: dict[str, FsPath] = {}
-    if not any((out / "trajectories").glob("*.npz")):
-        return [*lines, "No method made a motion: nothing to plot or replay.", ""]
-    try:
-        if has_plots:
-            from reftraj.viz import write_run_views
-
-            written = write_run_views(out, replay=has_replay)
-        elif has_replay:
-            from reftraj.viz import replay_run
-
-            written = {"replay": replay_run(out)}
-    except ImportError as exc:  # a broken install of the extra
-        has_plots = has_replay = False
-        written = {}
-        lines += [f"The viz extra could not be imported ({exc}).", ""]
-    except ReftrajError as exc:
-        return [*lines, f"The plots and the replay could not be drawn: {exc}", ""]
-    shown = [r.method for r in results if r.trajectory is not None]
-    absent = [r.method for r in results if r.trajectory is None]
-    if written and absent:
-        lines += [
-            f"Shown: {', '.join(shown)}. Not shown: {', '.join(absent)} (no motion to show; "
-            "the table says why).",
-            "",
-        ]
-    if "replay" in written:
-        lines += [
-            "3-D replay: [replay.html](replay.html), the scene, the goal, the reference path "
-            "and each method's arm in its colour, played together (tick the methods to "
-            "compare, play or drag the time slider; drag to orbit, scroll to zoom). It opens "
-            "offline in any browser; `reftraj replay` writes it again.",
-            "",
-        ]
-    if "joint_profiles" in written:
-        lines += [
-            "![Joint positions, velocities and accelerations of each method's motion against "
-            "the limits (dashed)](joint_profiles.png)",
-            "",
-        ]
-    if "learning_curves" in written:
-        lines += [
-            "![Learning curves: the greedy policy's evaluations during training "
-            "(train/eval.jsonl)](learning_curves.png)",
-            "",
-        ]
-    elif has_plots:
-        lines += ["No learning curve: `train/eval.jsonl` holds no greedy evaluation.", ""]
-    missing = [
-        what
-        for what, ok in (
-            ("the plots need matplotlib", has_plots),
-            ("the 3-D replay needs meshcat", has_replay),
-        )
-        if not ok
-    ]
-    if missing:
-        lines += [
-            "Not drawn: "
-            + " and ".join(missing)
-            + " (the viz extra: `pip install 'reftraj[viz]'`); then `reftraj replay "
-            f"{shlex.quote(str(out))}` writes the replay of this run.",
-            "",
-        ]
-    return lines
-
-
-def _write_report(
-    out: FsPath,
-    task_name: str,
-    seed: int,
-    budget: int,
-    ref: Any,
-    plan_time: float,
-    cfg: TrainConfig,
-    report: RunReport,
-    views: list[str],
-) -> None:
-    from reftraj.bench.methods import paper_table, results_table
-    from reftraj.report_html import write_report_html
-
-    result, results, paper = report.train, report.results, report.paper
-    hist = result.history
-    succ = [h for h in hist if h["success"]]
-    last = result.evaluations[-1] if result.evaluations else {}
-    lines = [
-        f"# reftraj run: {task_name}",
-        "",
-        f"Seed {seed}; training budget {budget} env steps, done {result.steps} in "
-        f"{result.wall_time:.0f} s ({result.steps / max(result.wall_time, 1e-9):.0f} steps/s, "
-        "updates included).",
-        "",
-        f"Reference: RRT-Connect + shortcut, {len(ref.path)} waypoints, length "
-        f"{ref.path.length():.3f} rad (before shortcutting {ref.raw_path.length():.3f} rad), "
-        f"planned in {1000 * plan_time:.1f} ms.",
-        "",
-        f"Training: {len(hist)} episodes, {len(succ)} reached the goal without collision; "
-        f"curriculum at {result.curriculum.goals_reached} goals (radius "
-        f"{result.schedule.goal_radius:.3f} rad, collision weight "
-        f"{result.schedule.collision_weight:.1f}).",
-        f"Last greedy evaluation: verified {_num(last, 'eval_verified', '.2f')}, time to "
-        f"rest {_num(last, 'eval_time_to_rest', '.3f', ' s', 'none (not verified)')}; paper's "
-        f"success {_num(last, 'eval_success', '.2f')}, time to goal radius "
-        f"{_num(last, 'eval_time_to_goal', '.3f', ' s', 'none (not reached)')}.",
-        "",
-        f"## Executable motions (plant `{cfg.env.plant}`, every motion checked by the "
-        "independent verifier)",
-        "",
-        results_table(results),
-        *_optimum_gap(results),
-        "Verified: rest to rest, start and goal exact, within the limits of the plant's "
-        "constraint set (velocity plant: position and velocity; acceleration plant: also "
-        "acceleration; jerk plant: also jerk), collision-free along the whole motion "
-        "(certified between samples). Time to rest: the first sample from which the robot "
-        "stays at rest exactly at the goal; rest bound: the shortest rest-to-rest time within "
-        "the velocity and acceleration limits, obstacles ignored. Limit ratios: max |x_i| / "
-        "limit_i over the whole motion, from the positions' finite differences. The learnt "
-        "policy and the PID hand over to the finisher (Ruckig to rest at the goal); Ruckig "
-        "plans to rest itself.",
-        "",
-    ]
-    if paper:
-        lines += [
-            "## The paper's yardstick (velocity plant, until the goal radius)",
-            "",
-            "Not executable motions: the paper's simulator applies every velocity command "
-            "exactly, so these motions need not respect the acceleration limits and do not stop "
-            "at the goal; the time is the first entry into the goal radius "
-            f"({make_task(task_name).goal_radius} rad). rrt-pid is tuned within the "
-            "acceleration limits, rrt-pid-unlimited is not.",
-            "",
-            paper_table(paper),
-        ]
-    lines += views
-    lines += [
-        "Files: `report.html` (this report as one page), `trajectories/<method>.npz` / `.csv` "
-        "(the executed motions, every 3.5 ms) and "
-        "`<method>.verdict.json`, `policy.pt` (the evaluated policy: "
-        "`reftraj.learners.load_policy`), `train/checkpoint.pt` (full training state), "
-        "`train/log.csv`, `train/log.jsonl`, `train/eval.jsonl`, `reference.npy`, "
-        "`results.json`, `config.json`.",
-        "",
-    ]
-    atomic_write_text(out / "report.md", "\n".join(lines))
-    write_report_html(out)
-    atomic_write_text(out / "results.json", json_dumps(report.payload(), indent=2))

@@ -1,0 +1,184 @@
+"""The rules of a run folder: what makes a folder a run, when a run may write there, resuming.
+
+A folder is a reftraj *run folder* when its ``config.json`` is a JSON object whose ``"format"`` is
+:data:`RUN_FORMAT`. :func:`reftraj.run.run_task` writes only into a missing or empty folder, or
+into a run folder with ``resume`` or ``force``; every check here comes before anything is written.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import shlex
+import tempfile
+from pathlib import Path as FsPath
+from typing import TYPE_CHECKING, Any
+
+from reftraj._diff import describe_differences, differences
+from reftraj._io import json_dumps
+from reftraj.errors import ConfigError
+
+if TYPE_CHECKING:  # the learners import torch: loaded when a run starts, not for ``--help``
+    from reftraj.learners.train import TrainConfig
+
+__all__ = ["RUN_FORMAT", "RUN_FORMAT_VERSION", "is_run_folder", "package_version", "resume_command"]
+
+#: The ``"format"`` of a run folder's ``config.json``: what marks a folder as a reftraj run.
+RUN_FORMAT = "reftraj-run"
+#: Version of the run folder layout (``config.json["format_version"]``); a resume needs the same.
+RUN_FORMAT_VERSION = 1
+
+
+def resume_command(
+    task_name: str,
+    out_dir: str | FsPath,
+    *,
+    seed: int,
+    budget: int,
+    variant_name: str,
+    plant: str,
+    progress: bool = True,
+    max_wall_time: float | None = None,
+    checkpoint_every: int | None = None,
+    checkpoint_seconds: float | None = None,
+) -> str:
+    """The ``reftraj run`` command line that resumes the run with these settings.
+
+    Every word shell-quoted (:func:`shlex.join`): the settings that change the numbers, and those
+    given that cannot (progress, wall-time limit, checkpoint cadence) as they were.
+    """
+    words = ["reftraj", "run", task_name, f"--out={out_dir}", "--seed", str(seed)]
+    words += ["--budget", str(budget), "--variant", variant_name, "--plant", plant]
+    if not progress:
+        words.append("--no-progress")
+    if max_wall_time is not None:
+        words += ["--max-time", repr(float(max_wall_time))]
+    if checkpoint_every is not None:
+        words += ["--checkpoint-every", str(checkpoint_every)]
+    if checkpoint_seconds is not None:
+        words += ["--checkpoint-seconds", repr(float(checkpoint_seconds))]
+    return shlex.join([*words, "--resume"])
+
+
+def is_run_folder(path: str | FsPath) -> bool:
+    """Whether ``path`` is a reftraj run folder.
+
+    Its ``config.json`` is a JSON object whose ``"format"`` is :data:`RUN_FORMAT`.
+    """
+    return _stored_config(FsPath(path)) is not None
+
+
+def _stored_config(out: FsPath) -> dict[str, Any] | None:
+    """The run configuration stored in ``out/config.json``, or None when ``out`` is no run."""
+    try:
+        data = json.loads((out / "config.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):  # missing, unreadable, not UTF-8, not JSON
+        return None
+    if isinstance(data, dict) and data.get("format") == RUN_FORMAT:
+        return data
+    return None
+
+
+def _run_config(
+    task_name: str, seed: int, variant_name: str, plant: str, cfg: TrainConfig
+) -> dict[str, Any]:
+    """The content of ``config.json``, as it reads back (JSON types: lists, None)."""
+    config = {
+        "format": RUN_FORMAT,
+        "format_version": RUN_FORMAT_VERSION,
+        "reftraj_version": package_version(),
+        "task": task_name,
+        "seed": seed,
+        "variant": variant_name,
+        "plant": plant,
+        "train": cfg.to_dict(),
+    }
+    return dict(json.loads(json_dumps(config)))
+
+
+def _accept_out_dir(out: FsPath, config: dict[str, Any], *, resume: bool, force: bool) -> None:
+    """Refuse ``out`` (a ConfigError naming it) unless this run may write there; reads only."""
+    if out.exists() and not out.is_dir():
+        raise ConfigError(
+            f"out_dir {out} is not a folder; choose a folder (missing, empty or a run folder)",
+            input="out_dir",
+            value=str(out),
+        )
+    try:
+        entries = sorted(p.name for p in out.iterdir()) if out.is_dir() else []
+    except OSError as exc:
+        raise ConfigError(
+            f"out_dir {out} cannot be read: {exc.strerror or exc}", input="out_dir", value=str(out)
+        ) from exc
+    stored = _stored_config(out) if entries else None
+    if resume:
+        if stored is None:
+            raise ConfigError(
+                f"out_dir {out} holds no reftraj run to resume (no config.json with format "
+                f"{RUN_FORMAT!r}); drop --resume to start a run",
+                input="out_dir",
+                value=str(out),
+            )
+        keys = differences(stored, config, ignore=_resume_free_keys())
+        if keys:
+            raise ConfigError(
+                f"cannot resume the run in {out}: its config.json differs from these settings "
+                f"in {describe_differences(stored, config, keys)} (old -> new); resume with the "
+                "run's settings (as printed when it stopped) or choose another folder",
+                input="out_dir",
+                value=keys,
+            )
+        return
+    if not entries or force:
+        return
+    if stored is not None:
+        raise ConfigError(
+            f"out_dir {out} already holds a run; pass resume=True (--resume) to continue it, "
+            "force=True (--force) to start afresh there, or choose another folder",
+            input="out_dir",
+            value=str(out),
+        )
+    shown = ", ".join(entries[:5]) + (f" and {len(entries) - 5} more" if len(entries) > 5 else "")
+    raise ConfigError(
+        f"out_dir {out} holds files that are not a reftraj run ({shown}); choose a new or "
+        "empty folder, or pass force=True (--force) to write the run there (its files "
+        "overwrite those of the same name)",
+        input="out_dir",
+        value=str(out),
+    )
+
+
+def _resume_free_keys() -> list[str]:
+    """Dotted keys of ``config.json`` that may differ on resume (they cannot change numbers)."""
+    from reftraj.learners.train import RESUME_FREE_KEYS
+
+    return ["reftraj_version", *(f"train.{k}" for k in RESUME_FREE_KEYS)]
+
+
+def _check_writable(out: FsPath) -> None:
+    """Create ``out`` and a probe file in it (removed), or raise a ConfigError naming it."""
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(prefix=".reftraj-probe.", dir=out)
+        os.close(fd)
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(probe)
+    except OSError as exc:
+        raise ConfigError(
+            f"out_dir {out} is not a writable folder: {exc.strerror or exc}",
+            input="out_dir",
+            value=str(out),
+        ) from exc
+
+
+def package_version() -> str:
+    """The installed reftraj's version (package metadata; else ``reftraj.__version__``)."""
+    import importlib.metadata
+
+    try:
+        return importlib.metadata.version("reftraj")
+    except importlib.metadata.PackageNotFoundError:
+        import reftraj
+
+        return str(getattr(reftraj, "__version__", "unknown"))
