@@ -71,19 +71,23 @@ def provenance() -> dict[str, str]:
     }
 
 
+def _verified_time(r: MethodResult) -> float | None:
+    """The result's time to rest [s] when its motion is verified, else None."""
+    m = r.metrics
+    return m.time_to_rest if m is not None and m.success else None
+
+
 def _optimum_gap(results: list[MethodResult]) -> list[str]:
     """Report lines: each verified method's time to rest over the optimum's (when verified)."""
-    opt = next((r for r in results if r.method == "optimal"), None)
-    t_opt = opt.metrics.time_to_rest if opt is not None and opt.metrics is not None else None
-    if opt is None or t_opt is None or not opt.metrics.success:  # type: ignore[union-attr]
+    from reftraj.bench.methods import OPTIMAL
+
+    t_opt = next((_verified_time(r) for r in results if r.method == OPTIMAL), None)
+    if t_opt is None:
         return []
     parts = [
-        f"{r.method} {r.metrics.time_to_rest / t_opt:.2f}x"
+        f"{r.method} {t / t_opt:.2f}x"
         for r in results
-        if r.method != "optimal"
-        and r.metrics is not None
-        and r.metrics.success
-        and r.metrics.time_to_rest is not None
+        if r.method != OPTIMAL and (t := _verified_time(r)) is not None
     ]
     return [
         "",
