@@ -6,18 +6,18 @@ Small checks that several modules make on their inputs, each raising a
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from reftraj.errors import CommandError, ConfigError
-from reftraj.limits import as_real, as_vector
+from reftraj.limits import as_vector
 
 if TYPE_CHECKING:
     from reftraj.tasks.task import Task
 
-__all__ = ["check_nq", "real_number", "real_vector"]
+__all__ = ["check_nq", "real_vector"]
 
 FloatArray = NDArray[np.float64]
 
@@ -35,16 +35,6 @@ def check_nq(n_expected: int, n_given: int, what: str, task: Task) -> None:
             input=what,
             value=n_given,
         )
-
-
-def real_number(value: Any, name: str, error: type[ConfigError] = ConfigError) -> float:
-    """``value`` as a finite float, or ``error`` naming ``name``.
-
-    ``value`` as a finite float: a real number (int, float, numpy real scalar), not a bool
-    (nor a string, a complex number, an array), or ``error`` naming ``name``
-    (:func:`reftraj.limits.as_real` with the error class of the caller).
-    """
-    return as_real(value, name, error=error)
 
 
 def real_vector(

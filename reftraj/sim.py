@@ -37,8 +37,9 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from reftraj._validate import real_number, real_vector
+from reftraj._validate import real_vector
 from reftraj.errors import CommandError, ConfigError
+from reftraj.limits import as_real
 from reftraj.plants import DEFAULT_PLANT, PLANTS, Plant, make_plant
 
 if TYPE_CHECKING:
@@ -107,7 +108,7 @@ class KinematicSim:
         on_collision: str = "pass",
         plant: str = DEFAULT_PLANT,
     ) -> None:
-        if not real_number(dt, "dt") > 0.0:
+        if not as_real(dt, "dt") > 0.0:
             raise ConfigError(f"dt must be a finite number > 0 [s], got {dt}", input="dt", value=dt)
         if on_collision not in ("pass", "block"):
             raise ConfigError(

@@ -9,9 +9,10 @@ from typing import TYPE_CHECKING, Any, cast
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from reftraj._validate import real_number, real_vector
+from reftraj._validate import real_vector
 from reftraj.collision import CollisionChecker
 from reftraj.errors import ConfigError, TaskError
+from reftraj.limits import as_real
 
 if TYPE_CHECKING:
     from reftraj.limits import Limits
@@ -199,7 +200,7 @@ class Task:
         ):
             value = getattr(self, attr)
             try:
-                x = real_number(value, attr)
+                x = as_real(value, attr)
             except ConfigError:
                 x = math.nan
             if not ok(x):
