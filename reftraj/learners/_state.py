@@ -20,6 +20,7 @@ from numpy.typing import ArrayLike, NDArray
 from torch import Tensor
 
 from reftraj.errors import CheckpointError, ConfigError
+from reftraj.limits import as_real
 
 F32 = NDArray[np.float32]
 F64 = NDArray[np.float64]
@@ -51,16 +52,12 @@ def check_batch_size(batch_size: Any) -> int:
 
 
 def check_float(value: Any, name: str) -> float:
-    """``value`` as a finite float, or a ConfigError naming ``name``."""
-    try:
-        fvalue = float(value)
-    except (TypeError, ValueError):
-        raise ConfigError(
-            f"{name} must be a number, got {value!r}", input=name, value=value
-        ) from None
-    if not math.isfinite(fvalue):
-        raise ConfigError(f"{name} must be finite, got {value!r}", input=name, value=value)
-    return fvalue
+    """``value`` as a finite float, or a ConfigError naming ``name``.
+
+    :func:`reftraj.limits.as_real`: booleans, strings and integers too large for a float are
+    refused, not converted.
+    """
+    return as_real(value, name)
 
 
 def check_generator(rng: Any, name: str = "rng") -> np.random.Generator:
