@@ -105,7 +105,11 @@ class Learner(Protocol):
         ...
 
     def update(self, n_steps: int) -> dict[str, float]:
-        """Run ``n_steps`` gradient steps (or whatever 'update' means); returns mean losses."""
+        """Run ``n_steps`` gradient steps (or whatever 'update' means); returns mean losses.
+
+        One entry per kind of step that ran (a kind that did not run, e.g. TD3's delayed actor
+        step, is left out); a non-finite value means the learner diverged and stops training.
+        """
         ...
 
     def policy(self) -> Policy:

@@ -524,13 +524,9 @@ class TD3:
         if self.device.type != "cpu":
             self._actor_np[:] = self.actor.flat.detach().cpu().numpy()
         out = {"critic_loss": critic_sums[0] / n, "q_mean": critic_sums[1] / n}
-        names = ("actor_loss", "bc_loss", "q_filter_fraction")
-        out.update(
-            {
-                k: (s / n_actor if n_actor else math.nan)
-                for k, s in zip(names, actor_sums, strict=True)
-            }
-        )
+        if n_actor:  # the delayed actor's losses only when an actor step ran
+            names = ("actor_loss", "bc_loss", "q_filter_fraction")
+            out.update({k: s / n_actor for k, s in zip(names, actor_sums, strict=True)})
         return out
 
     def _minibatch_randomness(self, n: int) -> Iterator[tuple[F32, Any]]:

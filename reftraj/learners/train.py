@@ -182,10 +182,10 @@ def train(
             hash does not match), of another configuration or task (the message names the
             differing keys), or with a malformed field (named). Nothing is overwritten and
             ``env`` is never changed by a resume.
-        TrainingDivergedError: a loss returned by ``learner.update`` is infinite, or NaN while
-            the learner's state holds a non-finite number, or the learner's state is non-finite
-            when a checkpoint is due; no checkpoint is written from then on (the last one on
-            disk is the last good one).
+        TrainingDivergedError: a loss returned by ``learner.update`` is NaN or infinite, or
+            the learner's state is non-finite when a checkpoint is due or after an update
+            failed; no checkpoint is written from then on (the last one on disk is the last
+            good one).
     """
     cfg = config or TrainConfig()
     out = FsPath(out_dir) if out_dir is not None else None
@@ -274,23 +274,10 @@ def train(
         )
 
     def check_losses(losses: dict[str, float]) -> None:
-        """Whether a loss value means the learner diverged.
-
-        inf: diverged; NaN: diverged when the learner's state is non-finite too (a learner
-        reports NaN for a loss of a kind of step that did not run, e.g. TD3's delayed actor).
-        """
-        bad = [k for k, v in losses.items() if not math.isfinite(v)]
-        if not bad:
-            return
-        infinite = [k for k in bad if math.isinf(losses[k])]
-        if infinite:
-            k = infinite[0]
-            raise diverged(k, f"the loss {k} returned by the learner's update is {losses[k]}")
-        where = _first_non_finite(learner.state_dict(), "learner")
-        if where is not None:
-            raise diverged(
-                bad[0], f"the loss {bad[0]} is NaN and {where} in the learner's state is not finite"
-            )
+        """Raise when a loss is NaN or infinite (the learner reports only steps that ran)."""
+        bad = next((k for k, v in losses.items() if not math.isfinite(v)), None)
+        if bad is not None:
+            raise diverged(bad, f"the loss {bad} returned by the learner's update is {losses[bad]}")
 
     def checkpoint() -> None:
         nonlocal n_checkpoints, t_ckpt
