@@ -391,9 +391,9 @@ def test_toml_bad_files(tmp_path: Path) -> None:
 def test_bad_suffix(tmp_path: Path) -> None:
     with pytest.raises(SceneError, match=r"unsupported suffix '\.json'; supported: \.toml, \.yaml"):
         Scene.from_file(tmp_path / "scene.json")
-    with pytest.raises(SceneError, match=r"can only write the \.toml format"):
-        make_scene().to_file(tmp_path / "scene.yaml")
-    assert not (tmp_path / "scene.yaml").exists()
+    with pytest.raises(SceneError, match=r"unsupported suffix '\.json'.*\(to write\)"):
+        make_scene().to_file(tmp_path / "scene.json")
+    assert not (tmp_path / "scene.json").exists()
 
 
 def test_to_file_failure_leaves_old_file(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
@@ -492,12 +492,17 @@ def moveit_object(**fields) -> dict:
         ({"primitives": [{"type": 3, "dimensions": [1, 1, 1]}]}, r"\[height, radius\] must be 2"),
         ({"primitives": [{"type": 2, "dimensions": [-1]}]}, "sphere dimensions .* positive"),
         ({"primitives": [{"type": 1, "dimensions": [1, math.nan, 1]}]}, "box dimensions"),
-        ({"meshes": [{"vertices": []}]}, "meshes in MoveIt YAML are not supported"),
+        ({"meshes": [{"vertices": []}]}, r"meshes\[0\]: mesh needs a 'triangles' list"),
+        ({"planes": [{"coef": [0, 0, 1, 0]}]}, "planes in MoveIt YAML are not supported"),
         ({"operation": 3}, "operation 3 is not supported"),
-        ({"primitives": []}, "non-empty 'primitives'"),
+        ({"primitives": [], "primitive_poses": None}, "non-empty 'primitives' or 'meshes'"),
         ({"primitive_poses": []}, "1 primitives but 0 primitive_poses"),
-        ({"pose": {"orientation": {"x": 0, "y": 0, "z": 0, "w": 0}}}, "pose: quat_xyzw .*non-zero"),
-        ({"pose": {"position": {"x": 0, "y": 0}}}, "pose must be {position"),
+        (
+            {"pose": {"orientation": {"x": 0, "y": 0, "z": 0, "w": 0}}},
+            r"pose: orientation \(x, y, z, w\) must be a unit quaternion .*norm 0",
+        ),
+        ({"pose": {"position": {"x": 0, "y": 0}}}, "pose: position is missing z"),
+        ({"pose": [0, 0, 0]}, "pose must be {position"),
         ({"id": ""}, "id must be a non-empty string"),
     ],
 )

@@ -14,9 +14,10 @@ from typing import TypeAlias
 import coal
 import numpy as np
 import pinocchio as pin
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
 from reftraj.errors import SceneError
+from reftraj.limits import shown
 from reftraj.scene.values import ZERO3, FloatArray, check_name, numbers, positive_length
 
 # ----------------------------------------------------------------------------------- shapes
@@ -102,35 +103,118 @@ class Capsule(_RadiusLength):
 
 @dataclass(frozen=True)
 class Mesh:
-    """Mesh file (STL, OBJ, DAE, ...: what assimp reads), used through its convex hull.
+    """Triangle mesh, used by the collision checker through its convex hull.
 
-    :meth:`to_coal` loads the file with coal's ``MeshLoader`` and returns its convex hull
-    (``buildConvexHull``): queries on a convex shape are much faster than on a triangle soup,
-    at the price of filling concavities; split a concave object into convex meshes.
+    Either a file (STL, OBJ, DAE, ...: what assimp reads) or triangles given inline
+    (``vertices`` and ``triangles``, as a MoveIt ``shape_msgs/Mesh`` or a ``.scene`` file
+    carries them). :meth:`to_coal` returns the convex hull (``buildConvexHull``): queries on a
+    convex shape are much faster than on a triangle soup, at the price of filling concavities;
+    split a concave object into convex meshes.
 
     Attributes:
-        path: mesh file, which must exist; stored resolved to an absolute path.
+        path: mesh file, which must exist; stored resolved to an absolute path. None for an
+            inline mesh.
         scale: scale factors (x, y, z) applied to the vertices, each > 0.
+        vertices: inline vertex positions [m] (before ``scale``), ``((x, y, z), ...)``; None
+            for a file mesh.
+        triangles: inline triangles, ``((i, j, k), ...)`` indices into ``vertices``; None for a
+            file mesh.
     """
 
-    path: str
+    path: str | None = None
     scale: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    vertices: tuple[tuple[float, float, float], ...] | None = field(default=None, repr=False)
+    triangles: tuple[tuple[int, int, int], ...] | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "scale", numbers(self.scale, 3, "mesh scale", positive=True))
+        inline = self.vertices is not None or self.triangles is not None
+        if inline and self.path is not None:
+            msg = "mesh: give either path or vertices and triangles, not both"
+            raise SceneError(msg, input="path", value=self.path)
+        if inline:
+            vertices, triangles = _check_triangles(self.vertices, self.triangles)
+            object.__setattr__(self, "vertices", vertices)
+            object.__setattr__(self, "triangles", triangles)
+            return
+        if self.path is None:
+            msg = "mesh needs a path, or vertices and triangles"
+            raise SceneError(msg, input="path", value=None)
         if not isinstance(self.path, (str, os.PathLike)) or not Path(self.path).is_file():
             msg = f"mesh path: file {str(self.path)!r} does not exist"
             raise SceneError(msg, input="path", value=self.path)
         object.__setattr__(self, "path", str(Path(self.path).resolve()))
-        object.__setattr__(self, "scale", numbers(self.scale, 3, "mesh scale", positive=True))
 
-    def to_coal(self) -> coal.CollisionGeometry:
-        """Load the mesh (every call) and return its convex hull, a ``coal.Convex``."""
+    @classmethod
+    def from_triangles(
+        cls, vertices: ArrayLike, triangles: ArrayLike, scale: ArrayLike = (1.0, 1.0, 1.0)
+    ) -> Mesh:
+        """An inline mesh from ``vertices`` [m], shape (V, 3), and ``triangles``, shape (T, 3)."""
+        return cls(
+            scale=tuple(np.asarray(scale).tolist()),
+            vertices=np.asarray(vertices).tolist(),
+            triangles=np.asarray(triangles).tolist(),
+        )
+
+    def bvh(self) -> coal.BVHModelBase:
+        """The triangles as a coal ``BVHModel`` with ``scale`` applied (loaded every call)."""
+        if self.path is None:
+            assert self.vertices is not None and self.triangles is not None
+            model = coal.BVHModelOBBRSS()
+            model.beginModel(len(self.triangles), len(self.vertices))
+            model.addVertices(np.array(self.vertices) * np.array(self.scale))
+            model.addTriangles(np.array(self.triangles, dtype=np.int64))
+            model.endModel()
+            return model
         try:
-            bvh = coal.MeshLoader().load(self.path, np.array(self.scale))
-            bvh.buildConvexHull(True, "Qt")
+            return coal.MeshLoader().load(self.path, np.array(self.scale))
         except Exception as exc:  # coal raises ValueError/RuntimeError with C++ context
             raise SceneError(f"mesh file {self.path!r} cannot be loaded: {exc}") from exc
+
+    def triangle_arrays(self) -> tuple[FloatArray, NDArray[np.int64]]:
+        """Scaled vertices [m], shape (V, 3), and triangles, shape (T, 3), of the full mesh."""
+        model = self.bvh()
+        vertices = np.array(model.vertices(), dtype=np.float64).reshape(-1, 3)
+        tris = [model.tri_indices(k) for k in range(model.num_tris)]
+        faces = np.array([[t[0], t[1], t[2]] for t in tris], dtype=np.int64).reshape(-1, 3)
+        return vertices, faces
+
+    def to_coal(self) -> coal.CollisionGeometry:
+        """The mesh's convex hull, a ``coal.Convex`` (the file is loaded every call)."""
+        where = f"mesh file {self.path!r}" if self.path is not None else "inline mesh"
+        try:
+            bvh = self.bvh()
+            bvh.buildConvexHull(True, "Qt")
+        except SceneError:
+            raise
+        except Exception as exc:  # coal raises ValueError/RuntimeError with C++ context
+            raise SceneError(f"{where} cannot be loaded: {exc}") from exc
         return bvh.convex
+
+
+def _check_triangles(
+    vertices: object, triangles: object
+) -> tuple[tuple[tuple[float, float, float], ...], tuple[tuple[int, int, int], ...]]:
+    """Inline mesh data as tuples; SceneError naming the entry that is wrong."""
+    if not isinstance(vertices, (list, tuple)) or len(vertices) < 4:
+        msg = f"mesh vertices must be a list of at least 4 [x, y, z], got {shown(vertices)}"
+        raise SceneError(msg, input="vertices", value=vertices)
+    if not isinstance(triangles, (list, tuple)) or not triangles:
+        msg = f"mesh triangles must be a non-empty list of [i, j, k], got {shown(triangles)}"
+        raise SceneError(msg, input="triangles", value=triangles)
+    verts = tuple(numbers(v, 3, f"mesh vertices[{k}]") for k, v in enumerate(vertices))
+    n = len(verts)
+    tris = []
+    for k, tri in enumerate(triangles):
+        ok = isinstance(tri, (list, tuple)) and len(tri) == 3
+        if not ok or not all(isinstance(i, int) and not isinstance(i, bool) for i in tri):
+            msg = f"mesh triangles[{k}] must be 3 vertex indices (integers), got {shown(tri)}"
+            raise SceneError(msg, input=f"triangles[{k}]", value=tri)
+        if not all(0 <= i < n for i in tri):
+            msg = f"mesh triangles[{k}] = {list(tri)} indexes past the {n} vertices"
+            raise SceneError(msg, input=f"triangles[{k}]", value=tri)
+        tris.append((int(tri[0]), int(tri[1]), int(tri[2])))
+    return verts, tuple(tris)  # type: ignore[return-value]
 
 
 Shape: TypeAlias = Box | Sphere | Cylinder | Capsule | Mesh

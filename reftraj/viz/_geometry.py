@@ -333,9 +333,7 @@ def scene_parts(scene: Scene) -> list[Part]:
     parts = []
     for ob in scene:
         if isinstance(ob.shape, Mesh):
-            geom: coal.CollisionGeometry = coal.MeshLoader().load(
-                ob.shape.path, np.array(ob.shape.scale)
-            )
+            geom: coal.CollisionGeometry = ob.shape.bvh()  # a file or inline triangles
         else:
             geom = ob.shape.to_coal()
         mesh = shape_mesh(geom, ob.name)
