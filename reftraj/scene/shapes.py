@@ -182,14 +182,23 @@ class Mesh:
     def to_coal(self) -> coal.CollisionGeometry:
         """The mesh's convex hull, a ``coal.Convex`` (the file is loaded every call)."""
         where = f"mesh file {self.path!r}" if self.path is not None else "inline mesh"
+        bvh = self.bvh()
+        points = np.array(bvh.vertices(), dtype=np.float64).reshape(-1, 3)
+        if len(points) < 4 or _flat(points):
+            # qhull would crash the process on a flat or degenerate point set
+            msg = f"{where} cannot be loaded: its {len(points)} vertices do not span a 3-D volume"
+            raise SceneError(f"{msg} (flat or degenerate); a convex hull needs one")
         try:
-            bvh = self.bvh()
             bvh.buildConvexHull(True, "Qt")
-        except SceneError:
-            raise
         except Exception as exc:  # coal raises ValueError/RuntimeError with C++ context
             raise SceneError(f"{where} cannot be loaded: {exc}") from exc
         return bvh.convex
+
+
+def _flat(points: FloatArray) -> bool:
+    """Whether ``points``, shape (N, 3), lie in a plane or on a line (no 3-D volume)."""
+    spread = np.linalg.svd(points - points.mean(axis=0), compute_uv=False)
+    return bool(spread[2] <= 1e-9 * max(float(spread[0]), 1e-300))
 
 
 def _check_triangles(

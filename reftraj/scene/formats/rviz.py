@@ -202,6 +202,10 @@ def _shape_lines(shape: Shape) -> list[str]:
 
 def rviz_scene_text(scene: Scene) -> str:
     """``scene`` in the ``.scene`` format (the new one, with object poses and subframes)."""
+    for what, name in [("scene name", scene.name), *(("obstacle name", o.name) for o in scene)]:
+        if name != name.strip() or "\n" in name or "\r" in name:
+            msg = f"{what} {name!r} cannot be written to a .scene file: it is read as one line"
+            raise SceneError(f"{msg}, stripped of surrounding spaces", input=what, value=name)
     lines = [scene.name]
     for o in scene:
         parts = primitive_parts(o)
