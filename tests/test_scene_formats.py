@@ -191,6 +191,10 @@ def test_moveit_yaml_round_trip(tmp_path: Path, style: str) -> None:
     text = path.read_text()
     assert ("position: [" in text) == (style == "list") and "resource: ../" in text
     assert "dimensions: [0.3, 0.04]" in text  # CYLINDER is [height, radius]
+    # map: MoveIt's message YAML (SolidPrimitive numbers); list: robowflex (names)
+    assert ("- type: 3\n" in text) == (style == "map") and ("type: cylinder" in text) == (
+        style == "list"
+    )
     back = Scene.from_file(path)
     assert_same_scene(without_capsules(scene), back)
     assert [o.name for o in back if isinstance(o.shape, Sphere)] == ["ball", "post/1", "post/2"]
@@ -267,7 +271,7 @@ def workspace(tmp_path: Path) -> Path:
 
 def mesh_yaml(resource: str) -> str:
     return moveit_text(
-        f"    - id: part\n      meshes: [{{resource: '{resource}', scale: [2, 2, 2]}}]\n"
+        f"    - id: part\n      meshes: [{{resource: '{resource}', dimensions: [2, 2, 2]}}]\n"
         "      mesh_poses: [{position: [0, 0, 1], orientation: [0, 0, 0, 1]}]\n"
     )
 
@@ -341,6 +345,17 @@ def test_missing_mesh_names_file_object_and_field(
         "collision object 'part': meshes[0]: resource" if fmt == "yaml" else "obstacle 'part': path"
     )
     assert str(info.value).startswith(f"scene file {path}: {where} {ref!r}: ")
+
+
+def test_mesh_scale_spellings(tmp_path: Path) -> None:
+    ref = CUBE.resolve().as_uri()
+    path = write(tmp_path / "s.yaml", mesh_yaml(ref).replace("dimensions", "scale"))
+    assert Scene.from_file(path)["part"].shape == Mesh(str(CUBE), (2.0, 2.0, 2.0))
+    both = mesh_yaml(ref).replace(
+        "dimensions: [2, 2, 2]", "dimensions: [2, 2, 2], scale: [1, 1, 1]"
+    )
+    with pytest.raises(SceneError, match=r"meshes\[0\]: give either dimensions or scale"):
+        Scene.from_file(write(tmp_path / "b.yaml", both))
 
 
 @pytest.mark.parametrize("style", ["map", "list"])

@@ -19,22 +19,25 @@ is the identity for every shape).
   ``dimensions`` BOX ``[x, y, z]``, SPHERE ``[radius]``, CYLINDER ``[height, radius]``.
 - Meshes: ``shape_msgs/Mesh`` triangles inline, ``vertices`` (``[{x, y, z}, ...]`` or
   ``[[x, y, z], ...]``) and ``triangles`` (``[{vertex_indices: [i, j, k]}, ...]`` or
-  ``[[i, j, k], ...]``); or, a reftraj extension, ``resource`` (``package://pkg/x.stl``
+  ``[[i, j, k], ...]``); or, as robowflex writes them, ``resource`` (``package://pkg/x.stl``
   searched in ``package_dirs``, ``file:///abs/x.stl``, or a path relative to the scene file)
-  with an optional ``scale: [sx, sy, sz]``.
+  with an optional scale ``dimensions: [sx, sy, sz]`` (``scale`` is read too).
 - One shape gives the obstacle ``{id}``; several give ``{id}/0``, ``{id}/1``, ... (primitives
   first, then meshes, as MoveIt orders them). ``operation`` ADD (0, default) adds; REMOVE (1)
   removes what an earlier entry with that id added, else is ignored. Cones, prisms, planes and
   APPEND/MOVE raise SceneError (unsupported).
 
 Write (:meth:`~reftraj.scene.Scene.to_moveit_yaml`): one collision object per obstacle, its
-pose the obstacle's pose, in ``header.frame_id`` ``world`` (or the ``frame_id`` given), poses in
-the map or the list style. A capsule, which MoveIt has no primitive for, is written as one
-object of three primitives (its cylinder and a sphere at each end of the segment) and reads
-back as those three shapes ``{name}/0``, ``{name}/1``, ``{name}/2``. A mesh file is written as
-``resource`` (relative to the YAML file) and ``scale``; with ``inline_meshes=True`` (and always
-for an inline mesh) its scaled triangles are written as a plain ``shape_msgs/Mesh``, which MoveIt
-itself reads.
+pose the obstacle's pose, in ``header.frame_id`` ``world`` (or the ``frame_id`` given). Map style
+writes MoveIt's message YAML (primitive ``type`` as SolidPrimitive's number, 1 | 2 | 3), list
+style robowflex's (``type`` as its name, box | sphere | cylinder: robowflex reads a number as a
+box). A capsule, which MoveIt has no primitive for, is written as one object of three
+primitives (its cylinder and a sphere at each end of the segment) and reads back as those three
+shapes ``{name}/0``, ``{name}/1``, ``{name}/2``. A mesh file is written as robowflex's
+``resource`` (a path relative to the YAML file: robowflex itself needs ``package://`` or
+``file://``, which reftraj reads) and ``dimensions`` (the scale); with ``inline_meshes=True``
+(and always for an inline mesh) its scaled triangles are written as a plain
+``shape_msgs/Mesh``, which MoveIt itself reads.
 """
 
 from __future__ import annotations
@@ -135,7 +138,11 @@ def _mesh(mesh: Any, base_dir: Path, package_dirs: Sequence[PathLike]) -> Mesh:
     if not isinstance(mesh, Mapping):
         msg = f"must be a mapping with vertices and triangles (or resource), got {shown(mesh)}"
         raise SceneError(msg, value=mesh)
-    no_extra(mesh, ("vertices", "triangles", "resource", "scale"))
+    no_extra(mesh, ("vertices", "triangles", "resource", "dimensions", "scale"))
+    if "dimensions" in mesh:  # robowflex's name for the scale
+        if "scale" in mesh:
+            raise SceneError("give either dimensions or scale (the same), not both", input="scale")
+        mesh = {("scale" if k == "dimensions" else k): v for k, v in mesh.items()}
     return mesh_from_entry(
         mesh,
         "resource",
@@ -311,17 +318,20 @@ def pose_entry(pose: Pose, style: PoseStyle) -> dict[str, Any]:
 def _shape_entry(
     shape: Shape, style: PoseStyle, base_dir: PathLike | None, inline: bool
 ) -> tuple[str, dict[str, Any]]:
-    if isinstance(shape, Box):
-        return "primitives", {"type": "box", "dimensions": list(shape.size)}
-    if isinstance(shape, Sphere):
-        return "primitives", {"type": "sphere", "dimensions": [shape.radius]}
-    if isinstance(shape, Cylinder):
-        return "primitives", {"type": "cylinder", "dimensions": [shape.length, shape.radius]}
+    if isinstance(shape, (Box, Sphere, Cylinder)):
+        if isinstance(shape, Box):
+            kind, dims = "box", list(shape.size)
+        elif isinstance(shape, Sphere):
+            kind, dims = "sphere", [shape.radius]
+        else:
+            kind, dims = "cylinder", [shape.length, shape.radius]  # [height, radius]
+        code = next(k for k, v in _PRIMITIVES.items() if v == kind)
+        return "primitives", {"type": code if style == "map" else kind, "dimensions": dims}
     assert isinstance(shape, Mesh)
     if shape.path is not None and not inline:
         entry: dict[str, Any] = {"resource": relative_path(shape.path, base_dir)}
         if shape.scale != (1.0, 1.0, 1.0):
-            entry["scale"] = list(shape.scale)
+            entry["dimensions"] = list(shape.scale)
         return "meshes", entry
     vertices, faces = shape.triangle_arrays()
     triangles: list[Any] = faces.tolist()
