@@ -4,11 +4,14 @@ files, mesh resources, and ``Scene.transformed``."""
 from __future__ import annotations
 
 import math
+import re
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from reftraj.errors import SceneError
 from reftraj.scene import Box, Capsule, Cylinder, Mesh, Obstacle, Pose, Scene, Sphere
@@ -619,3 +622,57 @@ def test_bad_rviz_scene_names_file_line_object_and_field(
     with pytest.raises(SceneError, match=why) as info:
         Scene.from_file(path)
     assert str(info.value).startswith(f"scene file {path}, line {line}: ")
+
+
+# ------------------------------------------------------------------ property: round trips
+
+sizes = st.floats(1e-3, 5.0, allow_nan=False)
+coords = st.floats(-3.0, 3.0, allow_nan=False)
+angles = st.floats(-math.pi, math.pi, allow_nan=False)
+
+
+@st.composite
+def obstacles(draw: st.DrawFn, name: str) -> Obstacle:
+    kind = draw(st.sampled_from(["box", "sphere", "cylinder", "capsule"]))
+    if kind == "box":
+        shape: Box | Sphere | Cylinder | Capsule = Box(tuple(draw(sizes) for _ in range(3)))  # type: ignore[arg-type]
+    elif kind == "sphere":
+        shape = Sphere(draw(sizes))
+    else:
+        shape = (Cylinder if kind == "cylinder" else Capsule)(draw(sizes), draw(sizes))
+    xyz, rpy = [draw(coords) for _ in range(3)], [draw(angles) for _ in range(3)]
+    return Obstacle(name, shape, Pose.from_xyz_rpy(xyz, rpy))
+
+
+@settings(
+    max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(data=st.data(), suffix=st.sampled_from(["map.yaml", "list.yaml", "x.scene"]))
+def test_random_scenes_round_trip(tmp_path: Path, data: st.DataObject, suffix: str) -> None:
+    n = data.draw(st.integers(1, 4))
+    scene = Scene([data.draw(obstacles(f"o{k}")) for k in range(n)], name="random")
+    path = tmp_path / suffix
+    if suffix.endswith(".yaml"):
+        scene.to_moveit_yaml(path, style=suffix.split(".")[0])  # type: ignore[arg-type]
+    else:
+        scene.to_file(path)
+    assert_same_scene(without_capsules(scene), Scene.from_file(path), atol=1e-12)
+
+
+def test_scenes_page_code_runs(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The python blocks of docs/scenes.md run in order in one namespace, and print what the
+    page says they print."""
+    monkeypatch.chdir(tmp_path)
+    text = (Path(__file__).parents[1] / "docs" / "scenes.md").read_text(encoding="utf-8")
+    blocks = re.findall(r"^```python\n(.*?)^```", text, flags=re.S | re.M)
+    assert len(blocks) == 3
+    namespace: dict[str, object] = {"__name__": "__docs__"}
+    for k, block in enumerate(blocks):
+        exec(compile(block, f"scenes.md block {k + 1}", "exec"), namespace)
+    scene = namespace["scene"]
+    assert isinstance(scene, Scene) and scene.names[:2] == ("board", "bottle")
+    placed = namespace["on_table"]
+    assert isinstance(placed, Scene)
+    np.testing.assert_allclose(placed["board"].pose.position, [-0.8, 0.0, 1.1], atol=1e-12)
+    again = namespace["again"]
+    assert isinstance(again, Scene) and again.names[-3:] == ("rail/0", "rail/1", "rail/2")
