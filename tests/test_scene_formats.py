@@ -676,3 +676,25 @@ def test_scenes_page_code_runs(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) 
     np.testing.assert_allclose(placed["board"].pose.position, [-0.8, 0.0, 1.1], atol=1e-12)
     again = namespace["again"]
     assert isinstance(again, Scene) and again.names[-3:] == ("rail/0", "rail/1", "rail/2")
+
+
+def test_written_scenes_collide_as_the_original(tmp_path: Path) -> None:
+    """A capsule as cylinder + 2 spheres, a mesh file as its triangles: the same clearance."""
+    from reftraj import CollisionChecker, Robot
+
+    robot = Robot.load("melfa_rv4frl")
+    scene = Scene(name="cell")
+    scene.add_capsule("post", 0.05, 0.4, (0.35, 0.25, 0.45), (0.4, 0.3, 0.2))
+    cube = Mesh(str(CUBE), (0.2, 0.3, 0.1))
+    scene.add(Obstacle("crate", cube, Pose.from_xyz_rpy([0.3, -0.35, 0.3], [0.2, 0.0, 0.7])))
+    scene.to_file(tmp_path / "cell.scene")
+    scene.to_moveit_yaml(tmp_path / "cell.yaml", style="list")
+    checkers = [
+        CollisionChecker(robot, s) for s in (scene, Scene.from_file(tmp_path / "cell.scene"))
+    ]
+    checkers.append(CollisionChecker(robot, Scene.from_file(tmp_path / "cell.yaml")))
+    rng = np.random.default_rng(3)
+    lower, upper = robot.limits.lower, robot.limits.upper
+    for q in rng.uniform(lower, upper, size=(20, robot.nq)):
+        original, *written = (c.clearance(q) for c in checkers)
+        np.testing.assert_allclose(written, original, rtol=0, atol=1e-6)
