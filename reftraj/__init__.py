@@ -40,7 +40,7 @@ from reftraj.limits import Limits
 from reftraj.metrics import Metrics, metrics
 from reftraj.optimize import OptimizeConfig, OptimumResult, optimal_motion, optimize
 from reftraj.planning import Path
-from reftraj.robot import Robot, available_robots
+from reftraj.robot import Robot, Tool, available_robots
 from reftraj.rollout import Rollout, rollout
 from reftraj.scene import Box, Capsule, Cylinder, Mesh, Obstacle, Pose, Scene, Sphere
 from reftraj.sim import DEFAULT_DT, DEFAULT_PLANT, PLANTS, KinematicSim, StepInfo
@@ -110,6 +110,7 @@ __all__ = [
     "TaskError",
     "TimingConfig",
     "TimingResult",
+    "Tool",
     "TrainingDivergedError",
     "Trajectory",
     "TrajectoryPlayer",

@@ -10,7 +10,7 @@ from __future__ import annotations
 import contextlib
 import math
 import numbers
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -20,7 +20,15 @@ from numpy.typing import ArrayLike, NDArray
 
 from reftraj.errors import ConfigError, ReftrajError, RobotError
 
-__all__ = ["Limits", "as_real", "as_vector", "finite_float", "not_a_number", "shown"]
+__all__ = [
+    "Limits",
+    "apply_overrides",
+    "as_real",
+    "as_vector",
+    "finite_float",
+    "not_a_number",
+    "shown",
+]
 
 FloatArray = NDArray[np.float64]
 
@@ -290,6 +298,73 @@ class Limits:
             kwargs[key] = np.full(self.n, float(arr)) if arr.ndim == 0 else arr
         return replace(self, **kwargs)
 
+    def overridden(
+        self,
+        overrides: Mapping[str, Mapping[str, float]],
+        where: str,
+        *,
+        within: Limits | None = None,
+        input: str | None = None,
+    ) -> Limits:
+        """A copy with checked per-joint overrides (:meth:`parse_overrides`) applied.
+
+        Args:
+            overrides: joint name -> {limit name -> value}, as :meth:`parse_overrides` returns.
+            where: what the overrides are, for messages.
+            within: bounds the overrides may not widen: each overridden position range must lie
+                within ``within``'s and each overridden velocity must not exceed its; None: no
+                bounds. Acceleration and jerk limits are not bounded.
+            input: the error's ``input``; default ``where``.
+
+        Raises:
+            RobotError: naming the joint and key: an unknown joint, lower >= upper, or a
+                value beyond ``within``.
+        """
+        name = where if input is None else input
+        arrays = {key: np.array(getattr(self, key)) for key in _LIMIT_KEYS}
+        apply_overrides(arrays, self.names, overrides, where, input=name)
+        if within is not None:
+            for jn, table in overrides.items():
+                i = self.names.index(jn)
+                bounds = {
+                    "lower": (arrays["lower"][i] < within.lower[i], f">= {within.lower[i]:.6g}"),
+                    "upper": (arrays["upper"][i] > within.upper[i], f"<= {within.upper[i]:.6g}"),
+                    "velocity": (
+                        arrays["velocity"][i] > within.velocity[i],
+                        f"<= {within.velocity[i]:.6g}",
+                    ),
+                }
+                for key, (wider, want) in bounds.items():
+                    if key in table and wider:
+                        raise RobotError(
+                            f"{where}: {jn}.{key} = {table[key]:.6g} widens the loaded limit; it "
+                            f"must be {want} (the URDF's or limits file's); to change the hardware "
+                            "limits load the robot with a limits file or use with_limits",
+                            input=name,
+                            value=table[key],
+                        )
+        try:
+            return Limits(self.names, *(arrays[key] for key in _LIMIT_KEYS))  # type: ignore[arg-type]
+        except ConfigError as exc:
+            raise RobotError(f"{where}: {exc}", input=name, value=overrides) from exc
+
+    def select(self, names: Sequence[str]) -> Limits:
+        """The limits of the joints ``names`` only, in that order (e.g. after locking joints).
+
+        Raises:
+            ConfigError: a name that is not one of :attr:`names` (the message lists them).
+        """
+        unknown = [n for n in names if n not in self.names]
+        if unknown:
+            raise ConfigError(
+                f"joints {unknown} are not among {list(self.names)}", input="names", value=unknown
+            )
+        idx = [self.names.index(n) for n in names]
+        return Limits(
+            tuple(names),
+            *(getattr(self, key)[idx] for key in _LIMIT_KEYS),
+        )
+
     def scaled(self, velocity: float = 1.0, acceleration: float = 1.0, jerk: float = 1.0) -> Limits:
         """A copy with velocity, acceleration and jerk limits multiplied by the given factors."""
         for name, f in (("velocity", velocity), ("acceleration", acceleration), ("jerk", jerk)):
@@ -344,13 +419,45 @@ class Limits:
             raise RobotError(
                 f"limits file {p} needs a [joints.<name>] table per joint", input=str(p)
             )
+        return Limits.parse_overrides(joints, f"limits file {p}", prefix="joints.", input=str(p))
+
+    @staticmethod
+    def parse_overrides(
+        joints: Mapping[str, Any], where: str, *, prefix: str = "", input: str | None = None
+    ) -> dict[str, dict[str, float]]:
+        """Check per-joint limit overrides ``{joint: {limit: value}}`` as a limits file gives them.
+
+        The same rules as :meth:`read_overrides` (which calls this on its ``[joints]`` table):
+        keys among ``lower``, ``upper``, ``velocity``, ``acceleration``, ``jerk``, each optionally
+        with ``_deg``; finite numbers; velocity, acceleration and jerk > 0; a limit once per joint.
+
+        Args:
+            joints: joint name -> {limit name -> value}.
+            where: what the overrides are, for messages (``"limits file x.toml"``).
+            prefix: shown before ``joint.key`` in messages (``"joints."`` for a file).
+            input: the error's ``input``; default ``where``.
+
+        Returns:
+            joint name -> {limit name -> value in SI units}.
+
+        Raises:
+            RobotError: naming ``where``, the key and the joint for any value that is not a
+                valid limit, and for an entry that is not a table.
+        """
+        name = where if input is None else input
+        if not isinstance(joints, Mapping):
+            raise RobotError(
+                f"{where} must map joint names to tables of limits, got {shown(joints)}",
+                input=name,
+                value=joints,
+            )
         out: dict[str, dict[str, float]] = {}
         for jname, table in joints.items():
-            if not isinstance(table, dict):
-                raise RobotError(f"limits file {p}: [joints.{jname}] must be a table", input=str(p))
+            if not isinstance(table, Mapping):
+                raise RobotError(f"{where}: [{prefix}{jname}] must be a table", input=name)
             entry: dict[str, float] = {}
             for key, val in table.items():
-                base, deg = (key[:-4], True) if key.endswith("_deg") else (key, False)
+                base, deg = (key[:-4], True) if str(key).endswith("_deg") else (key, False)
                 x = finite_float(val)
                 x = math.radians(x) if deg and x is not None else x
                 if base not in _LIMIT_KEYS:
@@ -374,9 +481,41 @@ class Limits:
                     entry[base] = x
                     continue
                 raise RobotError(
-                    f"limits file {p}: joints.{jname}.{key} = {shown(val)}{problem}",
-                    input=str(p),
+                    f"{where}: {prefix}{jname}.{key} = {shown(val)}{problem}",
+                    input=name,
                     value=val,
                 )
             out[str(jname)] = entry
         return out
+
+
+def apply_overrides(
+    arrays: Mapping[str, FloatArray],
+    names: Sequence[str],
+    overrides: Mapping[str, Mapping[str, float]],
+    where: str,
+    input: str | None = None,
+) -> None:
+    """Write checked overrides (:meth:`Limits.parse_overrides`) into per-joint arrays, in place.
+
+    Args:
+        arrays: limit name -> array of shape (n,), written in place.
+        names: the joint names, length n.
+        overrides: joint name -> {limit name -> value}.
+        where: what the overrides are, for the message.
+        input: the error's ``input``; default ``where``.
+
+    Raises:
+        RobotError: an override names a joint not in ``names`` (the message lists them).
+    """
+    unknown = sorted(set(overrides) - set(names))
+    if unknown:
+        raise RobotError(
+            f"{where} names joints {unknown} that the model lacks; joints are {list(names)}",
+            input=where if input is None else input,
+            value=unknown,
+        )
+    index = {jn: i for i, jn in enumerate(names)}
+    for jn, table in overrides.items():
+        for key, val in table.items():
+            arrays[key][index[jn]] = val

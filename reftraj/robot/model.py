@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import tempfile
-import xml.etree.ElementTree as ET
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -12,25 +10,12 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
-from reftraj._io import read_toml
 from reftraj.errors import ConfigError, RobotError, UnknownNameError
-from reftraj.limits import Limits, as_vector, finite_float, shown
-from reftraj.robot.registry import (
-    _ALIASES,
-    _DESCRIPTION_KEYS,
-    _REGISTRY,
-    DEFAULT_ACCEL_TIME,
-    DEFAULT_JERK_TIME,
-    _capsulize,
-    _convexify,
-    _erd_share,
-    _robots_dir,
-)
-from reftraj.robot.urdf import (
-    _check_urdf,
-    _is_text,
-    _read_xml,
-)
+from reftraj.limits import Limits, as_vector
+from reftraj.robot import loading
+from reftraj.robot.locking import apply_srdf, lock_joints
+from reftraj.robot.registry import _capsulize, _convexify
+from reftraj.robot.tool import Tool, mount
 
 __all__ = ["Robot"]
 
@@ -52,7 +37,14 @@ class Robot:
         limits: joint limits (positions from the URDF, velocities from the URDF, acceleration and
             jerk from the limits file or the documented defaults).
         tcp_frame: name of the tool centre point frame used by default for Cartesian queries.
-        disabled_pairs: the link pairs the SRDF disabled, as sorted name tuples.
+        disabled_pairs: the link pairs whose collisions are not checked: the SRDF's, and those of
+            each tool with the links it touches in every sampled configuration (see
+            :meth:`with_tool`), as sorted name tuples.
+        source: where the robot came from (``urdf``, ``srdf`` paths).
+        locked: joints fixed at a position [rad or m]: name -> value.
+        tools: the tools mounted by :meth:`with_tool`, in order.
+        loaded_limits: the limits the robot was loaded with (URDF and limits file), which
+            :meth:`with_joint_limits` may tighten but not widen.
     """
 
     def __init__(
@@ -65,6 +57,10 @@ class Robot:
         tcp_frame: str,
         disabled_pairs: frozenset[tuple[str, str]] = frozenset(),
         source: Mapping[str, str] | None = None,
+        *,
+        locked: Mapping[str, float] | None = None,
+        tools: tuple[Tool, ...] = (),
+        loaded_limits: Limits | None = None,
     ) -> None:
         self.name = name
         self.model = model
@@ -81,6 +77,9 @@ class Robot:
         self.tcp_frame = tcp_frame
         self.disabled_pairs = disabled_pairs
         self.source = dict(source or {})
+        self.locked = dict(locked or {})
+        self.tools = tuple(tools)
+        self.loaded_limits = loaded_limits if loaded_limits is not None else limits
         self._data = model.createData()
         self._frame_ids: dict[str, int] = {}
 
@@ -89,12 +88,15 @@ class Robot:
     def load(cls, name: str, limits_profile: str | None = None) -> Robot:
         """Load a robot by name.
 
-        ``melfa_rv4frl`` (bundled) or ``ur3``, ``ur5``, ``ur10``, ``panda`` from example-robot-data.
+        ``melfa_rv4frl`` (bundled) or an arm of example-robot-data (:func:`available_robots`
+        lists them; ``docs/robots.md`` has the table of their tcp frames, locked joints and
+        limits).
 
         Where the acceleration and jerk limits come from (``docs/robots.md`` has the table):
         the MELFA's accelerations are Mitsubishi's published ones (its MoveIt configuration),
         its jerks chosen (acceleration / 0.05 s); the example-robot-data arms get the defaults
-        acceleration = velocity / DEFAULT_ACCEL_TIME, jerk = acceleration / DEFAULT_JERK_TIME.
+        acceleration = velocity / DEFAULT_ACCEL_TIME, jerk = acceleration / DEFAULT_JERK_TIME
+        unless the table names another source.
 
         Args:
             name: robot name (case-insensitive; aliases ``rv4frl``, ``rv-4frl``, ``melfa``).
@@ -106,26 +108,7 @@ class Robot:
             UnknownNameError: for any other name, or a profile the robot does not have; the
                 message lists the valid ones.
         """
-        key = _ALIASES.get(name.lower(), name.lower()) if isinstance(name, str) else name
-        spec = _REGISTRY.get(key)
-        if spec is None:
-            raise UnknownNameError("robot", str(name), list(_REGISTRY), input="name")
-        if spec.source == "bundled":
-            return cls.from_description(_robots_dir() / spec.urdf, limits_profile)
-        if limits_profile is not None:
-            raise UnknownNameError(
-                "limits profile", str(limits_profile), [], input="limits_profile"
-            )
-        share = _erd_share()
-        robot = cls.from_urdf(
-            share / spec.urdf,
-            srdf=share / spec.srdf if spec.srdf else None,
-            package_dirs=[share],
-            tcp_frame=spec.tcp_frame,
-            locked_joints=dict(spec.locked),
-            name=key,
-        )
-        return robot
+        return loading.load(cls, name, limits_profile)
 
     @classmethod
     def from_description(cls, path: str | Path, limits_profile: str | None = None) -> Robot:
@@ -150,53 +133,7 @@ class Robot:
         Raises:
             UnknownNameError: ``limits_profile`` is not in the file's ``[limit_profiles]``.
         """
-        p = Path(path)
-        data = read_toml(p, what="robot description", error=RobotError)
-        if "urdf" not in data:
-            raise RobotError(f"robot description {p} needs a 'urdf' entry", input=str(p))
-        extra = sorted(set(data) - set(_DESCRIPTION_KEYS))
-        if extra:
-            raise RobotError(
-                f"robot description {p}: unknown keys {extra}; allowed: "
-                f"{', '.join(_DESCRIPTION_KEYS)}",
-                input=str(p),
-                value=extra,
-            )
-        for key, val in data.items():
-            if key == "cylinders_as_capsules":
-                ok, want = isinstance(val, bool), "true or false"
-            elif key == "limit_profiles":
-                ok = isinstance(val, dict) and all(_is_text(v) for v in val.values())
-                want = "a table of file names"
-            else:
-                ok, want = _is_text(val), "a non-empty string"
-            if not ok:
-                raise RobotError(
-                    f"robot description {p}: {key} = {shown(val)} must be {want}",
-                    input=str(p),
-                    value=val,
-                )
-
-        def rel(key: str) -> Path | None:
-            return p.parent / data[key] if key in data else None
-
-        limits = rel("limits")
-        if limits_profile is not None:
-            profiles = data.get("limit_profiles", {})
-            if limits_profile not in profiles:
-                raise UnknownNameError(
-                    "limits profile", str(limits_profile), list(profiles), input="limits_profile"
-                )
-            limits = p.parent / profiles[limits_profile]
-
-        return cls.from_urdf(
-            rel("urdf"),  # type: ignore[arg-type]
-            srdf=rel("srdf"),
-            limits=limits,
-            tcp_frame=data.get("tcp_frame"),
-            cylinders_as_capsules=data.get("cylinders_as_capsules", False),
-            name=data.get("name"),
-        )
+        return loading.from_description(cls, path, limits_profile)
 
     @classmethod
     def from_urdf(
@@ -234,233 +171,30 @@ class Robot:
             RobotError: missing or malformed URDF/SRDF/limits file, unsupported joints.
         """
         urdf_path = Path(urdf)
-        root = _read_xml(urdf_path, "URDF")
-        _check_urdf(root, urdf_path)
-        continuous = [
-            j.get("name", "?") for j in root.iter("joint") if j.get("type") == "continuous"
-        ]
-        load_path = urdf_path
-        tmp: tempfile.TemporaryDirectory[str] | None = None
-        if continuous:
-            if continuous_limits is None:
-                raise RobotError(
-                    f"URDF {urdf_path}: continuous joints {continuous} are not supported "
-                    "(Pinocchio represents them with nq=2 != nv=1); pass "
-                    "continuous_limits=(lower, upper) to treat them as limited revolute joints",
-                    input=str(urdf_path),
-                    value=continuous,
-                )
-            pair = tuple(continuous_limits) if isinstance(continuous_limits, tuple | list) else ()
-            lo, hi = (finite_float(v) for v in pair) if len(pair) == 2 else (None, None)
-            if lo is None or hi is None or not hi > lo:
-                raise RobotError(
-                    f"continuous_limits must be finite with upper > lower, got {continuous_limits}",
-                    input="continuous_limits",
-                    value=continuous_limits,
-                )
-            for j in root.iter("joint"):
-                if j.get("type") == "continuous":
-                    j.set("type", "revolute")
-                    el = j.find("limit")
-                    if el is None:  # no velocity limit: the limits file must give one
-                        el = ET.SubElement(j, "limit", effort="0", velocity="0")
-                    el.set("lower", repr(lo))
-                    el.set("upper", repr(hi))
-            tmp = tempfile.TemporaryDirectory()
-            load_path = Path(tmp.name) / urdf_path.name
-            ET.ElementTree(root).write(load_path)
-        dirs = [str(d) for d in (package_dirs or [])] + [str(urdf_path.parent)]
-        try:
-            model, collision_model, visual_model = pin.buildModelsFromUrdf(
-                str(load_path), package_dirs=dirs
-            )
-        except (ValueError, RuntimeError) as exc:
-            raise RobotError(
-                f"URDF {urdf_path} could not be loaded: {exc}", input=str(urdf_path)
-            ) from exc
-        finally:
-            if tmp is not None:
-                tmp.cleanup()
-        if locked_joints:
-            model, collision_model, visual_model = cls._lock(
-                model, collision_model, visual_model, dict(locked_joints), urdf_path
-            )
-        bad = [
-            model.names[j]
-            for j in range(1, model.njoints)
-            if model.joints[j].nq != model.joints[j].nv
-        ]
-        if bad:  # e.g. free-flyer or spherical joints
-            raise RobotError(
-                f"URDF {urdf_path}: joints {bad} have nq != nv; only revolute and prismatic joints "
-                "are supported",
-                input=str(urdf_path),
-                value=bad,
-            )
-        if model.nq == 0:
-            raise RobotError(f"URDF {urdf_path} has no movable joint", input=str(urdf_path))
+        root, model, cm, vm = loading.read_urdf(
+            urdf_path, package_dirs, continuous_limits, locked_joints
+        )
         if cylinders_as_capsules:
-            _capsulize(collision_model)
+            _capsulize(cm)
         if convex_meshes:
-            _convexify(collision_model)
-        collision_model.addAllCollisionPairs()
+            _convexify(cm)
+        cm.addAllCollisionPairs()
         disabled: frozenset[tuple[str, str]] = frozenset()
         if srdf is not None:
             links = [str(el.get("name")) for el in root.findall("link")]
-            disabled = cls._apply_srdf(Path(srdf), model, collision_model, links)
-        joint_names = tuple(model.names[1:])
-        lim = cls._make_limits(model, joint_names, limits, urdf_path)
-        if tcp_frame is None:
-            tcp_frame = model.frames[model.nframes - 1].name
+            disabled = apply_srdf(Path(srdf), model, cm, links)
+        lim = loading.make_limits(model, tuple(model.names[1:]), limits, urdf_path)
         return cls(
             name or str(root.get("name", urdf_path.stem)),
             model,
-            collision_model,
-            visual_model,
+            cm,
+            vm,
             lim,
-            tcp_frame,
+            tcp_frame if tcp_frame is not None else model.frames[model.nframes - 1].name,
             disabled,
             source={"urdf": str(urdf_path), "srdf": str(srdf) if srdf else ""},
+            locked={str(k): float(v) for k, v in (locked_joints or {}).items()},
         )
-
-    @staticmethod
-    def _lock(
-        model: pin.Model,
-        cm: pin.GeometryModel,
-        vm: pin.GeometryModel,
-        locked: dict[str, float],
-        urdf: Path,
-    ) -> tuple[pin.Model, pin.GeometryModel, pin.GeometryModel]:
-        q = pin.neutral(model)
-        ids = []
-        for jname, val in locked.items():
-            if not isinstance(jname, str) or not model.existJointName(jname):
-                raise RobotError(
-                    f"locked joint {jname!r} is not in the model; joints are "
-                    f"{list(model.names[1:])}",
-                    input="locked_joints",
-                    value=jname,
-                )
-            jid = model.getJointId(jname)
-            joint = model.joints[jid]
-            if joint.nq != 1 or joint.nv != 1:
-                raise RobotError(
-                    f"locked joint {jname!r} has {joint.nq} position coordinates; only revolute "
-                    "and prismatic joints can be locked",
-                    input="locked_joints",
-                    value=jname,
-                )
-            k = model.idx_qs[jid]
-            lo, hi = float(model.lowerPositionLimit[k]), float(model.upperPositionLimit[k])
-            x = finite_float(val)
-            if x is None or not lo <= x <= hi:
-                raise RobotError(
-                    f"locked joint {jname!r} = {shown(val)} must be a finite number within the "
-                    f"joint's range [{lo:.6g}, {hi:.6g}] [rad or m] (URDF {urdf})",
-                    input="locked_joints",
-                    value=val,
-                )
-            q[k] = x
-            ids.append(jid)
-        geoms = [cm, vm]
-        reduced, (rcm, rvm) = pin.buildReducedModel(model, geoms, ids, q)
-        return reduced, rcm, rvm
-
-    @staticmethod
-    def _apply_srdf(
-        path: Path, model: pin.Model, cm: pin.GeometryModel, links: list[str]
-    ) -> frozenset[tuple[str, str]]:
-        """Remove the SRDF's ``disable_collisions`` pairs from ``cm``.
-
-        Every pair must name two links of the URDF (``links``): a pair naming another link is
-        a typo or an SRDF written for another robot, which MoveIt only warns about and skips,
-        leaving the pair checked; here it is an error naming the pairs and the valid links.
-        """
-        root = _read_xml(path, "SRDF")
-        pairs = set()
-        unknown = []
-        valid = set(links)
-        for el in root.iter("disable_collisions"):
-            a, b = el.get("link1"), el.get("link2")
-            if not a or not b:
-                raise RobotError(
-                    f"SRDF {path}: <disable_collisions> needs link1 and link2 attributes, got "
-                    f"{el.attrib}",
-                    input=str(path),
-                )
-            if a not in valid or b not in valid:
-                unknown.append((a, b))
-            pairs.add((min(a, b), max(a, b)))
-        if unknown:
-            raise RobotError(
-                f"SRDF {path}: <disable_collisions> pairs {unknown} name links the URDF lacks; "
-                f"its links are {sorted(valid)}",
-                input=str(path),
-                value=unknown,
-            )
-        try:
-            pin.removeCollisionPairs(model, cm, str(path), False)
-        except (ValueError, RuntimeError) as exc:
-            raise RobotError(f"SRDF {path} could not be applied: {exc}", input=str(path)) from exc
-        return frozenset(pairs)
-
-    @staticmethod
-    def _make_limits(
-        model: pin.Model,
-        names: tuple[str, ...],
-        limits: str | Path | Limits | None,
-        urdf: Path,
-    ) -> Limits:
-        if isinstance(limits, Limits):
-            if limits.names != names:
-                raise RobotError(
-                    f"limits are for joints {list(limits.names)}, the model has {list(names)}",
-                    input="limits",
-                )
-            return limits
-        lower = np.array(model.lowerPositionLimit, dtype=float)
-        upper = np.array(model.upperPositionLimit, dtype=float)
-        vel = np.array(model.velocityLimit, dtype=float)
-        overrides = Limits.read_overrides(limits) if limits is not None else {}
-        source = f"URDF {urdf}" + (f" with limits file {limits}" if limits is not None else "")
-        unknown = sorted(set(overrides) - set(names))
-        if unknown:
-            raise RobotError(
-                f"limits file {limits} names joints {unknown} that the model lacks; joints are "
-                f"{list(names)}",
-                input=str(limits),
-                value=unknown,
-            )
-        acc = np.full(len(names), np.nan)
-        jerk = np.full(len(names), np.nan)
-        arrays = {"lower": lower, "upper": upper, "velocity": vel, "acceleration": acc}
-        arrays["jerk"] = jerk
-        for i, jn in enumerate(names):
-            for key, val in overrides.get(jn, {}).items():
-                arrays[key][i] = val  # finite (and > 0 where it must be): read_overrides checks
-        for i, jn in enumerate(names):
-            if not all(np.isfinite(x) and abs(x) < 1e10 for x in (lower[i], upper[i])):
-                raise RobotError(
-                    f"{source}: joint {jn!r} has no finite position limits (got [{lower[i]}, "
-                    f"{upper[i]}]); give lower and upper in the URDF or the limits file",
-                    input=str(limits or urdf),
-                    value=jn,
-                )
-            if not vel[i] > 0:
-                raise RobotError(
-                    f"{source}: joint {jn!r} has velocity limit {vel[i]}; give a positive one in "
-                    "the URDF or the limits file",
-                    input=str(limits or urdf),
-                    value=vel[i],
-                )
-        missing = np.isnan(acc)  # joints the limits file leaves out get the documented defaults
-        acc[missing] = vel[missing] / DEFAULT_ACCEL_TIME
-        missing = np.isnan(jerk)
-        jerk[missing] = acc[missing] / DEFAULT_JERK_TIME
-        try:
-            return Limits(names, lower, upper, vel, acc, jerk)
-        except ConfigError as exc:
-            raise RobotError(f"{source}: invalid limits: {exc}", input=str(limits or urdf)) from exc
 
     # ------------------------------------------------------------------ queries
     @property
@@ -540,11 +274,30 @@ class Robot:
         """Convert a configuration typed in degrees (revolute joints) to radians, shape (nq,)."""
         return np.radians(as_vector(values, self.nq, name))
 
+    def _derived(self, **changes: Any) -> Robot:
+        """A robot like this one with some constructor arguments replaced."""
+        args: dict[str, Any] = {
+            "name": self.name,
+            "model": self.model,
+            "collision_model": self.collision_model,
+            "visual_model": self.visual_model,
+            "limits": self.limits,
+            "tcp_frame": self.tcp_frame,
+            "disabled_pairs": self.disabled_pairs,
+            "source": self.source,
+            "locked": self.locked,
+            "tools": self.tools,
+            "loaded_limits": self.loaded_limits,
+        }
+        args.update(changes)
+        return Robot(**args)
+
     def with_limits(self, limits: Limits) -> Robot:
         """The same robot with other joint limits.
 
         The same robot (shared model and geometry, treat them as read-only) with other joint
-        limits, e.g. ``robot.with_limits(robot.limits.scaled(acceleration=0.5))``.
+        limits, e.g. ``robot.with_limits(robot.limits.scaled(acceleration=0.5))``. Unlike
+        :meth:`with_joint_limits`, any valid limits are accepted, wider than the URDF's too.
 
         Raises:
             RobotError: the limits are for other joints.
@@ -554,15 +307,107 @@ class Robot:
                 f"limits must be a Limits for joints {list(self.limits.names)}",
                 input="limits",
             )
-        return Robot(
-            self.name,
-            self.model,
-            self.collision_model,
-            self.visual_model,
-            limits,
-            self.tcp_frame,
-            self.disabled_pairs,
-            self.source,
+        return self._derived(limits=limits)
+
+    def with_joint_limits(self, overrides: Mapping[str, Mapping[str, float]]) -> Robot:
+        """The same robot with some joints' limits overridden.
+
+        Keys as in a limits file (:meth:`Limits.parse_overrides`): ``lower``, ``upper`` [rad or
+        m], ``velocity`` [rad/s or m/s], ``acceleration`` [rad/s^2], ``jerk`` [rad/s^3], each
+        also in degrees with ``_deg`` (``velocity_deg = 90``). Joints and limits left out keep
+        their values (changing a velocity does not rescale the acceleration).
+
+        Position limits may only be tightened within :attr:`loaded_limits` (the URDF's, or the
+        limits file's), and a velocity only lowered: the URDF gives the hardware's range and
+        top speed, and a wider one is refused (to change the hardware limits, load the robot
+        with a limits file, or use :meth:`with_limits`). Acceleration and jerk limits may take
+        any finite value > 0: URDF has none, and those loaded are often the documented defaults.
+
+        Example: ``robot.with_joint_limits({"shoulder_pan_joint": {"lower_deg": -90,
+        "upper_deg": 90, "velocity": 1.0}})``.
+
+        Raises:
+            RobotError: naming the joint and the key: an unknown joint or key, a value that is
+                not a finite number, a non-positive velocity, acceleration or jerk, lower >=
+                upper, or a range or velocity beyond the loaded ones.
+        """
+        where = f"joint limit overrides of robot {self.name!r}"
+        parsed = Limits.parse_overrides(overrides, where, input="joint_limits")
+        return self.with_limits(
+            self.limits.overridden(parsed, where, within=self.loaded_limits, input="joint_limits")
+        )
+
+    def with_locked_joints(self, locked: Mapping[str, float]) -> Robot:
+        """The robot with some joints fixed at a position [rad or m] (e.g. a gripper, a rail).
+
+        The locked joints leave the configuration (``nq`` shrinks; the other joints keep their
+        limits and order); frames, tools and the tcp frame stay. Self-collision pairs whose two
+        links end up rigidly attached are no longer checked.
+
+        Args:
+            locked: joint name -> position, within the joint's current limits.
+
+        Raises:
+            RobotError: an unknown joint, a value that is not a finite number within the
+                joint's range, or locking every joint.
+        """
+        if not isinstance(locked, Mapping):
+            raise RobotError(
+                f"locked joints must map joint names to positions, got {type(locked).__name__}",
+                input="locked_joints",
+                value=locked,
+            )
+        if not locked:
+            return self._derived()
+        where = f"robot {self.name!r}"
+        model, cm, vm = lock_joints(
+            self.model, self.collision_model, self.visual_model, locked, where, self.limits
+        )
+        names = tuple(model.names[1:])
+        return self._derived(
+            model=model,
+            collision_model=cm,
+            visual_model=vm,
+            limits=self.limits.select(names),
+            loaded_limits=self.loaded_limits.select(names),
+            locked={**self.locked, **{str(k): float(v) for k, v in locked.items()}},
+        )
+
+    def with_tool(self, tool: Tool, *, samples: int = 200, seed: int = 0) -> Robot:
+        """The robot with ``tool`` fixed to its frame; its tcp becomes ``f"{tool.name}_tcp"``.
+
+        The tool is checked against the scene and the robot's links except the link it is
+        mounted on (and everything rigidly attached to it) and the links it touches in every one
+        of ``samples`` random configurations, which are added to :attr:`disabled_pairs` (see
+        :mod:`reftraj.robot.tool`).
+
+        Args:
+            tool: the tool.
+            samples: random configurations of the "always touching" test, >= 1.
+            seed: seed of those configurations (the result is deterministic).
+
+        Raises:
+            RobotError: the tool's parent frame is unknown or fixed to the base, its names are
+                taken, or ``samples`` is not an int >= 1.
+        """
+        if not isinstance(tool, Tool):
+            raise RobotError(
+                f"tool must be a Tool, got {type(tool).__name__}", input="tool", value=tool
+            )
+        if not (isinstance(samples, int) and not isinstance(samples, bool) and samples >= 1):
+            raise RobotError(
+                f"samples must be an int >= 1, got {samples!r}", input="samples", value=samples
+            )
+        qs = self.random_configurations(np.random.default_rng(seed), samples)
+        parent = tool.parent_frame or self.tcp_frame
+        out = mount(self.model, self.collision_model, self.visual_model, tool, parent, qs)
+        return self._derived(
+            model=out.model,
+            collision_model=out.collision_model,
+            visual_model=out.visual_model,
+            tcp_frame=tool.tcp_name,
+            disabled_pairs=self.disabled_pairs | out.disabled,
+            tools=(*self.tools, tool),
         )
 
     def __repr__(self) -> str:
@@ -577,4 +422,6 @@ class Robot:
             "tcp_frame": self.tcp_frame,
             "collision_geometries": [g.name for g in self.collision_model.geometryObjects],
             "self_collision_pairs": len(self.collision_model.collisionPairs),
+            "locked_joints": dict(self.locked),
+            "tools": [tool.to_dict() for tool in self.tools],
         }

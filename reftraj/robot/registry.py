@@ -48,6 +48,8 @@ class _Spec:
     tcp_frame: str
     locked: tuple[tuple[str, float], ...] = ()
     source: str = "erd"  # "erd" (example-robot-data) or "bundled"
+    limits: str | None = None  # a limits file in the robots folder
+    continuous_limits: tuple[float, float] | None = None
 
 
 _ERD = "example-robot-data/robots"
