@@ -207,7 +207,11 @@ def main(argv: list[str] | None = None) -> None:
             task.checker
             if args.threads is None
             else CollisionChecker(
-                task.robot, task.scene, margin=task.margin, n_threads=args.threads
+                task.robot,
+                task.scene,
+                margin=task.margin,
+                n_threads=args.threads,
+                allowed=task.allowed_collisions,
             )
         )
         row, fails, ofails = _bench_task(

@@ -216,7 +216,9 @@ def bench_batch(n_configs: int) -> dict[str, float]:
     qs = robot.random_configurations(rng, n_configs)
     out: dict[str, float] = {}
     for threads in (1, 2):
-        checker = CollisionChecker(robot, task.scene, n_threads=threads)
+        checker = CollisionChecker(
+            robot, task.scene, n_threads=threads, allowed=task.allowed_collisions
+        )
         checker.in_collision_batch(qs[:100])  # build the pool
         pool = pin.GeometryPool(robot.model, checker.geom_model, threads)
         qt = np.asfortranarray(qs.T)

@@ -4,11 +4,15 @@
 one Pinocchio ``GeometryModel`` with these pairs:
 
 * the robot's self-collision pairs left after its SRDF (checked with ``self_margin``), and
-* every moving robot geometry against every obstacle (checked with ``margin``).
+* every moving robot geometry against every obstacle (checked with ``margin``),
+
+less the allowed-collision pairs (``allowed``: robot link - obstacle or robot link - robot link
+names, :mod:`~reftraj.collision.allowed`), which no query checks.
 
 Robot geometry attached to the fixed base never moves, so its pairs with obstacles are
-checked once, at construction (a fixed base that already collides is an error), and left out
-of every later query.
+checked once, at construction (a fixed base that already collides with an obstacle is an error
+unless the pair is allowed), and left out of every later query. ``checker.checked_pairs()``
+lists the geometry pairs every query checks.
 
 Single queries go through a per-joint broad phase (Pinocchio's ``TreeBroadPhaseManager`` over
 Coal's ``SSaPCollisionManager``), which skips pairs whose bounding boxes are apart; batches go
@@ -19,9 +23,10 @@ The checker takes a snapshot of the scene: after the scene changes (``scene.revi
 new checker (``checker.stale`` tells).
 
 Modules: :mod:`~reftraj.collision.checker` (:class:`CollisionChecker`, :class:`Distance`,
-:func:`interpolate_segment`), :mod:`~reftraj.collision.reach` (how far each joint moves each
-geometry), :mod:`~reftraj.collision.certify` (the certified continuous checks: the certificate
-is derived there, the margin levels and the refinement).
+:func:`interpolate_segment`), :mod:`~reftraj.collision.allowed` (allowed pairs by name),
+:mod:`~reftraj.collision.reach` (how far each joint moves each geometry),
+:mod:`~reftraj.collision.certify` (the certified continuous checks: the certificate is derived
+there, the margin levels and the refinement).
 """
 
 from reftraj.collision.checker import (

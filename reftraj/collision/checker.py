@@ -6,7 +6,7 @@ robot in one scene.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -21,6 +21,7 @@ from reftraj.limits import as_vector
 if TYPE_CHECKING:
     from reftraj.robot import Robot
     from reftraj.scene import Scene
+from reftraj.collision.allowed import AllowedPairs, resolve_allowed
 from reftraj.collision.certify import MotionCertifier
 from reftraj.collision.reach import joint_reach, pair_reach
 
@@ -91,8 +92,15 @@ class CollisionChecker:
             :data:`DEFAULT_DT` (the simulator's).
         tolerance: certification tolerance [m], > 0: a piece of motion that is not certified
             with margin increments of at most this much counts as a collision. Default 1e-4.
+        allowed: allowed-collision pairs, never checked: ``(robot link, obstacle)`` or
+            ``(robot link, robot link)`` names (:mod:`reftraj.collision.allowed`). A robot link
+            is the frame its collision geometries are attached to (e.g. ``"base_link"``). They
+            leave every query (collisions, distances, clearance, the continuous checks) and the
+            fixed-base check at construction.
 
     Attributes:
+        allowed: the allowed pairs, normalised (``(link, obstacle)``, or two links in
+            alphabetical order) and sorted.
         joint_reach: ``R[j, g]``, shape (nq, n_robot_geometries) [m, or 1 for a prismatic
             joint]: bound on the distance of any point of robot geometry ``g`` from joint
             ``j``'s axis over all configurations (see :mod:`reftraj.collision.certify`); None
@@ -102,8 +110,10 @@ class CollisionChecker:
             (``v_max * dt`` on every joint); None with :attr:`joint_reach`.
 
     Raises:
-        ConfigError: negative margin; non-positive resolution, thread count, dt or tolerance.
-        CollisionModelError: the fixed base of the robot collides with an obstacle.
+        ConfigError: negative margin; non-positive resolution, thread count, dt or tolerance;
+            an allowed pair with an unknown name (the valid ones are listed).
+        CollisionModelError: the fixed base of the robot collides with an obstacle (and the
+            pair is not allowed).
     """
 
     def __init__(
@@ -116,6 +126,7 @@ class CollisionChecker:
         n_threads: int | None = None,
         dt: float = DEFAULT_DT,
         tolerance: float = DEFAULT_TOLERANCE,
+        allowed: Sequence[tuple[str, str]] = (),
     ) -> None:
         for name, val in (("margin", margin), ("self_margin", self_margin)):
             if not (np.isfinite(val) and val >= 0.0):
@@ -149,14 +160,15 @@ class CollisionChecker:
         self.tolerance = float(tolerance)
         self._scene_revision = scene.revision if scene is not None else 0
         self._nq = robot.nq
-        self._build()
+        self._build(allowed)
 
     # ------------------------------------------------------------------ construction
-    def _build(self) -> None:
+    def _build(self, allowed: Sequence[tuple[str, str]]) -> None:
         robot, model = self.robot, self.robot.model
         gm = robot.collision_model.copy()
         n_robot = gm.ngeoms
         self_pairs = [(p.first, p.second) for p in gm.collisionPairs]
+        robot_geoms = gm.geometryObjects[:n_robot]
         gm.removeAllCollisionPairs()
         obstacle_names: list[str] = []
         if self.scene is not None:
@@ -166,13 +178,16 @@ class CollisionChecker:
                 )
                 gm.addGeometryObject(obj)
                 obstacle_names.append(obs.name)
-        names = [g.name for g in gm.geometryObjects[:n_robot]] + obstacle_names
+        names = [g.name for g in robot_geoms] + obstacle_names
+        links = [model.frames[g.parentFrame].name for g in robot_geoms]
+        ok = resolve_allowed(allowed, links, names[:n_robot], obstacle_names)
+        self._allowed: AllowedPairs = ok
         moving = [i for i in range(n_robot) if gm.geometryObjects[i].parentJoint != 0]
         fixed = [i for i in range(n_robot) if gm.geometryObjects[i].parentJoint == 0]
         n_total = n_robot + len(obstacle_names)
         self._check_fixed_base(gm, fixed, range(n_robot, n_total), names)
-        pairs = list(self_pairs)
-        pairs += [(i, j) for i in moving for j in range(n_robot, n_total)]
+        pairs = [(a, b) for a, b in self_pairs if not ok.allows(a, b)]
+        pairs += [(i, j) for i in moving for j in range(n_robot, n_total) if not ok.allows(i, j)]
         for a, b in pairs:
             gm.addCollisionPair(pin.CollisionPair(a, b))
         kinds = ["self" if b < n_robot else "scene" for _, b in pairs]
@@ -180,6 +195,7 @@ class CollisionChecker:
         self.geom_model = gm
         self.pair_names: tuple[tuple[str, str], ...] = tuple((names[a], names[b]) for a, b in pairs)
         self.pair_kinds: tuple[str, ...] = tuple(kinds)
+        self._pairs: tuple[tuple[int, int], ...] = tuple(pairs)
         self._margins = np.asarray(margins, dtype=float)
         self.data = model.createData()
         self.geom_data = self._new_geom_data()
@@ -245,14 +261,34 @@ class CollisionChecker:
         for i in fixed:
             gi = gm.geometryObjects[i]
             for j in obstacles:
+                if self._allowed.allows(i, j):
+                    continue
                 gj = gm.geometryObjects[j]
                 req, res = coal.CollisionRequest(), coal.CollisionResult()
                 if coal.collide(gi.geometry, gi.placement, gj.geometry, gj.placement, req, res):
+                    link = self.robot.model.frames[gi.parentFrame].name
                     raise CollisionModelError(
-                        f"the robot's fixed base geometry {names[i]!r} collides with obstacle "
-                        f"{names[j]!r}; move the obstacle or the robot",
+                        f"the robot's fixed base geometry {names[i]!r} (link {link!r}) collides "
+                        f"with obstacle {names[j]!r}; move the obstacle or the robot, or allow "
+                        f"the pair: allowed=[({link!r}, {names[j]!r})]",
                         input=names[j],
                     )
+
+    @property
+    def allowed(self) -> tuple[tuple[str, str], ...]:
+        """The allowed-collision pairs, normalised and sorted (see the class docstring)."""
+        return self._allowed.names
+
+    def checked_pairs(self) -> tuple[tuple[int, int], ...]:
+        """The geometry pairs every query checks, as indices into :attr:`geom_model`.
+
+        In :attr:`pair_names` order: a robot geometry first (index < the robot's
+        ``collision_model.ngeoms``), then a robot geometry (self pair) or an obstacle (index
+        ``ngeoms + k`` for the scene's k-th obstacle). Allowed pairs and fixed-base pairs are
+        left out. Anything that rebuilds the checker's constraints (the optimizer's distance
+        constraints) must use exactly these pairs.
+        """
+        return self._pairs
 
     @property
     def n_pairs(self) -> int:

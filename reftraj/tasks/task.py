@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, cast
 
@@ -147,10 +148,18 @@ class Task:
         goal_radius: reached when ||q - goal||_2 <= goal_radius [rad], > 0.
         margin: collision margin [m] of the task's checker, >= 0.
         description: one line for listings.
+        allowed_collisions: allowed-collision pairs, never checked by the task's checker (nor by
+            anything built on it: simulator, planners, verifier, optimizer): ``(robot link,
+            obstacle name)`` or ``(robot link, robot link)``, e.g. ``[("base_link", "table")]``
+            for a mounting table touching the base (:mod:`reftraj.collision.allowed`). Kept
+            normalised (link first, two links in alphabetical order, sorted).
 
     Raises:
         TaskError: start or goal of the wrong shape, non-finite, outside the position limits or in
-            collision; the message says which and why.
+            collision; an allowed pair with an unknown name (the valid names are listed); the
+            message says which and why.
+        CollisionModelError: the robot's fixed base collides with an obstacle and the pair is
+            not allowed.
     """
 
     name: str
@@ -161,6 +170,7 @@ class Task:
     goal_radius: float = DEFAULT_GOAL_RADIUS
     margin: float = 0.0
     description: str = ""
+    allowed_collisions: Sequence[tuple[str, str]] = ()
     _checker: CollisionChecker | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -211,7 +221,17 @@ class Task:
                     value=value,
                 )
             setattr(self, attr, x)
-        checker = self.checker
+        try:
+            checker = self.checker
+        except ConfigError as exc:
+            if exc.input != "allowed":
+                raise
+            raise TaskError(
+                f"task {self.name!r}: allowed_collisions: {exc}",
+                input="allowed_collisions",
+                value=exc.value,
+            ) from None
+        self.allowed_collisions = checker.allowed
         for attr in ("start", "goal"):
             q = getattr(self, attr)
             bad = self.robot.limits.violations(q)
@@ -250,9 +270,11 @@ class Task:
 
     @property
     def checker(self) -> CollisionChecker:
-        """The collision checker of this task (built once, with the task's margin)."""
+        """The collision checker of this task (built once, with its margin and allowed pairs)."""
         if self._checker is None or self._checker.stale:
-            self._checker = CollisionChecker(self.robot, self.scene, margin=self.margin)
+            self._checker = CollisionChecker(
+                self.robot, self.scene, margin=self.margin, allowed=self.allowed_collisions
+            )
         return self._checker
 
     def with_goal(self, goal: ArrayLike, name: str | None = None) -> Task:
@@ -271,6 +293,7 @@ class Task:
             self.goal_radius,
             self.margin,
             self.description,
+            self.allowed_collisions,
         )
         return t
 
@@ -294,6 +317,7 @@ class Task:
             self.goal_radius,
             self.margin,
             self.description,
+            self.allowed_collisions,
         )
 
     def reached(self, q: ArrayLike) -> bool:
