@@ -1,4 +1,4 @@
-"""Tasks: robot + scene + start + goal, the paper's environments and a registry."""
+"""Tasks: robot + scene + start + goal, task files, the paper's environments and a registry."""
 
 from reftraj.tasks.bookshelf import BOOKSHELF_GOALS_DEG, BOOKSHELF_START_DEG, bookshelf_scene
 from reftraj.tasks.goals import GoalRegion, GoalSample, GoalSet, sample_goals
@@ -7,13 +7,28 @@ from reftraj.tasks.open_computer import (
     OPEN_COMPUTER_START_DEG,
     open_computer_scene,
 )
-from reftraj.tasks.registry import available_tasks, make_task, register_task
+from reftraj.tasks.registry import (
+    available_tasks,
+    make_task,
+    make_task_file,
+    register_task,
+    register_task_file,
+    resolve_task,
+)
 from reftraj.tasks.task import (
     DEFAULT_GOAL_RADIUS,
     Task,
     reach_time_bound,
     rest_time_bound,
     velocity_time_bound,
+)
+from reftraj.tasks.taskfile import (
+    EpisodeSettings,
+    TaskFile,
+    episode_steps_for,
+    load_task,
+    load_task_file,
+    write_template,
 )
 
 __all__ = [
@@ -22,17 +37,26 @@ __all__ = [
     "DEFAULT_GOAL_RADIUS",
     "OPEN_COMPUTER_GOAL_DEG",
     "OPEN_COMPUTER_START_DEG",
+    "EpisodeSettings",
     "GoalRegion",
     "GoalSample",
     "GoalSet",
     "Task",
+    "TaskFile",
     "available_tasks",
     "bookshelf_scene",
+    "episode_steps_for",
+    "load_task",
+    "load_task_file",
     "make_task",
+    "make_task_file",
     "open_computer_scene",
     "reach_time_bound",
     "register_task",
+    "register_task_file",
+    "resolve_task",
     "rest_time_bound",
     "sample_goals",
     "velocity_time_bound",
+    "write_template",
 ]

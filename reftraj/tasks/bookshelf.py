@@ -10,9 +10,11 @@ straight joint-space line from the start collides for five of the six goals (tes
 
 from __future__ import annotations
 
+from pathlib import Path
+
 from reftraj.scene import Scene
 
-__all__ = ["BOOKSHELF_GOALS_DEG", "BOOKSHELF_START_DEG", "bookshelf_scene"]
+__all__ = ["BOOKSHELF_GOALS_DEG", "BOOKSHELF_START_DEG", "SCENE_FILE", "bookshelf_scene"]
 
 #: Start angles [deg] of every BookShelf task (paper).
 BOOKSHELF_START_DEG = (0.0, 8.0, 131.0, 0.0, 41.0, 180.0)
@@ -26,26 +28,13 @@ BOOKSHELF_GOALS_DEG = {
     6: (-128.0, 13.0, 95.0, 111.0, 42.0, 243.0),
 }
 
-BOARD = 0.02  # board thickness [m]
-FRONT_Y = -0.403  # front face of the bookcase [m]
-DEPTH = 0.3  # depth of a cube [m]
-SHELF_Z = (0.1, 0.3, 0.5, 0.7)  # board centre heights [m]
-SIDE_X = (-0.5, 0.0, 0.5)  # side board centres [m]
+#: The scene file (the task files ``bookshelf-1.toml`` .. ``bookshelf-6.toml`` place it).
+SCENE_FILE = Path(__file__).resolve().parent / "data" / "scenes" / "bookshelf.toml"
 
 
 def bookshelf_scene() -> Scene:
-    """The bookcase and the floor, in the robot's base frame (z up, robot at the origin)."""
-    scene = Scene(name="bookshelf")
-    width = SIDE_X[-1] - SIDE_X[0] + BOARD
-    y_mid = FRONT_Y - DEPTH / 2
-    height = SHELF_Z[-1] - SHELF_Z[0] + BOARD
-    z_mid = (SHELF_Z[0] + SHELF_Z[-1]) / 2
-    for k, z in enumerate(SHELF_Z):
-        scene.add_box(f"shelf_{k}", (width, DEPTH, BOARD), (0.0, y_mid, z))
-    for k, x in enumerate(SIDE_X):
-        scene.add_box(f"side_{k}", (BOARD, DEPTH, height), (x, y_mid, z_mid))
-    scene.add_box("back", (width, BOARD, height), (0.0, FRONT_Y - DEPTH - BOARD / 2, z_mid))
-    plinth_h = SHELF_Z[0] - BOARD / 2
-    scene.add_box("plinth", (width, DEPTH, plinth_h), (0.0, y_mid, plinth_h / 2))
-    scene.add_box("floor", (3.0, 3.0, 0.05), (0.0, 0.0, -0.025 - 0.005))
-    return scene
+    """The bookcase and the floor, in the robot's base frame (z up, robot at the origin).
+
+    Read from :data:`SCENE_FILE` (a new Scene each call).
+    """
+    return Scene.from_file(SCENE_FILE)
