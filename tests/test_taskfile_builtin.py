@@ -12,19 +12,17 @@ import pytest
 
 from reftraj.robot import Robot
 from reftraj.scene import Scene
-from reftraj.tasks import available_tasks, make_task
+from reftraj.tasks import (
+    BOOKSHELF_GOALS_DEG,
+    BOOKSHELF_START_DEG,
+    OPEN_COMPUTER_GOAL_DEG,
+    OPEN_COMPUTER_START_DEG,
+    available_tasks,
+    make_task,
+)
 from reftraj.tasks.registry import TASK_DATA, make_task_file
 from reftraj.tasks.taskfile import load_task_file
 
-START_DEG = (0.0, 8.0, 131.0, 0.0, 41.0, 180.0)
-GOALS_DEG = {
-    1: (-52.0, 59.0, 106.0, -141.0, 78.0, 170.0),
-    2: (-52.0, 28.0, 111.0, -134.0, 60.0, 152.0),
-    3: (-52.0, 13.0, 95.0, -111.0, 42.0, 117.0),
-    4: (-128.0, 59.0, 106.0, 141.0, 78.0, 190.0),
-    5: (-128.0, 28.0, 111.0, 134.0, 60.0, 208.0),
-    6: (-128.0, 13.0, 95.0, 111.0, 42.0, 243.0),
-}
 LABELS = {
     1: "bottom left",
     2: "middle left",
@@ -33,9 +31,6 @@ LABELS = {
     5: "middle right",
     6: "top right",
 }
-OC_START_DEG = (-47.0, -8.0, 113.0, 0.0, 75.0, -138.0)
-OC_GOAL_DEG = (-90.0, -1.0, 138.0, -180.0, 46.0, 88.0)
-
 BOARD = 0.02  # board thickness [m]
 FRONT_Y = -0.403  # front face of the bookcase [m]
 DEPTH = 0.3  # depth of a cube [m]
@@ -99,16 +94,16 @@ LEGACY = {
     **{
         f"bookshelf-{k}": (
             bookshelf_scene,
-            START_DEG,
-            GOALS_DEG[k],
+            BOOKSHELF_START_DEG,
+            BOOKSHELF_GOALS_DEG[k],
             f"BookShelf task {k}: reach the {LABELS[k]} cube",
         )
         for k in range(1, 7)
     },
     "open-computer": (
         open_computer_scene,
-        OC_START_DEG,
-        OC_GOAL_DEG,
+        OPEN_COMPUTER_START_DEG,
+        OPEN_COMPUTER_GOAL_DEG,
         "OpenComputer: bring the connector from its tray to the motherboard socket",
     ),
 }
