@@ -677,7 +677,7 @@ def _locked(r: _Reader, t: Mapping[str, Any]) -> dict[str, float]:
 
 def _tool(r: _Reader, raw: Any) -> Any:
     try:
-        from reftraj.robot import Tool  # type: ignore[attr-defined]
+        from reftraj.robot import Tool
     except ImportError:
         raise r.error("robot.tool", "tools need reftraj.robot.Tool, not in this version") from None
     t = r.table(raw, "robot.tool")
