@@ -698,3 +698,15 @@ def test_written_scenes_collide_as_the_original(tmp_path: Path) -> None:
     for q in rng.uniform(lower, upper, size=(20, robot.nq)):
         original, *written = (c.clearance(q) for c in checkers)
         np.testing.assert_allclose(written, original, rtol=0, atol=1e-6)
+
+
+def test_moveit_remove_all_and_names_that_look_like_numbers(tmp_path: Path) -> None:
+    objects = f"    - {{id: a, primitives: [{GOOD_BOX}]}}\n    - {{id: '', operation: remove}}\n"
+    objects += f"    - {{id: b, primitives: [{GOOD_BOX}]}}\n"
+    assert Scene.from_file(write(tmp_path / "s.yaml", moveit_text(objects))).names == ("b",)
+    # YAML 1.2 (MoveIt, and the reader here) reads a bare 1e-1 or 0o17 as a number
+    names = ("1e-1", "0o17", "true", "null", ".5", "yes", "plain")
+    scene = Scene([Obstacle(n, Sphere(1.0)) for n in names], name="2e3")
+    scene.to_moveit_yaml(tmp_path / "n.yaml")
+    back = Scene.from_file(tmp_path / "n.yaml")
+    assert back.name == "2e3" and back.names == names

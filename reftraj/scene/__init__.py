@@ -5,8 +5,11 @@ A scene is an ordered set of named, static obstacles, each a :class:`Shape` plac
 a human types (``rpy_deg``), converted on reading.
 
 Modules: :mod:`~reftraj.scene.shapes` (the shapes, :class:`Pose`, :class:`Obstacle`),
-:mod:`~reftraj.scene.scene` (:class:`Scene`), :mod:`~reftraj.scene.formats` (the own TOML format
-and MoveIt YAML, described there), :mod:`~reftraj.scene.values` (checked numbers and names).
+:mod:`~reftraj.scene.scene` (:class:`Scene`), :mod:`~reftraj.scene.formats` (scene files, by
+suffix: :mod:`~reftraj.scene.formats.own` the own TOML format, :mod:`~reftraj.scene.formats.moveit`
+MoveIt's PlanningScene YAML in MoveIt's and robowflex's styles, :mod:`~reftraj.scene.formats.rviz`
+the ``.scene`` text format of MoveIt's RViz plugin), :mod:`~reftraj.scene.values` (checked
+numbers and names).
 """
 
 from reftraj.scene.scene import Scene

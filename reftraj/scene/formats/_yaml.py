@@ -74,3 +74,30 @@ def read_yaml12(path: Path) -> Any:
         raise SceneError(f"scene file {path} is not valid YAML: {exc}", input=str(path)) from exc
     except OSError as exc:
         raise SceneError(f"scene file {path} cannot be read: {exc}", input=str(path)) from exc
+
+
+class _Yaml12Dumper(yaml.SafeDumper):
+    """``yaml.SafeDumper`` quoting every string a YAML 1.2 reader takes for another type.
+
+    PyYAML's YAML 1.1 rules leave ``1e-1`` or ``0o17`` bare, which MoveIt (and
+    :class:`Yaml12Loader`) read as numbers.
+    """
+
+
+_RESOLVER = Yaml12Loader("")
+
+
+def _represent_str(dumper: yaml.SafeDumper, value: str) -> yaml.ScalarNode:
+    tag = _RESOLVER.resolve(yaml.ScalarNode, value, (True, False))
+    style = '"' if tag != "tag:yaml.org,2002:str" else None
+    return dumper.represent_scalar("tag:yaml.org,2002:str", value, style=style)
+
+
+_Yaml12Dumper.add_representer(str, _represent_str)
+
+
+def dump_yaml12(data: Any) -> str:
+    """``data`` as block YAML (leaf lists and maps in flow style) that YAML 1.2 reads back."""
+    return yaml.dump(
+        data, Dumper=_Yaml12Dumper, sort_keys=False, default_flow_style=None, width=100
+    )

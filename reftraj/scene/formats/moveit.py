@@ -24,7 +24,8 @@ is the identity for every shape).
   with an optional scale ``dimensions: [sx, sy, sz]`` (``scale`` is read too).
 - One shape gives the obstacle ``{id}``; several give ``{id}/0``, ``{id}/1``, ... (primitives
   first, then meshes, as MoveIt orders them). ``operation`` ADD (0, default) adds; REMOVE (1)
-  removes what an earlier entry with that id added, else is ignored. Cones, prisms, planes and
+  removes what an earlier entry with that id added, else is ignored, and with ``id: ""`` removes
+  every object so far (as MoveIt does). Cones, prisms, planes and
   APPEND/MOVE raise SceneError (unsupported).
 
 Write (:meth:`~reftraj.scene.Scene.to_moveit_yaml`): one collision object per obstacle, its
@@ -46,8 +47,6 @@ from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
 
-import yaml
-
 from reftraj.errors import SceneError
 from reftraj.limits import shown
 from reftraj.scene.formats._common import (
@@ -61,7 +60,7 @@ from reftraj.scene.formats._common import (
     relative_path,
     unit_pose,
 )
-from reftraj.scene.formats._yaml import read_yaml12
+from reftraj.scene.formats._yaml import dump_yaml12, read_yaml12
 from reftraj.scene.shapes import Box, Cylinder, Mesh, Obstacle, Pose, Shape, Sphere
 from reftraj.scene.values import ZERO3, PathLike, check_name, error_context, numbers
 
@@ -179,9 +178,13 @@ def _apply_object(
 ) -> None:
     if not isinstance(obj, Mapping):
         raise SceneError(f"must be a mapping, got {obj!r}", value=obj)
-    oid = check_name(obj.get("id"), "id")
     raw_op = obj.get("operation", 0)
     op = enum_name(raw_op, _OPERATIONS, "operation")
+    if op == "remove" and obj.get("id") == "":  # as MoveIt: every object
+        for name in scene.names:
+            scene.remove(name)
+        return
+    oid = check_name(obj.get("id"), "id")
     if op == "remove":
         for name in [n for n in scene.names if n == oid or n.startswith(f"{oid}/")]:
             scene.remove(name)
@@ -378,4 +381,4 @@ def moveit_yaml_text(
         scene, style=style, frame_id=frame_id, base_dir=path.parent, inline_meshes=inline_meshes
     )
     head = f"# MoveIt PlanningScene written by reftraj ({style} style poses)\n"
-    return head + yaml.safe_dump(data, sort_keys=False, default_flow_style=None, width=100)
+    return head + dump_yaml12(data)
