@@ -201,6 +201,9 @@ def test_moveit_yaml_round_trip(tmp_path: Path, style: str) -> None:
     back = Scene.from_file(path)
     assert_same_scene(without_capsules(scene), back)
     assert [o.name for o in back if isinstance(o.shape, Sphere)] == ["ball", "post/1", "post/2"]
+    # no object pose: robowflex and MoveIt before 1.1 read only the shapes' poses
+    objects = scene.to_moveit_dict(style=style)["world"]["collision_objects"]  # type: ignore[arg-type]
+    assert all("pose" not in obj for obj in objects) and len(objects) == len(scene)
     # with the mesh file's triangles inline: plain shape_msgs/Mesh, which MoveIt reads
     scene.to_moveit_yaml(path, style=style, inline_meshes=True)  # type: ignore[arg-type]
     assert "resource" not in path.read_text()

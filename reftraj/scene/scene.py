@@ -270,7 +270,9 @@ class Scene:
     ) -> None:
         """Write a MoveIt ``PlanningScene`` YAML file, atomically.
 
-        One collision object per obstacle, its pose the obstacle's pose given in ``frame_id``.
+        One collision object per obstacle in ``frame_id``, its shapes placed by
+        ``primitive_poses`` / ``mesh_poses`` (no object ``pose``, which robowflex and MoveIt
+        before 1.1 do not read).
         A capsule (MoveIt has no such primitive) is one object of three primitives, its
         cylinder and a sphere at each end, and reads back as those three shapes
         ``{name}/0..2``.

@@ -28,8 +28,10 @@ is the identity for every shape).
   every object so far (as MoveIt does). Cones, prisms, planes and
   APPEND/MOVE raise SceneError (unsupported).
 
-Write (:meth:`~reftraj.scene.Scene.to_moveit_yaml`): one collision object per obstacle, its
-pose the obstacle's pose, in ``header.frame_id`` ``world`` (or the ``frame_id`` given). Map style
+Write (:meth:`~reftraj.scene.Scene.to_moveit_yaml`): one collision object per obstacle in
+``header.frame_id`` ``world`` (or the ``frame_id`` given), each shape placed by its
+``primitive_poses`` / ``mesh_poses`` entry and no object ``pose`` (robowflex and MoveIt before
+1.1 do not read one; MoveIt since then takes a single shape's pose as the object's). Map style
 writes MoveIt's message YAML (primitive ``type`` as SolidPrimitive's number, 1 | 2 | 3), list
 style robowflex's (``type`` as its name, box | sphere | cylinder: robowflex reads a number as a
 box). A capsule, which MoveIt has no primitive for, is written as one object of three
@@ -363,8 +365,8 @@ def scene_to_moveit_dict(
     objects = []
     for o in scene:
         obj: dict[str, Any] = {"header": {"frame_id": frame_id}, "id": o.name}
-        obj["pose"] = pose_entry(o.pose, style)
-        for shape, pose in primitive_parts(o):
+        for shape, local in primitive_parts(o):
+            pose = o.pose * local  # no object pose: robowflex and MoveIt < 1.1 ignore it
             key, entry = _shape_entry(shape, style, base_dir, inline_meshes)
             obj.setdefault(key, []).append(entry)
             poses_key = "primitive_poses" if key == "primitives" else "mesh_poses"
