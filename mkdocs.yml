@@ -86,6 +86,7 @@ nav:
       - Learning: learning.md
       - The optimum: optimum.md
       - Robots: robots.md
+      - Scenes from other tools: scenes.md
       - Visualization: visualization.md
       - Reliability: reliability.md
   - Architecture: architecture.md
