@@ -713,3 +713,12 @@ def test_moveit_remove_all_and_names_that_look_like_numbers(tmp_path: Path) -> N
     scene.to_moveit_yaml(tmp_path / "n.yaml")
     back = Scene.from_file(tmp_path / "n.yaml")
     assert back.name == "2e3" and back.names == names
+
+
+@pytest.mark.parametrize("fmt", ["yaml", "toml"])
+def test_package_dirs_must_be_a_list(workspace: Path, fmt: str) -> None:
+    path = write(workspace / f"s.{fmt}", (mesh_yaml if fmt == "yaml" else mesh_toml)("x.obj"))
+    with pytest.raises(
+        SceneError, match=r"package_dirs must be a list of folders, got '.*src' \(one"
+    ):
+        Scene.from_file(path, package_dirs=str(workspace / "ws" / "src"))  # type: ignore[arg-type]

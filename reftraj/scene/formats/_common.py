@@ -59,6 +59,16 @@ def unit_pose(xyz: Any, quat_xyzw: Any) -> Pose:
     return Pose.from_xyz_quat(xyz, q)
 
 
+def check_package_dirs(package_dirs: Any) -> tuple[Path, ...]:
+    """``package_dirs`` as paths: a list (or tuple) of folders, not one string."""
+    ok = isinstance(package_dirs, (list, tuple))
+    if not ok or not all(isinstance(d, (str, os.PathLike)) for d in package_dirs):
+        msg = f"package_dirs must be a list of folders, got {shown(package_dirs, 200)}"
+        hint = " (one folder: package_dirs=[...])" if isinstance(package_dirs, (str, Path)) else ""
+        raise SceneError(msg + hint, input="package_dirs", value=package_dirs)
+    return tuple(Path(d) for d in package_dirs)
+
+
 def check_frames(frames: Mapping[str, Pose] | None) -> dict[str, Pose]:
     """The known frames: the defaults (identity) updated with ``frames`` (name -> Pose)."""
     known = dict.fromkeys(DEFAULT_FRAMES, Pose())

@@ -53,6 +53,7 @@ from reftraj.errors import SceneError
 from reftraj.limits import shown
 from reftraj.scene.formats._common import (
     check_frames,
+    check_package_dirs,
     enum_name,
     frame_pose,
     mesh_from_entry,
@@ -265,6 +266,7 @@ def scene_from_moveit_dict(
     """Build a ``cls`` scene from a parsed MoveIt scene; see :meth:`Scene.from_moveit_dict`."""
     with error_context(source):
         known = check_frames(frames)
+        package_dirs = check_package_dirs(package_dirs)
         if not isinstance(data, Mapping):
             raise SceneError(f"expected a mapping at the top level, got {type(data).__name__}")
         world = data.get("world", data)

@@ -46,7 +46,12 @@ import tomli_w
 
 from reftraj._io import read_toml
 from reftraj.errors import SceneError
-from reftraj.scene.formats._common import mesh_from_entry, no_extra, relative_path
+from reftraj.scene.formats._common import (
+    check_package_dirs,
+    mesh_from_entry,
+    no_extra,
+    relative_path,
+)
 from reftraj.scene.shapes import SHAPE_KEYS, SHAPE_TYPES, Mesh, Obstacle, Pose, Shape
 from reftraj.scene.values import ZERO3, PathLike, error_context, numbers
 
@@ -121,6 +126,7 @@ def scene_from_dict(
     with error_context(source):
         if not isinstance(data, Mapping):
             raise SceneError(f"expected a table, got {type(data).__name__}")
+        package_dirs = check_package_dirs(package_dirs)
         no_extra(data, ("name", "obstacle"))
         entries = data.get("obstacle", [])
         if not isinstance(entries, list):
