@@ -150,7 +150,8 @@ class Scene:
                 a ``package://pkg/x.stl`` mesh (the folder ``pkg`` inside each).
             frames: MoveIt YAML only: frame name -> :class:`Pose` of that frame in the scene
                 frame, for ``header.frame_id``. ``""`` and ``"world"`` are the scene frame
-                (identity) unless given here; any other frame must be given.
+                (identity) unless given here; other frames come from here or from the file's
+                ``fixed_frame_transforms`` (``frames`` wins); an unknown frame is a SceneError.
 
         Raises:
             SceneError: naming the file, the object and the field that is wrong.
