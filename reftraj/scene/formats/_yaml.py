@@ -8,6 +8,11 @@ from typing import Any
 
 import yaml
 
+try:  # libyaml's parser: ~5x faster on large scenes; the schema below is Python either way
+    from yaml import CSafeLoader as _SafeLoader
+except ImportError:  # PyYAML built without libyaml
+    from yaml import SafeLoader as _SafeLoader
+
 from reftraj.errors import SceneError
 from reftraj.scene.values import YAML12_FLOAT
 
@@ -16,7 +21,7 @@ _INT, _FLOAT, _BOOL = (f"tag:yaml.org,2002:{t}" for t in ("int", "float", "bool"
 _YAML_INT = re.compile(r"(?:[-+]?[0-9]+|0o[0-7]+|0x[0-9a-fA-F]+)$")
 
 
-class Yaml12Loader(yaml.SafeLoader):
+class Yaml12Loader(_SafeLoader):
     """``yaml.SafeLoader`` with the YAML 1.2 core schema's numbers and booleans.
 
     As MoveIt's yaml-cpp reads them: ``1e-1`` is a float (YAML 1.1 makes it a string), ``010`` is
