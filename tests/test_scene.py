@@ -501,7 +501,7 @@ def moveit_object(**fields) -> dict:
             {"pose": {"orientation": {"x": 0, "y": 0, "z": 0, "w": 0}}},
             r"pose: orientation \(x, y, z, w\) must be a unit quaternion .*norm 0",
         ),
-        ({"pose": {"position": {"x": 0, "y": 0}}}, "pose: position is missing z"),
+        ({"pose": {"position": {"x": 0, "y": 0, "Z": 1}}}, r"pose: unknown keys \['Z'\]"),
         ({"pose": [0, 0, 0]}, "pose must be {position"),
         ({"id": ""}, "id must be a non-empty string"),
     ],

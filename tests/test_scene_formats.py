@@ -126,6 +126,16 @@ def test_both_pose_styles_read_the_same(tmp_path: Path, pose: str) -> None:
     assert_pose(crate.pose, se3([0.1, 0.2, 0.3], [0.0, 0.0, S, S]))
 
 
+def test_map_keys_missing_are_zero_as_in_a_ros_message(tmp_path: Path) -> None:
+    pose = "{position: {x: 0.5}, orientation: {z: 1}}"
+    path = write(tmp_path / "s.yaml", moveit_text(BOX_OBJECT.format(frame="world", pose=pose)))
+    crate = Scene.from_file(path)["crate"]
+    assert_pose(crate.pose, se3([0.5, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0]))
+    half = BOX_OBJECT.format(frame="world", pose="{orientation: {z: 0.7071}}")  # w forgotten
+    with pytest.raises(SceneError, match=r"pose: orientation .* unit quaternion .*norm 0\.7071"):
+        Scene.from_file(write(tmp_path / "h.yaml", moveit_text(half)))
+
+
 def test_frame_id_resolved_and_unknown_frame_named(tmp_path: Path) -> None:
     pose = "{position: [1, 0, 0]}"
     path = write(tmp_path / "s.yaml", moveit_text(BOX_OBJECT.format(frame="base_link", pose=pose)))

@@ -9,8 +9,9 @@ is the identity for every shape).
 - Poses in either style: ``{position: {x: .., y: .., z: ..}, orientation: {x: .., y: .., z: ..,
   w: ..}}`` (MoveIt's message YAML) or ``{position: [x, y, z], orientation: [x, y, z, w]}``
   (robowflex / MotionBenchMaker); a missing position is the origin, a missing orientation the
-  identity. Quaternions must have norm 1 within 1e-3 (MoveIt normalises silently; in a file a
-  norm far from 1 is a typo).
+  identity, a key missing from a map 0 (as in a ROS message: ``orientation: {w: 1}``).
+  Quaternions must have norm 1 within 1e-3 (MoveIt normalises silently; in a file a norm far
+  from 1 is a typo).
 - ``header.frame_id`` names the frame the object pose is given in: ``""`` (or no header) and
   ``world`` are the scene's own frame; other frames come from the ``frames`` argument
   (name -> :class:`~reftraj.scene.Pose` of that frame in the scene frame); a leading ``/`` is
@@ -83,14 +84,14 @@ _IDENTITY_QUAT = (0.0, 0.0, 0.0, 1.0)
 
 
 def _components(value: Any, keys: str, what: str) -> Any:
-    """``value`` as a list of ``len(keys)`` entries: from a ``{x: ..}`` map or a list."""
+    """``value`` as a list of ``len(keys)`` entries: from a ``{x: ..}`` map or a list.
+
+    A key missing from a map is 0, as in a ROS message (``orientation: {w: 1}``); a key that is
+    not one of ``keys`` is an error (a misspelt ``Z`` is not silently 0).
+    """
     if isinstance(value, Mapping):
         no_extra(value, keys)
-        missing = [k for k in keys if k not in value]
-        if missing:
-            msg = f"{what} is missing {', '.join(missing)}; give {{{', '.join(keys)}}}"
-            raise SceneError(f"{msg} or [{', '.join(keys)}]", input=f"{what}.{missing[0]}")
-        return [value[k] for k in keys]
+        return [value.get(k, 0.0) for k in keys]
     if isinstance(value, (list, tuple)):
         return value
     msg = f"{what} must be {{{', '.join(keys)}}} or [{', '.join(keys)}], got {shown(value)}"
