@@ -732,3 +732,25 @@ def test_package_dirs_must_be_a_list(workspace: Path, fmt: str) -> None:
         SceneError, match=r"package_dirs must be a list of folders, got '.*src' \(one"
     ):
         Scene.from_file(path, package_dirs=str(workspace / "ws" / "src"))  # type: ignore[arg-type]
+
+
+@settings(
+    max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(
+    cut=st.integers(0, len(MOVEIT_SCENE)),
+    junk=st.sampled_from(["", "x", "-1", "nan", "1e400", "99999999999", "* a", ".", "\n"]),
+    keep_tail=st.booleans(),
+)
+def test_edited_rviz_scene_loads_or_is_a_scene_error(
+    tmp_path: Path, cut: int, junk: str, keep_tail: bool
+) -> None:
+    """Any cut or insertion gives a scene or a SceneError, never another exception."""
+    text = MOVEIT_SCENE[:cut] + junk + (MOVEIT_SCENE[cut:] if keep_tail else "")
+    path = write(tmp_path / "edited.scene", text)
+    try:
+        scene = Scene.from_file(path)
+    except SceneError as exc:
+        assert str(exc).startswith(f"scene file {path}")
+    else:
+        assert all(isinstance(o, Obstacle) for o in scene)
