@@ -5,6 +5,12 @@
 collision: a coarse grid, then a pattern search around the best point. Every trial is a
 :func:`reftraj.rollout.rollout` in the task's simulator, so this lives beside the benchmark
 methods, not among the controllers.
+
+By default the grid of gains and the step budget adapt to the robot and the path (see
+:class:`PIDTuneConfig`): the gains scale with the robot's acceleration-to-velocity ratio, the
+budget with the time the reference takes at the slowest grid speed. When no trial succeeds, the
+error counts why each failed (collision, acceleration limit, step budget) and names the nearest
+miss.
 """
 
 from __future__ import annotations
@@ -21,12 +27,53 @@ from reftraj.control.pid import Gain, PIDConfig, PIDTracker
 from reftraj.errors import ConfigError, PlanningError
 
 if TYPE_CHECKING:
+    from reftraj.limits import Limits
     from reftraj.metrics import Metrics
     from reftraj.planning.path import Path
     from reftraj.sim import KinematicSim
     from reftraj.tasks.task import Task
 
-__all__ = ["PIDTuneConfig", "TuneResult", "tune_pid"]
+__all__ = [
+    "KP_FACTORS",
+    "PIDTuneConfig",
+    "TuneResult",
+    "auto_kp_grid",
+    "auto_max_steps",
+    "tune_pid",
+]
+
+#: The default kp grid in units of the robot's smallest acceleration-to-velocity ratio
+#: ``min_i a_i / v_i`` [1/s]: factors <= 1 keep a tracker without feed-forward within the
+#: acceleration limits at any speed; the larger ones reach deadbeat (``1 / dt``) for the stiff
+#: arms (the MELFA: 22.5 / s; the example-robot-data arms' defaults: 5 / s).
+KP_FACTORS = (0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0, 28.0, 40.0, 57.0)
+
+
+def auto_kp_grid(limits: Limits, dt: float) -> tuple[float, ...]:
+    """The default kp grid [1/s] of :class:`PIDTuneConfig` for a robot's ``limits``.
+
+    :data:`KP_FACTORS` times ``min_i a_i / v_i``, capped at ``1 / dt`` (deadbeat; ``kp * dt >=
+    2`` is unstable), without repeats, ascending.
+    """
+    scale = float(np.min(limits.acceleration / limits.velocity))
+    return tuple(sorted({min(f * scale, 1.0 / dt) for f in KP_FACTORS}))
+
+
+def auto_max_steps(
+    path: Path, limits: Limits, speeds: tuple[float, ...], dt: float, goal_radius: float
+) -> int:
+    """The default step budget of one :func:`tune_pid` trial, at least 1000.
+
+    The reference's duration at the slowest of ``speeds`` plus the settling of a gain at the
+    acceleration limit (``kp = min_i a_i / v_i``, no feed-forward): the lag ``speed v_i / kp``
+    decays to the goal radius in ``ln(lag / goal_radius) / kp`` seconds; plus 0.5 s.
+    """
+    slow = min(speeds)
+    duration = path.time_bound(limits.velocity) / slow
+    kp = float(np.min(limits.acceleration / limits.velocity))
+    lag = slow * float(np.max(limits.velocity)) / kp
+    settle = math.log(max(lag / goal_radius, math.e)) / kp
+    return max(1000, math.ceil((duration + settle + 0.5) / dt))
 
 
 @dataclass(frozen=True)
@@ -50,14 +97,20 @@ class PIDTuneConfig:
 
     Args:
         base: untuned starting config; its integral_limit and dt are kept. Default PIDConfig().
-        kp_grid: proportional gains [1/s] of the grid, each >= 0; the default tops out near
-            ``1 / dt`` (deadbeat for dt = 3.5 ms); ``kp * dt >= 2`` is unstable.
+        kp_grid: proportional gains [1/s] of the grid, each >= 0; ``kp * dt >= 2`` is unstable.
+            None (default): :func:`auto_kp_grid`, :data:`KP_FACTORS` times the robot's
+            smallest acceleration-to-velocity ratio ``min_i a_i / v_i`` [1/s], capped at
+            ``1 / dt``. Without feed-forward, a gain ``kp`` asks joint i for about
+            ``kp * speed * v_i`` of acceleration, so the grid always holds gains within the
+            acceleration limits (factors <= 1) as well as stiff ones up to deadbeat.
         speed_grid: reference speeds of the grid, each in (0, 1].
         feedforward: feed-forward settings of the grid.
         refine_iterations: maximum pattern-search iterations, >= 0.
         random_trials: random perturbations when an rng is given, >= 0.
         max_trials: maximum rollouts in all, >= 1.
-        max_steps: step budget of one rollout, >= 1.
+        max_steps: step budget of one rollout, >= 1; None (default): :func:`auto_max_steps`,
+            enough for the reference at the slowest grid speed plus the settling of a gain
+            within the acceleration limits, at least 1000.
         max_acceleration_ratio: reject trials with |qdd_i| > ratio * a_i on some joint
             (the velocity plant does not enforce acceleration limits; the acceleration plant
             keeps every trial within them); None accepts any.
@@ -66,13 +119,13 @@ class PIDTuneConfig:
     """
 
     base: PIDConfig | None = None
-    kp_grid: tuple[float, ...] = (5.0, 10.0, 20.0, 40.0, 80.0, 140.0, 200.0, 285.0)
+    kp_grid: tuple[float, ...] | None = None
     speed_grid: tuple[float, ...] = (0.4, 0.6, 0.8, 0.9, 1.0)
     feedforward: tuple[bool, ...] = (True, False)
     refine_iterations: int = 30
     random_trials: int = 16
     max_trials: int = 400
-    max_steps: int = 1000
+    max_steps: int | None = None
     max_acceleration_ratio: float | None = None
     time_budget: float | None = None
 
@@ -80,13 +133,13 @@ class PIDTuneConfig:
         if self.base is not None and not isinstance(self.base, PIDConfig):
             raise ConfigError("base must be a PIDConfig or None", input="base", value=self.base)
         try:
-            kp = tuple(float(x) for x in self.kp_grid)
+            kp = tuple(float(x) for x in self.kp_grid) if self.kp_grid is not None else None
             sp = tuple(float(x) for x in self.speed_grid)
         except (TypeError, ValueError) as exc:
             raise ConfigError(
                 f"kp_grid and speed_grid must be sequences of numbers ({exc})", input="kp_grid"
             ) from None
-        if not kp or not all(math.isfinite(x) and x >= 0 for x in kp):
+        if kp is not None and (not kp or not all(math.isfinite(x) and x >= 0 for x in kp)):
             raise ConfigError(
                 f"kp_grid must be non-empty, finite, >= 0; got {self.kp_grid!r}", input="kp_grid"
             )
@@ -108,8 +161,13 @@ class PIDTuneConfig:
             ("max_steps", 1),
         ):
             v = getattr(self, name)
+            if v is None and name == "max_steps":
+                continue
             if not (isinstance(v, int) and not isinstance(v, bool) and v >= low):
-                raise ConfigError(f"{name} must be an int >= {low}, got {v!r}", input=name, value=v)
+                what = " or None" if name == "max_steps" else ""
+                raise ConfigError(
+                    f"{name} must be an int >= {low}{what}, got {v!r}", input=name, value=v
+                )
         r = self.max_acceleration_ratio
         if r is not None and not (math.isfinite(r) and r > 0):
             raise ConfigError(
@@ -187,11 +245,17 @@ def tune_pid(
         raise ConfigError(
             f"plant={plant!r} but the given sim uses {sim.plant!r}", input="plant", value=plant
         )
+    limits = task.robot.limits
+    kp_grid = cfg.kp_grid if cfg.kp_grid is not None else auto_kp_grid(limits, base.dt)
+    max_steps = cfg.max_steps
+    if max_steps is None:
+        max_steps = auto_max_steps(path, limits, cfg.speed_grid, base.dt, task.goal_radius)
     t0 = time.perf_counter()
     trials: list[tuple[PIDConfig, Metrics]] = []
     seen: dict[tuple[Any, ...], tuple[int, float] | None] = {}
     best: list[Any] = [None, None]  # [score (steps, rms_acc), config]
-    acc_lim = np.asarray(task.robot.limits.acceleration)
+    acc_lim = np.asarray(limits.acceleration)
+    failures = _Failures(limits.names, max_steps)
 
     def out_of_budget() -> bool:
         if len(trials) >= cfg.max_trials:
@@ -204,14 +268,17 @@ def tune_pid(
             return seen[key]
         if out_of_budget():
             return None
-        limit = cfg.max_steps if best[0] is None else min(cfg.max_steps, best[0][0])
+        limit = max_steps if best[0] is None else min(max_steps, best[0][0])
         limit = max(limit, 1)
         ro = rollout(PIDTracker(path, c), task, sim=sim, max_steps=limit, stop_on_collision=True)
         m = metrics(ro, task, clearance_stride=None, verify=False)
         trials.append((c, m))
         ok = m.reached_clean
+        ratio = m.max_acceleration_joint / acc_lim
         if ok and cfg.max_acceleration_ratio is not None:
-            ok = bool(np.all(m.max_acceleration_joint <= cfg.max_acceleration_ratio * acc_lim))
+            ok = bool(np.all(ratio <= cfg.max_acceleration_ratio))
+        if not ok and limit == max_steps:  # a cut trial is slower, not a failure
+            failures.add(c, m, ratio)
         score = (int(ro.reached_step), m.rms_acceleration) if ok else None  # type: ignore[arg-type]
         seen[key] = score
         if score is not None and (best[0] is None or _better(score, best[0])):
@@ -222,12 +289,12 @@ def tune_pid(
     baseline_time = None if base_score is None else base_score[0] * base.dt
     for speed in sorted(cfg.speed_grid, reverse=True):
         for ff in cfg.feedforward:
-            for kp in sorted(cfg.kp_grid, reverse=True):
+            for kp in sorted(kp_grid, reverse=True):
                 evaluate(replace(base, kp=kp, speed=speed, feedforward=ff))
     if best[0] is None:
         raise PlanningError(
-            f"tune_pid: none of {len(trials)} PID trials reached the goal of task {task.name!r} "
-            f"without collision within {cfg.max_steps} steps",
+            f"tune_pid: none of {len(trials)} PID trials of task {task.name!r} succeeded: "
+            + failures.describe(cfg.max_acceleration_ratio, path, limits, cfg.speed_grid),
             input="path",
         )
     _pattern_search(best, evaluate, cfg, out_of_budget)
@@ -244,7 +311,7 @@ def tune_pid(
             )
             evaluate(cand)
     win: PIDConfig = best[1]
-    final = rollout(PIDTracker(path, win), task, sim=sim, max_steps=cfg.max_steps)
+    final = rollout(PIDTracker(path, win), task, sim=sim, max_steps=max_steps)
     m_final = metrics(final, task, reference=path)
     assert final.reached_step is not None
     return TuneResult(
@@ -255,6 +322,63 @@ def tune_pid(
         trials=trials,
         wall_time=time.perf_counter() - t0,
     )
+
+
+class _Failures:
+    """Why the trials of :func:`tune_pid` failed, for its error.
+
+    Each failed trial collided, never reached the goal radius, or exceeded the acceleration
+    limit (the nearest miss is kept).
+    """
+
+    def __init__(self, names: tuple[str, ...], max_steps: int) -> None:
+        self.names = names
+        self.max_steps = max_steps
+        self.collided = 0
+        self.unreached = 0
+        self.over = 0
+        self.nearest: tuple[float, int, PIDConfig] | None = None  # (ratio, joint, config)
+
+    def add(self, c: PIDConfig, m: Metrics, ratio: np.ndarray) -> None:
+        if m.n_collisions > 0:
+            self.collided += 1
+        elif not m.reached_clean:
+            self.unreached += 1
+        else:
+            self.over += 1
+            j = int(np.argmax(ratio))
+            if self.nearest is None or ratio[j] < self.nearest[0]:
+                self.nearest = (float(ratio[j]), j, c)
+
+    def describe(
+        self,
+        cap: float | None,
+        path: Path,
+        limits: Limits,
+        speeds: tuple[float, ...],
+    ) -> str:
+        parts = []
+        if self.over:
+            assert self.nearest is not None
+            r, j, c = self.nearest
+            parts.append(
+                f"{self.over} reached the goal but exceeded max_acceleration_ratio={cap} (the "
+                f"nearest miss, kp={_scalar(c.kp):.3g} speed={c.speed:.3g} "
+                f"feedforward={c.feedforward}, asked {r:.3g} x the acceleration limit of joint "
+                f"{self.names[j]!r}; feed-forward starts the reference at speed * v in one step, "
+                "and without it kp * speed * v is asked: lower kp_grid, feedforward=(False,), "
+                "a larger max_acceleration_ratio or the acceleration plant)"
+            )
+        if self.collided:
+            parts.append(f"{self.collided} collided")
+        if self.unreached:
+            slow = min(speeds)
+            duration = path.time_bound(limits.velocity) / slow
+            parts.append(
+                f"{self.unreached} did not reach the goal radius within max_steps="
+                f"{self.max_steps} (the reference alone takes {duration:.3g} s at speed {slow:.3g})"
+            )
+        return "; ".join(parts) if parts else "the trial budget ran out before any trial ran"
 
 
 def _better(a: tuple[int, float], b: tuple[int, float]) -> bool:
