@@ -109,6 +109,8 @@ def test_allowed_link_link_pair(ur5: Robot) -> None:
         for p, n in zip(plain.checked_pairs(), plain.pair_names, strict=True)
         if n != ("forearm_link_0", "ee_link_0")
     )
+    # the geometry model handed to the optimizer holds exactly the checked pairs
+    assert [(p.first, p.second) for p in c.geom_model.collisionPairs] == list(c.checked_pairs())
     with pytest.raises(TaskError, match="start is in collision"):
         Task("t", ur5, Scene(), FOLDED, UP)
     t = Task("t", ur5, Scene(), FOLDED, UP, allowed_collisions=[("ee_link", "forearm_link")])

@@ -23,7 +23,9 @@ The checker takes a snapshot of the scene: after the scene changes (``scene.revi
 new checker (``checker.stale`` tells).
 
 Modules: :mod:`~reftraj.collision.checker` (:class:`CollisionChecker`, :class:`Distance`,
-:func:`interpolate_segment`), :mod:`~reftraj.collision.allowed` (allowed pairs by name),
+:func:`interpolate_segment`; configuration queries), :mod:`~reftraj.collision.motion` (its
+segment, path and motion queries), :mod:`~reftraj.collision.model` (the merged geometry model
+and its pairs), :mod:`~reftraj.collision.allowed` (allowed pairs by name),
 :mod:`~reftraj.collision.reach` (how far each joint moves each geometry),
 :mod:`~reftraj.collision.certify` (the certified continuous checks: the certificate is derived
 there, the margin levels and the refinement).

@@ -1,8 +1,5 @@
 """Certified continuous collision checks.
 
-A straight joint-space motion is reported free only when *every* configuration on it is free.
-
-
 The checker's ``motion_function``, ``motion_free``, ``segment_free``, ``path_free`` and
 ``first_collision`` (:class:`~reftraj.collision.CollisionChecker`) report a straight joint-space
 motion free only when *every* configuration on it is free: certified, not sampled. The
@@ -103,9 +100,9 @@ def half_step_kernel(
 ) -> float:
     """Write the middle of the motion q_from -> q_to into ``mid``; return its half-step fraction.
 
-    Write the middle of the motion q_from -> q_to into ``mid`` and return the fraction of a
-    full-speed step that bounds its half: ``max_p sum_j |q_to_j - q_from_j| unit[j, p] / 2``
-    (compiled path; ``absd`` is scratch of shape (nq,)).
+    The fraction of a full-speed step that bounds the half motion is
+    ``max_p sum_j |q_to_j - q_from_j| unit[j, p] / 2`` (compiled path; ``absd`` is scratch of
+    shape (nq,)).
     """
     n = q_from.shape[0]
     for j in range(n):
@@ -368,8 +365,8 @@ class MotionCertifier:
     ) -> tuple[FloatArray, FloatArray, IntArray]:
         """Cut each segment ``q0s[k] -> q1s[k]`` into short pieces.
 
-        Cut each segment ``q0s[k] -> q1s[k]`` into equal pieces at most ``resolution``
-        long and at most two full-speed steps: (piece starts, piece ends, owner segment).
+        The pieces of a segment are equal, at most ``resolution`` long and at most two
+        full-speed steps. Returns (piece starts, piece ends, owner segment).
         """
         d = q1s - q0s
         length = np.sqrt(np.einsum("ij,ij->i", d, d))
@@ -432,8 +429,8 @@ class MotionCertifier:
     def segment_collides(self, q0: FloatArray, q1: FloatArray, resolution: float) -> bool:
         """Whether the segment q0 -> q1 collides or cannot be certified free.
 
-        Whether the segment q0 -> q1 (float64, shape (nq,), finite) collides or cannot be
-        certified free, cut first into pieces at most ``resolution`` [rad] long (> 0).
+        ``q0``, ``q1``: float64, shape (nq,), finite. The segment is cut first into pieces at
+        most ``resolution`` [rad] long (> 0).
         """
         a, b, owner = self.first_pieces(q0[None], q1[None], resolution)
         if a.shape[0] > _PROBE_STRIDE:

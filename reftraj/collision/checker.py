@@ -1,29 +1,30 @@
 """The :class:`CollisionChecker` of one robot in one scene.
 
-The :class:`CollisionChecker`: point, distance, batch and certified motion queries of one
-robot in one scene.
+Construction (the merged geometry model, :mod:`reftraj.collision.model`), the configuration
+queries (collision, distances, clearance, batches) and the settings; the segment, path and
+continuous motion queries come from its base :class:`~reftraj.collision.motion.MotionQueries`.
+Also :class:`Distance`, :func:`interpolate_segment` and the default settings.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
-import coal
 import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
-from reftraj.errors import CollisionModelError, ConfigError
-from reftraj.limits import as_vector
+from reftraj.collision.certify import MotionCertifier
+from reftraj.collision.model import build_pair_model, new_geom_data
+from reftraj.collision.motion import MotionQueries
+from reftraj.collision.reach import joint_reach, pair_reach
+from reftraj.errors import ConfigError
 
 if TYPE_CHECKING:
     from reftraj.robot import Robot
     from reftraj.scene import Scene
-from reftraj.collision.allowed import AllowedPairs, resolve_allowed
-from reftraj.collision.certify import MotionCertifier
-from reftraj.collision.reach import joint_reach, pair_reach
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -71,7 +72,7 @@ def interpolate_segment(q0: FloatArray, q1: FloatArray, resolution: float) -> Fl
     return q0 + s * (q1 - q0)
 
 
-class CollisionChecker:
+class CollisionChecker(MotionQueries):
     """Self-collision and robot-vs-scene checks for one robot in one scene.
 
     Args:
@@ -165,37 +166,14 @@ class CollisionChecker:
     # ------------------------------------------------------------------ construction
     def _build(self, allowed: Sequence[tuple[str, str]]) -> None:
         robot, model = self.robot, self.robot.model
-        gm = robot.collision_model.copy()
-        n_robot = gm.ngeoms
-        self_pairs = [(p.first, p.second) for p in gm.collisionPairs]
-        robot_geoms = gm.geometryObjects[:n_robot]
-        gm.removeAllCollisionPairs()
-        obstacle_names: list[str] = []
-        if self.scene is not None:
-            for obs in self.scene:
-                obj = pin.GeometryObject(
-                    f"scene/{obs.name}", 0, 0, obs.pose.to_se3(), obs.shape.to_coal()
-                )
-                gm.addGeometryObject(obj)
-                obstacle_names.append(obs.name)
-        names = [g.name for g in robot_geoms] + obstacle_names
-        links = [model.frames[g.parentFrame].name for g in robot_geoms]
-        ok = resolve_allowed(allowed, links, names[:n_robot], obstacle_names)
-        self._allowed: AllowedPairs = ok
-        moving = [i for i in range(n_robot) if gm.geometryObjects[i].parentJoint != 0]
-        fixed = [i for i in range(n_robot) if gm.geometryObjects[i].parentJoint == 0]
-        n_total = n_robot + len(obstacle_names)
-        self._check_fixed_base(gm, fixed, range(n_robot, n_total), names)
-        pairs = [(a, b) for a, b in self_pairs if not ok.allows(a, b)]
-        pairs += [(i, j) for i in moving for j in range(n_robot, n_total) if not ok.allows(i, j)]
-        for a, b in pairs:
-            gm.addCollisionPair(pin.CollisionPair(a, b))
-        kinds = ["self" if b < n_robot else "scene" for _, b in pairs]
-        margins = [self.self_margin if k == "self" else self.margin for k in kinds]
+        pm = build_pair_model(robot, self.scene, allowed)
+        gm, pairs = pm.geom_model, pm.pairs
         self.geom_model = gm
-        self.pair_names: tuple[tuple[str, str], ...] = tuple((names[a], names[b]) for a, b in pairs)
-        self.pair_kinds: tuple[str, ...] = tuple(kinds)
-        self._pairs: tuple[tuple[int, int], ...] = tuple(pairs)
+        self.pair_names: tuple[tuple[str, str], ...] = pm.pair_names
+        self.pair_kinds: tuple[str, ...] = pm.pair_kinds
+        self._pairs: tuple[tuple[int, int], ...] = pairs
+        self._allowed = pm.allowed
+        margins = [self.self_margin if k == "self" else self.margin for k in pm.pair_kinds]
         self._margins = np.asarray(margins, dtype=float)
         self.data = model.createData()
         self.geom_data = self._new_geom_data()
@@ -203,27 +181,18 @@ class CollisionChecker:
         self._pool: Any = None  # built on first batch call
         self._dist_data = model.createData()
         self._dist_geom_data = self._new_geom_data()
-        self._build_levels(gm, n_robot, pairs)
-
-    def _build_levels(
-        self, gm: pin.GeometryModel, n_robot: int, pairs: list[tuple[int, int]]
-    ) -> None:
-        """Bounds and margin levels of the continuous checks.
-
-        Reach bounds, per-pair motion bounds and the (lazily built) margin levels of the
-        continuous checks (:mod:`reftraj.collision.certify`).
-        """
-        reach, why = joint_reach(self.robot, gm, n_robot)
-        self.joint_reach: FloatArray | None = reach
+        # reach bounds, per-pair motion bounds and the (lazily built) margin levels of the
+        # continuous checks (reftraj.collision.certify)
+        reach, why = joint_reach(robot, gm, pm.n_robot)
+        self.joint_reach = reach
         self._reach_error = why
-        model = self.robot.model
-        p_reach = None if reach is None else pair_reach(model, gm, reach, pairs, n_robot)
+        p_reach = None if reach is None else pair_reach(model, gm, reach, list(pairs), pm.n_robot)
         self._certifier = MotionCertifier(
             model,
             gm,
             self._margins,
             p_reach,
-            np.asarray(self.robot.limits.velocity, dtype=float),
+            np.asarray(robot.limits.velocity, dtype=float),
             self.dt,
             self.tolerance,
             self.n_threads,
@@ -232,47 +201,12 @@ class CollisionChecker:
             self._new_geom_data,
             self._get_pool,
         )
-        self.step_bound: FloatArray | None = self._certifier.step_bound
+        self.step_bound = self._certifier.step_bound
 
     def _new_geom_data(self, margins: FloatArray | None = None) -> pin.GeometryData:
-        """Geometry data with the pair margins set and placements computed.
-
-        Geometry data with the pair margins (default: the base ones) set and placements
-        computed (at the middle of the joint ranges): a broad phase built on uninitialised
-        placements can fail.
-        """
-        gd = pin.GeometryData(self.geom_model)
-        margins = self._margins if margins is None else margins
-        for req, m in zip(gd.collisionRequests, margins, strict=True):
-            req.security_margin = float(m)
-            # Coal 3.0's GJK-only path (Pinocchio's default enable_contact=False) misses some
-            # deep capsule-box penetrations (tests/test_collision.py); GJK+EPA does not.
-            req.enable_contact = True
-        lim = self.robot.limits
-        q_mid = 0.5 * (lim.lower + lim.upper)
-        pin.updateGeometryPlacements(
-            self.robot.model, self.robot.model.createData(), self.geom_model, gd, q_mid
-        )
-        return gd
-
-    def _check_fixed_base(
-        self, gm: pin.GeometryModel, fixed: list[int], obstacles: Iterable[int], names: list[str]
-    ) -> None:
-        for i in fixed:
-            gi = gm.geometryObjects[i]
-            for j in obstacles:
-                if self._allowed.allows(i, j):
-                    continue
-                gj = gm.geometryObjects[j]
-                req, res = coal.CollisionRequest(), coal.CollisionResult()
-                if coal.collide(gi.geometry, gi.placement, gj.geometry, gj.placement, req, res):
-                    link = self.robot.model.frames[gi.parentFrame].name
-                    raise CollisionModelError(
-                        f"the robot's fixed base geometry {names[i]!r} (link {link!r}) collides "
-                        f"with obstacle {names[j]!r}; move the obstacle or the robot, or allow "
-                        f"the pair: allowed=[({link!r}, {names[j]!r})]",
-                        input=names[j],
-                    )
+        """Geometry data with the pair margins (default: the base ones) set, placed."""
+        m = self._margins if margins is None else margins
+        return new_geom_data(self.robot, self.geom_model, m)
 
     @property
     def allowed(self) -> tuple[tuple[str, str], ...]:
@@ -301,15 +235,6 @@ class CollisionChecker:
         return self.scene is not None and self.scene.revision != self._scene_revision
 
     # ------------------------------------------------------------------ single queries
-    def _q(self, q: ArrayLike, name: str = "q") -> FloatArray:
-        try:
-            arr = np.asarray(q, dtype=np.float64)
-        except (TypeError, ValueError):
-            return as_vector(q, self._nq, name)  # raises the precise error
-        if arr.shape != (self._nq,) or not np.isfinite(arr).all():
-            return as_vector(q, self._nq, name)
-        return arr
-
     def in_collision(self, q: ArrayLike) -> bool:
         """Whether configuration ``q`` (joint positions [rad], shape (nq,)) is in collision.
 
@@ -330,8 +255,7 @@ class CollisionChecker:
     def collision_function(self) -> Callable[[FloatArray], bool]:
         """A fast callable ``f(q) -> bool`` equivalent to :meth:`collides_unchecked`.
 
-        A fast callable ``f(q) -> bool`` equivalent to :meth:`collides_unchecked` (no input
-        validation, no attribute lookups), for hot loops such as the simulator's step.
+        No input validation, no attribute lookups: for hot loops such as the simulator's step.
         """
         compute, model, data, manager = (
             pin.computeCollisions,
@@ -403,16 +327,6 @@ class CollisionChecker:
             self._pool = pool
         return self._pool
 
-    def _batch_array(self, qs: ArrayLike, name: str) -> FloatArray:
-        arr = np.asarray(qs, dtype=np.float64)
-        if arr.ndim != 2 or arr.shape[1] != self._nq:
-            raise ConfigError(
-                f"{name} must have shape (N, {self._nq}), got {arr.shape}", input=name
-            )
-        if not np.isfinite(arr).all():
-            raise ConfigError(f"{name} contains NaN or infinite entries", input=name)
-        return arr
-
     def in_collision_batch(self, qs: ArrayLike) -> BoolArray:
         """Collision status of many configurations at once, in C++ threads.
 
@@ -441,173 +355,6 @@ class CollisionChecker:
             self.n_threads, self._get_pool(), np.asfortranarray(arr.T), True, True
         )
         return bool(np.any(res))
-
-    def segment_free(self, q0: ArrayLike, q1: ArrayLike, resolution: float | None = None) -> bool:
-        """Whether the straight joint-space segment q0 -> q1 is certified collision-free.
-
-        Whether the whole straight joint-space segment q0 -> q1 is collision-free, certified
-        (:mod:`reftraj.collision.certify`; the ends included).
-
-        Args:
-            q0: first end [rad], shape (nq,).
-            q1: second end [rad], shape (nq,).
-            resolution: length [rad] of the first pieces (cost, not answer); None: the
-                checker's :attr:`resolution`.
-        """
-        a, b = self._q(q0, "q0"), self._q(q1, "q1")
-        return not self.segment_collides_unchecked(a, b, self._resolution(resolution))
-
-    def segment_collides_unchecked(self, q0: FloatArray, q1: FloatArray, resolution: float) -> bool:
-        """``not segment_free(q0, q1, resolution)`` without input validation.
-
-        ``not segment_free(q0, q1, resolution)`` without input validation (float64 arrays of
-        shape (nq,), finite; resolution > 0), for the planners, which check edges exactly as
-        :meth:`path_free` does through it.
-        """
-        self._require_reach()
-        return self._certifier.segment_collides(q0, q1, resolution)
-
-    def path_free(self, path: Any, resolution: float | None = None) -> bool:
-        """Whether a piecewise-linear path is certified collision-free.
-
-        Whether a piecewise-linear path is collision-free along all of its segments,
-        certified (:mod:`reftraj.collision.certify`).
-
-        Args:
-            path: waypoints of shape (N, nq) (an array, or an object with ``waypoints``).
-            resolution: length [rad] of the first pieces (cost, not answer); None: the
-                checker's :attr:`resolution`.
-        """
-        return self.first_collision(path, resolution) is None
-
-    def first_collision(self, path: Any, resolution: float | None = None) -> int | None:
-        """Index of the first segment of ``path`` that is not certified free, or None.
-
-        Index of the first segment of ``path`` that is not certified free (segment k joins
-        waypoints k and k+1; a single colliding waypoint counts as segment 0), or None when the
-        path is free. Same arguments as :meth:`path_free`.
-        """
-        wps = self._batch_array(getattr(path, "waypoints", path), "path")
-        if wps.shape[0] == 0:
-            raise ConfigError("path has no waypoint", input="path")
-        res = self._resolution(resolution)
-        if wps.shape[0] == 1:
-            return 0 if self.collides_unchecked(wps[0]) else None
-        self._require_reach()
-        return self._certifier.resolve(*self._certifier.first_pieces(wps[:-1], wps[1:], res))
-
-    def first_colliding_segment(
-        self, q0s: ArrayLike, q1s: ArrayLike, resolution: float | None = None
-    ) -> int | None:
-        """Index of the first of the segments ``q0s[k] -> q1s[k]`` not certified free, or None.
-
-        Index k of the first of the independent segments ``q0s[k] -> q1s[k]`` that is not
-        certified free, or None when all are free; checked as :meth:`segment_free` does, in
-        one batch.
-
-        Args:
-            q0s: first ends [rad], shape (S, nq).
-            q1s: second ends [rad], shape (S, nq).
-            resolution: length [rad] of the first pieces; None: the checker's.
-        """
-        a, b = self._batch_array(q0s, "q0s"), self._batch_array(q1s, "q1s")
-        if a.shape != b.shape:
-            raise ConfigError(
-                f"q0s and q1s must have the same shape, got {a.shape} and {b.shape}", input="q1s"
-            )
-        res = self._resolution(resolution)
-        if a.shape[0] == 0:
-            return None
-        self._require_reach()
-        return self._certifier.resolve(*self._certifier.first_pieces(a, b, res))
-
-    # ------------------------------------------------------------------ continuous checks
-    def motion_function(self) -> Callable[[FloatArray, FloatArray], bool]:
-        """A fast callable ``f(q_from, q_to) -> bool``: whether the motion is not certified free.
-
-        A fast callable ``f(q_from, q_to) -> bool``: True when the straight joint-space
-        motion q_from -> q_to collides or cannot be certified free
-        (:mod:`reftraj.collision.certify`), False when every configuration on it is free.
-
-        For the simulator's step: no input validation (float64 arrays of shape (nq,), finite),
-        and ``q_from`` is not checked on its own (the caller knows its status; it is covered by
-        the certificate of a free answer all the same). A step of at most ``v_max * dt`` per
-        joint far from obstacles costs one broad-phase query at the middle of the step.
-
-        Raises:
-            CollisionModelError: the robot has a joint the continuous checks do not support.
-        """
-        self._require_reach()
-        return self._certifier.motion_function()
-
-    def motion_free(self, q0: ArrayLike, q1: ArrayLike) -> bool:
-        """Whether the straight motion q0 -> q1 is collision-free, both ends included.
-
-        Whether the whole straight motion q0 -> q1 (joint positions [rad], shape (nq,)) is
-        collision-free, both ends included: :meth:`motion_function` with input validation.
-        """
-        a, b = self._q(q0, "q0"), self._q(q1, "q1")
-        if self.collides_unchecked(a):
-            return False
-        return not self.motion_function()(a, b)
-
-    def pair_motion_bounds(self, dq: ArrayLike) -> FloatArray:
-        """Per pair, a bound [m] on the change of distance along a straight motion by ``dq``.
-
-        Per pair (:attr:`pair_names` order), shape (n_pairs,) [m]: bound on how much the
-        distance between the pair's geometries can change along a straight motion by ``dq``
-        (joint displacement [rad], shape (nq,)). Obstacle pairs: ``b_g(dq)``; self pairs:
-        both geometries' bounds over the joints below their common ancestor.
-        """
-        self._require_reach()
-        d = np.abs(self._q(dq, "dq"))
-        return d @ self._certifier.pair_reach
-
-    def motion_bound(self, dq: ArrayLike) -> float:
-        """Bound [m] on how far any point of the robot moves along a straight motion by ``dq``.
-
-        Bound [m] on how far any point of the robot moves along a straight joint-space
-        motion by ``dq`` (joint displacement [rad], shape (nq,)): ``max_g sum_j |dq_j| R[j,
-        g]``.
-        """
-        self._require_reach()
-        d = np.abs(self._q(dq, "dq"))
-        reach = self.joint_reach
-        assert reach is not None
-        return float((d @ reach).max()) if reach.size else 0.0
-
-    @property
-    def n_levels(self) -> int:
-        """Number of margin levels of the continuous checks (the exact level not counted)."""
-        return self._certifier.finest + 1
-
-    def level_margins(self, level: int) -> FloatArray:
-        """Pair margins [m] of a level, shape (n_pairs,): ``base + step_bound 2^-level``."""
-        if not (0 <= level <= self._certifier.finest):
-            raise ConfigError(
-                f"level must be in 0..{self._certifier.finest}, got {level}",
-                input="level",
-                value=level,
-            )
-        self._require_reach()
-        assert self.step_bound is not None
-        return self._certifier.level_margins(level)
-
-    def _require_reach(self) -> None:
-        """Raise CollisionModelError when the robot has a joint the continuous checks lack."""
-        if self._reach_error is not None:
-            raise CollisionModelError(self._reach_error, input="robot")
-
-    def _resolution(self, resolution: float | None) -> float:
-        if resolution is None:
-            return self.resolution
-        if not (np.isfinite(resolution) and resolution > 0.0):
-            raise ConfigError(
-                f"resolution must be > 0 [rad], got {resolution}",
-                input="resolution",
-                value=resolution,
-            )
-        return float(resolution)
 
     def __repr__(self) -> str:
         n_obs = len(self.scene) if self.scene is not None else 0

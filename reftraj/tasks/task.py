@@ -37,8 +37,7 @@ DEFAULT_GOAL_RADIUS = 0.26
 def velocity_time_bound(q0: ArrayLike, q1: ArrayLike, velocity: ArrayLike) -> float:
     """Shortest time [s] to move from q0 to q1 with joint speeds bounded by ``velocity``.
 
-    Shortest time [s] to move from q0 to q1 with joint speeds bounded by ``velocity`` alone
-    (accelerations ignored): ``max_i |q1_i - q0_i| / v_i``.
+    Accelerations are ignored: ``max_i |q1_i - q0_i| / v_i``.
     """
     a, b, v = (np.asarray(x, dtype=float) for x in (q0, q1, velocity))
     return float(np.max(np.abs(b - a) / v))
@@ -54,8 +53,7 @@ def reach_time_bound(
 ) -> float:
     """Shortest time [s] for any controller to reach ``goal`` within ``radius``.
 
-    Shortest time [s] in which *any* controller can bring the robot from rest at ``start``
-    to within ``radius`` of ``goal``, in the simulator's model (velocity commands held for
+    Starting from rest at ``start``, in the simulator's model (velocity commands held for
     ``dt``, |qd_i| <= v_i and, if given, |qd_i(k) - qd_i(k-1)| <= a_i dt), obstacles ignored.
 
     Each joint moves independently: after k steps joint i can be anywhere within
@@ -97,11 +95,10 @@ def rest_time_bound(
 ) -> float:
     """Shortest time [s] for any motion from rest at ``start`` to rest at ``goal``.
 
-    Shortest time [s] in which *any* motion brings the robot from rest at ``start`` to rest
-    exactly at ``goal`` within the velocity and acceleration limits, obstacles ignored, in the
-    discrete model every plant and the verifier use (the velocity ``qd_k`` held during step k,
-    ``|qd_k| <= v``, ``|qd_k - qd_{k-1}| <= a dt``, ``qd_0 = 0``, and held still after the
-    arrival, so the last moving step's velocity is at most ``a dt``).
+    Rest exactly at ``goal``, within the velocity and acceleration limits, obstacles ignored,
+    in the discrete model every plant and the verifier use (the velocity ``qd_k`` held during
+    step k, ``|qd_k| <= v``, ``|qd_k - qd_{k-1}| <= a dt``, ``qd_0 = 0``, and held still after
+    the arrival, so the last moving step's velocity is at most ``a dt``).
 
     Each joint is independent: arriving at sample K - 1 and holding still at sample K, joint i
     covers at most ``D_i(K) = dt * sum_{k=1..K} min(v_i, k a_i dt, (K - k) a_i dt)`` (and any
@@ -300,9 +297,10 @@ class Task:
     def with_limits(self, limits: Limits, name: str | None = None) -> Task:
         """The same task for the robot with other joint limits.
 
-        The same task for the robot with other joint limits (:meth:`Robot.with_limits`,
-        e.g. ``task.with_limits(task.robot.limits.scaled(acceleration=0.5))``); shares the
-        scene, builds its own checker. Start and goal are validated against the new limits.
+        :meth:`Robot.with_limits`, e.g.
+        ``task.with_limits(task.robot.limits.scaled(acceleration=0.5))``; shares the scene and
+        the allowed pairs, builds its own checker. Start and goal are validated against the new
+        limits.
 
         Raises:
             RobotError: ``limits`` is not a Limits for this robot's joints.
@@ -331,8 +329,7 @@ class Task:
     def reach_time_bound(self, dt: float, acceleration_limited: bool = False) -> float:
         """Lower bound [s] on the time to the goal radius for any controller.
 
-        Lower bound [s] on the time to the goal radius for any controller
-        (:func:`reach_time_bound`), with or without the robot's acceleration limits.
+        :func:`reach_time_bound`, with or without the robot's acceleration limits.
         """
         lim = self.robot.limits
         return reach_time_bound(
@@ -347,8 +344,7 @@ class Task:
     def rest_time_bound(self, dt: float) -> float:
         """Lower bound [s] on the time from rest at the start to rest exactly at the goal.
 
-        Lower bound [s] on the time from rest at the start to rest exactly at the goal within
-        the robot's velocity and acceleration limits, obstacles ignored
+        Within the robot's velocity and acceleration limits, obstacles ignored
         (:func:`rest_time_bound`).
         """
         lim = self.robot.limits
