@@ -291,6 +291,11 @@ def test_colliding_solutions_are_rejected(task):
     res = s.solve(target, rot, task.goal, np.random.default_rng(0))
     assert not res.success
     assert "collide" in res.message
+    # the colliding pairs are named: those of the solutions that reached the target
+    assert res.collisions
+    assert set(res.collisions) >= set(task.checker.colliding_pairs(free.q))
+    a, b = res.collisions[0]
+    assert f"{a} <-> {b}" in res.message
     off = IKSolver(task.robot, config=IKConfig(collision_free=False), checker=task.checker)
     assert off.solve(target, rot, task.goal).success
 

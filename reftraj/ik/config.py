@@ -99,7 +99,11 @@ class IKResult:
         orientation_error: rotation error angle [rad] between R(q) and the target rotation;
             0.0 when no target rotation was given.
         iterations: IPOPT plus damped-least-squares iterations, summed over all attempts.
-        message: what happened, in words (why it failed, when it did).
+        message: what happened, in words (why it failed, when it did; it names the colliding
+            pairs when solutions collide).
+        collisions: when attempts reached the target but collided, the geometry pairs (robot
+            geometry first, then a robot geometry or an obstacle) in collision at those
+            solutions, the most frequent first; empty otherwise.
     """
 
     q: FloatArray
@@ -108,3 +112,4 @@ class IKResult:
     orientation_error: float
     iterations: int
     message: str
+    collisions: tuple[tuple[str, str], ...] = ()

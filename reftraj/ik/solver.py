@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections import Counter
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
@@ -176,7 +177,8 @@ class IKSolver:
 
         Returns:
             An :class:`IKResult`; ``success`` False (with a message) for unreachable targets or
-            when every solution collides.
+            when every solution collides (then ``collisions`` and the message name the pairs in
+            collision at those solutions).
 
         Raises:
             IKError: a wrong shape, NaN/inf, a non-rotation ``target_rotation`` or a ``q_seed``
@@ -222,6 +224,7 @@ class IKSolver:
         best: tuple[tuple[int, float], FloatArray, float, float] | None = None
         iterations = 0
         n_reached_colliding = 0
+        hits: Counter[tuple[str, str]] = Counter()
         n_attempts = cfg.restarts + 1
         for k in range(n_attempts):
             init = seed if k == 0 else self._restart_seed(k, seed, rng)
@@ -235,18 +238,29 @@ class IKSolver:
             if reached and not colliding:
                 extra = "" if k == 0 else f" on restart {k}"
                 return IKResult(q, True, ep, eo, iterations, f"converged ({how}){extra}")
-            n_reached_colliding += int(reached and colliding)
+            if reached and colliding:
+                n_reached_colliding += 1
+                hits.update(self.checker.colliding_pairs(q))  # type: ignore[union-attr]
             key = (int(colliding), self._dls.cost(ep, eo, r_t is not None))
             if best is None or key < best[0]:
                 best = (key, q, ep, eo)
         assert best is not None
         _, q, ep, eo = best
+        collisions = tuple(pair for pair, _ in hits.most_common())
+        listing = ", ".join(
+            f"{a} <-> {b} in {n} of {n_reached_colliding}" for (a, b), n in hits.most_common(5)
+        )
+        if len(hits) > 5:
+            listing += f" and {len(hits) - 5} more pairs"
         if n_reached_colliding == n_attempts:
-            msg = f"target reached by all {n_attempts} attempts, but every solution collides"
+            msg = (
+                f"target reached by all {n_attempts} attempts, but every solution collides: "
+                f"{listing}"
+            )
         elif n_reached_colliding:
             msg = (
                 f"target reached by {n_reached_colliding} of {n_attempts} attempts, but those "
-                "solutions collide; the others did not reach it"
+                f"solutions collide ({listing}); the others did not reach it"
             )
         else:
             what = f"position error {ep:.3g} m (tolerance {cfg.position_tolerance:g} m)"
@@ -256,7 +270,7 @@ class IKSolver:
                     f"(tolerance {cfg.orientation_tolerance:g} rad)"
                 )
             msg = f"target unreachable within the limits: best {what} after {n_attempts} attempts"
-        return IKResult(q, False, ep, eo, iterations, msg)
+        return IKResult(q, False, ep, eo, iterations, msg, collisions)
 
     def solve_many(
         self,
