@@ -6,8 +6,9 @@ Subcommands:
             run, ``--json`` prints the results as JSON.
     replay  write (``--open``: and open in the browser) the 3-D replay of a finished run
             folder: ``replay.html``, every method's motion in the scene (the ``viz`` extra).
-    tasks   list every registered task: robot, validity of start and goal, their clearance
-            and the velocity-only time bound.
+    tasks   list every registered task: robot, validity of start and goal, their clearance to
+            the obstacles and between the robot's own links (each with its closest pair) and
+            the velocity-only time bound.
 
 ``reftraj --version`` prints the version. Exit status: 0 done, 2 bad input (a one-line
 ``error:`` message on stderr, never a traceback), 130 interrupted (the message says how to
@@ -44,25 +45,40 @@ def _cmd_tasks(args: argparse.Namespace) -> int:
         print(json_dumps(rows, indent=2, default=list))
         return status
     header = (
-        f"{'task':<15} {'robot':<13} {'obst':>4} {'start':>6} {'clear[mm]':>9} {'goal':>6} "
-        f"{'clear[mm]':>9} {'line':>8} {'T_vel[s]':>8}"
+        f"{'task':<15} {'robot':<13} {'obst':>4} {'start':>6} {'obst[mm]':>8} {'self[mm]':>8} "
+        f"{'goal':>6} {'obst[mm]':>8} {'self[mm]':>8} {'line':>8} {'T_vel[s]':>8}"
     )
     print(header)
     print("-" * len(header))
+
+    def mm(x: float) -> str:
+        return f"{x * 1000:8.1f}" if math.isfinite(x) else f"{'inf':>8}"
+
+    def pair(p: Sequence[str]) -> str:
+        return f"{p[0]} <-> {p[1]}" if p[0] else "-"
+
     for s in rows:
-
-        def mm(x: float) -> str:
-            return f"{x * 1000:9.1f}" if math.isfinite(x) else f"{'inf':>9}"
-
+        ends = " ".join(
+            f"{'valid' if s[f'{e}_valid'] else 'BAD':>6} {mm(s[f'{e}_clearance'])} "
+            f"{mm(s[f'{e}_self_clearance'])}"
+            for e in ("start", "goal")
+        )
         print(
-            f"{s['name']:<15} {s['robot']:<13} {s['obstacles']:>4} "
-            f"{'valid' if s['start_valid'] else 'BAD':>6} {mm(s['start_clearance'])} "
-            f"{'valid' if s['goal_valid'] else 'BAD':>6} {mm(s['goal_clearance'])} "
+            f"{s['name']:<15} {s['robot']:<13} {s['obstacles']:>4} {ends} "
             f"{'free' if s['line_free'] else 'collides':>8} {s['time_bound']:8.3f}"
         )
+        print(
+            "    closest: "
+            + "; ".join(
+                f"{e} {pair(s[f'{e}_closest'])}, self {pair(s[f'{e}_self_closest'])}"
+                for e in ("start", "goal")
+            )
+        )
     print(
-        "\nclear: minimum distance robot-obstacle; line: the straight joint-space line "
-        "start->goal; T_vel: shortest time with the joint speed limits alone."
+        "\nobst: minimum distance robot-obstacle; self: minimum distance between the robot's own"
+        "\nlinks (the self-collision pairs its SRDF keeps); allowed pairs count in neither."
+        "\nline: the straight joint-space line start->goal; T_vel: shortest time with the joint"
+        "\nspeed limits alone."
     )
     return status
 

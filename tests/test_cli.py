@@ -36,6 +36,9 @@ def test_tasks_table_has_a_row_per_task(capsys: pytest.CaptureFixture[str]) -> N
         assert cells.count("valid") == 2  # start and goal
         assert float(cells[-1]) == pytest.approx(bound, abs=1e-3)
     assert rows["bookshelf-2"][-2] == "collides"
+    # the obstacle and self clearances apart, each with its closest pair
+    assert "obst[mm]" in out and "self[mm]" in out
+    assert "closest: start link1_0 <-> floor, self link1_0 <-> link4_0" in out
 
 
 def test_tasks_json(capsys: pytest.CaptureFixture[str]) -> None:

@@ -11,6 +11,7 @@ from paper_facts import TASK_NAMES, TIME_BOUNDS
 
 from reftraj.collision import interpolate_segment
 from reftraj.errors import TaskError, UnknownNameError
+from reftraj.robot import Robot
 from reftraj.scene import Scene
 from reftraj.tasks import (
     BOOKSHELF_GOALS_DEG,
@@ -123,6 +124,23 @@ def test_summary(tasks: dict[str, Task]) -> None:
     assert s["line_free"] is False
     assert s["time_bound"] == pytest.approx(0.248, abs=1e-3)
     assert s["obstacles"] == len(tasks["bookshelf-2"].scene)
+
+
+def test_summary_reports_obstacle_and_self_clearance_apart(ur5: Robot) -> None:
+    # a box 2 m away: the robot-obstacle clearance is ~2 m, the self clearance much smaller
+    scene = Scene(name="far")
+    scene.add_box("far_box", (0.1, 0.1, 0.1), (2.0, 0.0, 0.5))
+    up = np.array([0.0, -np.pi / 2, 0.0, -np.pi / 2, 0.0, 0.0])
+    task = Task("far", ur5, scene, up, up)
+    s = task.summary()
+    scene_d = task.checker.distance(up, kind="scene")
+    self_d = task.checker.distance(up, kind="self")
+    assert self_d.distance < 1.0 < 1.5 < scene_d.distance
+    assert s["start_clearance"] == scene_d.distance and s["start_closest"] == scene_d.pair
+    assert s["start_closest"][1] == "far_box"
+    assert s["start_self_clearance"] == self_d.distance
+    assert s["start_self_closest"] == self_d.pair and self_d.kind == "self"
+    assert s["goal_self_clearance"] == self_d.distance
 
 
 # ----------------------------------------------------------------------------- validation

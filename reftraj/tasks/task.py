@@ -351,19 +351,30 @@ class Task:
         return rest_time_bound(self.start, self.goal, lim.velocity, lim.acceleration, dt)
 
     def summary(self) -> dict[str, Any]:
-        """Validity, clearance [m] of start and goal, and the velocity-only time bound [s]."""
+        """Validity and clearances of start and goal, and the velocity-only time bound [s].
+
+        Keys: ``name``, ``robot``, ``obstacles`` (count), ``allowed_collisions``; per ``start``
+        and ``goal``: ``<end>_valid``, ``<end>_clearance`` [m] (robot-obstacle: the smallest
+        signed distance over the robot-obstacle pairs, inf without obstacles) with
+        ``<end>_closest`` (its pair, robot geometry first), ``<end>_self_clearance`` [m] (over
+        the robot's self pairs) with ``<end>_self_closest``; ``line_free`` (the straight
+        joint-space line start -> goal is collision-free) and ``time_bound`` [s]. Allowed pairs
+        count in neither clearance.
+        """
         c = self.checker
         out: dict[str, Any] = {
             "name": self.name,
             "robot": self.robot.name,
             "obstacles": len(self.scene),
+            "allowed_collisions": [list(p) for p in self.allowed_collisions],
         }
         for attr in ("start", "goal"):
             q = getattr(self, attr)
-            d = c.distance(q)
             out[f"{attr}_valid"] = c.is_valid(q)
-            out[f"{attr}_clearance"] = d.distance
-            out[f"{attr}_closest"] = d.pair
+            for key, kind in (("", "scene"), ("_self", "self")):
+                d = c.distance(q, kind=kind)
+                out[f"{attr}{key}_clearance"] = d.distance
+                out[f"{attr}{key}_closest"] = d.pair
         out["line_free"] = c.segment_free(self.start, self.goal)
         out["time_bound"] = self.time_bound()
         return out
