@@ -12,7 +12,7 @@ import pinocchio as pin
 import pytest
 
 from reftraj.collision import CollisionChecker
-from reftraj.errors import CollisionModelError, TaskError
+from reftraj.errors import CollisionModelError, ConfigError, TaskError
 from reftraj.planning.path import Path
 from reftraj.robot import Robot
 from reftraj.scene import Scene
@@ -167,3 +167,24 @@ def test_motion_through_an_allowed_obstacle(ur5: Robot) -> None:
         qs = traj.q[:: max(1, len(traj) // 200)]
         hits = [naive_collides(ur5, sweep_scene(), q, {"ahead"}) for q in qs]
         assert any(hits) is not ok
+    # a checker that allows other pairs than the task's cannot judge it
+    with pytest.raises(ConfigError, match="allows the collision pairs"):
+        verify(traj, task, checker=CollisionChecker(ur5, sweep_scene()))
+    plain = Task("plain", ur5, Scene(), *through_behind)
+    with pytest.raises(ConfigError, match=r"task 'plain' allows \[\]"):
+        verify(traj, plain, checker=CollisionChecker(ur5, allowed=[("ee_link", "forearm_link")]))
+
+
+def test_stale_checker_rebuilt_with_the_pairs_and_a_removed_obstacle_is_a_task_error(
+    ur5: Robot,
+) -> None:
+    scene = table_scene()
+    scene.add_box("post", (0.05, 0.05, 0.05), (1.0, 1.0, 0.5))
+    task = Task("t", ur5, scene, UP, UP, allowed_collisions=[("base_link", "table")])
+    scene.add_sphere("ball", 0.05, (1.0, -1.0, 0.5))
+    assert (
+        task.checker.allowed == (("base_link", "table"),) and "ball" in task.checker.pair_names[-1]
+    )
+    scene.remove("table")
+    with pytest.raises(TaskError, match="'table' is neither"):
+        _ = task.checker

@@ -218,16 +218,7 @@ class Task:
                     value=value,
                 )
             setattr(self, attr, x)
-        try:
-            checker = self.checker
-        except ConfigError as exc:
-            if exc.input != "allowed":
-                raise
-            raise TaskError(
-                f"task {self.name!r}: allowed_collisions: {exc}",
-                input="allowed_collisions",
-                value=exc.value,
-            ) from None
+        checker = self.checker
         self.allowed_collisions = checker.allowed
         for attr in ("start", "goal"):
             q = getattr(self, attr)
@@ -267,11 +258,26 @@ class Task:
 
     @property
     def checker(self) -> CollisionChecker:
-        """The collision checker of this task (built once, with its margin and allowed pairs)."""
+        """The collision checker of this task (built once, with its margin and allowed pairs).
+
+        Rebuilt when the scene changed (``checker.stale``).
+
+        Raises:
+            TaskError: an allowed pair names something the robot or the scene lacks.
+        """
         if self._checker is None or self._checker.stale:
-            self._checker = CollisionChecker(
-                self.robot, self.scene, margin=self.margin, allowed=self.allowed_collisions
-            )
+            try:
+                self._checker = CollisionChecker(
+                    self.robot, self.scene, margin=self.margin, allowed=self.allowed_collisions
+                )
+            except ConfigError as exc:
+                if exc.input != "allowed":
+                    raise
+                raise TaskError(
+                    f"task {self.name!r}: allowed_collisions: {exc}",
+                    input="allowed_collisions",
+                    value=exc.value,
+                ) from None
         return self._checker
 
     def with_goal(self, goal: ArrayLike, name: str | None = None) -> Task:

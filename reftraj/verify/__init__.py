@@ -23,7 +23,8 @@ What is judged (each check reports a :class:`Violation` at its first sample):
   Derivative limits are judged with a relative tolerance ``rtol`` (default 1e-6) for rounding,
   positions with an absolute tolerance ``atol`` (default 1e-6 rad);
 * collision: the whole straight joint-space motion between consecutive samples must be free
-  (``checker.first_collision(q)``, certified continuous by the checker); the minimum
+  (``checker.first_collision(q)``, certified continuous by the checker), the task's
+  allowed-collision pairs left out (a checker that allows other pairs is refused); the minimum
   robot-scene clearance over the samples is reported with its sample;
 * start and goal: ``max |q[0] - start|`` and ``max |q[-1] - goal|`` must be <= ``atol``;
 * rest at the end: the velocity held during the last step must be no larger, per joint, than

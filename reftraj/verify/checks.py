@@ -194,7 +194,8 @@ def verify(
         plant: the plant the motion was made for, a key of :data:`PLANT_CONSTRAINTS`; it selects
             the judged limit kinds.
         limits: limits to judge against (shape nq each), default ``task.robot.limits``.
-        checker: collision checker, default ``task.checker``.
+        checker: collision checker, default ``task.checker``; it must leave out exactly the
+            task's allowed-collision pairs (``checker.allowed == task.allowed_collisions``).
         atol: absolute tolerance [rad] on start, goal and position limits, >= 0.
         rtol: relative tolerance on the velocity, acceleration and jerk limits, >= 0.
         rest_tol: largest velocity [rad/s] (scalar or shape (nq,)) held during the last step
@@ -207,7 +208,8 @@ def verify(
 
     Raises:
         ConfigError: an unknown plant (the valid ones are listed), not a Trajectory, joint
-            counts that differ, or bad tolerances.
+            counts that differ, bad tolerances, or a checker whose allowed pairs are not the
+            task's.
     """
     if plant not in PLANT_CONSTRAINTS:
         raise ConfigError(
@@ -260,6 +262,14 @@ def verify(
 
     # collision and clearance
     chk = task.checker if checker is None else checker
+    if tuple(chk.allowed) != tuple(task.allowed_collisions):
+        raise ConfigError(
+            f"checker allows the collision pairs {list(chk.allowed)}, task {task.name!r} allows "
+            f"{list(task.allowed_collisions)}; judge with a checker built with the task's pairs "
+            "(task.checker)",
+            input="checker",
+            value=list(chk.allowed),
+        )
     seg = chk.first_collision(q)
     collision_segment = None if seg is None else int(seg)
     clearances = np.array([chk.clearance(x) for x in q]) if clearance else None
