@@ -13,6 +13,8 @@ GJK guess left by earlier queries. ``test_deep_penetration_regression`` pins one
 from __future__ import annotations
 
 import math
+import re
+from pathlib import Path
 
 import coal
 import numpy as np
@@ -20,6 +22,7 @@ import pinocchio as pin
 import pytest
 
 from reftraj.collision import CollisionChecker, interpolate_segment
+from reftraj.collision.motion import MotionQueries
 from reftraj.errors import CollisionModelError, ConfigError
 from reftraj.robot import Robot
 from reftraj.scene import Scene
@@ -819,3 +822,13 @@ def test_steps_near_the_shelf_certified_vs_dense(tasks: dict[str, Task]) -> None
     assert not np.any(~cert & dense)
     assert 100 < int((~dense).sum()) < 490  # both outcomes are well represented
     assert int((cert & ~dense).sum()) <= 0.02 * int((~dense).sum())
+
+
+def test_api_page_lists_the_inherited_motion_queries() -> None:
+    # mkdocs documents no inherited member unless docs/api/index.md names it
+    page = (Path(__file__).resolve().parents[1] / "docs" / "api" / "index.md").read_text()
+    listed = re.search(r"inherited_members: \[([^\]]*)\]", page)
+    assert listed is not None
+    names = {n.strip() for n in listed.group(1).split(",")}
+    public = {n for n in vars(MotionQueries) if not n.startswith("_")}
+    assert names == public
