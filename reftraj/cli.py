@@ -74,6 +74,8 @@ def _cmd_tasks(args: argparse.Namespace) -> int:
                 for e in ("start", "goal")
             )
         )
+        if s["allowed_collisions"]:
+            print("    allowed: " + ", ".join(pair(p) for p in s["allowed_collisions"]))
     print(
         "\nobst: minimum distance robot-obstacle; self: minimum distance between the robot's own"
         "\nlinks (the self-collision pairs its SRDF keeps); allowed pairs count in neither."

@@ -7,9 +7,13 @@ chosen by hand.
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pinocchio as pin
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from reftraj.collision import CollisionChecker
 from reftraj.errors import CollisionModelError, ConfigError, TaskError
@@ -188,3 +192,60 @@ def test_stale_checker_rebuilt_with_the_pairs_and_a_removed_obstacle_is_a_task_e
     scene.remove("table")
     with pytest.raises(TaskError, match="'table' is neither"):
         _ = task.checker
+
+
+def test_tasks_command_lists_the_allowed_pairs(
+    ur5: Robot, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from reftraj.cli import main
+    from reftraj.tasks import registry
+
+    # a registered task (the registry restored afterwards)
+    monkeypatch.setattr(registry, "_FACTORIES", dict(registry._FACTORIES))
+    pairs = [("base_link", "table")]
+    registry.register_task(
+        "mounted", lambda: Task("mounted", ur5, table_scene(), UP, UP, allowed_collisions=pairs)
+    )
+    assert main(["tasks", "mounted"]) == 0
+    out = capsys.readouterr().out
+    assert "    allowed: base_link <-> table" in out
+    assert main(["tasks", "--json", "mounted"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data[0]["allowed_collisions"] == [["base_link", "table"]]
+
+
+@settings(max_examples=15, deadline=None)
+@given(data=st.data())
+def test_random_allowed_pairs_against_the_reference(bookshelf2: Task, data: st.DataObject) -> None:
+    """Any set of allowed pairs: the checker answers as the naive all-pairs check without them."""
+    robot, scene = bookshelf2.robot, bookshelf2.scene
+    links = sorted(set(moving_links(robot)))
+    candidates = [(a, b) for a in links for b in scene.names] + [
+        (a, b) for a in links for b in links if a < b
+    ]
+    allowed = data.draw(st.lists(st.sampled_from(candidates), max_size=12, unique=True))
+    seed = data.draw(st.integers(0, 2**31 - 1))
+    full = CollisionChecker(robot, scene)
+    c = CollisionChecker(robot, scene, allowed=allowed)
+    # the reference: every pair of the unrestricted model whose links are not allowed
+    m = robot.model
+    n_robot = robot.collision_model.ngeoms
+    link = [str(m.frames[g.parentFrame].name) for g in robot.collision_model.geometryObjects]
+    ok = {frozenset(p) for p in allowed}
+
+    def name(i: int) -> str:
+        return link[i] if i < n_robot else scene.names[i - n_robot]
+
+    keep = [(i, j) for i, j in full.checked_pairs() if frozenset((name(i), name(j))) not in ok]
+    assert c.checked_pairs() == tuple(keep)
+    gm = full.geom_model.copy()
+    gm.removeAllCollisionPairs()
+    for i, j in keep:
+        gm.addCollisionPair(pin.CollisionPair(i, j))
+    gd = pin.GeometryData(gm)
+    for req in gd.collisionRequests:
+        req.enable_contact = True
+    qs = robot.random_configurations(np.random.default_rng(seed), 40)
+    ref = [pin.computeCollisions(m, m.createData(), gm, gd, q, False) for q in qs]
+    assert [c.in_collision(q) for q in qs] == ref
+    assert c.in_collision_batch(qs).tolist() == ref

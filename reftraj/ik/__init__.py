@@ -27,9 +27,11 @@ How a solve proceeds:
    checker and ``collision_free``, the configuration is collision-free. Otherwise up to
    ``restarts`` more attempts run from random seeds (see :meth:`IKSolver.solve`).
 
-Targets the arm cannot reach give ``IKResult.success == False`` with a message; only invalid
-input (wrong shapes, NaN, a seed outside the limits, a non-rotation matrix) raises
-:class:`~reftraj.errors.IKError`.
+Targets the arm cannot reach give ``IKResult.success == False`` with a message; when the
+target is reached but the solutions collide, ``IKResult.collisions`` and the message name the
+pairs in collision (e.g. ``link5_0 <-> shelf_2``: move the target or the obstacle, or allow the
+pair). Only invalid input (wrong shapes, NaN, a seed outside the limits, a non-rotation matrix)
+raises :class:`~reftraj.errors.IKError`.
 
 Modules: :mod:`~reftraj.ik.config` (:class:`IKConfig`, :class:`IKResult`),
 :mod:`~reftraj.ik.kinematics` (:func:`frame_pose_function`, the reach bound),
