@@ -2,12 +2,14 @@
 
 Subcommands:
     run     plan, train the paper's TD3 variant, evaluate it against the baselines and write a
-            report folder (``reftraj run bookshelf-1``); ``--resume`` continues an interrupted
-            run, ``--json`` prints the results as JSON.
+            report folder, for a registered task or a task file (``reftraj run bookshelf-1``,
+            ``reftraj run task.toml``); ``--resume`` continues an interrupted run, ``--json``
+            prints the results as JSON.
     replay  write (``--open``: and open in the browser) the 3-D replay of a finished run
             folder: ``replay.html``, every method's motion in the scene (the ``viz`` extra).
-    tasks   list every registered task: robot, validity of start and goal, their clearance
-            and the velocity-only time bound.
+    tasks   list every registered task (or the names and task files given): robot, validity
+            of start and goal, their clearance and the velocity-only time bound.
+    template  write a commented task file with every key (``reftraj template task.toml``).
 
 ``reftraj --version`` prints the version. Exit status: 0 done, 2 bad input (a one-line
 ``error:`` message on stderr, never a traceback), 130 interrupted (the message says how to
@@ -27,14 +29,14 @@ __all__ = ["main"]
 def _cmd_tasks(args: argparse.Namespace) -> int:
     from reftraj._io import json_dumps
     from reftraj.errors import ReftrajError
-    from reftraj.tasks import available_tasks, make_task
+    from reftraj.tasks import available_tasks, resolve_task
 
     names = args.names or list(available_tasks())
     rows = []
     status = 0
     for name in names:
         try:
-            s = make_task(name).summary()
+            s = resolve_task(name).task.summary()
         except ReftrajError as exc:
             print(f"error: {exc}", file=sys.stderr)
             status = 2
@@ -68,16 +70,19 @@ def _cmd_tasks(args: argparse.Namespace) -> int:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
     from reftraj._io import json_dumps
     from reftraj.errors import ReftrajError
-    from reftraj.run import DEFAULT_BUDGET, run_task
+    from reftraj.run import run_task
 
-    out = args.out or f"runs/{args.task}-seed{args.seed}"
+    label = Path(args.task).stem if args.task.endswith(".toml") else args.task
+    out = args.out or f"runs/{label}-seed{0 if args.seed is None else args.seed}"
     try:
         rep = run_task(
             args.task,
             out,
-            budget=DEFAULT_BUDGET if args.budget is None else args.budget,
+            budget=args.budget,
             seed=args.seed,
             resume=args.resume,
             variant_name=args.variant,
@@ -88,6 +93,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
             checkpoint_seconds=args.checkpoint_seconds,
             force=args.force,
             optimum=not args.no_optimum,
+            episode_steps=args.episode_steps,
         )
     except ReftrajError as exc:
         print(f"error: {exc}", file=sys.stderr)
@@ -109,6 +115,25 @@ def _cmd_run(args: argparse.Namespace) -> int:
         return 0
     print(rep.markdown)
     print(f"report written to {out}/report.md and {out}/report.html")
+    return 0
+
+
+def _cmd_template(args: argparse.Namespace) -> int:
+    from reftraj.errors import ReftrajError
+    from reftraj.tasks.taskfile import TEMPLATE, write_template
+
+    if args.path == "-":
+        print(TEMPLATE, end="")
+        return 0
+    try:
+        path = write_template(args.path, overwrite=args.force)
+    except ReftrajError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(
+        f"task file written to {path}; edit it, check it with `reftraj tasks {path}`, run it "
+        f"with `reftraj run {path}`"
+    )
     return 0
 
 
@@ -150,20 +175,37 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"reftraj {package_version()}")
     sub = parser.add_subparsers(dest="command", required=True)
     r = sub.add_parser("run", help="plan, train, evaluate against the baselines, write a report")
-    r.add_argument("task", help="registered task name, e.g. bookshelf-1 (see `reftraj tasks`)")
+    r.add_argument(
+        "task",
+        help="registered task name, e.g. bookshelf-1 (see `reftraj tasks`), or a task file "
+        "(`reftraj template` writes one)",
+    )
     r.add_argument(
         "--budget",
         type=_positive_int,
         default=None,
-        help=f"training env steps (default: reftraj.run.DEFAULT_BUDGET = {DEFAULT_BUDGET:_}; "
-        f"{DEFAULT_BUDGET_DURATION})",
+        help="training env steps (default: the task file's [training.train] total_steps, "
+        f"else reftraj.run.DEFAULT_BUDGET = {DEFAULT_BUDGET:_}; {DEFAULT_BUDGET_DURATION})",
     )
     r.add_argument(
-        "--seed", type=int, default=0, help="the one seed of the run, 0 <= seed < 2**64 (default 0)"
+        "--seed",
+        type=int,
+        default=None,
+        help="the one seed of the run, 0 <= seed < 2**64 (default: the task file's "
+        "[training.train] seed, else 0)",
+    )
+    r.add_argument(
+        "--episode-steps",
+        type=_steps,
+        default=None,
+        metavar="N|auto",
+        help="env steps per training episode, or auto (a multiple of the reference's Ruckig "
+        "time) (default: the task file's [episode] steps; the paper's tasks: 300)",
     )
     r.add_argument(
         "--out",
-        help="run folder (default runs/<task>-seed<seed>): missing, empty, or a run folder "
+        help="run folder (default runs/<task or file name>-seed<seed>): missing, empty, or a run "
+        "folder "
         "(one whose config.json reftraj wrote) with --resume",
     )
     r.add_argument(
@@ -199,9 +241,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     r.add_argument(
         "--plant",
-        default="acceleration",
+        default=None,
         choices=["acceleration", "velocity", "jerk"],
-        help="simulator plant: acceleration (default: the velocity follows the command within "
+        help="simulator plant (default: the task file's plant, else acceleration): "
+        "acceleration (the velocity follows the command within "
         "the arm's acceleration limits), velocity (the paper's: commands applied exactly, not "
         "executable on the arm), jerk (also jerk-limited)",
     )
@@ -242,10 +285,24 @@ def build_parser() -> argparse.ArgumentParser:
     )
     v.add_argument("--open", action="store_true", help="open it in the web browser")
     v.set_defaults(func=_cmd_replay)
-    p = sub.add_parser("tasks", help="list the registered tasks and check them")
-    p.add_argument("names", nargs="*", help="task names (default: all)")
+    p = sub.add_parser("tasks", help="list the registered tasks (or task files) and check them")
+    p.add_argument("names", nargs="*", help="task names or task files (default: every registered)")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.set_defaults(func=_cmd_tasks)
+    t = sub.add_parser(
+        "template",
+        help="write a commented task file with every key",
+        description="Write a task file with every key, its unit and its default, commented: a "
+        "UR5 reaching over a box on its mounting table, ready for `reftraj run PATH`.",
+    )
+    t.add_argument(
+        "path",
+        nargs="?",
+        default="task.toml",
+        help="where to write it (default task.toml; - prints it)",
+    )
+    t.add_argument("--force", action="store_true", help="overwrite PATH if it exists")
+    t.set_defaults(func=_cmd_template)
     return parser
 
 
@@ -257,6 +314,10 @@ def _positive_int(text: str) -> int:
     if v < 1:
         raise argparse.ArgumentTypeError(f"expected a positive integer, got {v}")
     return v
+
+
+def _steps(text: str) -> int | str:
+    return "auto" if text == "auto" else _positive_int(text)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -40,7 +40,9 @@ differ on resume; the output paths are not part of the configuration.
 
 from __future__ import annotations
 
+import os
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path as FsPath
 from typing import TYPE_CHECKING, Any
@@ -66,8 +68,7 @@ from reftraj.run_report import (
     _write_views,
 )
 from reftraj.run_report import provenance as provenance
-from reftraj.sim import DEFAULT_PLANT
-from reftraj.tasks import make_task
+from reftraj.tasks import Task, TaskFile, available_tasks, resolve_task
 
 if TYPE_CHECKING:  # the learners import torch: loaded when a run starts, not for ``--help``
     from reftraj.bench.methods import MethodResult
@@ -132,40 +133,52 @@ class RunReport:
 
 
 def run_task(
-    task_name: str,
+    task: str | os.PathLike[str] | Task | TaskFile,
     out_dir: str | FsPath,
-    budget: int = DEFAULT_BUDGET,
-    seed: int = 0,
+    budget: int | None = None,
+    seed: int | None = None,
     resume: bool = False,
     variant_name: str = "full",
     progress: bool = True,
     baselines: tuple[str, ...] | None = None,
     max_wall_time: float | None = None,
-    plant: str = DEFAULT_PLANT,
+    plant: str | None = None,
     paper_table: bool = True,
     checkpoint_every: int | None = None,
     checkpoint_seconds: float | None = None,
     force: bool = False,
     optimum: bool = True,
+    *,
+    overrides: Mapping[str, Mapping[str, Any]] | None = None,
+    episode_steps: int | str | None = None,
 ) -> RunReport:
-    """Run the main job for one registered task (see the module docstring).
+    """Run the main job for one task (see the module docstring).
 
-    Every argument and the folder are checked before anything is planned or written.
+    Every argument and the folder are checked before anything is written; the reference is
+    planned before a resume is checked against the folder (the episode length may depend on it).
+    Settings come, each overriding the one before, from the defaults, the task file (``plant``,
+    ``[episode]``, ``[training.*]``), ``overrides`` and the explicit arguments.
 
     Args:
-        task_name: a registered task (``reftraj tasks`` lists them).
+        task: a registered task name (``reftraj tasks`` lists them), the path of a task file
+            (:mod:`reftraj.tasks.taskfile`), a :class:`~reftraj.tasks.Task` (the env's default
+            episode length, no overrides) or a :class:`~reftraj.tasks.TaskFile`.
         out_dir: the run folder: missing or empty, or a run folder with ``resume`` (see the
             module docstring; ``force`` writes into any folder).
-        budget: training env steps, >= 1.
-        seed: the one seed (planner, env, learner), 0 <= seed < 2**64.
+        budget: training env steps, >= 1; None: the task file's ``[training.train]
+            total_steps``, else :data:`DEFAULT_BUDGET`.
+        seed: the one seed (planner, env, learner), 0 <= seed < 2**64; None: the task file's
+            ``[training.train] seed``, else 0.
         resume: continue the interrupted run in ``out_dir``; its ``config.json`` must match
-            these settings except the keys that cannot change the numbers.
+            these settings (the task file's content included) except the keys that cannot change
+            the numbers.
         variant_name: one of :data:`reftraj.learners.train.VARIANTS`.
         progress: show progress.
         baselines: which baselines to evaluate (default: those of the plant,
             :func:`reftraj.bench.methods.baselines_for`).
         max_wall_time: stop training after this many seconds [s] (then evaluate what was learnt).
-        plant: the simulator plant of training and evaluation (:data:`reftraj.sim.PLANTS`).
+        plant: the simulator plant of training and evaluation (:data:`reftraj.sim.PLANTS`);
+            None: the task file's ``plant``, else :data:`reftraj.sim.DEFAULT_PLANT`.
         paper_table: also evaluate the baselines as the paper did (velocity plant, until the
             goal radius) for the report's second table.
         checkpoint_every: checkpoint every this many env steps (None: the
@@ -178,10 +191,16 @@ def run_task(
             obstacles (``"optimal"``, :mod:`reftraj.optimize`, warm-started from Ruckig along the
             reference; a few seconds on BookShelf 1-3, about a minute on 4-6) as the report's
             yardstick, beside ``baselines``. Ignored on another plant.
+        overrides: training settings by section and field, as a task file's ``[training.*]``
+            (:func:`reftraj.tasks.taskfile.apply_overrides`), applied over the task file's.
+        episode_steps: the episode length [steps] or ``"auto"``, instead of the task file's
+            ``[episode] steps`` (a length that cannot fit the reference's Ruckig time warns).
 
     Raises:
-        ConfigError: a bad argument, or ``out_dir`` refused (not a folder, not writable, holds
-            another run or other files, or differs from the run to resume); nothing was written.
+        ConfigError: a bad argument or override, or ``out_dir`` refused (not a folder, not
+            writable, holds another run or other files, or differs from the run to resume);
+            nothing was written.
+        TaskError: a bad task file (the message names the file and the key).
         UnknownNameError: an unknown task, variant or plant.
         CheckpointError: the checkpoint to resume is missing, corrupted or another run's.
     """
@@ -197,30 +216,58 @@ def run_task(
     from reftraj.learners.checkpoint import save_policy
     from reftraj.learners.train import TrainConfig, make_env_for_task, train, variant
     from reftraj.planning.reference import plan_reference
+    from reftraj.tasks.taskfile import EpisodeSettings, apply_overrides
 
-    budget = check_int(budget, "budget", 1)
-    seed = check_int(seed, "seed", 0)
-    if seed >= _SEED_END:
-        raise ConfigError(f"seed must be < 2**64, got {seed}", input="seed", value=seed)
-    base = TrainConfig(
-        total_steps=budget, seed=seed, progress=progress, max_wall_time=max_wall_time
-    )
+    tf = resolve_task(task)
+    spec = _task_spec(task, tf)
+    base = tf.train_config(TrainConfig(total_steps=DEFAULT_BUDGET))
+    if overrides is not None:
+        base = apply_overrides(base, overrides, source="run_task overrides")
+    if budget is not None:
+        base = replace(base, total_steps=check_int(budget, "budget", 1))
+    if seed is not None:
+        base = replace(base, seed=check_int(seed, "seed", 0))
+    if base.seed >= _SEED_END:
+        raise ConfigError(f"seed must be < 2**64, got {base.seed}", input="seed", value=base.seed)
+    base = replace(base, progress=progress, max_wall_time=max_wall_time)
     if checkpoint_every is not None:
         base = replace(base, checkpoint_every=check_int(checkpoint_every, "checkpoint_every", 0))
     if checkpoint_seconds is not None:
         base = replace(base, checkpoint_seconds=checkpoint_seconds or None)
-    base = replace(base, env=replace(base.env, plant=plant))
-    cfg = variant(variant_name, base)
+    if plant is not None:
+        base = replace(base, env=replace(base.env, plant=plant))
+    plant = base.env.plant
+    budget, seed = base.total_steps, base.seed
+    episode = tf.episode
+    if episode_steps is not None:
+        episode = EpisodeSettings(episode_steps, episode.factor)
     methods = baselines if baselines is not None else baselines_for(plant)
     if optimum and plant == "acceleration" and OPTIMAL not in methods:
         methods = (*methods, OPTIMAL)
-    task = make_task(task_name)
+    variant(variant_name, base)  # an unknown variant is refused before anything is written
+    task_obj = tf.task
     out = FsPath(out_dir)
-    config = _run_config(task_name, seed, variant_name, plant, cfg)
-    _accept_out_dir(out, config, resume=resume, force=force)
-    _check_writable(out)
+    if not resume:  # resume is checked once the configuration is known (below)
+        _accept_out_dir(out, {}, resume=False, force=force)
+        _check_writable(out)
+
+    t0 = time.perf_counter()
+    ref = plan_reference(task_obj, np.random.default_rng(seed))
+    plan_time = time.perf_counter() - t0
+    steps = episode.resolve(task_obj, ref.path, plant, base.env.dt)
+    eval_steps = base.eval_max_steps
+    if "eval_max_steps" not in _train_fields_set(tf, overrides):
+        eval_steps = steps  # an evaluation rollout is as long as an episode
+    base = replace(base, env=replace(base.env, max_steps=steps), eval_max_steps=eval_steps)
+    cfg = variant(variant_name, base)
+    config = _run_config(
+        task_obj.name, seed, variant_name, plant, cfg, task_file=tf.record() if tf.text else None
+    )
+    if resume:
+        _accept_out_dir(out, config, resume=True, force=force)
+        _check_writable(out)
     again = resume_command(
-        task_name,
+        spec,
         out,
         seed=seed,
         budget=budget,
@@ -230,12 +277,10 @@ def run_task(
         max_wall_time=max_wall_time,
         checkpoint_every=checkpoint_every,
         checkpoint_seconds=checkpoint_seconds,
+        episode_steps=episode_steps,
     )
 
-    t0 = time.perf_counter()
-    ref = plan_reference(task, np.random.default_rng(seed))
-    plan_time = time.perf_counter() - t0
-    env = make_env_for_task(task, ref.path, cfg)
+    env = make_env_for_task(task_obj, ref.path, cfg)
     config_text = json_dumps(config, indent=2)
     if not resume:  # marks the folder as a run before the first checkpoint
         atomic_write_text(out / "config.json", config_text)
@@ -245,7 +290,7 @@ def run_task(
     if result.interrupted:
         atomic_write_text(
             out / "report.md",
-            f"# {task_name}: interrupted at step {result.steps} of {budget}\n\n"
+            f"# {task_obj.name}: interrupted at step {result.steps} of {budget}\n\n"
             f"Resume with `{again}`.\n",
         )
         return RunReport(out, [], result, True, resume_command=again)
@@ -259,10 +304,10 @@ def run_task(
         policy_state = result.learner.policy_state()
     if policy_state is not None:
         save_policy(out / "policy.pt", cfg.learner, policy_state)
-    results = [run_baseline(m, task, ref.path, plant=plant) for m in methods]
+    results = [run_baseline(m, task_obj, ref.path, plant=plant) for m in methods]
     rl = evaluate_policy_method(
         result.policy(),
-        task,
+        task_obj,
         f"rl-{variant_name}",
         reference=ref.path,
         details={"steps": result.steps, "wall_time": result.wall_time},
@@ -272,11 +317,28 @@ def run_task(
     paper: list[MethodResult] = []
     if paper_table:
         paper = [
-            run_baseline(m, task, ref.path, plant="velocity", paper=True)
+            run_baseline(m, task_obj, ref.path, plant="velocity", paper=True)
             for m in baselines_for("velocity")
         ]
     report = RunReport(out, results, result, False, paper=paper, resume_command=again)
-    _write_trajectories(out, task_name, results)
+    _write_trajectories(out, task_obj, results)
     views = _write_views(out, results)
-    _write_report(out, task_name, seed, budget, ref, plan_time, cfg, report, views)
+    _write_report(out, task_obj, seed, budget, ref, plan_time, cfg, report, views)
     return report
+
+
+def _task_spec(task: str | os.PathLike[str] | Task | TaskFile, tf: TaskFile) -> str:
+    """What ``reftraj run`` is given to run this task again: the name or the task file's path."""
+    if isinstance(task, str) and task in available_tasks():
+        return task
+    if isinstance(task, str | os.PathLike):
+        return os.fspath(task)
+    return str(tf.source) if tf.source is not None else tf.task.name
+
+
+def _train_fields_set(tf: TaskFile, overrides: Mapping[str, Mapping[str, Any]] | None) -> set[str]:
+    """The ``[training.train]`` fields the task file or ``overrides`` set."""
+    out = set(tf.overrides.get("train", {}))
+    if overrides is not None:
+        out |= set(overrides.get("train", {}))
+    return out

@@ -21,8 +21,16 @@ from reftraj.errors import ConfigError
 
 if TYPE_CHECKING:  # the learners import torch: loaded when a run starts, not for ``--help``
     from reftraj.learners.train import TrainConfig
+    from reftraj.tasks import Task
 
-__all__ = ["RUN_FORMAT", "RUN_FORMAT_VERSION", "is_run_folder", "package_version", "resume_command"]
+__all__ = [
+    "RUN_FORMAT",
+    "RUN_FORMAT_VERSION",
+    "is_run_folder",
+    "package_version",
+    "resume_command",
+    "run_task_of",
+]
 
 #: The ``"format"`` of a run folder's ``config.json``: what marks a folder as a reftraj run.
 RUN_FORMAT = "reftraj-run"
@@ -42,6 +50,7 @@ def resume_command(
     max_wall_time: float | None = None,
     checkpoint_every: int | None = None,
     checkpoint_seconds: float | None = None,
+    episode_steps: int | str | None = None,
 ) -> str:
     """The ``reftraj run`` command line that resumes the run with these settings.
 
@@ -58,6 +67,8 @@ def resume_command(
         words += ["--checkpoint-every", str(checkpoint_every)]
     if checkpoint_seconds is not None:
         words += ["--checkpoint-seconds", repr(float(checkpoint_seconds))]
+    if episode_steps is not None:
+        words += ["--episode-steps", str(episode_steps)]
     return shlex.join([*words, "--resume"])
 
 
@@ -81,14 +92,25 @@ def _stored_config(out: FsPath) -> dict[str, Any] | None:
 
 
 def _run_config(
-    task_name: str, seed: int, variant_name: str, plant: str, cfg: TrainConfig
+    task_name: str,
+    seed: int,
+    variant_name: str,
+    plant: str,
+    cfg: TrainConfig,
+    task_file: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
-    """The content of ``config.json``, as it reads back (JSON types: lists, None)."""
+    """The content of ``config.json``, as it reads back (JSON types: lists, None).
+
+    ``task_file``: the task file's path, SHA-256 and content
+    (:meth:`reftraj.tasks.TaskFile.record`), or None for a task built in Python; a resume
+    checks it like every other setting.
+    """
     config = {
         "format": RUN_FORMAT,
         "format_version": RUN_FORMAT_VERSION,
         "reftraj_version": package_version(),
         "task": task_name,
+        "task_file": task_file,
         "seed": seed,
         "variant": variant_name,
         "plant": plant,
@@ -147,6 +169,44 @@ def _accept_out_dir(out: FsPath, config: dict[str, Any], *, resume: bool, force:
         input="out_dir",
         value=str(out),
     )
+
+
+def run_task_of(run_dir: str | FsPath) -> Task:
+    """The task of a run folder, rebuilt from its ``config.json``.
+
+    From the task file's content recorded there (its relative paths resolved from where the
+    file was), else the registered task of that name.
+
+    Raises:
+        ConfigError: the folder is no run folder.
+        TaskError: the recorded task file no longer loads (e.g. a scene file it names moved).
+        UnknownNameError: no task file recorded and the name is not registered.
+    """
+    from reftraj._io import tomllib
+    from reftraj.tasks import make_task
+    from reftraj.tasks.taskfile import task_file_from_dict
+
+    run = FsPath(run_dir)
+    stored = _stored_config(run)
+    if stored is None:
+        raise ConfigError(
+            f"{run} is not a reftraj run folder (no config.json written by `reftraj run`)",
+            input="run_dir",
+            value=str(run),
+        )
+    record = stored.get("task_file")
+    if isinstance(record, dict) and isinstance(record.get("text"), str):
+        path = FsPath(str(record.get("path") or run / "task.toml"))
+        data = tomllib.loads(record["text"])
+        return task_file_from_dict(
+            data,
+            base_dir=path.parent,
+            source=f"task file {path} (as recorded in {run / 'config.json'})",
+            default_name=path.stem,
+            text=record["text"],
+            path=path,
+        ).task
+    return make_task(str(stored.get("task")))
 
 
 def _resume_free_keys() -> list[str]:

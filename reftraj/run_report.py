@@ -9,17 +9,17 @@ from typing import TYPE_CHECKING, Any
 
 from reftraj._io import atomic_write_text, json_dumps
 from reftraj.run_folder import package_version
-from reftraj.tasks import make_task
 
 if TYPE_CHECKING:
     from reftraj.bench.methods import MethodResult
     from reftraj.learners.train import TrainConfig
     from reftraj.run import RunReport
+    from reftraj.tasks import Task
 
 __all__ = ["provenance"]
 
 
-def _write_trajectories(out: FsPath, task_name: str, results: list[MethodResult]) -> None:
+def _write_trajectories(out: FsPath, task: Task, results: list[MethodResult]) -> None:
     """Write the trajectory files of every method with a motion.
 
     ``trajectories/<method>.npz``, ``.csv`` and ``.verdict.json`` for every method with a
@@ -31,10 +31,9 @@ def _write_trajectories(out: FsPath, task_name: str, results: list[MethodResult]
     for r in results:
         if r.trajectory is None or r.metrics is None:
             continue
-        meta = {"method": r.method, "task": task_name, "plant": r.metrics.plant, **stamp}
+        meta = {"method": r.method, "task": task.name, "plant": r.metrics.plant, **stamp}
         r.trajectory.save(folder / f"{r.method}.npz", metadata=meta)
-        names = make_task(task_name).robot.joint_names
-        r.trajectory.write_csv(folder / f"{r.method}.csv", names)
+        r.trajectory.write_csv(folder / f"{r.method}.csv", task.robot.joint_names)
         verdict = r.metrics.verdict.to_dict() if r.metrics.verdict is not None else None
         atomic_write_text(
             folder / f"{r.method}.verdict.json",
@@ -190,7 +189,7 @@ def _write_views(out: FsPath, results: list[MethodResult]) -> list[str]:
 
 def _write_report(
     out: FsPath,
-    task_name: str,
+    task: Task,
     seed: int,
     budget: int,
     ref: Any,
@@ -207,7 +206,7 @@ def _write_report(
     succ = [h for h in hist if h["success"]]
     last = result.evaluations[-1] if result.evaluations else {}
     lines = [
-        f"# reftraj run: {task_name}",
+        f"# reftraj run: {task.name}",
         "",
         f"Seed {seed}; training budget {budget} env steps, done {result.steps} in "
         f"{result.wall_time:.0f} s ({result.steps / max(result.wall_time, 1e-9):.0f} steps/s, "
@@ -249,7 +248,7 @@ def _write_report(
             "Not executable motions: the paper's simulator applies every velocity command "
             "exactly, so these motions need not respect the acceleration limits and do not stop "
             "at the goal; the time is the first entry into the goal radius "
-            f"({make_task(task_name).goal_radius} rad). rrt-pid is tuned within the "
+            f"({task.goal_radius} rad). rrt-pid is tuned within the "
             "acceleration limits, rrt-pid-unlimited is not.",
             "",
             paper_table(paper),

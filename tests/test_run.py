@@ -87,6 +87,7 @@ def test_trajectories_and_verdicts_are_written(report) -> None:  # type: ignore[
 def test_cli_plant_option() -> None:
     args = build_parser().parse_args(["run", "bookshelf-1", "--plant", "velocity"])
     assert args.plant == "velocity"
-    assert build_parser().parse_args(["run", "bookshelf-1"]).plant == "acceleration"
+    # no --plant: the task file's plant, else the run's default (acceleration, in config.json)
+    assert build_parser().parse_args(["run", "bookshelf-1"]).plant is None
     with pytest.raises(SystemExit):
         build_parser().parse_args(["run", "bookshelf-1", "--plant", "torque"])

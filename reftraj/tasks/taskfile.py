@@ -63,7 +63,7 @@ from typing import TYPE_CHECKING, Any, get_type_hints
 import numpy as np
 
 from reftraj._io import atomic_write_text, read_toml
-from reftraj.errors import ConfigError, ReftrajError, TaskError
+from reftraj.errors import CollisionModelError, ConfigError, ReftrajError, TaskError
 from reftraj.limits import as_real, as_vector, shown
 from reftraj.tasks.goals import GoalRegion, GoalSet, sample_goals
 from reftraj.tasks.task import DEFAULT_GOAL_RADIUS, Task
@@ -71,7 +71,7 @@ from reftraj.tasks.task import DEFAULT_GOAL_RADIUS, Task
 if TYPE_CHECKING:
     from reftraj.learners.train import TrainConfig
     from reftraj.planning.path import Path as JointPath
-    from reftraj.robot import Robot
+    from reftraj.robot import Robot, Tool
     from reftraj.scene import Pose, Scene
 
 __all__ = [
@@ -125,7 +125,6 @@ _GOAL_KEYS = ("deg", "rad", "frame", *_POSE_KEYS, "radius", "ik", "region")
 _IK_KEYS = ("seed_deg", "seed_rad", "restarts", "rng_seed")
 _REGION_KEYS = ("width_mm", "height_mm", "center", "axes", "count", "seed")
 _EPISODE_KEYS = ("steps", "factor")
-_JOINT_LIMIT_KEYS = ("lower", "upper", "velocity", "acceleration", "jerk")
 
 
 # --------------------------------------------------------------------------- the result
@@ -364,7 +363,7 @@ def apply_overrides(
         spec = sections.get(section)
         if spec is None:
             raise ConfigError(
-                f"{source}: unknown training section {section!r}; valid sections are "
+                f"{source}: unknown training section 'training.{section}'; valid sections are "
                 f"{', '.join(OVERRIDE_SECTIONS)}",
                 input=f"training.{section}",
                 value=section,
@@ -594,6 +593,7 @@ def _read_robot(r: _Reader, raw: Any) -> Robot:
     from reftraj.robot import Robot
 
     t = r.table(raw, "robot", _ROBOT_KEYS)
+    locked = _locked(r, t)
     try:
         if "urdf" in t:
             if "limits_profile" in t:
@@ -601,26 +601,22 @@ def _read_robot(r: _Reader, raw: Any) -> Robot:
                     "robot.limits_profile",
                     "applies to a registered robot (robot.name without robot.urdf)",
                 )
-            locked = _locked(r, t)
             cl = t.get("continuous_limits")
+            dirs = t.get("package_dirs")
             robot = Robot.from_urdf(
                 r.path(t["urdf"], "robot.urdf"),
                 srdf=r.path(t["srdf"], "robot.srdf") if "srdf" in t else None,
                 limits=r.path(t["limits"], "robot.limits") if "limits" in t else None,
-                package_dirs=list(r.paths(t["package_dirs"], "robot.package_dirs"))
-                if "package_dirs" in t
-                else None,
+                package_dirs=None if dirs is None else list(r.paths(dirs, "robot.package_dirs")),
                 tcp_frame=r.text(t["tcp_frame"], "robot.tcp_frame") if "tcp_frame" in t else None,
                 name=r.text(t["name"], "robot.name") if "name" in t else None,
                 locked_joints=locked or None,
-                continuous_limits=tuple(r.vector(cl, 2, "robot.continuous_limits", " [rad]"))
-                if cl is not None
-                else None,
+                continuous_limits=None
+                if cl is None
+                else _pair(r.vector(cl, 2, "robot.continuous_limits", " [rad]")),
                 cylinders_as_capsules=r.flag(
-                    t["cylinders_as_capsules"], "robot.cylinders_as_capsules"
-                )
-                if "cylinders_as_capsules" in t
-                else False,
+                    t.get("cylinders_as_capsules", False), "robot.cylinders_as_capsules"
+                ),
             )
         else:
             if "name" not in t:
@@ -634,38 +630,30 @@ def _read_robot(r: _Reader, raw: Any) -> Robot:
             if profile is not None:
                 r.text(profile, "robot.limits_profile")
             robot = _registered_robot(r.text(t["name"], "robot.name"), profile)
-            locked = _locked(r, t)
             if locked:
-                robot = _robot_call(r, robot, "with_locked_joints", locked, "robot.locked_joints")
+                robot = _robot_step(r, "robot.locked_joints", robot.with_locked_joints, locked)
             if "tcp_frame" in t:
                 tcp = r.text(t["tcp_frame"], "robot.tcp_frame")
-                robot = Robot(
-                    robot.name,
-                    robot.model,
-                    robot.collision_model,
-                    robot.visual_model,
-                    robot.limits,
-                    tcp,
-                    robot.disabled_pairs,
-                    robot.source,
+                robot = _robot_step(
+                    r, "robot.tcp_frame", lambda f: robot._derived(tcp_frame=f), tcp
                 )
-        if "joint_limits" in t:
-            jl = r.table(t["joint_limits"], "robot.joint_limits")
-            over = {}
-            for joint, vals in jl.items():
-                key = f"robot.joint_limits.{joint}"
-                limits = r.table(vals, key, _JOINT_LIMIT_KEYS)
-                over[joint] = {k: r.real(v, f"{key}.{k}") for k, v in limits.items()}
-            robot = _robot_call(r, robot, "with_joint_limits", over, "robot.joint_limits")
-        if "tool" in t:
-            tool = _tool(r, t["tool"])
-            robot = _robot_call(r, robot, "with_tool", tool, "robot.tool")
     except TaskError:
         raise
     except ReftrajError as exc:
         key = f"robot.{exc.input}" if exc.input in _ROBOT_KEYS else "robot"
         raise r.error(key, str(exc), exc.value) from None
+    if "joint_limits" in t:
+        jl = r.table(t["joint_limits"], "robot.joint_limits")
+        for joint, vals in jl.items():
+            r.table(vals, f"robot.joint_limits.{joint}")
+        robot = _robot_step(r, "robot.joint_limits", robot.with_joint_limits, jl)
+    if "tool" in t:
+        robot = _robot_step(r, "robot.tool", robot.with_tool, _tool(r, t["tool"]))
     return robot
+
+
+def _pair(v: np.ndarray) -> tuple[float, float]:
+    return float(v[0]), float(v[1])
 
 
 def _locked(r: _Reader, t: Mapping[str, Any]) -> dict[str, float]:
@@ -675,31 +663,28 @@ def _locked(r: _Reader, t: Mapping[str, Any]) -> dict[str, float]:
     return {j: r.real(v, f"robot.locked_joints.{j}", unit=" [rad or m]") for j, v in lj.items()}
 
 
-def _tool(r: _Reader, raw: Any) -> Any:
+def _tool(r: _Reader, raw: Any) -> Tool:
+    from reftraj.robot import Tool
+
+    t = r.table(raw, "robot.tool", [f.name for f in fields(Tool)])
+    kw = dict(t)
+    if "size" in kw:
+        kw["size"] = tuple(r.vector(kw["size"], 3, "robot.tool.size", " [m]"))
+    if "tcp_offset" in kw:
+        kw["tcp_offset"] = tuple(r.vector(kw["tcp_offset"], 3, "robot.tool.tcp_offset", " [m]"))
     try:
-        from reftraj.robot import Tool  # type: ignore[attr-defined]
-    except ImportError:
-        raise r.error("robot.tool", "tools need reftraj.robot.Tool, not in this version") from None
-    t = r.table(raw, "robot.tool")
-    try:
-        return Tool(**t)
-    except TypeError as exc:
-        raise r.error("robot.tool", f"{exc}", t) from None
+        return Tool(**kw)
     except ReftrajError as exc:
-        raise r.error(
-            f"robot.tool.{exc.input}" if exc.input in t else "robot.tool", str(exc), exc.value
-        ) from None
+        key = f"robot.tool.{exc.input}" if exc.input in t else "robot.tool"
+        raise r.error(key, str(exc), exc.value) from None
 
 
-def _robot_call(r: _Reader, robot: Robot, method: str, arg: Any, key: str) -> Robot:
-    fn = getattr(robot, method, None)
-    if fn is None:
-        raise r.error(key, f"needs Robot.{method}, not in this version of reftraj")
+def _robot_step(r: _Reader, key: str, step: Callable[[Any], Robot], arg: Any) -> Robot:
+    """``step(arg)``, a RobotError turned into a TaskError naming the file and ``key``."""
     try:
-        out = fn(arg)
+        return step(arg)
     except ReftrajError as exc:
         raise r.error(key, str(exc), exc.value) from None
-    return out
 
 
 def _read_scene(r: _Reader, data: Mapping[str, Any], task_name: str) -> Scene:
@@ -809,18 +794,17 @@ def _solve_goal(
         seed = r.angles(ik, "goal.ik", robot.nq, ("seed_deg", "seed_rad"))
     restarts = r.integer(ik.get("restarts", 10), "goal.ik.restarts", 0)
     rng_seed = r.integer(ik.get("rng_seed", 0), "goal.ik.rng_seed", 0)
-    extra: dict[str, Any] = {"allowed": list(pairs)} if pairs else {}
     try:
-        checker = CollisionChecker(robot, scene, margin=margin, **extra)
+        checker = CollisionChecker(robot, scene, margin=margin, allowed=pairs)
         solver = IKSolver(robot, frame, IKConfig(restarts=restarts), checker=checker)
         rotation = pose.rotation if any(k in g for k in _ROTATION_KEYS) else None
         res = solver.solve(pose.position, rotation, seed, np.random.default_rng(rng_seed))
-    except TypeError as exc:
-        raise r.error("allowed_collisions", f"needs a newer CollisionChecker ({exc})") from None
     except ReftrajError as exc:
-        raise r.error(
-            f"goal.{exc.input}" if exc.input in g else "goal", str(exc), exc.value
-        ) from None
+        where = "allowed_collisions" if exc.input == "allowed" else "goal"
+        if isinstance(exc, CollisionModelError):  # e.g. the base touches an obstacle
+            where = "scene"
+        key = f"goal.{exc.input}" if exc.input in g else where
+        raise r.error(key, str(exc), exc.value) from None
     if not res.success:
         raise r.error(
             "goal",
@@ -925,16 +909,18 @@ def task_file_from_dict(
         "margin": margin,
         "description": description,
     }
-    if pairs:
-        if "allowed_collisions" not in {f.name for f in fields(Task)}:
-            raise r.error(
-                "allowed_collisions", "needs Task(allowed_collisions=...), not in this version"
-            )
-        task_kwargs["allowed_collisions"] = pairs
+    task_kwargs["allowed_collisions"] = pairs
     try:
         task = Task(name, robot, scene, start, goal, **task_kwargs)
     except ReftrajError as exc:
-        key = {"start": "start", "goal": "goal"}.get(str(exc.input), str(exc.input or "task"))
+        known = {
+            "goal_radius": "goal.radius",
+            "margin": "margin",
+            "start": "start",
+            "goal": "goal",
+            "allowed_collisions": "allowed_collisions",
+        }
+        key = known.get(str(exc.input), "scene")
         raise r.error(key, str(exc), exc.value) from None
     tf = TaskFile(
         task,
@@ -988,6 +974,8 @@ name = "my-task"                 # default: the file name without .toml
 description = "UR5 reaching over a box on its mounting table"
 # margin = 0.0                   # collision margin of the checker [m]
 # plant = "acceleration"         # acceleration | velocity | jerk (default: the run's)
+# Pairs never checked: [robot link, obstacle] or [robot link, robot link].
+allowed_collisions = [["base_link", "table"]]
 
 [robot]
 name = "ur5"                     # a registered robot: reftraj.available_robots()
@@ -1039,9 +1027,6 @@ type = "box"
 size = [0.2, 0.2, 0.3]
 position = [0.45, 0.0, 0.15]
 # rpy_deg = [0, 0, 0]            # or quat_xyzw
-
-# Pairs never checked: [robot link, obstacle] or [robot link, robot link].
-allowed_collisions = [["base_link", "table"]]
 
 [start]
 deg = [0.0, -90.0, 90.0, -90.0, -90.0, 0.0]   # or rad = [...]: one value per joint

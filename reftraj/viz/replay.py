@@ -338,12 +338,12 @@ def replay_run(run_dir: str | FsPath, path: str | FsPath | None = None) -> FsPat
     Raises:
         ConfigError: the folder has no ``config.json`` naming a task, or no trajectory.
     """
-    from reftraj.tasks import make_task
+    from reftraj.run_folder import run_task_of
 
     run = FsPath(run_dir)
     task_name, trajectories, reference = read_run(run)
     return replay_html(
-        make_task(task_name),
+        run_task_of(run),
         trajectories,
         path if path is not None else run / "replay.html",
         reference,

@@ -30,7 +30,7 @@ def write_run_views(
     Raises:
         ConfigError: the folder names no task or holds no trajectory.
     """
-    from reftraj.tasks import make_task
+    from reftraj.run_folder import run_task_of
     from reftraj.viz.plots import plot_joint_profiles, plot_learning_curves, read_jsonl
     from reftraj.viz.replay import read_run, replay_html
 
@@ -38,7 +38,7 @@ def write_run_views(
     out = FsPath(out_dir) if out_dir is not None else run
     out.mkdir(parents=True, exist_ok=True)
     task_name, trajectories, reference = read_run(run)
-    task = make_task(task_name)
+    task = run_task_of(run)
     written: dict[str, FsPath] = {}
     if replay:
         written["replay"] = replay_html(
