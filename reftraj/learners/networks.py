@@ -23,6 +23,7 @@ import itertools
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
@@ -30,6 +31,9 @@ from numpy.typing import NDArray
 from torch import Tensor, nn
 
 from reftraj.errors import ConfigError
+
+if TYPE_CHECKING:
+    from reftraj.learners.td3_config import TD3Config
 
 __all__ = [
     "Actor",
@@ -386,3 +390,30 @@ class TD3Networks:
     critic_target: Tensor
     actor_opt: FlatAdam
     critic_opt: FlatAdam
+
+    @classmethod
+    def create(
+        cls,
+        obs_dim: int,
+        act_dim: int,
+        config: TD3Config,
+        generator: torch.Generator,
+        device: torch.device,
+    ) -> TD3Networks:
+        """Fresh networks for ``config``: online ones initialised from ``generator``.
+
+        The actor first, then the critics, both drawn from ``generator`` on the CPU and moved
+        to ``device``; the targets start as copies of the online parameters, the optimisers
+        with ``config.actor_lr``, ``config.critic_lr`` and ``config.adam_eps``.
+        """
+        hidden = config.hidden
+        actor = Actor(obs_dim, act_dim, hidden, generator=generator).to(device)
+        critic = TwinCritic(obs_dim, act_dim, hidden, generator=generator).to(device)
+        return cls(
+            actor,
+            critic,
+            actor.flat.detach().clone(),
+            critic.flat.detach().clone(),
+            FlatAdam(actor.flat.detach(), config.actor_lr, eps=config.adam_eps),
+            FlatAdam(critic.flat.detach(), config.critic_lr, eps=config.adam_eps),
+        )

@@ -18,10 +18,9 @@ TD3 (Fujimoto et al. 2018) keeps an actor ``pi`` and twin critics ``Q1, Q2`` wit
    targets move by Polyak averaging, ``theta' <- (1 - tau) theta' + tau theta``
    (:func:`polyak_`).
 
-The defaults are the paper's (appendix): 128-64 ReLU networks, Adam with learning rate 1e-3
-for both, gamma 0.9, target decay 0.995 (tau = 0.005), minibatch 100, a prioritized buffer of
-1e5 transitions with alpha 0.6 and beta 0.4, top-K with K = 5 (K = 2 per goal and a 20% fill
-for goal-conditioned training).
+The defaults are the paper's (appendix; :class:`TD3Config`): 128-64 ReLU networks, Adam at
+1e-3, gamma 0.9, tau 0.005, minibatch 100, 1e5 prioritized transitions (alpha 0.6, beta 0.4),
+top-K with K = 5 (K = 2 per goal and a 20% fill for goal-conditioned training).
 
 This module is the algorithm: the losses are pure functions, :class:`ReferenceEngine` is the
 update step written with autograd on the ``nn.Module`` networks, and :meth:`TD3.update` is the
@@ -29,14 +28,16 @@ one loop that samples the minibatches and calls an engine. Change the math here 
 target, another BC weight schedule): :class:`ReferenceEngine` follows, and
 ``TD3Config(engine="reference")`` runs it. The fast engine
 (:class:`reftraj.learners.engine.FastEngine`, the default on the CPU) performs the standard
-variant's step with hand-written passes, and is tested against this one.
+variant's step with hand-written passes, and is tested against this one. Around it:
+:mod:`~reftraj.learners.td3_config` (the hyperparameters), :mod:`~reftraj.learners.td3_buffers`
+(the buffers and an update's random draws), :mod:`~reftraj.learners.td3_state` (checkpoints and
+policy files).
 """
 
 from __future__ import annotations
 
-import itertools
 import math
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from dataclasses import replace
 from typing import Any
 
@@ -44,11 +45,11 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from reftraj.errors import CheckpointError, ConfigError
-from reftraj.learners._state import F32, F64, I64, check_int, check_state, torch_generator_state
+from reftraj.errors import ConfigError
+from reftraj.learners._state import F32, F64, I64, check_array, check_int
 from reftraj.learners._torch_runtime import flush_denormal, torch_threads
-from reftraj.learners.engine import FastEngine, supports
-from reftraj.learners.networks import Actor, FlatAdam, TD3Networks, TwinCritic, numpy_actor
+from reftraj.learners.engine import FastEngine, runs_fast
+from reftraj.learners.networks import TD3Networks, numpy_actor
 from reftraj.learners.protocol import (
     Episode,
     Policy,
@@ -56,9 +57,16 @@ from reftraj.learners.protocol import (
     register_learner,
     register_policy_loader,
 )
-from reftraj.learners.replay import PrioritizedReplay, UniformReplay
+from reftraj.learners.replay import UniformReplay
+from reftraj.learners.td3_buffers import bc_minibatches, minibatch_randomness, new_replay, new_top_k
 from reftraj.learners.td3_config import TD3Config
-from reftraj.learners.topk import GoalTopK, TopKEpisodes
+from reftraj.learners.td3_state import (
+    learner_state,
+    make_policy,
+    policy_from_state,
+    policy_state,
+    restore_learner,
+)
 from reftraj.sim import DEFAULT_PLANT
 
 __all__ = [
@@ -71,8 +79,6 @@ __all__ = [
     "td_target",
 ]
 
-_STATE_VERSION = 1
-_CHUNK = 16  # minibatches whose randomness is drawn per generator call
 
 Q1 = Callable[[Tensor, Tensor], Tensor]
 
@@ -179,10 +185,10 @@ class ReferenceEngine:
     def critic_step(
         self, replay: UniformReplay, idx: I64, w: F64, noise: F32
     ) -> tuple[F32, float, float]:
-        """The critic step on the replay slots ``idx``.
+        """The critic step on the replay slots ``idx`` with importance weights ``w``.
 
-        The critic step on the replay slots ``idx`` (importance weights ``w``, target
-        noise ``noise``); returns the TD errors (2, B), the critic loss and mean Q1.
+        ``noise`` is the target-policy smoothing noise (B, act_dim), already clipped. Returns
+        the TD errors (2, B), the critic loss and the minibatch's mean Q1.
         """
         c, n = self.config, self.nets
         batch = replay.gather(idx, w.astype(np.float32))
@@ -210,9 +216,9 @@ class ReferenceEngine:
     def actor_step(self, bc: tuple[F32, F32, I64] | None) -> tuple[float, float, float]:
         """The actor step on the last critic step's states, and the targets' Polyak update.
 
-        The actor step on the last critic step's states (with the top-K rows ``bc`` =
-        (obs, actions, rows), or None) and the targets' Polyak update; returns the actor
-        loss, the BC loss and the fraction passing the Q-filter.
+        ``bc`` is the top-K minibatch of the BC loss, ``(obs, actions, rows)``, or None.
+        Returns the actor loss (``lambda_BC * L_BC`` included), ``L_BC`` and the fraction
+        of the top-K minibatch passing the Q-filter.
         """
         c, n = self.config, self.nets
         loss = -n.critic.q1(self._obs, n.actor(self._obs)).mean()
@@ -228,16 +234,6 @@ class ReferenceEngine:
         polyak_(n.actor_target, n.actor.flat, c.tau)
         polyak_(n.critic_target, n.critic.flat, c.tau)
         return float(loss.detach()), float(bc_loss.detach()), float(kept)
-
-
-def _policy(act: Any, goal_conditioned: bool, plant: str) -> Policy:
-    return Policy(
-        act,
-        goal_conditioned=goal_conditioned,
-        name="td3",
-        observe_acceleration=plant == "jerk",
-        plant=plant,
-    )
 
 
 class TD3:
@@ -296,12 +292,7 @@ class TD3:
         self.plant = str(plant)
         self.seed = seed
         self.device = torch.device(cfg.device)
-        if cfg.engine == "fast" and not supports(cfg):
-            raise ConfigError(
-                f"engine 'fast' runs on the CPU only, got device {cfg.device!r}; use 'auto' or "
-                "'reference'",
-                input="engine",
-            )
+        fast = runs_fast(cfg)  # the engine (checked before any work)
 
         seqs = np.random.SeedSequence(self.seed).spawn(3)
         self._rng = np.random.Generator(np.random.PCG64(seqs[0]))  # exploration, target noise
@@ -309,25 +300,14 @@ class TD3:
         self._topk_rng = np.random.Generator(np.random.PCG64(seqs[2]))
         self._gen = torch.Generator(device="cpu").manual_seed(self.seed)  # initialisation
 
-        self.actor = Actor(obs_dim, act_dim, cfg.hidden, generator=self._gen).to(self.device)
-        self.critic = TwinCritic(obs_dim, act_dim, cfg.hidden, generator=self._gen).to(self.device)
-        self.actor_target = self.actor.flat.detach().clone()
-        self.critic_target = self.critic.flat.detach().clone()
-        self.actor_opt = FlatAdam(self.actor.flat.detach(), cfg.actor_lr, eps=cfg.adam_eps)
-        self.critic_opt = FlatAdam(self.critic.flat.detach(), cfg.critic_lr, eps=cfg.adam_eps)
-        nets = TD3Networks(
-            self.actor,
-            self.critic,
-            self.actor_target,
-            self.critic_target,
-            self.actor_opt,
-            self.critic_opt,
-        )
-        fast = cfg.engine == "fast" or (cfg.engine == "auto" and supports(cfg))
+        nets = TD3Networks.create(obs_dim, act_dim, cfg, self._gen, self.device)
+        self.actor, self.critic = nets.actor, nets.critic
+        self.actor_target, self.critic_target = nets.actor_target, nets.critic_target
+        self.actor_opt, self.critic_opt = nets.actor_opt, nets.critic_opt
         self.engine = FastEngine(cfg, nets) if fast else ReferenceEngine(cfg, nets)
 
-        self.replay = self._new_replay(self._replay_rng)
-        self.top_k = self._new_top_k(self._topk_rng)
+        self.replay = new_replay(cfg, obs_dim, act_dim, self._replay_rng)
+        self.top_k = new_top_k(cfg, obs_dim, act_dim, self._topk_rng)
         self.env_steps = 0
         self.grad_steps = 0
         self._update_credit = 0.0
@@ -340,11 +320,13 @@ class TD3:
 
     @classmethod
     def from_env(cls, env: Any, config: TD3Config | None = None, seed: int = 0) -> TD3:
-        """A learner for ``env``.
+        """A learner for ``env``, a :class:`~reftraj.env.ReachEnv` or a gymnasium wrapper of one.
 
-        A learner for ``env`` (a :class:`~reftraj.env.ReachEnv`, possibly gymnasium-wrapped):
-        dimensions from its spaces, ``n_goals`` from ``len(env.goals)``, goal conditioning from
-        its config.
+        Dimensions from its spaces, ``n_goals`` from ``len(env.unwrapped.goals)``, goal
+        conditioning and the plant from its config.
+
+        Raises:
+            ConfigError: ``env`` has no Box observation and action spaces.
         """
         base = getattr(env, "unwrapped", env)
         try:
@@ -363,24 +345,6 @@ class TD3:
         plant = str(getattr(env_cfg, "plant", DEFAULT_PLANT))
         return cls(obs_dim, act_dim, cfg, seed, goal_conditioned=goal_conditioned, plant=plant)
 
-    def _new_replay(self, rng: np.random.Generator) -> UniformReplay:
-        c = self.config
-        if c.prioritized:
-            return PrioritizedReplay(
-                c.buffer_size, self.obs_dim, self.act_dim, rng, c.per_alpha, c.per_beta, c.per_eps
-            )
-        return UniformReplay(c.buffer_size, self.obs_dim, self.act_dim, rng)
-
-    def _new_top_k(self, rng: np.random.Generator) -> TopKEpisodes | GoalTopK | None:
-        c = self.config
-        if not c.self_imitation:
-            return None
-        if c.n_goals > 1:
-            return GoalTopK(
-                c.n_goals, c.goal_top_k, self.obs_dim, self.act_dim, rng, c.goal_min_fill
-            )
-        return TopKEpisodes(c.top_k, self.obs_dim, self.act_dim, rng)
-
     # ------------------------------------------------------------------ acting
     def act(self, observation: F32, explore: bool) -> F32:
         """Action in [-1, 1]^act_dim for one observation (obs_dim,), float32.
@@ -389,18 +353,11 @@ class TD3:
         actor's action plus Gaussian noise (std ``exploration_noise``), clipped to [-1, 1].
 
         Raises:
-            ConfigError: the observation has the wrong shape or is not finite.
+            ConfigError: the observation is not numeric, has the wrong shape or is not finite.
         """
-        obs = np.asarray(observation, dtype=np.float32)
-        if obs.shape != (self.obs_dim,):
-            raise ConfigError(
-                f"observation must have shape ({self.obs_dim},), got {obs.shape}",
-                input="observation",
-            )
+        obs = check_array(observation, "observation", (self.obs_dim,), np.float32)
         if explore and self.env_steps < self.config.start_steps:
             return self._rng.uniform(-1.0, 1.0, self.act_dim).astype(np.float32)
-        if not np.isfinite(obs).all():
-            raise ConfigError("observation must be finite", input="observation")
         out = self._act_np(obs)
         if explore and self.config.exploration_noise > 0:
             out += self.config.exploration_noise * self._rng.standard_normal(
@@ -429,24 +386,18 @@ class TD3:
     def policy(self) -> Policy:
         """The current greedy actor as a :class:`~reftraj.learners.protocol.Policy`.
 
-        The current greedy actor as a :class:`~reftraj.learners.protocol.Policy` (a snapshot:
-        later training does not change it).
+        A snapshot: later training does not change it.
         """
         act = numpy_actor(self.actor.flat.detach().cpu().numpy().copy(), self.actor.layout.sizes)
-        return _policy(act, self.goal_conditioned, self.plant)
+        return make_policy(act, self.goal_conditioned, self.plant)
 
     def policy_state(self) -> dict[str, Any]:
         """The greedy actor as plain data.
 
-        The greedy actor as plain data (float32 weights, layer sizes, goal conditioning):
-        what :meth:`policy_from_state` rebuilds, and what policy files hold.
+        Float32 weights, layer sizes, goal conditioning and plant: what
+        :meth:`policy_from_state` rebuilds, and what policy files hold.
         """
-        return {
-            "actor": self.actor.flat.detach().cpu().numpy().copy(),
-            "sizes": [int(s) for s in self.actor.layout.sizes],
-            "goal_conditioned": bool(self.goal_conditioned),
-            "plant": self.plant,
-        }
+        return policy_state(self)
 
     @staticmethod
     def policy_from_state(state: dict[str, Any]) -> Policy:
@@ -455,20 +406,7 @@ class TD3:
         Raises:
             CheckpointError: missing keys or weights that do not fit the layer sizes.
         """
-        try:
-            sizes = tuple(int(s) for s in state["sizes"])
-            flat = np.ascontiguousarray(state["actor"], dtype=np.float32)
-            goal_conditioned = bool(state["goal_conditioned"])
-            plant = str(state.get("plant", "velocity"))  # files before plants: the paper's
-        except (KeyError, TypeError, ValueError) as exc:
-            raise CheckpointError(f"policy state is malformed: {exc!r}", input="policy") from exc
-        n = sum(i * o + o for i, o in itertools.pairwise(sizes))
-        if len(sizes) < 2 or flat.shape != (n,):
-            raise CheckpointError(
-                f"policy weights have shape {flat.shape}, layer sizes {sizes} need ({n},)",
-                input="policy",
-            )
-        return _policy(numpy_actor(flat, sizes), goal_conditioned, plant)
+        return policy_from_state(state)
 
     # ------------------------------------------------------------------ updating
     @property
@@ -487,13 +425,15 @@ class TD3:
             Means over the steps: ``critic_loss``, ``q_mean`` (mean Q1 of the minibatches),
             and over the actor steps ``actor_loss`` (including lambda_BC * L_BC), ``bc_loss``
             (L_BC, 0 while self-imitation is off) and ``q_filter_fraction`` (top-K samples
-            passing the Q-filter, 0 while self-imitation is off). NaN where no step of that
-            kind ran. Empty while the replay buffer holds fewer than ``batch_size``
-            transitions (nothing is done then).
+            passing the Q-filter, 0 while self-imitation is off); the actor's three are left
+            out when no actor step ran. Empty while the replay buffer holds fewer than
+            ``batch_size`` transitions, or when the steps round down to none (nothing is
+            done then).
 
         Raises:
-            ConfigError: ``n_steps`` is not a non-negative integer, or a TD error is not
-                finite (the generators may then be up to a chunk of 16 steps ahead).
+            ConfigError: ``n_steps`` is not a non-negative integer, or (prioritized replay) a
+                TD error is not finite; the generators may then be up to a chunk of
+                :data:`~reftraj.learners.td3_buffers.CHUNK` steps ahead.
         """
         n_steps = check_int(n_steps, "n_steps", 0)
         c = self.config
@@ -506,10 +446,11 @@ class TD3:
             return {}
         b, delay, engine, replay = c.batch_size, c.policy_delay, self.engine, self.replay
         n_actor = (self.grad_steps + n) // delay - self.grad_steps // delay
-        bc = self._bc_minibatches(n_actor) if self.self_imitating else None  # fixed in here
+        top_k = self.top_k if self.self_imitating else None  # fixed in here
+        bc = None if top_k is None else bc_minibatches(top_k, b, n_actor)
         critic_sums, actor_sums = [0.0, 0.0], [0.0, 0.0, 0.0]
         with torch_threads(c.num_threads), flush_denormal(c.flush_denormal):
-            for noise, draws in self._minibatch_randomness(n):
+            for noise, draws in minibatch_randomness(c, self.act_dim, self._rng, replay, n):
                 for j in range(noise.shape[0]):
                     idx, w = replay.slots(draws[j * b : (j + 1) * b], self._slot_buf)
                     td, loss, q_mean = engine.critic_step(replay, idx, w, noise[j])
@@ -521,140 +462,37 @@ class TD3:
                         stats = engine.actor_step(None if bc is None else next(bc))
                         for k in range(3):
                             actor_sums[k] += stats[k]
-        if self.device.type != "cpu":
-            self._actor_np[:] = self.actor.flat.detach().cpu().numpy()
+        self._sync_numpy_actor()
         out = {"critic_loss": critic_sums[0] / n, "q_mean": critic_sums[1] / n}
         if n_actor:  # the delayed actor's losses only when an actor step ran
             names = ("actor_loss", "bc_loss", "q_filter_fraction")
             out.update({k: s / n_actor for k, s in zip(names, actor_sums, strict=True)})
         return out
 
-    def _minibatch_randomness(self, n: int) -> Iterator[tuple[F32, Any]]:
-        """The random numbers of ``n`` steps.
-
-        ``_CHUNK`` steps per generator call (the same numbers as step by step): the clipped
-        target-policy noise (k, B, act_dim) and the replay's draws of k minibatches
-        (:meth:`UniformReplay.draw`).
-        """
-        c = self.config
-        done = 0
-        while done < n:
-            k = min(_CHUNK, n - done)
-            noise = self._rng.standard_normal((k, c.batch_size, self.act_dim), dtype=np.float32)
-            noise *= c.policy_noise
-            np.clip(noise, -c.noise_clip, c.noise_clip, out=noise)
-            yield noise, self.replay.draw(k * c.batch_size)
-            done += k
-
-    def _bc_minibatches(self, n: int) -> Iterator[tuple[F32, F32, I64]]:
-        """``n`` top-K minibatches ``(obs, actions, rows)``, drawn ``_CHUNK`` at a time."""
-        top_k, b = self.top_k, self.config.batch_size
-        assert top_k is not None
-        done = 0
-        while done < n:
-            k = min(_CHUNK, n - done)
-            obs, act, rows = top_k.draw_rows(k * b)
-            for j in range(k):
-                yield obs, act, rows[j * b : (j + 1) * b]
-            done += k
-
     # ------------------------------------------------------------------ checkpoints
     def state_dict(self) -> dict[str, Any]:
         """Everything needed to continue bit-identically.
 
-        Online and target weights, Adam states, replay and top-K buffers, every generator's state
-        and the step counters.
+        Online and target weights, Adam states, replay and top-K buffers, every generator's
+        state and the step counters (:mod:`reftraj.learners.td3_state`); tensors are copies.
         """
-        return {
-            "version": _STATE_VERSION,
-            "obs_dim": self.obs_dim,
-            "act_dim": self.act_dim,
-            "config": self.config.to_dict(),
-            "actor": self.actor.flat.detach().cpu().clone(),
-            "critic": self.critic.flat.detach().cpu().clone(),
-            "actor_target": self.actor_target.cpu().clone(),
-            "critic_target": self.critic_target.cpu().clone(),
-            "actor_opt": self.actor_opt.state_dict(),
-            "critic_opt": self.critic_opt.state_dict(),
-            "replay": self.replay.state_dict(),
-            "top_k": None if self.top_k is None else self.top_k.state_dict(),
-            "rng": {
-                "numpy": self._rng.bit_generator.state,
-                "replay": self._replay_rng.bit_generator.state,
-                "top_k": self._topk_rng.bit_generator.state,
-                "torch": self._gen.get_state(),
-            },
-            "counters": {
-                "env_steps": self.env_steps,
-                "grad_steps": self.grad_steps,
-                "update_credit": self._update_credit,
-            },
-        }
+        return learner_state(self)
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         """Restore :meth:`state_dict` output.
 
         Everything is validated before anything changes: against this learner's own
-        :meth:`state_dict` (keys, types, shapes, dtypes, finiteness, generator states), the buffers
-        by fresh buffers' own restore.
+        :meth:`state_dict` (keys, types, shapes, dtypes, finiteness, generator states), the
+        buffers by fresh buffers' own restore.
 
         Raises:
             CheckpointError: a key is missing, unexpected or malformed; the message names it
                 and the learner is left as it was.
         """
-        mine = self.state_dict()
-        check_state(
-            state,
-            mine,
-            "TD3",
-            equal=("version", "obs_dim", "act_dim"),
-            opaque=("config", "replay", "top_k"),
-        )
-        credit = state["counters"]["update_credit"]
-        if not 0 <= credit < 1:
-            raise CheckpointError(
-                f"TD3 checkpoint key 'counters.update_credit' must be in [0, 1), got {credit!r}",
-                input="counters.update_credit",
-            )
-        torch_generator_state(state["rng"]["torch"], "TD3", "rng.torch")
-        gens = {}
-        for key in ("replay", "top_k"):
-            gens[key] = np.random.Generator(np.random.PCG64())
-            gens[key].bit_generator.state = state["rng"][key]
-        # the buffers: loaded into fresh ones (their own validation), swapped in at the end
-        replay, top_k = self._new_replay(gens["replay"]), self._new_top_k(gens["top_k"])
-        for key, buf in (("replay", replay), ("top_k", top_k)):
-            sub = state[key]
-            if buf is None or sub is None:
-                if (buf is None) != (sub is None):
-                    raise CheckpointError(
-                        f"TD3 checkpoint key {key!r} is {'empty' if sub is None else 'a buffer'}"
-                        f", but this learner has self_imitation={self.config.self_imitation}",
-                        input=key,
-                    )
-                continue
-            try:
-                buf.load_state_dict(sub)
-            except CheckpointError as exc:
-                raise CheckpointError(
-                    f"TD3 checkpoint key {key!r}: {exc}", input=f"{key}.{exc.input}"
-                ) from exc
+        restore_learner(self, state)
 
-        # commit (nothing below can fail on a validated state)
-        with torch.no_grad():
-            self.actor.flat.copy_(state["actor"])
-            self.critic.flat.copy_(state["critic"])
-            self.actor_target.copy_(state["actor_target"])
-            self.critic_target.copy_(state["critic_target"])
-        self.actor_opt.load_state_dict(state["actor_opt"])
-        self.critic_opt.load_state_dict(state["critic_opt"])
-        self._rng.bit_generator.state = state["rng"]["numpy"]
-        self._replay_rng, self._topk_rng = gens["replay"], gens["top_k"]
-        self.replay, self.top_k = replay, top_k
-        self._gen.set_state(state["rng"]["torch"])
-        self.env_steps = int(state["counters"]["env_steps"])
-        self.grad_steps = int(state["counters"]["grad_steps"])
-        self._update_credit = float(credit)
+    def _sync_numpy_actor(self) -> None:
+        """Refresh the NumPy copy of the actor that :meth:`act` runs (networks not on the CPU)."""
         if self.device.type != "cpu":
             self._actor_np[:] = self.actor.flat.detach().cpu().numpy()
 

@@ -10,9 +10,10 @@ the one update loop of :meth:`reftraj.learners.td3.TD3.update` calls:
   targets.
 
 ``TD3Config.engine`` chooses: ``"fast"`` (:class:`FastEngine`, the CPU), ``"reference"``
-(autograd, any device) or ``"auto"`` (fast where :func:`supports` holds).
+(autograd, any device) or ``"auto"`` (fast where :func:`supports` holds); :func:`runs_fast`
+decides.
 """
 
-from reftraj.learners.engine.fast import FastEngine, supports
+from reftraj.learners.engine.fast import FastEngine, runs_fast, supports
 
-__all__ = ["FastEngine", "supports"]
+__all__ = ["FastEngine", "runs_fast", "supports"]

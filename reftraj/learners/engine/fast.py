@@ -24,6 +24,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
+from reftraj.errors import ConfigError
 from reftraj.learners._state import F32, F64, I64
 from reftraj.learners.engine.kernels import _bc_grad_kernel, _stage_bc_kernel, _stage_kernel
 from reftraj.learners.engine.passes import ActorPass, Arena, Q1Pass, TwinPass
@@ -31,12 +32,30 @@ from reftraj.learners.networks import TD3Networks
 from reftraj.learners.replay import UniformReplay
 from reftraj.learners.td3_config import TD3Config
 
-__all__ = ["FastEngine", "supports"]
+__all__ = ["FastEngine", "runs_fast", "supports"]
 
 
 def supports(config: TD3Config) -> bool:
     """Whether the fast engine runs ``config``: the networks live on the CPU."""
     return torch.device(config.device).type == "cpu"
+
+
+def runs_fast(config: TD3Config) -> bool:
+    """Whether TD3 runs ``config`` on the fast engine, as ``config.engine`` asks.
+
+    ``"fast"``: yes; ``"reference"``: no; ``"auto"``: where :func:`supports` holds.
+
+    Raises:
+        ConfigError: ``engine="fast"`` where the fast engine does not run (another device
+            than the CPU).
+    """
+    if config.engine == "fast" and not supports(config):
+        raise ConfigError(
+            f"engine 'fast' runs on the CPU only, got device {config.device!r}; use 'auto' or "
+            "'reference'",
+            input="engine",
+        )
+    return config.engine == "fast" or (config.engine == "auto" and supports(config))
 
 
 class FastEngine:
