@@ -25,8 +25,8 @@ FloatArray = NDArray[np.float64]
 def check_nq(n_expected: int, n_given: int, what: str, task: Task) -> None:
     """Raise a ConfigError when ``what`` has the wrong number of joints for ``task``'s robot.
 
-    Raise a ConfigError when ``what`` has ``n_given`` joints but ``task``'s robot has
-    ``n_expected``.
+    ``n_given`` is what ``what`` has, ``n_expected`` what the robot has; the message names the
+    task and the robot.
     """
     if n_given != n_expected:
         raise ConfigError(

@@ -164,8 +164,8 @@ def metrics(
         reference: path [rad] whose velocity-only time bound is reported as
             ``velocity_bound_path``; None uses the executed positions.
         clearance_stride: compute the clearance at every ``stride``-th position of 0..E (the
-            last always included); 1 (default) checks every sample (~20 us each); None skips
-            it (``min_clearance`` is None).
+            last always included); 1 (default) checks every sample (one distance query
+            each); None skips it (``min_clearance`` is None).
         verify: run the independent verifier on the whole motion (judged by the rollout's
             plant's constraint set); False skips it (``verdict`` None, ``success`` False), for
             cheap screening such as PID tuning trials.

@@ -95,8 +95,8 @@ def _table(lines: list[str]) -> str:
 def _image(alt: str, src: str, folder: FsPath) -> str:
     """An image of the folder embedded as base64, or a note that it is missing.
 
-    An image of the folder embedded as base64 (PNG, SVG, JPEG), or a note that it is
-    missing.
+    ``src`` is relative to ``folder``; ``.png``, ``.svg`` and ``.jpg`` files are embedded, any
+    other suffix counts as missing. ``alt`` is the caption.
     """
     file = folder / src
     kinds = {".png": "image/png", ".svg": "image/svg+xml", ".jpg": "image/jpeg"}

@@ -233,8 +233,8 @@ def evaluate(
 ) -> MethodResult:
     """Roll ``controller`` out on ``task`` on ``plant`` and score it.
 
-    Roll ``controller`` out on ``task`` on ``plant`` and score it (clearance at every
-    sample, the verifier on the whole motion).
+    The score is :func:`~reftraj.metrics.metrics` of the rollout, with the clearance at every
+    sample and the verifier's verdict on the whole motion.
 
     The rollout runs until the robot is at rest at the goal (or ``max_steps``); with ``paper``
     it stops at the first entry into the goal radius, as the paper's evaluation does.

@@ -45,8 +45,8 @@ def _goal_ball(step: int, q: FloatArray, qd: FloatArray, task: Task) -> bool:
 class Handover:
     """A controller that hands over to a Ruckig finisher.
 
-    A controller that hands over to a finisher: ``inner`` until the switch, then a Ruckig
-    motion to the goal at rest (see the module docstring), played as velocity commands.
+    ``inner`` drives until the switch, then a Ruckig motion to the goal at rest (see the
+    module docstring) is played as velocity commands.
 
     Before the switch the command is ``inner.act(q, qd)``. At the first step the switch rule
     accepts, the finisher is planned by :class:`RestPlanner` from the current state (the

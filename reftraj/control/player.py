@@ -65,8 +65,7 @@ class TrajectoryPlayer:
     def act(self, q: FloatArray, qd: FloatArray) -> FloatArray:
         """Velocity command [rad/s], shape (nq,).
 
-        Velocity command [rad/s], shape (nq,) (``qd`` is unused); an internal buffer that the
-        next call overwrites.
+        ``qd`` is unused. The result is an internal buffer that the next call overwrites.
         """
         if not self._ready:
             raise ConfigError("call reset(task) before act()", input="reset")

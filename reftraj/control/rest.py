@@ -298,8 +298,8 @@ class RestPlanner:
     ) -> Trajectory:
         """Finite differences continuing the history (qd0, qdd0, jerk0), checked against the limits.
 
-        Finite differences continuing the history (qd0, qdd0, jerk0) at sample 0, checked
-        against the limits from sample 1 on (PlanningError naming the first violation).
+        The history is the state at sample 0; the limits are checked from sample 1 on, and the
+        first violation is a PlanningError naming it.
         """
         dt, lim = self.dt, self.limits
         qd = np.empty_like(pos)

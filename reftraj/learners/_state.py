@@ -200,8 +200,7 @@ def _same(a: Any, b: Any) -> bool:
 def torch_generator_state(value: Any, where: str, name: str) -> None:
     """Check that ``value`` is a state a CPU ``torch.Generator`` accepts.
 
-    Check that ``value`` is a state a CPU ``torch.Generator`` accepts (else a
-    CheckpointError naming ``name``).
+    Raises a CheckpointError naming ``name`` (in ``where``'s checkpoint) otherwise.
     """
     try:
         torch.Generator().set_state(value)

@@ -199,8 +199,8 @@ def save_policy(path: str | Path, learner: str, state: dict[str, Any]) -> None:
 def load_policy(path: str | Path) -> Any:
     """Read a policy file written by :func:`save_policy` and rebuild the policy.
 
-    Read a policy file written by :func:`save_policy` and rebuild the
-    :class:`~reftraj.learners.protocol.Policy` (a Controller).
+    The result is the learner's :class:`~reftraj.learners.protocol.Policy`, a Controller,
+    rebuilt by the policy loader registered for the learner named in the file.
 
     Raises:
         CheckpointError: missing or corrupted file (see :func:`load_checkpoint`), not a policy

@@ -336,8 +336,8 @@ class FlatAdam:
     def step(self, grad: Tensor | None = None) -> None:
         """One Adam step with the gradient ``grad``.
 
-        One Adam step with the gradient ``grad`` (shape (n,); default: :attr:`grad`, which
-        the fast engine's passes fill in place).
+        ``grad`` has shape (n,); the default is :attr:`grad`, which the fast engine's passes fill
+        in place.
         """
         b1, b2 = self.betas
         g = self.grad if grad is None else grad

@@ -181,9 +181,9 @@ class Policy:
     def observation(self, q: FloatArray, qd: FloatArray) -> NDArray[np.float32]:
         """The env's observation for state (q [rad], qd [rad/s]).
 
-        The env's observation for state (q [rad], qd [rad/s]) (the env's
-        :class:`~reftraj.env.codec.ObservationCodec`, clipped to [-1, 1]); with
-        ``observe_acceleration`` each call also advances the previous-velocity record.
+        Encoded by the env's :class:`~reftraj.env.codec.ObservationCodec` and clipped to [-1, 1],
+        float32; with ``observe_acceleration`` each call also advances the previous-velocity
+        record.
         """
         codec, obs = self._codec, self._obs
         if codec is None or obs is None:
@@ -211,8 +211,8 @@ _POLICY_LOADERS: dict[str, Callable[[dict[str, Any]], Policy]] = {}
 def register_policy_loader(name: str, loader: Callable[[dict[str, Any]], Policy]) -> None:
     """Register how to rebuild a :class:`Policy` of learner ``name`` from its state.
 
-    Register how to rebuild a :class:`Policy` of learner ``name`` from the state its
-    ``policy_state()`` returns (what policy files and best-policy snapshots hold).
+    ``loader`` takes what the learner's ``policy_state()`` returns (what policy files and
+    best-policy snapshots hold); a second registration under ``name`` replaces the first.
     """
     _POLICY_LOADERS[name] = loader
 

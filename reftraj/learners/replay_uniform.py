@@ -218,8 +218,7 @@ class UniformReplay:
     def gather(self, indices: I64, weights: F32) -> Batch:
         """The :class:`Batch` of the slots ``indices`` with the importance weights ``weights``.
 
-        The :class:`Batch` of the slots ``indices`` (int64, filled slots; unchecked) with
-        the importance weights ``weights`` (shape like ``indices``).
+        ``indices`` are int64 filled slots, unchecked; ``weights`` has the shape of ``indices``.
         """
         return Batch(
             obs=self._obs.take(indices, axis=0),
@@ -253,9 +252,9 @@ class UniformReplay:
     def slots(self, draws: Any, out: tuple[I64, F64] | None = None) -> tuple[I64, F64]:
         """The slots and the importance weights that ``draws`` select.
 
-        The slots and the importance weights (float64, here all 1) that ``draws`` (a slice
-        of :meth:`draw`'s output, shape (b,)) select from the buffer as it is now. ``out`` is
-        for :class:`PrioritizedReplay` (ignored here).
+        ``draws`` is a slice of :meth:`draw`'s output, shape (b,); the slots are taken from the
+        buffer as it is now and the weights are float64, here all 1. ``out`` is for
+        :class:`PrioritizedReplay` (ignored here).
         """
         b = draws.shape[0]
         ones = self._ones.get(b)

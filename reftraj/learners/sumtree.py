@@ -283,9 +283,8 @@ def _assign_kernel(
 ) -> float:  # pragma: no cover - compiled
     """Write ``leaves[idx] = p`` in order, recomputing ancestors; return the largest value.
 
-    ``leaves[idx] = p`` in order (repeats: the last write wins), each write followed by its
-    ancestors' recomputation from their children; returns the largest value kept (NaN,
-    writing nothing, if some ``p`` is NaN or infinite).
+    With repeated indices the last write wins. The largest value kept is returned; NaN, and
+    nothing written, if some ``p`` is NaN or infinite.
     """
     n = idx.shape[0]
     for i in range(n):
@@ -310,8 +309,8 @@ def _assign_kernel(
 def _rebuild_kernel(nodes: F64, offsets: I64, fanout: int) -> None:  # pragma: no cover
     """Recompute every internal node from its children, bottom up.
 
-    Recompute every internal node from its children, bottom up (the sums of
-    :func:`_assign_kernel`).
+    Each node becomes the sum of its ``fanout`` children, as :func:`_assign_kernel` keeps the
+    ancestors of a written leaf; for a reset that writes all leaves at once.
     """
     for lvl in range(offsets.shape[0] - 2):
         lo, up = offsets[lvl], offsets[lvl + 1]

@@ -223,8 +223,7 @@ class TopKEpisodes:
     def _validate_state(self, state: dict[str, Any]) -> dict[str, Any]:
         """Check ``state`` against a fresh buffer's own; return the episodes.
 
-        Check ``state`` against a fresh buffer's own; return the episodes (nothing is
-        changed).
+        Nothing is changed (the caller commits).
         """
         w = self._KIND
         fresh = TopKEpisodes(self.k, self.obs_dim, self.act_dim, self._rng)

@@ -97,8 +97,8 @@ class Path:
     def interpolate(self, s: ArrayLike) -> FloatArray:
         """Configurations at arc lengths ``s`` [rad].
 
-        Configurations at arc lengths ``s`` [rad] (clipped to [0, length]), shape (M, nq)
-        for ``s`` of shape (M,), or (nq,) for a scalar.
+        ``s`` is clipped to [0, length]; shape (M, nq) for ``s`` of shape (M,), or (nq,) for a
+        scalar.
         """
         sa = np.asarray(s, dtype=float)
         cum = self.cumulative_length()

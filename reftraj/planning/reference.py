@@ -1,7 +1,7 @@
 """The reference path of a task: RRT, then random shortcutting.
 
-The reference path of a task: RRT, then random shortcutting (the paper's Algorithm 1, lines 4-5:
-"compute a reference trajectory tau using RRT; smooth out tau by short-cutting").
+The paper's Algorithm 1, lines 4-5: "compute a reference trajectory tau using RRT; smooth out
+tau by short-cutting".
 
 The learning environment follows this path, and the PID and Ruckig baselines track or
 time-parameterize it.

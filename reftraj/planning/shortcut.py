@@ -1,17 +1,14 @@
 """Random shortcutting of a joint-space path.
 
-Random shortcutting of a joint-space path (the paper's smoothing step, after Hauser &
-Ng-Thow-Hing 2010).
-
-The paper: "we randomly pick two vertices, and divide the trajectory that connects the two points
-with a fixed distance. Then, for each vertex, we check if it has contact with obstacles or not,
-and if none of the vertices collides with obstacles, we short-cut the path, i.e. omit the
-vertices between the selected two vertices." :func:`shortcut` does exactly that, with the
-vertex variant (not Hauser's variant that picks random points inside segments): a shortcut only
-removes vertices, never adds one, which is the paper's aim ("reduce the number of vertices").
-Hauser's variant is available as an optional second stage (``ShortcutConfig.refine``): it
-shortens the path further (on BookShelf 4-6 by 20-30 % with 50 iterations) at the price of
-more vertices and more collision checks.
+The paper's smoothing step, after Hauser & Ng-Thow-Hing 2010. The paper: "we randomly pick two
+vertices, and divide the trajectory that connects the two points with a fixed distance. Then,
+for each vertex, we check if it has contact with obstacles or not, and if none of the vertices
+collides with obstacles, we short-cut the path, i.e. omit the vertices between the selected two
+vertices." :func:`shortcut` does exactly that, with the vertex variant (not Hauser's variant
+that picks random points inside segments): a shortcut only removes vertices, never adds one,
+which is the paper's aim ("reduce the number of vertices"). Hauser's variant is available as an
+optional second stage (``ShortcutConfig.refine``): it shortens the path further at the price of
+more vertices and more collision checks (``docs/concepts.md`` has a measurement).
 
 Each iteration draws a pair of vertices uniformly among the pairs not tried yet that have at least
 one vertex between them, and certifies the straight segment between them as
@@ -322,8 +319,8 @@ def _verify_input_segments(
 ) -> None:
     """Check, as one batch, the input segments left in the output.
 
-    Check, as one batch, the input segments left in the output (``origin[k] >= 0``: segment k
-    of the output is input segment ``origin[k]``).
+    ``origin[k] >= 0`` says that segment k of the output is input segment ``origin[k]``; the
+    others were made by shortcuts and are certified already.
     """
     kept = [k for k, o in enumerate(origin) if o >= 0]
     if not kept:

@@ -311,8 +311,9 @@ def time_parameterize(
 ) -> TimingResult:
     """Time-optimal, jerk-limited trajectory through the waypoints of ``path``.
 
-    Time-optimal, jerk-limited trajectory through the waypoints of ``path`` (see the module
-    docstring for the two modes).
+    ``config.mode`` picks ``"stop"`` (rest at every waypoint) or ``"blend"`` (pass through the
+    interior ones where the blended segments pass their checks); the module docstring has the
+    details.
 
     Args:
         path: waypoints [rad], shape (N, nq), all inside the position limits.

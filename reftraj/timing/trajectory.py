@@ -131,8 +131,8 @@ class Trajectory:
     def from_positions(cls, q: ArrayLike, dt: float) -> Trajectory:
         """Velocities, accelerations and jerks by backward differences of positions.
 
-        Velocities, accelerations and jerks by backward differences of positions (M, nq);
-        the first sample has zero velocity, acceleration and jerk (the robot starts at rest).
+        ``q`` has shape (M, nq); the first sample has zero velocity, acceleration and jerk (the
+        robot starts at rest).
         """
         qa = np.asarray(q, dtype=np.float64)
         qd = _diff(qa, dt)
@@ -194,8 +194,8 @@ class Trajectory:
     def limit_violations(self, limits: Limits, tol: float = 1e-6) -> list[str]:
         """Human-readable list of the samples that break a limit by more than ``tol``.
 
-        Human-readable list of the samples that break a position, velocity, acceleration or
-        jerk limit by more than ``tol`` (relative for the derivative limits); empty if none.
+        Position, velocity, acceleration and jerk limits; ``tol`` is relative for the derivative
+        limits. Empty if none is broken.
         """
         out: list[str] = []
         checks = (

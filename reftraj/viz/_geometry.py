@@ -210,8 +210,8 @@ def _convex_mesh(geom: coal.ConvexBase) -> TriMesh:
 def shape_mesh(geom: coal.CollisionGeometry, name: str = "shape") -> TriMesh | None:
     """Triangles of a coal shape in its own frame, or None.
 
-    Triangles of a coal shape in its own frame, or None (with a warning) for a shape the
-    viewers do not draw (planes, half-spaces, height fields).
+    None, with a warning, for a shape the viewers do not draw (planes, half-spaces, height
+    fields).
     """
     if isinstance(geom, coal.Box):
         return box_mesh(2.0 * np.asarray(geom.halfSide))
@@ -325,8 +325,7 @@ def _is_ground(mesh: TriMesh) -> bool:
 def scene_parts(scene: Scene) -> list[Part]:
     """The scene's obstacles as parts fixed in the world.
 
-    The scene's obstacles as parts fixed in the world (meshes drawn as loaded, not as the
-    convex hull the collision checker uses).
+    Meshes are drawn as loaded, not as the convex hull the collision checker uses.
     """
     from reftraj.scene import Mesh
 

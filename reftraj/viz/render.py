@@ -3,8 +3,8 @@
 :func:`render_rgb` (and :class:`Renderer`, which keeps the meshes between frames) draws the
 robot's and the scene's shapes as flat-shaded triangles with a small z-buffer rasteriser
 written in numpy, through a pinhole :class:`Camera`. It works wherever numpy does: headless
-servers, CI, subprocess workers. An image of the MELFA arm in the BookShelf scene (about
-1 000 triangles) at 480 x 360 takes about 10-20 ms on one core (``docs/visualization.md``).
+servers, CI, subprocess workers. Its cost grows with the triangles drawn and the image size
+(``docs/visualization.md`` has timings).
 
 :class:`HumanWindow` shows such images in a matplotlib window where a display exists (the
 Gymnasium ``"human"`` render mode).

@@ -109,8 +109,8 @@ class FastEngine:
     def _make_passes(self, ax: Arena, ay: Arena) -> None:
         """The hand-written passes of a step on the staging buffers, in the order they run.
 
-        The hand-written passes of a step on the staging buffers, in the order they run
-        (X: the online critic's activations, then the actor's; Y: everything short-lived).
+        Arena ``ax`` holds the online critic's activations, then the actor's; ``ay`` everything
+        short-lived.
         """
         o, b, n = self._o, self._b, self.nets
         x, xn, xa = self._x, self._xn, self._xa
@@ -136,11 +136,11 @@ class FastEngine:
     def critic_step(
         self, replay: UniformReplay, idx: I64, w: F64, noise: F32
     ) -> tuple[F32, float, float]:
-        """The critic step on the replay slots ``idx``.
+        """The critic step on the replay slots ``idx`` with importance weights ``w``.
 
-        The critic step on the replay slots ``idx`` with importance weights ``w`` and the
-        target-policy noise ``noise`` (B, act_dim), already clipped. Returns the twin TD
-        errors (2, B) (a view, valid until the next step), the critic loss and mean Q1.
+        ``noise`` is the target-policy smoothing noise (B, act_dim), already clipped. Returns the
+        twin TD errors (2, B) (a view, valid until the next step), the critic loss and the
+        minibatch's mean Q1.
         """
         x, xn, xa = self._x_np, self._xn_np, self._xa_np
         r, disc, w2, nz = self._r_np, self._disc_np, self._w2_np, self._noise_np
@@ -162,9 +162,9 @@ class FastEngine:
     def actor_step(self, bc: tuple[F32, F32, I64] | None) -> tuple[float, float, float]:
         """The actor step on the states of the last critic step, and the Polyak update.
 
-        The actor step on the states of the last critic step (with the top-K rows ``bc``
-        = (obs, actions, rows) for the BC loss, or None) and the Polyak update of both
-        targets. Returns the actor loss, the BC loss and the fraction passing the Q-filter.
+        ``bc`` is the top-K minibatch of the BC loss, ``(obs, actions, rows)``, or None. Both
+        targets move. Returns the actor loss (``lambda_BC * L_BC`` included), ``L_BC`` and the
+        fraction of the top-K minibatch passing the Q-filter.
         """
         c, b, n = self.config, self._b, self.nets
         on = bc is not None

@@ -25,8 +25,8 @@ resolution (configurations of :func:`~reftraj.collision.interpolate_segment`, on
 ``any_in_collision``, coarse to fine, stopping at the first collision: a fast filter, not a
 certificate); when the trees meet, the edges of the path found are certified and the subtree
 below the first edge that fails is pruned, and the search goes on (lazy collision checking, as
-in Bohlin & Kavraki's Lazy PRM). Most tree edges never end up in a path: on BookShelf 4-6 this
-cut the planning time by about 40 % (the paths found were the same).
+in Bohlin & Kavraki's Lazy PRM). Most tree edges never end up in a path, so this saves most of
+the certification work (``docs/concepts.md`` has a measurement).
 
 Randomness comes only from the ``rng`` argument: the same seed gives the same path, byte for
 byte. The time budget only aborts a search; it never changes a search that finishes within it.

@@ -73,10 +73,9 @@ class _Search:
         return self._samples[k], float(self._coins[k])
 
     def steer(self, q_from: FloatArray, target: FloatArray) -> tuple[FloatArray, bool]:
-        """The point ``step_size`` from ``q_from`` towards ``target``.
+        """The point ``step_size`` from ``q_from`` towards ``target``, and whether it is the target.
 
-        The point ``step_size`` from ``q_from`` towards ``target`` (or ``target`` itself when
-        closer), and whether it is the target.
+        ``target`` itself when it is closer than ``step_size``.
         """
         d = target - q_from
         dist = math.sqrt(float(d.dot(d)))
@@ -144,9 +143,8 @@ class _Search:
     def verify(self, k_start: int, k_goal: int) -> bool:
         """Lazy mode: certify the unverified edges of the found path.
 
-        Lazy mode: certify the unverified edges of the found path (each
-        verified edge is remembered); on the first that collides, prune the subtree below it and
-        return False.
+        Each verified edge is remembered. On the first edge that collides, the subtree below it is
+        pruned and the result is False.
         """
         for tree, k_end in ((self.start_tree, k_start), (self.goal_tree, k_goal)):
             for k in tree.branch(k_end)[:-1]:

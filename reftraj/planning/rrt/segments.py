@@ -101,8 +101,7 @@ class SegmentChecker:
     def points(self, q0: FloatArray, q1: FloatArray) -> FloatArray:
         """The configurations :func:`~reftraj.collision.interpolate_segment` checks, bit for bit.
 
-        The configurations :func:`~reftraj.collision.interpolate_segment` checks, bit for bit
-        (its ``linspace`` is cached per point count), shape (M, nq).
+        Shape (M, nq); the ``linspace`` of each point count is cached.
         """
         d = q1 - q0
         length = math.sqrt(float(d.dot(d)))
