@@ -95,8 +95,7 @@ class Rollout:
     def time_to_rest(self) -> float | None:
         """When the robot arrived at the goal to stay there at rest [s], or None.
 
-        ``rest_step * dt`` [s]: when the robot arrived at the goal to stay there at rest; None
-        if it did not.
+        ``rest_step * dt``; None if it did not arrive.
         """
         return None if self.rest_step is None else self.rest_step * self.dt
 

@@ -295,9 +295,9 @@ def evaluate_policy_method(
 ) -> MethodResult:
     """Evaluate a trained policy on ``task``.
 
-    Evaluate a trained policy: on an executable plant handed over to the finisher (a
-    hand-over that cannot be made collision-free is a failed result), as in the paper with
-    ``paper``. ``plant`` defaults to the policy's own (``policy.plant``).
+    On an executable plant the policy hands over to the finisher (a hand-over that cannot be
+    made collision-free is a failed result); with ``paper`` it is evaluated as in the paper.
+    ``plant`` defaults to the policy's own (``policy.plant``).
     """
     from reftraj.errors import PlanningError
 

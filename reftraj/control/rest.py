@@ -192,11 +192,10 @@ class RestPlanner:
     ) -> tuple[FloatArray, FloatArray]:
         """Ruckig's initial velocity and acceleration for the last step's history.
 
-        Ruckig's initial velocity [rad/s] and acceleration [rad/s^2], shape (nq,) each, for
-        the discrete history (qd, qdd, jerk) of the last step (see the module docstring): the
-        jerk is used only when jerk-limited; both are clipped into the planning limits, and
-        the acceleration so that the velocity it still adds before it can be ramped to zero,
-        ``a^2 / (2 j)``, stays within the velocity limit.
+        Both [rad/s] and [rad/s^2], shape (nq,), from the discrete history (qd, qdd, jerk) of the
+        last step (see the module docstring): the jerk is used only when jerk-limited; both are
+        clipped into the planning limits, and the acceleration so that the velocity it still adds
+        before it can be ramped to zero, ``a^2 / (2 j)``, stays within the velocity limit.
         """
         dt = self.dt
         j = jerk if self.jerk_limited else np.zeros_like(jerk)
@@ -250,10 +249,9 @@ class RestPlanner:
     ) -> float | None:
         """Ruckig's shortest duration [s] from the hand-over state to the goal at rest, or None.
 
-        Ruckig's shortest duration [s] (a multiple of dt) from the hand-over state to the
-        goal at rest, over the initial-state hypotheses; None when Ruckig finds no motion.
-        Arguments as in :func:`ruckig_to_rest`; no limit checks, so :meth:`plan` may return a
-        longer motion (never a shorter one).
+        A multiple of dt, the shortest over the initial-state hypotheses; None when Ruckig finds
+        no motion. Arguments as in :func:`ruckig_to_rest`. No limit checks, so :meth:`plan` may
+        return a longer motion (never a shorter one).
         """
         sols, _ = self._solutions(*self._state(q, qd, qdd, goal, jerk))
         return sols[0][0] if sols else None

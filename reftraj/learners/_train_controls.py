@@ -16,9 +16,9 @@ _STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 def _stop_flag() -> Iterator[dict[str, bool]]:
     """Turn SIGINT and SIGTERM into a request to stop at the next episode boundary.
 
-    Turn SIGINT (Ctrl-C) and SIGTERM into a request to stop at the next episode boundary; a
-    second signal restores the previous handlers and acts at once (KeyboardInterrupt for
-    SIGINT, the previous disposition for SIGTERM). The previous handlers are restored on exit.
+    A second signal restores the previous handlers and acts at once (KeyboardInterrupt for
+    SIGINT (Ctrl-C), the previous disposition for SIGTERM). The previous handlers are restored
+    on exit.
     """
     flag = {"stop": False}
     previous: dict[int, Any] = {}

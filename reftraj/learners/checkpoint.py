@@ -88,8 +88,8 @@ def _header(body: bytes) -> bytes:
 def save_checkpoint(path: str | Path, kind: str, state: dict[str, Any]) -> None:
     """Write ``state`` to ``path`` atomically, with a content hash.
 
-    Write ``state`` to ``path`` atomically (a crash leaves the previous file intact), with a
-    content hash that :func:`load_checkpoint` verifies before reading anything.
+    A crash leaves the previous file intact; :func:`load_checkpoint` verifies the hash before
+    reading anything.
     """
     payload = {"format": FORMAT, "version": VERSION, "kind": kind, "state": to_storable(state)}
     buf = io.BytesIO()

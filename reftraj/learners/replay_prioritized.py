@@ -124,19 +124,17 @@ class PrioritizedReplay(UniformReplay):
     def draw(self, n: int) -> Any:
         """The uniform draws of ``n`` sampled slots in one generator call (unchecked).
 
-        Unchecked (``n`` >= 1): the uniform draws in [0, 1) of ``n`` sampled slots, float64,
-        shape (n,), in one generator call; :meth:`slots` turns a batch's share of them into
-        slots with the priorities of that moment.
+        Unchecked: ``n`` >= 1. The draws are in [0, 1), float64, shape (n,); :meth:`slots` turns a
+        batch's share of them into slots with the priorities of that moment.
         """
         return self._rng.random(n)
 
     def slots(self, draws: Any, out: tuple[I64, F64] | None = None) -> tuple[I64, F64]:
         """The slots and importance weights that the uniform ``draws`` select.
 
-        The slots and importance weights (float64; :meth:`sample` rounds them to float32)
-        that the uniform ``draws`` (shape (b,), overwritten) select by stratified sampling
-        from the current priorities. ``out``: arrays of shape (b,) to write them into (new
-        arrays otherwise).
+        Stratified sampling from the current priorities; ``draws`` has shape (b,) and is
+        overwritten. The weights are float64 (:meth:`sample` rounds them to float32). ``out``:
+        arrays of shape (b,) to write them into (new arrays otherwise).
 
         Raises:
             ConfigError: all priorities are 0 (only if ``(|td| + eps) ** alpha`` underflowed
@@ -271,8 +269,7 @@ def _weights_kernel(p: F64, beta: float) -> None:  # pragma: no cover - compiled
 def _priorities_kernel(td: Any, eps: float, alpha: float, out: F64) -> bool:  # pragma: no cover
     """Priorities from TD errors; False if some ``td`` is not finite.
 
-    ``out[i] = (max_k |td[k, i]| + eps) ** alpha`` in float64; False if some ``td`` is not
-    finite.
+    ``out[i] = (max_k |td[k, i]| + eps) ** alpha``, in float64.
     """
     for i in range(td.shape[1]):
         m = 0.0

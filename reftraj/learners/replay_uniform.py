@@ -233,19 +233,17 @@ class UniformReplay:
     def columns(self) -> tuple[F32, F32, F32, F32, F32]:
         """The storage arrays over the whole capacity (read only).
 
-        The storage arrays ``(obs, actions, rewards, next_obs, dones)`` over the whole
-        capacity (rows past ``len(self)`` are zero), for a learner that gathers the rows of
-        :meth:`slots` itself; read only.
+        ``(obs, actions, rewards, next_obs, dones)``; rows past ``len(self)`` are zero. For a
+        learner that gathers the rows of :meth:`slots` itself.
         """
         return self._obs, self._actions, self._rewards, self._next_obs, self._dones
 
     def draw(self, n: int) -> Any:
         """The randomness of ``n`` sampled slots in one generator call (unchecked).
 
-        Unchecked (``n`` >= 1, buffer not empty): the randomness of ``n`` sampled slots in
-        one generator call, for :meth:`slots` in chunks of the batch size: here the slots
-        themselves, uniform in ``[0, len(self))``, shape (n,), int64. ``sample(b)`` is
-        ``gather(*slots(draw(b)))``.
+        Unchecked: ``n`` >= 1 and the buffer not empty. :meth:`slots` takes it in chunks of the
+        batch size; here it is the slots themselves, uniform in ``[0, len(self))``, shape (n,),
+        int64. ``sample(b)`` is ``gather(*slots(draw(b)))``.
         """
         return self._rng.integers(0, self._size, size=n)
 

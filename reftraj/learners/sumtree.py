@@ -114,8 +114,7 @@ class SumTree:
     def prefix_sums(self) -> F64:
         """The exclusive prefix sums of the top level, then the total.
 
-        ``[0, cumsum(top)]``: the exclusive prefix sums of the top level, then the total
-        (read only; refreshed after writes).
+        ``[0, cumsum(top)]``, read only; refreshed after writes.
         """
         if self._dirty:
             _cumsum_kernel(self._top, self._excl)
@@ -228,9 +227,9 @@ class SumTree:
     def assign(self, idx: I64, p: F64) -> bool:
         """Unchecked :meth:`update` of priorities ``p`` at ``idx``.
 
-        Unchecked :meth:`update`: ``idx`` (int64, in range, may repeat: the last write
-        wins) and priorities ``p`` (float64, >= 0 where finite). Returns False, changing
-        nothing, if some priority is NaN or infinite (the caller raises).
+        ``idx`` is int64, in range, and may repeat (the last write wins); ``p`` is float64, >= 0
+        where finite. Returns False, changing nothing, if some priority is NaN or infinite (the
+        caller raises).
         """
         m = _assign_kernel(self._nodes, self._offsets, self._fanout, idx, p)
         if m != m:  # NaN: some priority was not finite
@@ -331,12 +330,12 @@ def _descend_kernel(
 ) -> bool:  # pragma: no cover - compiled
     """For each prefix sum, the leaf index and its priority.
 
-    For each prefix sum the leaf index (``out_j``) and its priority (``out_v``): a search of
-    the top's prefix sums ``excl``, then per level the last child whose exclusive prefix sum
-    (added in order) is <= the residual. With ``stratified`` the prefixes are first made
-    ``(u_i + i) * total / b`` from the uniforms ``u`` in ``prefix``. Sorted prefixes are
-    searched by scanning on from the previous answer, others by bisection. Returns False if
-    some leaf found is empty (rounding at an interval's edge).
+    Written to ``out_j`` and ``out_v``: a search of the top's prefix sums ``excl``, then per
+    level the last child whose exclusive prefix sum (added in order) is <= the residual. With
+    ``stratified`` the prefixes are first made ``(u_i + i) * total / b`` from the uniforms
+    ``u`` in ``prefix``. Sorted prefixes are searched by scanning on from the previous answer,
+    others by bisection. Returns False if some leaf found is empty (rounding at an interval's
+    edge).
     """
     n_top = excl.shape[0] - 1
     depth = offsets.shape[0] - 2

@@ -194,10 +194,10 @@ class TopKEpisodes:
     def draw_rows(self, batch_size: int) -> tuple[F32, F32, I64]:
         """Unchecked :meth:`sample` before the gather: the stored arrays and the drawn rows.
 
-        Unchecked :meth:`sample` (``batch_size`` >= 1, not empty) before the gather: all
-        stored ``(obs, actions)`` (read only) and the drawn row indices; ``obs[rows],
-        actions[rows]`` is what :meth:`sample` returns for the same generator state. For a
-        learner that gathers the rows itself, many minibatches per call.
+        Unchecked: ``batch_size`` >= 1 and the buffer not empty. The arrays are all stored
+        ``(obs, actions)``, read only; ``obs[rows], actions[rows]`` is what :meth:`sample` returns
+        for the same generator state. For a learner that gathers the rows itself, many minibatches
+        per call.
         """
         obs, act = self._arrays()
         return obs, act, _draw_rows(self._rng, obs.shape[0], batch_size, "top-K")

@@ -113,8 +113,8 @@ class Path:
     def resample(self, step: float) -> Path:
         """The path resampled every ``step`` [rad] of arc length.
 
-        The paper's "divide the path at regular intervals": points every ``step`` [rad] of arc
-        length (Euclidean), the original waypoints kept so the shape is exactly the same.
+        The paper's "divide the path at regular intervals": arc length is Euclidean, and the
+        original waypoints are kept, so the shape is exactly the same.
 
         Every segment is divided into ceil(length / step) equal parts, so consecutive points are
         at most ``step`` apart.
@@ -147,8 +147,7 @@ class Path:
     def vertex_distance(self, q: ArrayLike) -> FloatArray | float:
         """Distance [rad] from ``q`` to the nearest waypoint.
 
-        Distance [rad] from ``q`` (shape (nq,) or (M, nq)) to the nearest waypoint - the
-        paper's D(theta) on a resampled path.
+        ``q`` has shape (nq,) or (M, nq). On a resampled path this is the paper's D(theta).
         """
         qa = self._configs(q)
         d = np.sqrt(np.min(self._sq_dists(qa), axis=1))

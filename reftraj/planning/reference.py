@@ -97,8 +97,8 @@ def plan_reference(
 ) -> Reference:
     """Plan the task's reference path: RRT, then random shortcutting.
 
-    Plan the task's reference path: RRT from ``task.start`` to ``task.goal`` with the task's
-    checker, then random shortcutting; both draw from ``rng`` (same seed, same path).
+    From ``task.start`` to ``task.goal`` with the task's checker; both stages draw from
+    ``rng`` (same seed, same path).
 
     Args:
         task: the task (start, goal and checker).

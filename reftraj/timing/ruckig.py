@@ -243,9 +243,8 @@ class _Segmenter:
 def _reach_speed(direction: FloatArray, distance: float, limits: Limits) -> float:
     """Largest speed [rad/s] along ``direction`` reachable from rest within ``distance``.
 
-    Largest speed [rad/s] (Euclidean) along unit ``direction`` reachable from rest within
-    ``distance`` [rad] under the joint acceleration and jerk limits (path-wise, the slowest
-    joint governs).
+    The speed is Euclidean, ``direction`` a unit vector and ``distance`` [rad]; under the
+    joint acceleration and jerk limits, path-wise (the slowest joint governs).
     """
     _, a, j = _path_limits(direction, limits)
     if distance * j * j <= a**3:  # maximum acceleration never reached

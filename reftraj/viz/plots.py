@@ -152,8 +152,8 @@ def plot_learning_curves(
 ) -> Figure:
     """Learning curves of the greedy evaluations against env steps.
 
-    Learning curves: each metric of the greedy evaluations against env steps, the median
-    over seeds as a line and their spread as a band, one colour per group.
+    One panel per metric: the median over seeds as a line and their spread as a band, one
+    colour per group.
 
     Args:
         rows_or_paths: ``benchmarks/learning.py`` rows (dicts with ``evaluations``) or paths of

@@ -61,8 +61,8 @@ def runs_fast(config: TD3Config) -> bool:
 class FastEngine:
     """TD3's update step for the networks ``nets``, updated in place.
 
-    TD3's update step (critic step; delayed actor step with Q-filtered BC and the Polyak
-    update of the targets) for the networks ``nets``, updated in place.
+    The critic step, and the delayed actor step with Q-filtered BC and the Polyak update of
+    the targets, on buffers allocated once here for ``config.batch_size``.
 
     Args:
         config: the learner's hyperparameters (:func:`supports` must hold).

@@ -35,11 +35,10 @@ def _stage_kernel(
 ) -> np.float32:  # pragma: no cover - compiled
     """Gather a step's critic inputs from the replay rows ``idx``, in float32.
 
-    A step's critic inputs from the replay rows ``idx`` (and the obs columns of the actor
-    rows ``xa[:B]``), in float32: ``x = [s | a]``,
-    ``xn[:, :obs_dim] = s'``, ``r``, ``disc = (1 - d) * gamma``, ``w2 = float32(w) * w_scale``
-    and ``noise = noise_in``. Returns a checksum of no meaning: the first loop only touches
-    every row (loads without stores, so that the random rows' cache misses overlap).
+    Writes ``x = [s | a]``, ``xn[:, :obs_dim] = s'``, ``r``, ``disc = (1 - d) * gamma``,
+    ``w2 = float32(w) * w_scale``, ``noise = noise_in`` and the obs columns of the actor rows
+    ``xa[:B]``. Returns a checksum of no meaning: the first loop only touches every row (loads
+    without stores, so that the random rows' cache misses overlap).
     """
     o = obs.shape[1]
     na = act.shape[1]
@@ -70,8 +69,8 @@ def _stage_kernel(
 def _stage_bc_kernel(rows: I64, obs: F32, act: F32, xa: F32, b: int) -> None:  # pragma: no cover
     """Gather the actor step's top-K rows.
 
-    The actor step's top-K rows: ``xa[B:2B, :obs_dim] = xa[2B:, :obs_dim] = obs[rows]``,
-    ``xa[2B:, obs_dim:] = act[rows]``.
+    ``xa[B:2B, :obs_dim] = xa[2B:, :obs_dim] = obs[rows]`` and ``xa[2B:, obs_dim:] =
+    act[rows]``.
     """
     o = obs.shape[1]
     for i in range(rows.shape[0]):
@@ -90,9 +89,8 @@ def _bc_grad_kernel(
 ) -> tuple[int, float]:  # pragma: no cover - compiled
     """The Q-filtered BC gradient, in float32.
 
-    The Q-filtered BC gradient ``g = scale * mask * (pi - a)`` with
-    ``mask = q_sa > q_spi`` (all ones without the filter), in float32. Returns the number of
-    rows kept and ``sum(mask * (pi - a)^2)`` (float64).
+    ``g = scale * mask * (pi - a)`` with ``mask = q_sa > q_spi`` (all ones without the
+    filter). Returns the number of rows kept and ``sum(mask * (pi - a)^2)`` (float64).
     """
     n_keep = 0
     sq = 0.0

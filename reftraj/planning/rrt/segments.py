@@ -41,8 +41,8 @@ def _check_order(n_points: int, skip_first: bool, skip_last: bool) -> IntArray:
 class SegmentChecker:
     """Checks straight joint-space segments, certified or sampled.
 
-    Checks straight joint-space segments: certified, exactly as ``checker.path_free`` would
-    (the default), or sampled (the lazy search's filter).
+    Certified (the default) checks exactly as ``checker.path_free`` would; sampled is the
+    lazy search's filter.
 
     Certified: the unknown end first on its own, then
     ``checker.segment_collides_unchecked(q0, q1, resolution)``, the routine of ``path_free``.
