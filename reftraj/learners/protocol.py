@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from reftraj.env.codec import ObservationCodec
-from reftraj.errors import UnknownNameError
+from reftraj.errors import ConfigError, UnknownNameError
 from reftraj.sim import DEFAULT_DT, DEFAULT_PLANT
 
 if TYPE_CHECKING:
@@ -232,9 +232,16 @@ def register_learner(
 
     ``env`` is a :class:`~reftraj.env.ReachEnv` or a Gymnasium wrapper of one (its spaces are the
     wrapper's; ``env.unwrapped`` is the ReachEnv).
+
+    Raises:
+        ConfigError: ``name`` is registered already and ``overwrite`` is False.
     """
     if name in _LEARNERS and not overwrite:
-        raise ValueError(f"learner {name!r} is already registered")
+        raise ConfigError(
+            f"learner {name!r} is already registered; pass overwrite=True to replace it",
+            input="name",
+            value=name,
+        )
     _LEARNERS[name] = factory
 
 
