@@ -62,7 +62,6 @@ from reftraj.learners.td3_buffers import bc_minibatches, minibatch_randomness, n
 from reftraj.learners.td3_config import TD3Config
 from reftraj.learners.td3_state import (
     learner_state,
-    make_policy,
     policy_from_state,
     policy_state,
     restore_learner,
@@ -388,8 +387,7 @@ class TD3:
 
         A snapshot: later training does not change it.
         """
-        act = numpy_actor(self.actor.flat.detach().cpu().numpy().copy(), self.actor.layout.sizes)
-        return make_policy(act, self.goal_conditioned, self.plant)
+        return policy_from_state(policy_state(self))
 
     def policy_state(self) -> dict[str, Any]:
         """The greedy actor as plain data.
