@@ -40,7 +40,7 @@ from reftraj.limits import Limits
 from reftraj.metrics import Metrics, metrics
 from reftraj.optimize import OptimizeConfig, OptimumResult, optimal_motion, optimize
 from reftraj.planning import Path
-from reftraj.robot import Robot, available_robots
+from reftraj.robot import Robot, Tool, available_robots
 from reftraj.rollout import Rollout, rollout
 from reftraj.scene import Box, Capsule, Cylinder, Mesh, Obstacle, Pose, Scene, Sphere
 from reftraj.sim import DEFAULT_DT, DEFAULT_PLANT, PLANTS, KinematicSim, StepInfo
@@ -48,7 +48,10 @@ from reftraj.tasks import (
     GoalRegion,
     GoalSet,
     Task,
+    TaskFile,
     available_tasks,
+    load_task,
+    load_task_file,
     make_task,
     reach_time_bound,
     register_task,
@@ -108,8 +111,10 @@ __all__ = [
     "StepInfo",
     "Task",
     "TaskError",
+    "TaskFile",
     "TimingConfig",
     "TimingResult",
+    "Tool",
     "TrainingDivergedError",
     "Trajectory",
     "TrajectoryPlayer",
@@ -120,6 +125,8 @@ __all__ = [
     "available_tasks",
     "env",
     "finish",
+    "load_task",
+    "load_task_file",
     "make_task",
     "metrics",
     "optimal_motion",
