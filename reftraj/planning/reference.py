@@ -1,7 +1,7 @@
 """The reference path of a task: RRT, then random shortcutting.
 
-The reference path of a task: RRT, then random shortcutting (the paper's Algorithm 1, lines 4-5:
-"compute a reference trajectory tau using RRT; smooth out tau by short-cutting").
+The paper's Algorithm 1, lines 4-5: "compute a reference trajectory tau using RRT; smooth out
+tau by short-cutting".
 
 The learning environment follows this path, and the PID and Ruckig baselines track or
 time-parameterize it.
@@ -97,8 +97,8 @@ def plan_reference(
 ) -> Reference:
     """Plan the task's reference path: RRT, then random shortcutting.
 
-    Plan the task's reference path: RRT from ``task.start`` to ``task.goal`` with the task's
-    checker, then random shortcutting; both draw from ``rng`` (same seed, same path).
+    From ``task.start`` to ``task.goal`` with the task's checker; both stages draw from
+    ``rng`` (same seed, same path).
 
     Args:
         task: the task (start, goal and checker).
