@@ -88,8 +88,8 @@ def _header(body: bytes) -> bytes:
 def save_checkpoint(path: str | Path, kind: str, state: dict[str, Any]) -> None:
     """Write ``state`` to ``path`` atomically, with a content hash.
 
-    Write ``state`` to ``path`` atomically (a crash leaves the previous file intact), with a
-    content hash that :func:`load_checkpoint` verifies before reading anything.
+    A crash leaves the previous file intact; :func:`load_checkpoint` verifies the hash before
+    reading anything.
     """
     payload = {"format": FORMAT, "version": VERSION, "kind": kind, "state": to_storable(state)}
     buf = io.BytesIO()
@@ -199,8 +199,8 @@ def save_policy(path: str | Path, learner: str, state: dict[str, Any]) -> None:
 def load_policy(path: str | Path) -> Any:
     """Read a policy file written by :func:`save_policy` and rebuild the policy.
 
-    Read a policy file written by :func:`save_policy` and rebuild the
-    :class:`~reftraj.learners.protocol.Policy` (a Controller).
+    The result is the learner's :class:`~reftraj.learners.protocol.Policy`, a Controller,
+    rebuilt by the policy loader registered for the learner named in the file.
 
     Raises:
         CheckpointError: missing or corrupted file (see :func:`load_checkpoint`), not a policy
