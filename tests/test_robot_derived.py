@@ -256,3 +256,15 @@ def test_derived_robot_errors_are_reftraj_errors(ur5: Robot) -> None:
     ):
         with pytest.raises(ReftrajError):
             call()
+
+
+def test_visual_geometry_is_read_on_first_use() -> None:
+    robot = Robot.load("panda")  # its visual meshes are most of the loading time
+    assert not isinstance(robot._visual, pin.GeometryModel)
+    tooled = robot.with_tool(Tool(length=0.05)).with_locked_joints({"panda_joint7": 0.0})
+    visual = tooled.visual_model
+    assert visual is tooled.visual_model  # read once
+    names = [g.name for g in visual.geometryObjects]
+    assert names[-1] == "tool_0" and "panda_link0_0" in names
+    assert not isinstance(robot._visual, pin.GeometryModel)  # the parent's untouched
+    assert robot.visual_model.ngeoms == visual.ngeoms - 1

@@ -179,7 +179,8 @@ def baseline_controller(
         details: dict[str, Any] = {"pid": tuned.config.to_dict(), "trials": len(tuned.trials)}
         if paper:
             return pid, details
-        return _finished(pid, task, plant, details)
+        steps = math.ceil(tuned.time_to_goal / tuned.config.dt) + 1000  # past the goal entry
+        return _finished(pid, task, plant, details, steps)
     if method in ("rrt-ruckig-stop", "rrt-ruckig-blend"):
         mode = method.rsplit("-", 1)[1]
         res = time_parameterize(
@@ -211,12 +212,15 @@ def _optimal(task: Task, path: Path, plant: str) -> tuple[Controller, dict[str, 
 
 
 def _finished(
-    controller: Controller, task: Task, plant: str, details: dict[str, Any]
+    controller: Controller, task: Task, plant: str, details: dict[str, Any], max_steps: int = 1000
 ) -> tuple[Controller, dict[str, Any]]:
-    """``controller`` handed over to the finisher (Ruckig to rest at the goal)."""
+    """``controller`` handed over to the finisher (Ruckig to rest at the goal).
+
+    ``max_steps`` bounds the controller's rollout in which the hand-over is chosen.
+    """
     from reftraj.control.finisher import finish
 
-    fin = finish(controller, task, plant=plant)
+    fin = finish(controller, task, plant=plant, max_steps=max_steps)
     return fin.controller, {**details, "finisher": fin.summary()}
 
 

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import tempfile
 import xml.etree.ElementTree as ET
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -17,7 +17,7 @@ import pinocchio as pin
 from reftraj._io import read_toml
 from reftraj.errors import ConfigError, RobotError, UnknownNameError
 from reftraj.limits import Limits, apply_overrides, finite_float, shown
-from reftraj.robot.locking import lock_joints
+from reftraj.robot.locking import lock_geometry, lock_joints, lock_plan
 from reftraj.robot.registry import (
     _ALIASES,
     _DESCRIPTION_KEYS,
@@ -46,10 +46,13 @@ def load(cls: type[Robot], name: str, limits_profile: str | None) -> Robot:
     if limits_profile is not None:
         raise UnknownNameError("limits profile", str(limits_profile), [], input="limits_profile")
     share = _erd_share()
+    srdf = None
+    if spec.srdf is not None:
+        own = spec.srdf.startswith("reftraj/")
+        srdf = _robots_dir() / spec.srdf.removeprefix("reftraj/") if own else share / spec.srdf
     return cls.from_urdf(
         share / spec.urdf,
-        srdf=share / spec.srdf if spec.srdf else None,
-        limits=_robots_dir() / spec.limits if spec.limits else None,
+        srdf=srdf,
         package_dirs=[share],
         tcp_frame=spec.tcp_frame,
         locked_joints=dict(spec.locked),
@@ -145,16 +148,42 @@ def _limit_continuous(
     return True
 
 
+def _rename_locked(root: ET.Element, locked: Mapping[str, float]) -> dict[str, str]:
+    """Rename the locked joints that share their name with a link (``root`` changed in place).
+
+    Pinocchio cannot lock such a joint (its frame name is ambiguous); once locked, the joint
+    leaves the model, so only the name of its fixed frame changes (to ``f"{name}_joint"``).
+    Returns old name -> new name.
+    """
+    links = {str(el.get("name")) for el in root.findall("link")}
+    names = {str(j.get("name")) for j in root.findall("joint")}
+    out: dict[str, str] = {}
+    for j in root.findall("joint"):
+        old = str(j.get("name"))
+        if old in locked and old in links:
+            new = f"{old}_joint"
+            while new in names or new in links:
+                new += "_"
+            j.set("name", new)
+            out[old] = new
+    for mimic in root.iter("mimic"):
+        if mimic.get("joint") in out:
+            mimic.set("joint", out[str(mimic.get("joint"))])
+    return out
+
+
 def read_urdf(
     urdf_path: Path,
     package_dirs: list[str | Path] | None,
     continuous_limits: tuple[float, float] | None,
     locked_joints: Mapping[str, float] | None,
-) -> tuple[ET.Element, pin.Model, pin.GeometryModel, pin.GeometryModel]:
-    """The checked URDF, its model and geometry (continuous joints limited, joints locked).
+) -> tuple[ET.Element, pin.Model, pin.GeometryModel, Callable[[], pin.GeometryModel]]:
+    """The checked URDF, its model and collision geometry, and a loader of its visual geometry.
 
-    The first half of :meth:`Robot.from_urdf`, whose arguments these are: the collision pairs,
-    SRDF and limits come after.
+    The first half of :meth:`Robot.from_urdf`, whose arguments these are (continuous joints
+    limited, joints locked): the collision pairs, SRDF and limits come after. The visual
+    geometry, which only viewers use, is read on the first call of the loader: its meshes are
+    often most of a URDF's loading time.
 
     Raises:
         RobotError: a missing or malformed URDF, unsupported joints, no movable joint.
@@ -163,13 +192,19 @@ def read_urdf(
     _check_urdf(root, urdf_path)
     load_path = urdf_path
     tmp: tempfile.TemporaryDirectory[str] | None = None
-    if _limit_continuous(root, urdf_path, continuous_limits):
+    changed = _limit_continuous(root, urdf_path, continuous_limits)
+    locked = dict(locked_joints or {})
+    renamed = _rename_locked(root, locked)
+    if renamed:
+        locked = {renamed.get(k, k): v for k, v in locked.items()}
+    if changed or renamed:
         tmp = tempfile.TemporaryDirectory()
         load_path = Path(tmp.name) / urdf_path.name
         ET.ElementTree(root).write(load_path)
     dirs = [str(d) for d in (package_dirs or [])] + [str(urdf_path.parent)]
     try:
-        model, cm, vm = pin.buildModelsFromUrdf(str(load_path), package_dirs=dirs)
+        full = pin.buildModelFromUrdf(str(load_path))
+        cm = pin.buildGeomFromUrdf(full, str(load_path), pin.COLLISION, package_dirs=dirs)
     except (ValueError, RuntimeError) as exc:
         raise RobotError(
             f"URDF {urdf_path} could not be loaded: {exc}", input=str(urdf_path)
@@ -177,8 +212,10 @@ def read_urdf(
     finally:
         if tmp is not None:
             tmp.cleanup()
-    if locked_joints:
-        model, cm, vm = lock_joints(model, cm, vm, dict(locked_joints), f"URDF {urdf_path}")
+    model = full
+    plan = lock_plan(full, locked, f"URDF {urdf_path}") if locked else None
+    if plan is not None:
+        model, cm = lock_joints(full, cm, plan, f"URDF {urdf_path}")
     bad = [
         model.names[j] for j in range(1, model.njoints) if model.joints[j].nq != model.joints[j].nv
     ]
@@ -191,7 +228,19 @@ def read_urdf(
         )
     if model.nq == 0:
         raise RobotError(f"URDF {urdf_path} has no movable joint", input=str(urdf_path))
-    return root, model, cm, vm
+
+    def visual() -> pin.GeometryModel:
+        # the visual elements name links only, which the changed copy kept
+        try:
+            vm = pin.buildGeomFromUrdf(full, str(urdf_path), pin.VISUAL, package_dirs=dirs)
+        except (ValueError, RuntimeError) as exc:
+            raise RobotError(
+                f"URDF {urdf_path}: its visual geometry could not be loaded: {exc}",
+                input=str(urdf_path),
+            ) from exc
+        return vm if plan is None else lock_geometry(full, vm, plan)
+
+    return root, model, cm, visual
 
 
 def make_limits(

@@ -5,6 +5,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from pathlib import Path
 
+import numpy as np
 import pinocchio as pin
 
 from reftraj.errors import RobotError
@@ -14,32 +15,24 @@ from reftraj.robot.urdf import _read_xml
 __all__: list[str] = []
 
 
-def lock_joints(
-    model: pin.Model,
-    cm: pin.GeometryModel,
-    vm: pin.GeometryModel,
-    locked: Mapping[str, float],
-    where: str,
-    limits: Limits | None = None,
-) -> tuple[pin.Model, pin.GeometryModel, pin.GeometryModel]:
-    """The model with ``locked`` joints fixed at their values [rad or m], and its geometry.
+#: Which joints to lock and the configuration holding their values (see :func:`lock_plan`).
+LockPlan = tuple[list[int], np.ndarray]
+
+
+def lock_plan(
+    model: pin.Model, locked: Mapping[str, float], where: str, limits: Limits | None = None
+) -> LockPlan:
+    """The joint ids to lock in ``model`` and a configuration holding their values.
 
     Args:
-        model: the model (not changed).
-        cm: its collision geometry (not changed).
-        vm: its visual geometry (not changed).
-        locked: joint name -> position; each within the joint's range.
+        model: the model.
+        locked: joint name -> position [rad or m]; each within the joint's range.
         where: the model's source, for messages (``"URDF x.urdf"``).
         limits: the range each locked value must lie in; default the model's position limits.
 
-    Returns:
-        The reduced model and geometry models. Collision pairs whose two geometries end up on
-        the same joint are removed: their relative pose is now fixed, so checking them says
-        nothing (touching, they would collide in every configuration).
-
     Raises:
         RobotError: an unknown joint, a joint with more than one coordinate, a value that is not
-            a finite number within the range.
+            a finite number within the range, or locking every joint.
     """
     q = pin.neutral(model)
     ids = []
@@ -81,12 +74,42 @@ def lock_joints(
             input="locked_joints",
             value=list(locked),
         )
-    reduced, (rcm, rvm) = pin.buildReducedModel(model, [cm, vm], ids, q)
+    return ids, q
+
+
+def lock_joints(
+    model: pin.Model, cm: pin.GeometryModel, plan: LockPlan, where: str
+) -> tuple[pin.Model, pin.GeometryModel]:
+    """The model with the joints of ``plan`` (:func:`lock_plan`) fixed, and its collision model.
+
+    Collision pairs whose two geometries end up on the same joint are removed: their relative
+    pose is now fixed, so checking them says nothing (touching, they would collide in every
+    configuration). ``model`` and ``cm`` are not changed.
+
+    Raises:
+        RobotError: Pinocchio refuses (e.g. a joint that shares its name with a link).
+    """
+    ids, q = plan
+    try:
+        reduced, (rcm,) = pin.buildReducedModel(model, [cm], ids, q)
+    except (ValueError, RuntimeError) as exc:
+        names = [model.names[j] for j in ids]
+        raise RobotError(
+            f"locked joints {names} could not be locked ({where}): {exc}",
+            input="locked_joints",
+            value=names,
+        ) from exc
     objs = rcm.geometryObjects
     for cp in list(rcm.collisionPairs):
         if objs[cp.first].parentJoint == objs[cp.second].parentJoint:
             rcm.removeCollisionPair(cp)
-    return reduced, rcm, rvm
+    return reduced, rcm
+
+
+def lock_geometry(model: pin.Model, gm: pin.GeometryModel, plan: LockPlan) -> pin.GeometryModel:
+    """``gm`` (a geometry model of ``model``) placed on the model with ``plan``'s joints fixed."""
+    ids, q = plan
+    return pin.buildReducedModel(model, [gm], ids, q)[1][0]
 
 
 def apply_srdf(

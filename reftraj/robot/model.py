@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -13,7 +13,7 @@ from numpy.typing import ArrayLike, NDArray
 from reftraj.errors import ConfigError, RobotError, UnknownNameError
 from reftraj.limits import Limits, as_vector
 from reftraj.robot import loading
-from reftraj.robot.locking import apply_srdf, lock_joints
+from reftraj.robot.locking import apply_srdf, lock_geometry, lock_joints, lock_plan
 from reftraj.robot.registry import _capsulize, _convexify
 from reftraj.robot.tool import Tool, mount
 
@@ -33,7 +33,8 @@ class Robot:
         model: the Pinocchio model (nq == nv joints only).
         collision_model: Pinocchio geometry model of the collision shapes, with the self-collision
             pairs that remain after the SRDF's ``disable_collisions`` are removed.
-        visual_model: Pinocchio geometry model of the visual shapes (for viewers).
+        visual_model: Pinocchio geometry model of the visual shapes (for viewers), read on
+            first use (its meshes are often most of a URDF's loading time).
         limits: joint limits (positions from the URDF, velocities from the URDF, acceleration and
             jerk from the limits file or the documented defaults).
         tcp_frame: name of the tool centre point frame used by default for Cartesian queries.
@@ -52,7 +53,7 @@ class Robot:
         name: str,
         model: pin.Model,
         collision_model: pin.GeometryModel,
-        visual_model: pin.GeometryModel,
+        visual_model: pin.GeometryModel | Callable[[], pin.GeometryModel],
         limits: Limits,
         tcp_frame: str,
         disabled_pairs: frozenset[tuple[str, str]] = frozenset(),
@@ -65,7 +66,7 @@ class Robot:
         self.name = name
         self.model = model
         self.collision_model = collision_model
-        self.visual_model = visual_model
+        self._visual = visual_model
         self.limits = limits
         if not model.existFrame(tcp_frame):
             raise RobotError(
@@ -198,6 +199,17 @@ class Robot:
 
     # ------------------------------------------------------------------ queries
     @property
+    def visual_model(self) -> pin.GeometryModel:
+        """The visual geometry (for viewers), read on first use.
+
+        Raises:
+            RobotError: a visual mesh of the URDF cannot be loaded.
+        """
+        if not isinstance(self._visual, pin.GeometryModel):
+            self._visual = self._visual()
+        return self._visual
+
+    @property
     def nq(self) -> int:
         """Number of joint coordinates (== number of joints, == nv)."""
         return int(self.model.nq)
@@ -216,12 +228,17 @@ class Robot:
         return as_vector(q, self.nq, name)
 
     def frame_id(self, frame: str) -> int:
-        """Index of a frame of the model (cached); unknown names list the valid ones."""
+        """Index of a frame of the model (cached); unknown names list the valid ones.
+
+        When a joint and a link share the name, the link's (BODY) frame.
+        """
         fid = self._frame_ids.get(frame)
         if fid is None:
             if not self.model.existFrame(frame):
                 raise UnknownNameError("frame", frame, [f.name for f in self.model.frames])
-            fid = int(self.model.getFrameId(frame))
+            same = [i for i, f in enumerate(self.model.frames) if f.name == frame]
+            body = [i for i in same if self.model.frames[i].type == pin.FrameType.BODY]
+            fid = (body or same)[0]
             self._frame_ids[frame] = fid
         return fid
 
@@ -280,7 +297,7 @@ class Robot:
             "name": self.name,
             "model": self.model,
             "collision_model": self.collision_model,
-            "visual_model": self.visual_model,
+            "visual_model": self._visual,
             "limits": self.limits,
             "tcp_frame": self.tcp_frame,
             "disabled_pairs": self.disabled_pairs,
@@ -360,14 +377,19 @@ class Robot:
         if not locked:
             return self._derived()
         where = f"robot {self.name!r}"
-        model, cm, vm = lock_joints(
-            self.model, self.collision_model, self.visual_model, locked, where, self.limits
-        )
+        plan = lock_plan(self.model, locked, where, self.limits)
+        model, cm = lock_joints(self.model, self.collision_model, plan, where)
+        full, parent = self.model, self._visual
+
+        def visual() -> pin.GeometryModel:
+            vm = parent if isinstance(parent, pin.GeometryModel) else parent()
+            return lock_geometry(full, vm, plan)
+
         names = tuple(model.names[1:])
         return self._derived(
             model=model,
             collision_model=cm,
-            visual_model=vm,
+            visual_model=visual,
             limits=self.limits.select(names),
             loaded_limits=self.loaded_limits.select(names),
             locked={**self.locked, **{str(k): float(v) for k, v in locked.items()}},
@@ -400,11 +422,16 @@ class Robot:
             )
         qs = self.random_configurations(np.random.default_rng(seed), samples)
         parent = tool.parent_frame or self.tcp_frame
-        out = mount(self.model, self.collision_model, self.visual_model, tool, parent, qs)
+        out = mount(self.model, self.collision_model, tool, parent, qs)
+        base = self._visual
+
+        def visual() -> pin.GeometryModel:
+            return out.visual_model(base if isinstance(base, pin.GeometryModel) else base())
+
         return self._derived(
             model=out.model,
             collision_model=out.collision_model,
-            visual_model=out.visual_model,
+            visual_model=visual,
             tcp_frame=tool.tcp_name,
             disabled_pairs=self.disabled_pairs | out.disabled,
             tools=(*self.tools, tool),

@@ -43,32 +43,56 @@ def _erd_share() -> Path:
 
 @dataclass(frozen=True)
 class _Spec:
+    """How to load a robot by name.
+
+    ``urdf`` and ``srdf`` are relative to example-robot-data's ``share`` folder, or (``source``
+    "bundled", or ``srdf`` starting with ``reftraj/``) to the bundled robots folder.
+    """
+
     urdf: str
     srdf: str | None
     tcp_frame: str
     locked: tuple[tuple[str, float], ...] = ()
     source: str = "erd"  # "erd" (example-robot-data) or "bundled"
-    limits: str | None = None  # a limits file in the robots folder
     continuous_limits: tuple[float, float] | None = None
 
 
 _ERD = "example-robot-data/robots"
+_UR = f"{_ERD}/ur_description"
+_TWO_PI = 6.283185307179586
+#: Baxter's joints of one arm; the other arm, the head and the grippers are locked.
+_BAXTER_ARM = ("s0", "s1", "e0", "e1", "w0", "w1", "w2")
+
+
+def _baxter(side: str) -> _Spec:
+    other = "right" if side == "left" else "left"
+    locked = [(f"{other}_{j}", 0.0) for j in _BAXTER_ARM] + [("head_pan", 0.0)]
+    locked += [(f"{s}_gripper_{f}_finger_joint", 0.0) for s in "lr" for f in "lr"]
+    return _Spec(
+        f"{_ERD}/baxter_description/urdf/baxter.urdf",
+        f"{_ERD}/baxter_description/srdf/baxter_manipulation.srdf",
+        f"{side}_gripper",
+        locked=tuple(locked),
+    )
+
+
 _REGISTRY: dict[str, _Spec] = {
     "melfa_rv4frl": _Spec("melfa_rv4frl/robot.toml", None, "tcp", source="bundled"),
-    "ur3": _Spec(
-        f"{_ERD}/ur_description/urdf/ur3_robot.urdf",
-        f"{_ERD}/ur_description/srdf/ur5.srdf",
+    "ur3": _Spec(f"{_UR}/urdf/ur3_robot.urdf", f"{_UR}/srdf/ur5.srdf", "tool0"),
+    "ur3_limited": _Spec(
+        f"{_UR}/urdf/ur3_joint_limited_robot.urdf", f"{_UR}/srdf/ur5.srdf", "tool0"
+    ),
+    "ur3_gripper": _Spec(f"{_UR}/urdf/ur3_gripper.urdf", f"{_UR}/srdf/ur3_gripper.srdf", "tool0"),
+    "ur5": _Spec(f"{_UR}/urdf/ur5_robot.urdf", f"{_UR}/srdf/ur5.srdf", "tool0"),
+    "ur5_limited": _Spec(
+        f"{_UR}/urdf/ur5_joint_limited_robot.urdf",
+        f"{_UR}/srdf/ur5_joint_limited_robot.srdf",
         "tool0",
     ),
-    "ur5": _Spec(
-        f"{_ERD}/ur_description/urdf/ur5_robot.urdf",
-        f"{_ERD}/ur_description/srdf/ur5.srdf",
-        "tool0",
-    ),
-    "ur10": _Spec(
-        f"{_ERD}/ur_description/urdf/ur10_robot.urdf",
-        f"{_ERD}/ur_description/srdf/ur5.srdf",
-        "tool0",
+    "ur5_gripper": _Spec(f"{_UR}/urdf/ur5_gripper.urdf", f"{_UR}/srdf/ur5_gripper.srdf", "tool0"),
+    "ur10": _Spec(f"{_UR}/urdf/ur10_robot.urdf", f"{_UR}/srdf/ur5.srdf", "tool0"),
+    "ur10_limited": _Spec(
+        f"{_UR}/urdf/ur10_joint_limited_robot.urdf", f"{_UR}/srdf/ur5.srdf", "tool0"
     ),
     "panda": _Spec(
         f"{_ERD}/panda_description/urdf/panda.urdf",
@@ -76,6 +100,43 @@ _REGISTRY: dict[str, _Spec] = {
         "panda_hand_tcp",
         locked=(("panda_finger_joint1", 0.035), ("panda_finger_joint2", 0.035)),
     ),
+    "kinova": _Spec(
+        f"{_ERD}/kinova_description/robots/kinova.urdf",
+        "reftraj/erd_srdf/kinova.srdf",
+        "j2s6s200_end_effector",
+        continuous_limits=(-_TWO_PI, _TWO_PI),  # the URDF's own lower/upper of those joints
+    ),
+    "xarm7": _Spec(
+        f"{_ERD}/xarm_description/urdf/xarm7.urdf",
+        f"{_ERD}/xarm_description/srdf/xarm7.srdf",
+        "link_eef",
+    ),
+    "z1": _Spec(
+        f"{_ERD}/z1_description/urdf/z1.urdf",
+        "reftraj/erd_srdf/z1.srdf",
+        "link06",
+        locked=(("jointGripper", 0.0),),
+    ),
+    "so100": _Spec(
+        f"{_ERD}/so_arm_description/urdf/so100.urdf",
+        "reftraj/erd_srdf/so100.srdf",
+        "gripper",
+        locked=(("gripper", 0.0),),
+    ),
+    "so101": _Spec(
+        f"{_ERD}/so_arm_description/urdf/so101.urdf",
+        "reftraj/erd_srdf/so101.srdf",
+        "gripper_frame_link",
+        locked=(("gripper", 0.0),),
+    ),
+    "talos_arm": _Spec(
+        f"{_ERD}/talos_data/robots/talos_left_arm.urdf",
+        "reftraj/erd_srdf/talos_arm.srdf",
+        "gripper_left_base_link",
+        locked=(("gripper_left_joint", 0.0),),
+    ),
+    "baxter_left": _baxter("left"),
+    "baxter_right": _baxter("right"),
 }
 _DESCRIPTION_KEYS = (
     "name",

@@ -170,28 +170,39 @@ def _vector(value: Any, n: int, name: str) -> np.ndarray:
 
 @dataclass(frozen=True)
 class Mounted:
-    """The model and geometry of a robot with a tool added (see :func:`mount`)."""
+    """The model and collision geometry of a robot with a tool added (see :func:`mount`).
+
+    Attributes:
+        model: the model with the tool's frames.
+        collision_model: the collision geometry with the tool and its pairs.
+        disabled: the (tool, link) pairs not checked (touching in every configuration).
+        visual: the tool's visual object, to add to the visual geometry.
+    """
 
     model: pin.Model
     collision_model: pin.GeometryModel
-    visual_model: pin.GeometryModel
     disabled: frozenset[tuple[str, str]]
+    visual: pin.GeometryObject
+
+    def visual_model(self, visual_model: pin.GeometryModel) -> pin.GeometryModel:
+        """A copy of the robot's visual geometry with the tool added."""
+        vm = visual_model.copy()
+        vm.addGeometryObject(self.visual)
+        return vm
 
 
 def mount(
     model: pin.Model,
     collision_model: pin.GeometryModel,
-    visual_model: pin.GeometryModel,
     tool: Tool,
     parent_frame: str,
     configurations: np.ndarray,
 ) -> Mounted:
-    """Copies of the model and geometry with ``tool`` fixed to ``parent_frame``.
+    """Copies of the model and collision geometry with ``tool`` fixed to ``parent_frame``.
 
     Args:
         model: the robot's model (not changed).
         collision_model: its collision geometry (not changed).
-        visual_model: its visual geometry (not changed).
         tool: the tool.
         parent_frame: the frame it is fixed to.
         configurations: random configurations, shape (N, nq), N >= 1: a link the tool touches
@@ -209,7 +220,6 @@ def mount(
             value=parent_frame,
         )
     geom_names = [g.name for g in collision_model.geometryObjects]
-    geom_names += [g.name for g in visual_model.geometryObjects]
     for taken, names, what in (
         (tool.name, frame_names, "frame"),
         (tool.tcp_name, frame_names, "frame"),
@@ -239,12 +249,11 @@ def mount(
     model.addFrame(pin.Frame(tool.tcp_name, joint, body, tcp_placement, pin.FrameType.OP_FRAME))
     shape, offset = tool.geometry()
     placement = frame.placement * offset
-    cm, vm = collision_model.copy(), visual_model.copy()
+    cm = collision_model.copy()
     obj = pin.GeometryObject(f"{tool.name}_0", joint, body, placement, shape)
     gid = cm.addGeometryObject(obj)
     vis = pin.GeometryObject(f"{tool.name}_0", joint, body, placement, shape.clone())
     vis.meshColor = _TOOL_RGBA.copy()
-    vm.addGeometryObject(vis)
     others = [i for i in range(gid) if cm.geometryObjects[i].parentJoint != joint]
     always = _always_touching(model, cm, gid, others, configurations)
     disabled = set()
@@ -254,7 +263,7 @@ def mount(
             disabled.add((min(link, tool.name), max(link, tool.name)))
         else:
             cm.addCollisionPair(pin.CollisionPair(i, gid))
-    return Mounted(model, cm, vm, frozenset(disabled))
+    return Mounted(model, cm, frozenset(disabled), vis)
 
 
 def _always_touching(
