@@ -14,7 +14,14 @@ with ``I_k = clip(I_{k-1} + e_k * dt, -integral_limit, integral_limit)`` (anti-w
 clips ``u_k`` to the velocity limits. With feed-forward and a perfect start the tracker follows
 the reference exactly; without it, it lags by about ``velocity / kp``.
 
-The gains and speed are tuned per task by :func:`reftraj.bench.pid_tuning.tune_pid`.
+Acceleration: the velocity command is not shaped. With feed-forward the command steps to
+``speed * v_i`` in one period when the reference starts (``speed * v_i / dt``, far beyond most
+arms' acceleration limits on the velocity plant); without it, the command's rate is about
+``kp * speed * v_i`` when the reference starts, turns or stops. The acceleration plant clips
+both to the limits.
+
+The gains and speed are tuned per task by :func:`reftraj.bench.pid_tuning.tune_pid`, whose
+default gains scale with the robot's acceleration-to-velocity ratio for that reason.
 """
 
 from __future__ import annotations
