@@ -34,6 +34,12 @@ def lock_plan(
         RobotError: an unknown joint, a joint with more than one coordinate, a value that is not
             a finite number within the range, or locking every joint.
     """
+    if not isinstance(locked, Mapping):
+        raise RobotError(
+            f"locked joints must map joint names to positions, got {type(locked).__name__}",
+            input="locked_joints",
+            value=locked,
+        )
     q = pin.neutral(model)
     ids = []
     for jname, val in locked.items():

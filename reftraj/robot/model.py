@@ -15,12 +15,17 @@ from reftraj.limits import Limits, as_vector
 from reftraj.robot import loading
 from reftraj.robot.locking import apply_srdf, lock_geometry, lock_joints, lock_plan
 from reftraj.robot.registry import _capsulize, _convexify
-from reftraj.robot.tool import Tool, mount
+from reftraj.robot.tool import Tool, check_mounting, mount
 
 __all__ = ["Robot"]
 
 
 FloatArray = NDArray[np.float64]
+
+
+def _read(visual: pin.GeometryModel | Callable[[], pin.GeometryModel]) -> pin.GeometryModel:
+    """A visual geometry model, read by its loader if it is one (see ``Robot.visual_model``)."""
+    return visual if isinstance(visual, pin.GeometryModel) else visual()
 
 
 class Robot:
@@ -205,8 +210,7 @@ class Robot:
         Raises:
             RobotError: a visual mesh of the URDF cannot be loaded.
         """
-        if not isinstance(self._visual, pin.GeometryModel):
-            self._visual = self._visual()
+        self._visual = _read(self._visual)
         return self._visual
 
     @property
@@ -368,13 +372,7 @@ class Robot:
             RobotError: an unknown joint, a value that is not a finite number within the
                 joint's range, or locking every joint.
         """
-        if not isinstance(locked, Mapping):
-            raise RobotError(
-                f"locked joints must map joint names to positions, got {type(locked).__name__}",
-                input="locked_joints",
-                value=locked,
-            )
-        if not locked:
+        if isinstance(locked, Mapping) and not locked:
             return self._derived()
         where = f"robot {self.name!r}"
         plan = lock_plan(self.model, locked, where, self.limits)
@@ -382,8 +380,7 @@ class Robot:
         full, parent = self.model, self._visual
 
         def visual() -> pin.GeometryModel:
-            vm = parent if isinstance(parent, pin.GeometryModel) else parent()
-            return lock_geometry(full, vm, plan)
+            return lock_geometry(full, _read(parent), plan)
 
         names = tuple(model.names[1:])
         return self._derived(
@@ -412,21 +409,14 @@ class Robot:
             RobotError: the tool's parent frame is unknown or fixed to the base, its names are
                 taken, or ``samples`` is not an int >= 1.
         """
-        if not isinstance(tool, Tool):
-            raise RobotError(
-                f"tool must be a Tool, got {type(tool).__name__}", input="tool", value=tool
-            )
-        if not (isinstance(samples, int) and not isinstance(samples, bool) and samples >= 1):
-            raise RobotError(
-                f"samples must be an int >= 1, got {samples!r}", input="samples", value=samples
-            )
+        check_mounting(tool, samples)
         qs = self.random_configurations(np.random.default_rng(seed), samples)
         parent = tool.parent_frame or self.tcp_frame
         out = mount(self.model, self.collision_model, tool, parent, qs)
         base = self._visual
 
         def visual() -> pin.GeometryModel:
-            return out.visual_model(base if isinstance(base, pin.GeometryModel) else base())
+            return out.visual_model(_read(base))
 
         return self._derived(
             model=out.model,

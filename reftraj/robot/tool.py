@@ -191,6 +191,22 @@ class Mounted:
         return vm
 
 
+def check_mounting(tool: Any, samples: Any) -> None:
+    """Check the arguments of :meth:`Robot.with_tool <reftraj.robot.Robot.with_tool>`.
+
+    Raises:
+        RobotError: ``tool`` is not a :class:`Tool` or ``samples`` not an int >= 1.
+    """
+    if not isinstance(tool, Tool):
+        raise RobotError(
+            f"tool must be a Tool, got {type(tool).__name__}", input="tool", value=tool
+        )
+    if not (isinstance(samples, int) and not isinstance(samples, bool) and samples >= 1):
+        raise RobotError(
+            f"samples must be an int >= 1, got {samples!r}", input="samples", value=samples
+        )
+
+
 def mount(
     model: pin.Model,
     collision_model: pin.GeometryModel,
