@@ -268,3 +268,12 @@ def test_visual_geometry_is_read_on_first_use() -> None:
     assert names[-1] == "tool_0" and "panda_link0_0" in names
     assert not isinstance(robot._visual, pin.GeometryModel)  # the parent's untouched
     assert robot.visual_model.ngeoms == visual.ngeoms - 1
+
+
+def test_with_tcp_frame_keeps_tools_and_locks(ur5: Robot) -> None:
+    robot = ur5.with_tool(Tool(length=0.1)).with_locked_joints({"wrist_3_joint": 0.0})
+    flange = robot.with_tcp_frame("tool0")
+    assert flange.tcp_frame == "tool0" and flange.tools == robot.tools
+    assert flange.locked == robot.locked and flange.model is robot.model
+    with pytest.raises(RobotError, match="tcp frame 'tool9' not in the model"):
+        robot.with_tcp_frame("tool9")

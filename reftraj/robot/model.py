@@ -330,6 +330,14 @@ class Robot:
             )
         return self._derived(limits=limits)
 
+    def with_tcp_frame(self, frame: str) -> Robot:
+        """The same robot with another tcp frame (for Cartesian goals, IK and metrics).
+
+        Raises:
+            RobotError: ``frame`` is not a frame of the model (the message lists them).
+        """
+        return self._derived(tcp_frame=frame)
+
     def with_joint_limits(self, overrides: Mapping[str, Mapping[str, float]]) -> Robot:
         """The same robot with some joints' limits overridden.
 
