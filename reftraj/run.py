@@ -50,7 +50,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from reftraj._io import atomic_write_bytes, atomic_write_text, json_dumps
-from reftraj.errors import ConfigError
+from reftraj.errors import CollisionModelError, ConfigError
 from reftraj.run_folder import (
     RUN_FORMAT,
     _accept_out_dir,
@@ -304,7 +304,16 @@ def run_task(
         policy_state = result.learner.policy_state()
     if policy_state is not None:
         save_policy(out / "policy.pt", cfg.learner, policy_state)
-    results = [run_baseline(m, task_obj, ref.path, plant=plant) for m in methods]
+    results: list[MethodResult] = []
+    notes: list[str] = []
+    for m in methods:
+        try:
+            results.append(run_baseline(m, task_obj, ref.path, plant=plant))
+        except CollisionModelError as exc:
+            if m != OPTIMAL:
+                raise
+            # the default yardstick needs a capsule or sphere model: the run goes on without it
+            notes.append(f"No time-optimal yardstick (`optimal`) for this robot: {exc}.")
     rl = evaluate_policy_method(
         result.policy(),
         task_obj,
@@ -323,7 +332,7 @@ def run_task(
     report = RunReport(out, results, result, False, paper=paper, resume_command=again)
     _write_trajectories(out, task_obj, results)
     views = _write_views(out, results)
-    _write_report(out, task_obj, seed, budget, ref, plan_time, cfg, report, views)
+    _write_report(out, task_obj, seed, budget, ref, plan_time, cfg, report, views, notes)
     return report
 
 

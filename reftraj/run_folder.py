@@ -178,7 +178,7 @@ def run_task_of(run_dir: str | FsPath) -> Task:
     file was), else the registered task of that name.
 
     Raises:
-        ConfigError: the folder is no run folder.
+        ConfigError: the folder's ``config.json`` is missing or names no task.
         TaskError: the recorded task file no longer loads (e.g. a scene file it names moved).
         UnknownNameError: no task file recorded and the name is not registered.
     """
@@ -187,11 +187,16 @@ def run_task_of(run_dir: str | FsPath) -> Task:
     from reftraj.tasks.taskfile import task_file_from_dict
 
     run = FsPath(run_dir)
-    stored = _stored_config(run)
-    if stored is None:
+    try:
+        stored = json.loads((run / "config.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        stored, why = None, f": {exc}"
+    else:
+        why = ""
+    if not isinstance(stored, dict) or "task" not in stored:
         raise ConfigError(
-            f"{run} is not a reftraj run folder (no config.json written by `reftraj run`)",
-            input="run_dir",
+            f"{run / 'config.json'} must exist and name the task ({{'task': ...}}){why}",
+            input=str(run / "config.json"),
             value=str(run),
         )
     record = stored.get("task_file")
@@ -210,10 +215,13 @@ def run_task_of(run_dir: str | FsPath) -> Task:
 
 
 def _resume_free_keys() -> list[str]:
-    """Dotted keys of ``config.json`` that may differ on resume (they cannot change numbers)."""
+    """Dotted keys of ``config.json`` that may differ on resume (they cannot change numbers).
+
+    The task file's path is one: its content (and SHA-256) is what is checked.
+    """
     from reftraj.learners.train import RESUME_FREE_KEYS
 
-    return ["reftraj_version", *(f"train.{k}" for k in RESUME_FREE_KEYS)]
+    return ["reftraj_version", "task_file.path", *(f"train.{k}" for k in RESUME_FREE_KEYS)]
 
 
 def _check_writable(out: FsPath) -> None:

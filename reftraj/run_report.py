@@ -197,6 +197,7 @@ def _write_report(
     cfg: TrainConfig,
     report: RunReport,
     views: list[str],
+    notes: list[str] | None = None,
 ) -> None:
     from reftraj.bench.methods import paper_table, results_table
     from reftraj.report_html import write_report_html
@@ -230,6 +231,7 @@ def _write_report(
         "",
         results_table(results),
         *_optimum_gap(results),
+        *(f"{n}\n" for n in notes or ()),
         "Verified: rest to rest, start and goal exact, within the limits of the plant's "
         "constraint set (velocity plant: position and velocity; acceleration plant: also "
         "acceleration; jerk plant: also jerk), collision-free along the whole motion "

@@ -235,9 +235,13 @@ class TaskFile:
         return apply_overrides(cfg, self.overrides, source=self._where())
 
     def record(self) -> dict[str, Any]:
-        """What a run folder's ``config.json`` stores of the file: path, SHA-256 and content."""
+        """What a run folder's ``config.json`` stores of the file: path, SHA-256 and content.
+
+        The path is absolute (a run rebuilds the task from the content, its relative paths
+        resolved from there); a resume checks the content, wherever the file now lies.
+        """
         return {
-            "path": str(self.source) if self.source else None,
+            "path": str(self.source.resolve()) if self.source else None,
             "sha256": self.digest,
             "text": self.text,
         }

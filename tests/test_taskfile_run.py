@@ -1,0 +1,90 @@
+"""A user's task file end to end: `reftraj template`, `reftraj tasks FILE`, `reftraj run FILE`.
+
+The task: a UR5 on a mounting table that touches its base (an allowed pair), a crate beside
+it, a Cartesian goal solved by IK; 500 training steps, the baselines and the report.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from reftraj.cli import main
+from reftraj.run_folder import run_task_of
+from reftraj.tasks import load_task_file
+
+USER_TASK = """\
+name = "ur5-crate"
+description = "UR5 on its mounting table, reaching over a crate"
+allowed_collisions = [["base_link", "table"]]
+
+[robot]
+name = "ur5"
+
+[[obstacle]]
+name = "table"
+type = "box"
+size = [1.0, 1.0, 0.05]
+position = [0.0, 0.0, -0.025]
+
+[[obstacle]]
+name = "crate"
+type = "box"
+size = [0.2, 0.2, 0.3]
+position = [0.45, -0.3, 0.15]
+
+[start]
+deg = [0.0, -90.0, 90.0, -90.0, -90.0, 0.0]
+
+[goal]
+xyz = [0.35, 0.35, 0.25]
+rpy_deg = [180.0, 0.0, 0.0]
+"""
+
+
+def test_template_and_tasks_commands(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    p = tmp_path / "mine.toml"
+    assert main(["template", str(p)]) == 0
+    assert f"reftraj run {p}" in capsys.readouterr().out
+    assert main(["template", str(p)]) == 2
+    assert "already exists" in capsys.readouterr().err
+    assert main(["template", "-"]) == 0
+    assert capsys.readouterr().out == p.read_text()
+    assert main(["tasks", str(p), "bookshelf-1", "--json"]) == 0
+    rows = json.loads(capsys.readouterr().out)
+    assert [r["name"] for r in rows] == ["my-task", "bookshelf-1"]
+    (tmp_path / "bad.toml").write_text('[robot]\nname = "ur5"\ncolour = 1\n')
+    assert main(["tasks", str(tmp_path / "bad.toml")]) == 2
+    err = capsys.readouterr().err
+    assert "bad.toml" in err and "robot.colour" in err
+
+
+def test_reftraj_run_a_user_task_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    task_file = tmp_path / "task.toml"
+    task_file.write_text(USER_TASK)
+    out = tmp_path / "run"
+    argv = ["run", str(task_file), "--budget", "500", "--out", str(out), "--no-progress"]
+    assert main([*argv, "--json"]) == 0
+    rows = json.loads(capsys.readouterr().out)
+    by = {r["method"]: r for r in rows if r.get("yardstick") != "paper"}
+    assert by["rrt-ruckig-stop"]["verified"] and by["rrt-pid"]["verified"]
+    config = json.loads((out / "config.json").read_text())
+    tf = load_task_file(task_file)
+    assert config["task"] == "ur5-crate"
+    assert config["task_file"] == {
+        "path": str(task_file.resolve()),
+        "sha256": tf.digest,
+        "text": USER_TASK,
+    }
+    steps = config["train"]["env"]["max_steps"]  # "auto": 1.5 x the reference's Ruckig time
+    assert config["train"]["eval_max_steps"] == steps and 50 < steps < 1000
+    report = (out / "report.md").read_text()
+    assert report.startswith("# reftraj run: ur5-crate")
+    rebuilt = run_task_of(out)  # what the replay and the plots use
+    assert rebuilt.name == "ur5-crate" and rebuilt.allowed_collisions == tf.task.allowed_collisions
+    # an edited task file is not the run's: a resume is refused, naming it
+    task_file.write_text(USER_TASK.replace("0.45, -0.3", "0.45, -0.35"))
+    assert main([*argv, "--resume"]) == 2
+    assert "task_file" in capsys.readouterr().err
