@@ -542,3 +542,88 @@ def test_allowed_pairs_let_a_mounting_table_touch_the_base(tmp_path: Path) -> No
         "allowed_collisions",
         "list",
     )
+
+
+MOVEIT = """
+name: shelf
+world:
+  collision_objects:
+    - id: board
+      header: {frame_id: world}
+      primitives:
+        - {type: box, dimensions: [0.3, 0.3, 0.02]}
+      primitive_poses:
+        - {position: [0.5, 0.0, 0.0], orientation: [0.0, 0.0, 0.0, 1.0]}
+    - id: bottle
+      header: {frame_id: shelf_frame}
+      primitives:
+        - {type: cylinder, dimensions: [0.2, 0.03]}
+      primitive_poses:
+        - position: {x: 0.0, y: 0.0, z: 0.1}
+          orientation: {x: 0.0, y: 0.0, z: 0.0, w: 1.0}
+"""
+
+
+def test_moveit_yaml_scene_with_frames_placed_by_a_rotation(tmp_path: Path) -> None:
+    write(tmp_path, MOVEIT, "shelf.yaml")
+    entry = """
+[[scene]]
+file = "shelf.yaml"
+xyz = [0.0, 0.0, 0.6]
+rpy_deg = [0.0, 0.0, 90.0]
+[scene.frames.shelf_frame]
+xyz = [0.5, 0.1, 0.01]
+"""
+    t = load_task(write(tmp_path, BASE + entry))
+    assert t.scene.names == ("board", "bottle")
+    np.testing.assert_allclose(t.scene["board"].pose.position, [0.0, 0.5, 0.6], atol=1e-12)
+    # bottle: (0.5, 0.1, 0.11) in the scene frame, turned 90 deg about z, raised 0.6 m
+    np.testing.assert_allclose(t.scene["bottle"].pose.position, [-0.1, 0.5, 0.71], atol=1e-12)
+    msg = bad(tmp_path, BASE + entry.split("[scene.frames")[0], "scene[0].file", "shelf_frame")
+    assert "world" in msg  # the known frames are listed
+    bad(
+        tmp_path,
+        BASE + entry.replace("xyz = [0.5", "pos = [0.5"),
+        "scene[0].frames.shelf_frame.pos",
+    )
+
+
+def test_scene_package_dirs_resolve_package_meshes(tmp_path: Path) -> None:
+    mesh = tmp_path / "ws" / "props" / "meshes"
+    mesh.mkdir(parents=True)
+    (mesh / "cube.stl").write_text(
+        "solid c\n"
+        + "".join(
+            f"facet normal 0 0 1\nouter loop\nvertex {a}\nvertex {b}\nvertex {c}\nendloop\n"
+            "endfacet\n"
+            for a, b, c in [
+                ("0 0 0", "0.1 0 0", "0 0.1 0"),
+                ("0 0 0", "0 0.1 0", "0 0 0.1"),
+                ("0 0 0", "0 0 0.1", "0.1 0 0"),
+                ("0.1 0 0", "0 0 0.1", "0 0.1 0"),
+            ]
+        )
+        + "endsolid c\n"
+    )
+    (tmp_path / "scenes").mkdir()
+    write(
+        tmp_path / "scenes",
+        """
+[[obstacle]]
+name = "prop"
+type = "mesh"
+path = "package://props/meshes/cube.stl"
+position = [2.0, 0.0, 0.0]
+""",
+        "props.toml",
+    )
+    text = BASE + '[[scene]]\nfile = "scenes/props.toml"\npackage_dirs = ["ws"]\n'
+    t = load_task(write(tmp_path, text))
+    assert t.scene.names == ("prop",)
+    bad(tmp_path, BASE + '[[scene]]\nfile = "scenes/props.toml"\n', "scene[0].file", "package_dirs")
+    bad(
+        tmp_path,
+        text.replace('["ws"]', '["nowhere"]'),
+        "scene[0].package_dirs[0]",
+        "does not exist",
+    )

@@ -693,7 +693,7 @@ def _robot_step(r: _Reader, key: str, step: Callable[[Any], Robot], arg: Any) ->
 
 def _read_scene(r: _Reader, data: Mapping[str, Any], task_name: str) -> Scene:
     from reftraj.errors import SceneError
-    from reftraj.scene import Obstacle, Scene
+    from reftraj.scene import Scene
 
     entries = data.get("scene", [])
     if isinstance(entries, dict):
@@ -708,25 +708,16 @@ def _read_scene(r: _Reader, data: Mapping[str, Any], task_name: str) -> Scene:
             raise r.error(key, 'needs file = "path/to/scene.toml|.yaml|.scene"')
         path = r.path(t["file"], f"{key}.file")
         pose = r.pose(t, key)
-        kwargs: dict[str, Any] = {}
-        if "package_dirs" in t:
-            kwargs["package_dirs"] = r.paths(t["package_dirs"], f"{key}.package_dirs")
-        if "frames" in t:
-            frames = r.table(t["frames"], f"{key}.frames")
-            kwargs["frames"] = {
-                name: r.pose(r.table(v, f"{key}.frames.{name}", _POSE_KEYS), f"{key}.frames.{name}")
-                for name, v in frames.items()
-            }
+        dirs = r.paths(t.get("package_dirs", []), f"{key}.package_dirs")
+        frames = {
+            name: r.pose(r.table(v, f"{key}.frames.{name}", _POSE_KEYS), f"{key}.frames.{name}")
+            for name, v in r.table(t.get("frames", {}), f"{key}.frames").items()
+        }
         try:
-            scene = Scene.from_file(path, **kwargs)
-        except TypeError as exc:
-            raise r.error(
-                key, f"{', '.join(kwargs)} need a newer Scene.from_file ({exc})"
-            ) from None
+            scene = Scene.from_file(path, package_dirs=dirs, frames=frames or None)
         except SceneError as exc:
             raise r.error(f"{key}.file", str(exc), exc.value) from None
-        moved = (Obstacle(o.name, o.shape, pose * o.pose) for o in scene)
-        parts.append(Scene(moved, name=scene.name))
+        parts.append(scene.transformed(pose))
     if "obstacle" in data:
         try:
             inline = Scene.from_dict(
