@@ -508,20 +508,8 @@ deg = [60.0, -100.0, 100.0, -90.0, -90.0]
         bad(tmp_path, text.replace(old, new), *words)
 
 
-TABLE = """
-allowed_collisions = [["base_link", "table"]]
-[robot]
-name = "ur5"
-[[obstacle]]
-name = "table"
-type = "box"
-size = [1.0, 1.0, 0.05]
-position = [0.0, 0.0, -0.025]
-[start]
-deg = [0.0, -90.0, 90.0, -90.0, -90.0, 0.0]
-[goal]
-deg = [60.0, -100.0, 100.0, -90.0, -90.0, 0.0]
-"""
+#: The UR5 on its mounting table (an allowed pair), a crate and a Cartesian goal.
+TABLE = (Path(__file__).parent / "data" / "ur5_crate_task.toml").read_text()
 
 
 def test_allowed_pairs_let_a_mounting_table_touch_the_base(tmp_path: Path) -> None:

@@ -15,33 +15,8 @@ from reftraj.cli import main
 from reftraj.run_folder import run_task_of
 from reftraj.tasks import load_task_file
 
-USER_TASK = """\
-name = "ur5-crate"
-description = "UR5 on its mounting table, reaching over a crate"
-allowed_collisions = [["base_link", "table"]]
-
-[robot]
-name = "ur5"
-
-[[obstacle]]
-name = "table"
-type = "box"
-size = [1.0, 1.0, 0.05]
-position = [0.0, 0.0, -0.025]
-
-[[obstacle]]
-name = "crate"
-type = "box"
-size = [0.2, 0.2, 0.3]
-position = [0.45, -0.3, 0.15]
-
-[start]
-deg = [0.0, -90.0, 90.0, -90.0, -90.0, 0.0]
-
-[goal]
-xyz = [0.35, 0.35, 0.25]
-rpy_deg = [180.0, 0.0, 0.0]
-"""
+#: A user's task file: a UR5 on a mounting table that touches its base, a crate, a Cartesian goal.
+USER_TASK = (Path(__file__).parent / "data" / "ur5_crate_task.toml").read_text()
 
 
 def test_template_and_tasks_commands(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
