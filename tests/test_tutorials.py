@@ -84,6 +84,15 @@ EXPECTED: dict[str, list[str]] = {
         r"^dict observation keys: \['achieved_goal', 'desired_goal', 'observation'\] goal "
         r"shape \(6,\)$",
     ],
+    "10_own_problem": [
+        r"^task ur5-crate: robot ur5, obstacles \['crate', 'table'\]$",
+        r"^crate at \[0\.45, -0\.3, 0\.15\] \(the cell turned -90 deg\)$",
+        r"^allowed pairs: \(\('base_link', 'table'\),\)$",
+        r"^goal tcp \[m\]: \[0\.35, 0\.35, 0\.25\]; start valid: True$",
+        r"^\| ur5-crate \| rrt-ruckig-blend \| acceleration \| yes \|",
+        r"^episode length: \d+ steps \(auto\); task file sha256 [0-9a-f]{12}\.\.\. recorded",
+        r"^OK: Ruckig's motion is verified, 0\.\d{3} s to rest$",
+    ],
 }
 
 #: The files each tutorial saves in its working folder (shown on its docs page).
