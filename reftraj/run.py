@@ -72,7 +72,9 @@ from reftraj.tasks import Task, TaskFile, available_tasks, resolve_task
 
 if TYPE_CHECKING:  # the learners import torch: loaded when a run starts, not for ``--help``
     from reftraj.bench.methods import MethodResult
-    from reftraj.learners.train import TrainResult
+    from reftraj.env import ReachEnv
+    from reftraj.learners.train import TrainConfig, TrainResult
+    from reftraj.planning import Path
 
 __all__ = [
     "DEFAULT_BUDGET",
@@ -214,7 +216,7 @@ def run_task(
     )
     from reftraj.learners._state import check_int
     from reftraj.learners.checkpoint import save_policy
-    from reftraj.learners.train import TrainConfig, make_env_for_task, train, variant
+    from reftraj.learners.train import TrainConfig, train, variant
     from reftraj.planning.reference import plan_reference
     from reftraj.tasks.taskfile import EpisodeSettings, apply_overrides
 
@@ -259,6 +261,8 @@ def run_task(
     if "eval_max_steps" not in _train_fields_set(tf, overrides):
         eval_steps = steps  # an evaluation rollout is as long as an episode
     base = replace(base, env=replace(base.env, max_steps=steps), eval_max_steps=eval_steps)
+    if tf.goal_region is not None and tf.goal_count > 0:  # goal-conditioned training
+        base = replace(base, env=replace(base.env, goal_conditioned=True))
     cfg = variant(variant_name, base)
     config = _run_config(
         task_obj.name, seed, variant_name, plant, cfg, task_file=tf.record() if tf.text else None
@@ -280,7 +284,7 @@ def run_task(
         episode_steps=episode_steps,
     )
 
-    env = make_env_for_task(task_obj, ref.path, cfg)
+    env = _training_env(tf, ref.path, cfg, seed)
     config_text = json_dumps(config, indent=2)
     if not resume:  # marks the folder as a run before the first checkpoint
         atomic_write_text(out / "config.json", config_text)
@@ -343,6 +347,25 @@ def _task_spec(task: str | os.PathLike[str] | Task | TaskFile, tf: TaskFile) -> 
     if isinstance(task, str | os.PathLike):
         return os.fspath(task)
     return str(tf.source) if tf.source is not None else tf.task.name
+
+
+def _training_env(tf: TaskFile, reference: Path, cfg: TrainConfig, seed: int) -> ReachEnv:
+    """The training env: the task's goal, plus the goal region's goals when the file has one.
+
+    With a ``[goal.region]`` (``count`` > 0), the goals :meth:`TaskFile.goal_set` draws (IK,
+    collision-free; unreachable targets left out) join the task's goal, each with its own
+    reference planned from ``seed``; the env is goal-conditioned (``cfg.env`` says so).
+    """
+    from reftraj.env import ReachEnv
+    from reftraj.learners.train import make_env_for_task
+    from reftraj.planning.reference import plan_reference
+
+    if not cfg.env.goal_conditioned:
+        return make_env_for_task(tf.task, reference, cfg)
+    rng = np.random.default_rng(seed)
+    goals = [(tf.task.goal, reference)]
+    goals += [(t.goal, plan_reference(t, rng).path) for t in tf.goal_set().tasks()]
+    return ReachEnv(tf.task, config=cfg.env, goals=goals)
 
 
 def _train_fields_set(tf: TaskFile, overrides: Mapping[str, Mapping[str, Any]] | None) -> set[str]:

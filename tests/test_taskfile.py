@@ -615,3 +615,20 @@ position = [2.0, 0.0, 0.0]
         "scene[0].package_dirs[0]",
         "does not exist",
     )
+
+
+def test_goal_region_makes_the_run_goal_conditioned(tmp_path: Path) -> None:
+    from dataclasses import replace
+
+    from reftraj.learners.train import TrainConfig
+    from reftraj.run import _training_env
+
+    text = CART + "[goal.region]\nwidth_mm = 60\nheight_mm = 40\ncount = 2\n"
+    tf = load_task_file(write(tmp_path, text))
+    line = JointPath(np.stack([tf.task.start, tf.task.goal]))
+    cfg = TrainConfig()
+    assert len(_training_env(tf, line, cfg, 0).goals) == 1  # not asked: the task's goal alone
+    cfg = replace(cfg, env=replace(cfg.env, goal_conditioned=True))
+    env = _training_env(tf, line, cfg, 0)
+    assert env.config.goal_conditioned and len(env.goals) == 1 + len(tf.goal_set().goals) > 1
+    np.testing.assert_array_equal(env.goals[0], tf.task.goal)

@@ -38,7 +38,8 @@ The keys (units: metres, radians unless a key ends in ``_deg``/``deg`` or ``_mm`
   :data:`~reftraj.tasks.DEFAULT_GOAL_RADIUS`). ``[goal.region]``: Cartesian goals around the
   goal for goal-conditioned training (:class:`~reftraj.tasks.GoalRegion`: ``width_mm``,
   ``height_mm``, ``center`` [m], ``axes``; ``count`` goals drawn with ``seed``,
-  :meth:`TaskFile.goal_set`).
+  :meth:`TaskFile.goal_set`); ``reftraj run`` then trains one goal-conditioned policy on the
+  task's goal and those, and evaluates it on the task's goal.
 - ``[episode]``: ``steps`` (an integer, or ``"auto"``, the default: ``factor`` times the
   reference's Ruckig time, :func:`episode_steps_for`); ``factor`` (default
   :data:`DEFAULT_EPISODE_FACTOR`). A set length shorter than the Ruckig time warns.
