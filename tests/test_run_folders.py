@@ -123,7 +123,9 @@ def test_a_refused_resume_leaves_every_file_untouched(
 def test_resume_ignores_exactly_the_free_keys() -> None:
     from reftraj.run import _resume_free_keys
 
-    assert _resume_free_keys() == ["reftraj_version", *(f"train.{k}" for k in RESUME_FREE_KEYS)]
+    # the task file's path may change (its content and SHA-256 are checked)
+    free = ["reftraj_version", "task_file.path", *(f"train.{k}" for k in RESUME_FREE_KEYS)]
+    assert _resume_free_keys() == free
 
 
 # ------------------------------------------------------------------ the printed resume command
