@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from reftraj.env.codec import ObservationCodec
-from reftraj.errors import UnknownNameError
+from reftraj.errors import ConfigError, UnknownNameError
 from reftraj.sim import DEFAULT_DT, DEFAULT_PLANT
 
 if TYPE_CHECKING:
@@ -181,9 +181,9 @@ class Policy:
     def observation(self, q: FloatArray, qd: FloatArray) -> NDArray[np.float32]:
         """The env's observation for state (q [rad], qd [rad/s]).
 
-        The env's observation for state (q [rad], qd [rad/s]) (the env's
-        :class:`~reftraj.env.codec.ObservationCodec`, clipped to [-1, 1]); with
-        ``observe_acceleration`` each call also advances the previous-velocity record.
+        Encoded by the env's :class:`~reftraj.env.codec.ObservationCodec` and clipped to [-1, 1],
+        float32; with ``observe_acceleration`` each call also advances the previous-velocity
+        record.
         """
         codec, obs = self._codec, self._obs
         if codec is None or obs is None:
@@ -211,8 +211,8 @@ _POLICY_LOADERS: dict[str, Callable[[dict[str, Any]], Policy]] = {}
 def register_policy_loader(name: str, loader: Callable[[dict[str, Any]], Policy]) -> None:
     """Register how to rebuild a :class:`Policy` of learner ``name`` from its state.
 
-    Register how to rebuild a :class:`Policy` of learner ``name`` from the state its
-    ``policy_state()`` returns (what policy files and best-policy snapshots hold).
+    ``loader`` takes what the learner's ``policy_state()`` returns (what policy files and
+    best-policy snapshots hold); a second registration under ``name`` replaces the first.
     """
     _POLICY_LOADERS[name] = loader
 
@@ -232,9 +232,16 @@ def register_learner(
 
     ``env`` is a :class:`~reftraj.env.ReachEnv` or a Gymnasium wrapper of one (its spaces are the
     wrapper's; ``env.unwrapped`` is the ReachEnv).
+
+    Raises:
+        ConfigError: ``name`` is registered already and ``overwrite`` is False.
     """
     if name in _LEARNERS and not overwrite:
-        raise ValueError(f"learner {name!r} is already registered")
+        raise ConfigError(
+            f"learner {name!r} is already registered; pass overwrite=True to replace it",
+            input="name",
+            value=name,
+        )
     _LEARNERS[name] = factory
 
 
