@@ -254,7 +254,9 @@ def test_replay_run_reads_a_run_folder(task: Task, motions, tmp_path: Path) -> N
     (run / "trajectories").mkdir(parents=True)
     with pytest.raises(ConfigError, match=r"config\.json"):
         replay_run(run)
-    (run / "config.json").write_text(json.dumps({"format": "reftraj-run", "task": "bookshelf-1", "seed": 0}))
+    (run / "config.json").write_text(
+        json.dumps({"format": "reftraj-run", "task": "bookshelf-1", "seed": 0})
+    )
     with pytest.raises(ConfigError, match=r"no <method>\.npz"):
         replay_run(run)
     for name, traj in motions.items():
