@@ -214,30 +214,24 @@ def run_task(
         evaluate_policy_method,
         run_baseline,
     )
-    from reftraj.learners._state import check_int
     from reftraj.learners.checkpoint import save_policy
-    from reftraj.learners.train import TrainConfig, train, variant
+    from reftraj.learners.train import train, variant
     from reftraj.planning.reference import plan_reference
-    from reftraj.tasks.taskfile import EpisodeSettings, apply_overrides
+    from reftraj.tasks.taskfile import EpisodeSettings
 
     tf = resolve_task(task)
     spec = _task_spec(task, tf)
-    base = tf.train_config(TrainConfig(total_steps=DEFAULT_BUDGET))
-    if overrides is not None:
-        base = apply_overrides(base, overrides, source="run_task overrides")
-    if budget is not None:
-        base = replace(base, total_steps=check_int(budget, "budget", 1))
-    if seed is not None:
-        base = replace(base, seed=check_int(seed, "seed", 0))
-    if base.seed >= _SEED_END:
-        raise ConfigError(f"seed must be < 2**64, got {base.seed}", input="seed", value=base.seed)
-    base = replace(base, progress=progress, max_wall_time=max_wall_time)
-    if checkpoint_every is not None:
-        base = replace(base, checkpoint_every=check_int(checkpoint_every, "checkpoint_every", 0))
-    if checkpoint_seconds is not None:
-        base = replace(base, checkpoint_seconds=checkpoint_seconds or None)
-    if plant is not None:
-        base = replace(base, env=replace(base.env, plant=plant))
+    base = _settings(
+        tf,
+        overrides=overrides,
+        budget=budget,
+        seed=seed,
+        plant=plant,
+        progress=progress,
+        max_wall_time=max_wall_time,
+        checkpoint_every=checkpoint_every,
+        checkpoint_seconds=checkpoint_seconds,
+    )
     plant = base.env.plant
     budget, seed = base.total_steps, base.seed
     episode = tf.episode
@@ -338,6 +332,51 @@ def run_task(
     views = _write_views(out, results)
     _write_report(out, task_obj, seed, budget, ref, plan_time, cfg, report, views, notes)
     return report
+
+
+def _settings(
+    tf: TaskFile,
+    *,
+    overrides: Mapping[str, Mapping[str, Any]] | None,
+    budget: int | None,
+    seed: int | None,
+    plant: str | None,
+    progress: bool,
+    max_wall_time: float | None,
+    checkpoint_every: int | None,
+    checkpoint_seconds: float | None,
+) -> TrainConfig:
+    """The run's training settings, each source over the one before.
+
+    :data:`DEFAULT_BUDGET` and the TrainConfig defaults, the task file (``plant``,
+    ``[training.*]``), ``overrides``, then the explicit arguments that are not None
+    (``progress`` always).
+    """
+    from dataclasses import replace
+
+    from reftraj.learners._state import check_int
+    from reftraj.learners.train import TrainConfig
+    from reftraj.tasks.taskfile import apply_overrides
+
+    base = tf.train_config(TrainConfig(total_steps=DEFAULT_BUDGET))
+    if overrides is not None:
+        base = apply_overrides(base, overrides, source="run_task overrides")
+    if budget is not None:
+        base = replace(base, total_steps=check_int(budget, "budget", 1))
+    if seed is not None:
+        base = replace(base, seed=check_int(seed, "seed", 0))
+    if base.seed >= _SEED_END:
+        raise ConfigError(f"seed must be < 2**64, got {base.seed}", input="seed", value=base.seed)
+    base = replace(base, progress=progress)
+    if max_wall_time is not None:
+        base = replace(base, max_wall_time=max_wall_time)
+    if checkpoint_every is not None:
+        base = replace(base, checkpoint_every=check_int(checkpoint_every, "checkpoint_every", 0))
+    if checkpoint_seconds is not None:
+        base = replace(base, checkpoint_seconds=checkpoint_seconds or None)
+    if plant is not None:
+        base = replace(base, env=replace(base.env, plant=plant))
+    return base
 
 
 def _task_spec(task: str | os.PathLike[str] | Task | TaskFile, tf: TaskFile) -> str:

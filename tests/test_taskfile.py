@@ -632,3 +632,38 @@ def test_goal_region_makes_the_run_goal_conditioned(tmp_path: Path) -> None:
     env = _training_env(tf, line, cfg, 0)
     assert env.config.goal_conditioned and len(env.goals) == 1 + len(tf.goal_set().goals) > 1
     np.testing.assert_array_equal(env.goals[0], tf.task.goal)
+
+
+def test_run_settings_file_then_overrides_then_explicit_arguments(tmp_path: Path) -> None:
+    from reftraj.run import DEFAULT_BUDGET, _settings
+
+    text = (
+        'plant = "jerk"\n'
+        + BASE
+        + (
+            "[training.train]\ntotal_steps = 1234\nseed = 7\nmax_wall_time = 60.0\n"
+            "[training.reward]\nw6 = -0.2\n"
+        )
+    )
+    tf = load_task_file(write(tmp_path, text))
+    none = dict(
+        budget=None,
+        seed=None,
+        plant=None,
+        max_wall_time=None,
+        checkpoint_every=None,
+        checkpoint_seconds=None,
+        progress=False,
+        overrides=None,
+    )
+    cfg = _settings(tf, **none)
+    assert (cfg.total_steps, cfg.seed, cfg.max_wall_time) == (1234, 7, 60.0)
+    assert cfg.env.plant == "jerk" and cfg.env.reward.w6 == -0.2
+    given = {**none, "overrides": {"reward": {"w6": -0.3}, "train": {"seed": 8}}}
+    cfg = _settings(tf, **given)
+    assert cfg.env.reward.w6 == -0.3 and cfg.seed == 8
+    explicit = {**given, "budget": 99, "seed": 3, "plant": "velocity", "max_wall_time": 5.0}
+    cfg = _settings(tf, **explicit)
+    assert (cfg.total_steps, cfg.seed, cfg.env.plant, cfg.max_wall_time) == (99, 3, "velocity", 5.0)
+    bare = _settings(resolve_task("bookshelf-1"), **none)
+    assert (bare.total_steps, bare.seed, bare.env.plant) == (DEFAULT_BUDGET, 0, "acceleration")
