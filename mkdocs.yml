@@ -80,6 +80,7 @@ nav:
       - "7. Plots and the replay": tutorials/07_visualize.md
       - "8. The benchmark suite": tutorials/08_benchmarks.md
       - "9. Stable-Baselines3": tutorials/09_sb3.md
+      - "10. Your own problem": tutorials/10_own_problem.md
   - Guides:
       - Executable motions: executable.md
       - The environment: environment.md
