@@ -41,15 +41,18 @@ name = "ur5"                     # a registered robot: reftraj.available_robots(
 # tcp_frame = "tool0"            # frame of Cartesian goals (default: the robot's)
 
 # [robot.tool]                   # a tool on the tcp frame; its tcp becomes the robot's
-# name = "gripper"
-# shape = "cylinder"             # cylinder | box | ...
-# length = 0.12                  # [m]
-# radius = 0.04                  # [m]
+# name = "tool"                  # its frame is "<name>_tcp"
+# shape = "cylinder"             # cylinder | capsule | box
+# length = 0.1                   # along the frame's z axis [m]
+# radius = 0.02                  # cylinder, capsule [m]
+# size = [0.04, 0.04, 0.1]       # box instead of radius [m]
+# parent_frame = "tool0"         # default: the robot's tcp frame
+# tcp_offset = [0.0, 0.0, 0.1]   # the tool's tcp in the parent frame [m]; default: its tip
 
-# [robot.joint_limits.shoulder_pan_joint]   # tighten one joint's limits
-# lower = -1.5                   # [rad or m]
+# [robot.joint_limits.shoulder_pan_joint]   # tighten one joint's limits (or lower_deg, ...)
+# lower = -1.5                   # [rad or m], within the URDF's
 # upper = 1.5                    # [rad or m]
-# velocity = 1.0                 # [rad/s or m/s]
+# velocity = 1.0                 # [rad/s or m/s], at most the URDF's
 # acceleration = 2.0             # [rad/s^2]
 # jerk = 20.0                    # [rad/s^3]
 
