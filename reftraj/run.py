@@ -50,7 +50,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from reftraj._io import atomic_write_bytes, atomic_write_text, json_dumps
-from reftraj.errors import ConfigError
+from reftraj.errors import CollisionModelError, ConfigError
 from reftraj.run_folder import (
     RUN_FORMAT,
     _accept_out_dir,
@@ -72,7 +72,9 @@ from reftraj.tasks import Task, TaskFile, available_tasks, resolve_task
 
 if TYPE_CHECKING:  # the learners import torch: loaded when a run starts, not for ``--help``
     from reftraj.bench.methods import MethodResult
-    from reftraj.learners.train import TrainResult
+    from reftraj.env import ReachEnv
+    from reftraj.learners.train import TrainConfig, TrainResult
+    from reftraj.planning import Path
 
 __all__ = [
     "DEFAULT_BUDGET",
@@ -212,30 +214,24 @@ def run_task(
         evaluate_policy_method,
         run_baseline,
     )
-    from reftraj.learners._state import check_int
     from reftraj.learners.checkpoint import save_policy
-    from reftraj.learners.train import TrainConfig, make_env_for_task, train, variant
+    from reftraj.learners.train import train, variant
     from reftraj.planning.reference import plan_reference
-    from reftraj.tasks.taskfile import EpisodeSettings, apply_overrides
+    from reftraj.tasks.taskfile import EpisodeSettings
 
     tf = resolve_task(task)
     spec = _task_spec(task, tf)
-    base = tf.train_config(TrainConfig(total_steps=DEFAULT_BUDGET))
-    if overrides is not None:
-        base = apply_overrides(base, overrides, source="run_task overrides")
-    if budget is not None:
-        base = replace(base, total_steps=check_int(budget, "budget", 1))
-    if seed is not None:
-        base = replace(base, seed=check_int(seed, "seed", 0))
-    if base.seed >= _SEED_END:
-        raise ConfigError(f"seed must be < 2**64, got {base.seed}", input="seed", value=base.seed)
-    base = replace(base, progress=progress, max_wall_time=max_wall_time)
-    if checkpoint_every is not None:
-        base = replace(base, checkpoint_every=check_int(checkpoint_every, "checkpoint_every", 0))
-    if checkpoint_seconds is not None:
-        base = replace(base, checkpoint_seconds=checkpoint_seconds or None)
-    if plant is not None:
-        base = replace(base, env=replace(base.env, plant=plant))
+    base = _settings(
+        tf,
+        overrides=overrides,
+        budget=budget,
+        seed=seed,
+        plant=plant,
+        progress=progress,
+        max_wall_time=max_wall_time,
+        checkpoint_every=checkpoint_every,
+        checkpoint_seconds=checkpoint_seconds,
+    )
     plant = base.env.plant
     budget, seed = base.total_steps, base.seed
     episode = tf.episode
@@ -259,6 +255,8 @@ def run_task(
     if "eval_max_steps" not in _train_fields_set(tf, overrides):
         eval_steps = steps  # an evaluation rollout is as long as an episode
     base = replace(base, env=replace(base.env, max_steps=steps), eval_max_steps=eval_steps)
+    if tf.goal_region is not None and tf.goal_count > 0:  # goal-conditioned training
+        base = replace(base, env=replace(base.env, goal_conditioned=True))
     cfg = variant(variant_name, base)
     config = _run_config(
         task_obj.name, seed, variant_name, plant, cfg, task_file=tf.record() if tf.text else None
@@ -280,7 +278,7 @@ def run_task(
         episode_steps=episode_steps,
     )
 
-    env = make_env_for_task(task_obj, ref.path, cfg)
+    env = _training_env(tf, ref.path, cfg, seed)
     config_text = json_dumps(config, indent=2)
     if not resume:  # marks the folder as a run before the first checkpoint
         atomic_write_text(out / "config.json", config_text)
@@ -304,7 +302,16 @@ def run_task(
         policy_state = result.learner.policy_state()
     if policy_state is not None:
         save_policy(out / "policy.pt", cfg.learner, policy_state)
-    results = [run_baseline(m, task_obj, ref.path, plant=plant) for m in methods]
+    results: list[MethodResult] = []
+    notes: list[str] = []
+    for m in methods:
+        try:
+            results.append(run_baseline(m, task_obj, ref.path, plant=plant))
+        except CollisionModelError as exc:
+            if m != OPTIMAL:
+                raise
+            # the default yardstick needs a capsule or sphere model: the run goes on without it
+            notes.append(f"No time-optimal yardstick (`optimal`) for this robot: {exc}.")
     rl = evaluate_policy_method(
         result.policy(),
         task_obj,
@@ -323,8 +330,53 @@ def run_task(
     report = RunReport(out, results, result, False, paper=paper, resume_command=again)
     _write_trajectories(out, task_obj, results)
     views = _write_views(out, results)
-    _write_report(out, task_obj, seed, budget, ref, plan_time, cfg, report, views)
+    _write_report(out, task_obj, seed, budget, ref, plan_time, cfg, report, views, notes)
     return report
+
+
+def _settings(
+    tf: TaskFile,
+    *,
+    overrides: Mapping[str, Mapping[str, Any]] | None,
+    budget: int | None,
+    seed: int | None,
+    plant: str | None,
+    progress: bool,
+    max_wall_time: float | None,
+    checkpoint_every: int | None,
+    checkpoint_seconds: float | None,
+) -> TrainConfig:
+    """The run's training settings, each source over the one before.
+
+    :data:`DEFAULT_BUDGET` and the TrainConfig defaults, the task file (``plant``,
+    ``[training.*]``), ``overrides``, then the explicit arguments that are not None
+    (``progress`` always).
+    """
+    from dataclasses import replace
+
+    from reftraj.learners._state import check_int
+    from reftraj.learners.train import TrainConfig
+    from reftraj.tasks.taskfile import apply_overrides
+
+    base = tf.train_config(TrainConfig(total_steps=DEFAULT_BUDGET))
+    if overrides is not None:
+        base = apply_overrides(base, overrides, source="run_task overrides")
+    if budget is not None:
+        base = replace(base, total_steps=check_int(budget, "budget", 1))
+    if seed is not None:
+        base = replace(base, seed=check_int(seed, "seed", 0))
+    if base.seed >= _SEED_END:
+        raise ConfigError(f"seed must be < 2**64, got {base.seed}", input="seed", value=base.seed)
+    base = replace(base, progress=progress)
+    if max_wall_time is not None:
+        base = replace(base, max_wall_time=max_wall_time)
+    if checkpoint_every is not None:
+        base = replace(base, checkpoint_every=check_int(checkpoint_every, "checkpoint_every", 0))
+    if checkpoint_seconds is not None:
+        base = replace(base, checkpoint_seconds=checkpoint_seconds or None)
+    if plant is not None:
+        base = replace(base, env=replace(base.env, plant=plant))
+    return base
 
 
 def _task_spec(task: str | os.PathLike[str] | Task | TaskFile, tf: TaskFile) -> str:
@@ -334,6 +386,25 @@ def _task_spec(task: str | os.PathLike[str] | Task | TaskFile, tf: TaskFile) -> 
     if isinstance(task, str | os.PathLike):
         return os.fspath(task)
     return str(tf.source) if tf.source is not None else tf.task.name
+
+
+def _training_env(tf: TaskFile, reference: Path, cfg: TrainConfig, seed: int) -> ReachEnv:
+    """The training env: the task's goal, plus the goal region's goals when the file has one.
+
+    With a ``[goal.region]`` (``count`` > 0), the goals :meth:`TaskFile.goal_set` draws (IK,
+    collision-free; unreachable targets left out) join the task's goal, each with its own
+    reference planned from ``seed``; the env is goal-conditioned (``cfg.env`` says so).
+    """
+    from reftraj.env import ReachEnv
+    from reftraj.learners.train import make_env_for_task
+    from reftraj.planning.reference import plan_reference
+
+    if not cfg.env.goal_conditioned:
+        return make_env_for_task(tf.task, reference, cfg)
+    rng = np.random.default_rng(seed)
+    goals = [(tf.task.goal, reference)]
+    goals += [(t.goal, plan_reference(t, rng).path) for t in tf.goal_set().tasks()]
+    return ReachEnv(tf.task, config=cfg.env, goals=goals)
 
 
 def _train_fields_set(tf: TaskFile, overrides: Mapping[str, Mapping[str, Any]] | None) -> set[str]:

@@ -38,7 +38,8 @@ The keys (units: metres, radians unless a key ends in ``_deg``/``deg`` or ``_mm`
   :data:`~reftraj.tasks.DEFAULT_GOAL_RADIUS`). ``[goal.region]``: Cartesian goals around the
   goal for goal-conditioned training (:class:`~reftraj.tasks.GoalRegion`: ``width_mm``,
   ``height_mm``, ``center`` [m], ``axes``; ``count`` goals drawn with ``seed``,
-  :meth:`TaskFile.goal_set`).
+  :meth:`TaskFile.goal_set`); ``reftraj run`` then trains one goal-conditioned policy on the
+  task's goal and those, and evaluates it on the task's goal.
 - ``[episode]``: ``steps`` (an integer, or ``"auto"``, the default: ``factor`` times the
   reference's Ruckig time, :func:`episode_steps_for`); ``factor`` (default
   :data:`DEFAULT_EPISODE_FACTOR`). A set length shorter than the Ruckig time warns.
@@ -58,15 +59,17 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, fields, replace
 from functools import cache
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, get_type_hints
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from reftraj._io import atomic_write_text, read_toml
+from reftraj._io import read_toml
 from reftraj.errors import CollisionModelError, ConfigError, ReftrajError, TaskError
 from reftraj.limits import as_real, as_vector, shown
 from reftraj.tasks.goals import GoalRegion, GoalSet, sample_goals
 from reftraj.tasks.task import DEFAULT_GOAL_RADIUS, Task
+from reftraj.tasks.taskfile_overrides import OVERRIDE_SECTIONS, apply_overrides
+from reftraj.tasks.taskfile_template import TEMPLATE, write_template
 
 if TYPE_CHECKING:
     from reftraj.learners.train import TrainConfig
@@ -235,182 +238,19 @@ class TaskFile:
         return apply_overrides(cfg, self.overrides, source=self._where())
 
     def record(self) -> dict[str, Any]:
-        """What a run folder's ``config.json`` stores of the file: path, SHA-256 and content."""
+        """What a run folder's ``config.json`` stores of the file: path, SHA-256 and content.
+
+        The path is absolute (a run rebuilds the task from the content, its relative paths
+        resolved from there); a resume checks the content, wherever the file now lies.
+        """
         return {
-            "path": str(self.source) if self.source else None,
+            "path": str(self.source.resolve()) if self.source else None,
             "sha256": self.digest,
             "text": self.text,
         }
 
     def _where(self) -> str:
         return f"task file {self.source}" if self.source else f"task {self.task.name!r}"
-
-
-# ---------------------------------------------------------------------------- overrides
-
-
-def _override_sections() -> dict[str, tuple[type, tuple[str, ...], Callable[..., Any]]]:
-    """Per section: (settings class, fields left out, how the new value goes in a TrainConfig)."""
-    from reftraj.env import CurriculumConfig, EnvConfig, RewardWeights
-    from reftraj.learners.td3_config import TD3Config
-    from reftraj.learners.train import TrainConfig
-
-    def env(c: Any, v: EnvConfig) -> Any:
-        return replace(c, env=v)
-
-    def reward(c: Any, v: RewardWeights) -> Any:
-        return replace(c, env=replace(c.env, reward=v))
-
-    def curriculum(c: Any, v: CurriculumConfig) -> Any:
-        return replace(c, env=replace(c.env, curriculum=v))
-
-    def td3(c: Any, v: dict[str, Any]) -> Any:
-        return replace(c, learner_options=v)
-
-    def train(c: Any, v: Any) -> Any:
-        return v
-
-    return {
-        "env": (EnvConfig, ("reward", "curriculum", "plant", "max_steps"), env),
-        "reward": (RewardWeights, (), reward),
-        "curriculum": (CurriculumConfig, (), curriculum),
-        "td3": (TD3Config, (), td3),
-        "train": (TrainConfig, ("env", "learner_options"), train),
-    }
-
-
-#: The ``[training.<section>]`` names: env, reward, curriculum, td3, train. ``env.plant`` and
-#: ``env.max_steps`` are left out (the top-level ``plant`` and ``[episode] steps`` set them).
-OVERRIDE_SECTIONS = ("env", "reward", "curriculum", "td3", "train")
-_WHERE_INSTEAD = {"env.plant": "the top-level plant key", "env.max_steps": "[episode] steps"}
-
-
-def _current(cfg: TrainConfig, section: str) -> Any:
-    """The settings object that ``[training.<section>]`` changes."""
-    return {
-        "env": cfg.env,
-        "reward": cfg.env.reward,
-        "curriculum": cfg.env.curriculum,
-        "train": cfg,
-    }[section]
-
-
-def _valid_fields(cls: type, left_out: Sequence[str]) -> list[str]:
-    return [f.name for f in fields(cls) if f.name not in left_out]
-
-
-def _coerce(hint: Any, value: Any, key: str) -> Any:
-    """``value`` checked against a settings field's type (bool, int, float, str, tuple)."""
-    text = str(hint)
-    optional = value is None and "None" in text
-    if optional:
-        return None
-    kinds = {
-        "bool": (lambda v: isinstance(v, bool), "true or false"),
-        "int": (lambda v: isinstance(v, int) and not isinstance(v, bool), "an integer"),
-        "float": (
-            lambda v: isinstance(v, int | float) and not isinstance(v, bool),
-            "a number",
-        ),
-        "str": (lambda v: isinstance(v, str), "a string"),
-    }
-    base = text.replace(" | None", "").replace("typing.", "")
-    if base in ("<class 'bool'>", "bool"):
-        base = "bool"
-    for name in ("int", "float", "str"):
-        if base in (f"<class '{name}'>", name):
-            base = name
-    if base in kinds:
-        ok, want = kinds[base]
-        if not ok(value):
-            raise ConfigError(f"{key} must be {want}, got {shown(value)}", input=key, value=value)
-        return float(value) if base == "float" else value
-    if base.startswith("tuple[int"):
-        if not isinstance(value, list | tuple) or not all(
-            isinstance(v, int) and not isinstance(v, bool) for v in value
-        ):
-            raise ConfigError(
-                f"{key} must be a list of integers, got {shown(value)}", input=key, value=value
-            )
-        return tuple(value)
-    return value
-
-
-def apply_overrides(
-    config: TrainConfig, overrides: Mapping[str, Mapping[str, Any]], *, source: str = "overrides"
-) -> TrainConfig:
-    """``config`` with ``overrides`` (section -> field -> value) applied, every one validated.
-
-    Sections (:data:`OVERRIDE_SECTIONS`): ``env`` (:class:`~reftraj.env.EnvConfig` but its
-    ``reward``, ``curriculum``, ``plant`` and ``max_steps``), ``reward``, ``curriculum``, ``td3``
-    (the learner options, checked against :class:`~reftraj.learners.td3_config.TD3Config`) and
-    ``train`` (:class:`~reftraj.learners.train.TrainConfig` but ``env`` and
-    ``learner_options``).
-
-    Raises:
-        ConfigError: an unknown section or field (the message lists the valid ones), or a bad
-            value; the message starts with ``source`` and names the dotted key.
-    """
-    if not isinstance(overrides, Mapping):
-        raise ConfigError(
-            f"{source}: training overrides must be a table of sections, got {shown(overrides)}",
-            input="training",
-            value=overrides,
-        )
-    sections = _override_sections()
-    cfg = config
-    for section, values in overrides.items():
-        spec = sections.get(section)
-        if spec is None:
-            raise ConfigError(
-                f"{source}: unknown training section 'training.{section}'; valid sections are "
-                f"{', '.join(OVERRIDE_SECTIONS)}",
-                input=f"training.{section}",
-                value=section,
-            )
-        cls, left_out, put = spec
-        if not isinstance(values, Mapping):
-            raise ConfigError(
-                f"{source}: training.{section} must be a table of field = value, got "
-                f"{shown(values)}",
-                input=f"training.{section}",
-                value=values,
-            )
-        valid = _valid_fields(cls, left_out)
-        hints = get_type_hints(cls)
-        checked: dict[str, Any] = {}
-        for name, value in values.items():
-            key = f"training.{section}.{name}"
-            if name not in valid:
-                instead = _WHERE_INSTEAD.get(f"{section}.{name}")
-                hint = f" (set it with {instead})" if instead else ""
-                raise ConfigError(
-                    f"{source}: unknown field {key!r}{hint}; valid fields of training.{section} "
-                    f"are {', '.join(valid)}",
-                    input=key,
-                    value=name,
-                )
-            try:
-                checked[name] = _coerce(hints[name], value, key)
-            except ConfigError as exc:
-                raise ConfigError(f"{source}: {exc}", input=key, value=value) from None
-        if not checked:
-            continue
-        try:
-            if section == "td3":
-                current = {k: v for k, v in cfg.learner_options.items() if k in valid}
-                cls(**{**current, **checked})  # validates
-                new: Any = {**cfg.learner_options, **checked}
-            else:
-                new = replace(_current(cfg, section), **checked)
-        except (ConfigError, TypeError, ValueError) as exc:
-            bad = str(getattr(exc, "input", None) or "")
-            key = f"training.{section}.{bad}" if bad in checked else f"training.{section}"
-            raise ConfigError(
-                f"{source}: {key}: {exc}", input=key, value=checked.get(bad)
-            ) from None
-        cfg = put(cfg, new)
-    return cfg
 
 
 # ----------------------------------------------------------------------- episode length
@@ -689,7 +529,7 @@ def _robot_step(r: _Reader, key: str, step: Callable[[Any], Robot], arg: Any) ->
 
 def _read_scene(r: _Reader, data: Mapping[str, Any], task_name: str) -> Scene:
     from reftraj.errors import SceneError
-    from reftraj.scene import Obstacle, Scene
+    from reftraj.scene import Scene
 
     entries = data.get("scene", [])
     if isinstance(entries, dict):
@@ -704,25 +544,16 @@ def _read_scene(r: _Reader, data: Mapping[str, Any], task_name: str) -> Scene:
             raise r.error(key, 'needs file = "path/to/scene.toml|.yaml|.scene"')
         path = r.path(t["file"], f"{key}.file")
         pose = r.pose(t, key)
-        kwargs: dict[str, Any] = {}
-        if "package_dirs" in t:
-            kwargs["package_dirs"] = r.paths(t["package_dirs"], f"{key}.package_dirs")
-        if "frames" in t:
-            frames = r.table(t["frames"], f"{key}.frames")
-            kwargs["frames"] = {
-                name: r.pose(r.table(v, f"{key}.frames.{name}", _POSE_KEYS), f"{key}.frames.{name}")
-                for name, v in frames.items()
-            }
+        dirs = r.paths(t.get("package_dirs", []), f"{key}.package_dirs")
+        frames = {
+            name: r.pose(r.table(v, f"{key}.frames.{name}", _POSE_KEYS), f"{key}.frames.{name}")
+            for name, v in r.table(t.get("frames", {}), f"{key}.frames").items()
+        }
         try:
-            scene = Scene.from_file(path, **kwargs)
-        except TypeError as exc:
-            raise r.error(
-                key, f"{', '.join(kwargs)} need a newer Scene.from_file ({exc})"
-            ) from None
+            scene = Scene.from_file(path, package_dirs=dirs, frames=frames or None)
         except SceneError as exc:
             raise r.error(f"{key}.file", str(exc), exc.value) from None
-        moved = (Obstacle(o.name, o.shape, pose * o.pose) for o in scene)
-        parts.append(Scene(moved, name=scene.name))
+        parts.append(scene.transformed(pose))
     if "obstacle" in data:
         try:
             inline = Scene.from_dict(
@@ -959,133 +790,3 @@ def load_task_file(path: PathLike) -> TaskFile:
 def load_task(path: PathLike) -> Task:
     """The :class:`~reftraj.tasks.Task` of a task file (:func:`load_task_file` without settings)."""
     return load_task_file(path).task
-
-
-# ------------------------------------------------------------------------------ template
-
-#: The commented task file ``reftraj template`` writes: every key, its unit and its default.
-TEMPLATE = """\
-# reftraj task file: one reaching problem. Run it with `reftraj run THIS_FILE`, check it with
-# `reftraj tasks THIS_FILE`, load it with `reftraj.load_task("THIS_FILE")`.
-# Units: metres and radians, unless a key says deg or mm. Paths are relative to this file.
-# Commented keys show their defaults.
-
-name = "my-task"                 # default: the file name without .toml
-description = "UR5 reaching over a box on its mounting table"
-# margin = 0.0                   # collision margin of the checker [m]
-# plant = "acceleration"         # acceleration | velocity | jerk (default: the run's)
-# Pairs never checked: [robot link, obstacle] or [robot link, robot link].
-allowed_collisions = [["base_link", "table"]]
-
-[robot]
-name = "ur5"                     # a registered robot: reftraj.available_robots()
-# limits_profile = "conservative"  # a named limits profile of a registered robot
-# Or your own files instead of name (then name = "..." only names it):
-# urdf = "my_arm.urdf"
-# srdf = "my_arm.srdf"           # disables self-collision pairs
-# limits = "limits.toml"         # acceleration and jerk limits (see Limits.read_overrides)
-# package_dirs = ["."]           # folders for package:// meshes
-# cylinders_as_capsules = false
-# continuous_limits = [-6.283, 6.283]   # [rad] for continuous joints
-# tcp_frame = "tool0"            # frame of Cartesian goals (default: the robot's)
-
-# [robot.tool]                   # a tool on the tcp frame; its tcp becomes the robot's
-# name = "gripper"
-# shape = "cylinder"             # cylinder | box | ...
-# length = 0.12                  # [m]
-# radius = 0.04                  # [m]
-
-# [robot.joint_limits.shoulder_pan_joint]   # tighten one joint's limits
-# lower = -1.5                   # [rad or m]
-# upper = 1.5                    # [rad or m]
-# velocity = 1.0                 # [rad/s or m/s]
-# acceleration = 2.0             # [rad/s^2]
-# jerk = 20.0                    # [rad/s^3]
-
-# [robot.locked_joints]          # joints fixed at a position [rad or m]
-# wrist_3_joint = 0.0
-
-# Scene files: .toml (reftraj's own), .yaml/.yml (MoveIt PlanningScene), .scene (RViz).
-# [[scene]]
-# file = "scene.yaml"
-# xyz = [0.0, 0.0, 0.0]          # where the scene's frame lies in the robot base frame [m]
-# rpy_deg = [0.0, 0.0, 0.0]      # or rpy = [...] [rad], or quat_xyzw = [x, y, z, w]
-# package_dirs = []              # folders for package:// mesh resources
-# [scene.frames.table]           # pose of a frame_id that MoveIt objects refer to
-# xyz = [0.0, 0.0, 0.0]
-
-# Inline obstacles (the scene format's [[obstacle]] tables), in the robot base frame.
-[[obstacle]]
-name = "table"
-type = "box"                     # box | sphere | cylinder | capsule | mesh
-size = [1.0, 1.0, 0.05]          # box: edge lengths [m]
-position = [0.0, 0.0, -0.025]    # [m]; the top touches the robot base
-
-[[obstacle]]
-name = "crate"
-type = "box"
-size = [0.2, 0.2, 0.3]
-position = [0.45, 0.0, 0.15]
-# rpy_deg = [0, 0, 0]            # or quat_xyzw
-
-[start]
-deg = [0.0, -90.0, 90.0, -90.0, -90.0, 0.0]   # or rad = [...]: one value per joint
-
-[goal]
-# Joint angles (deg = [...] or rad = [...]), or a pose solved by inverse kinematics:
-xyz = [0.35, 0.35, 0.25]         # position of the frame [m]
-rpy_deg = [180.0, 0.0, 0.0]      # or rpy = [...] [rad], quat_xyzw = [...]; none: position only
-# frame = "tool0"                # default: the robot's tcp frame
-# radius = 0.26                  # goal radius [rad] (joint-space distance)
-
-# [goal.ik]                      # how the pose is solved (collision-free)
-# seed_deg = [...]               # or seed_rad; default: the start
-# restarts = 10
-# rng_seed = 0
-
-# [goal.region]                  # goals around the goal for goal-conditioned training
-# width_mm = 100.0               # along axes[0] [mm]
-# height_mm = 100.0              # along axes[1] [mm]
-# axes = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]
-# center = [0.35, 0.35, 0.25]    # [m]; default: the goal's tcp position
-# count = 10                     # goals drawn
-# seed = 0
-
-[episode]
-steps = "auto"                   # env steps per episode, or "auto": factor x Ruckig time
-# factor = 1.5
-
-# Overrides of any training setting by name (reftraj run); the valid fields are those of
-# EnvConfig (env), RewardWeights (reward), CurriculumConfig (curriculum), TD3Config (td3) and
-# TrainConfig (train).
-# [training.env]
-# p_reset = 0.3
-# [training.reward]
-# w6 = -0.1
-# [training.curriculum]
-# radius_goals = 100
-# [training.td3]
-# batch_size = 100
-# [training.train]
-# eval_every = 2000
-"""
-
-
-def write_template(path: PathLike, *, overwrite: bool = False) -> Path:
-    """Write :data:`TEMPLATE` to ``path`` (atomically); it loads as it is.
-
-    Raises:
-        ConfigError: ``path`` exists (unless ``overwrite``) or cannot be written.
-    """
-    p = Path(path)
-    if p.exists() and not overwrite:
-        raise ConfigError(
-            f"{p} already exists; choose another path or overwrite it", input="path", value=str(p)
-        )
-    try:
-        atomic_write_text(p, TEMPLATE)
-    except OSError as exc:
-        raise ConfigError(
-            f"cannot write {p}: {exc.strerror or exc}", input="path", value=str(p)
-        ) from exc
-    return p
