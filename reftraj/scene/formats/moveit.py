@@ -19,22 +19,28 @@ is the identity for every shape).
   ``dimensions`` BOX ``[x, y, z]``, SPHERE ``[radius]``, CYLINDER ``[height, radius]``.
 - Meshes: ``shape_msgs/Mesh`` triangles inline, ``vertices`` (``[{x, y, z}, ...]`` or
   ``[[x, y, z], ...]``) and ``triangles`` (``[{vertex_indices: [i, j, k]}, ...]`` or
-  ``[[i, j, k], ...]``); or, a reftraj extension, ``resource`` (``package://pkg/x.stl``
+  ``[[i, j, k], ...]``); or, as robowflex writes them, ``resource`` (``package://pkg/x.stl``
   searched in ``package_dirs``, ``file:///abs/x.stl``, or a path relative to the scene file)
-  with an optional ``scale: [sx, sy, sz]``.
+  with an optional scale ``dimensions: [sx, sy, sz]`` (``scale`` is read too).
 - One shape gives the obstacle ``{id}``; several give ``{id}/0``, ``{id}/1``, ... (primitives
   first, then meshes, as MoveIt orders them). ``operation`` ADD (0, default) adds; REMOVE (1)
-  removes what an earlier entry with that id added, else is ignored. Cones, prisms, planes and
+  removes what an earlier entry with that id added, else is ignored, and with ``id: ""`` removes
+  every object so far (as MoveIt does). Cones, prisms, planes and
   APPEND/MOVE raise SceneError (unsupported).
 
-Write (:meth:`~reftraj.scene.Scene.to_moveit_yaml`): one collision object per obstacle, its
-pose the obstacle's pose, in ``header.frame_id`` ``world`` (or the ``frame_id`` given), poses in
-the map or the list style. A capsule, which MoveIt has no primitive for, is written as one
-object of three primitives (its cylinder and a sphere at each end of the segment) and reads
-back as those three shapes ``{name}/0``, ``{name}/1``, ``{name}/2``. A mesh file is written as
-``resource`` (relative to the YAML file) and ``scale``; with ``inline_meshes=True`` (and always
-for an inline mesh) its scaled triangles are written as a plain ``shape_msgs/Mesh``, which MoveIt
-itself reads.
+Write (:meth:`~reftraj.scene.Scene.to_moveit_yaml`): one collision object per obstacle in
+``header.frame_id`` ``world`` (or the ``frame_id`` given), each shape placed by its
+``primitive_poses`` / ``mesh_poses`` entry and no object ``pose`` (robowflex and MoveIt before
+1.1 do not read one; MoveIt since then takes a single shape's pose as the object's). Map style
+writes MoveIt's message YAML (primitive ``type`` as SolidPrimitive's number, 1 | 2 | 3), list
+style robowflex's (``type`` as its name, box | sphere | cylinder: robowflex reads a number as a
+box). A capsule, which MoveIt has no primitive for, is written as one object of three
+primitives (its cylinder and a sphere at each end of the segment) and reads back as those three
+shapes ``{name}/0``, ``{name}/1``, ``{name}/2``. A mesh file is written as robowflex's
+``resource`` (a path relative to the YAML file: robowflex itself needs ``package://`` or
+``file://``, which reftraj reads) and ``dimensions`` (the scale); with ``inline_meshes=True``
+(and always for an inline mesh) its scaled triangles are written as a plain
+``shape_msgs/Mesh``, which MoveIt itself reads.
 """
 
 from __future__ import annotations
@@ -42,8 +48,6 @@ from __future__ import annotations
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
-
-import yaml
 
 from reftraj.errors import SceneError
 from reftraj.limits import shown
@@ -58,7 +62,7 @@ from reftraj.scene.formats._common import (
     relative_path,
     unit_pose,
 )
-from reftraj.scene.formats._yaml import read_yaml12
+from reftraj.scene.formats._yaml import dump_yaml12, read_yaml12
 from reftraj.scene.shapes import Box, Cylinder, Mesh, Obstacle, Pose, Shape, Sphere
 from reftraj.scene.values import ZERO3, PathLike, check_name, error_context, numbers
 
@@ -135,7 +139,11 @@ def _mesh(mesh: Any, base_dir: Path, package_dirs: Sequence[PathLike]) -> Mesh:
     if not isinstance(mesh, Mapping):
         msg = f"must be a mapping with vertices and triangles (or resource), got {shown(mesh)}"
         raise SceneError(msg, value=mesh)
-    no_extra(mesh, ("vertices", "triangles", "resource", "scale"))
+    no_extra(mesh, ("vertices", "triangles", "resource", "dimensions", "scale"))
+    if "dimensions" in mesh:  # robowflex's name for the scale
+        if "scale" in mesh:
+            raise SceneError("give either dimensions or scale (the same), not both", input="scale")
+        mesh = {("scale" if k == "dimensions" else k): v for k, v in mesh.items()}
     return mesh_from_entry(
         mesh,
         "resource",
@@ -172,9 +180,13 @@ def _apply_object(
 ) -> None:
     if not isinstance(obj, Mapping):
         raise SceneError(f"must be a mapping, got {obj!r}", value=obj)
-    oid = check_name(obj.get("id"), "id")
     raw_op = obj.get("operation", 0)
     op = enum_name(raw_op, _OPERATIONS, "operation")
+    if op == "remove" and obj.get("id") == "":  # as MoveIt: every object
+        for name in scene.names:
+            scene.remove(name)
+        return
+    oid = check_name(obj.get("id"), "id")
     if op == "remove":
         for name in [n for n in scene.names if n == oid or n.startswith(f"{oid}/")]:
             scene.remove(name)
@@ -311,17 +323,20 @@ def pose_entry(pose: Pose, style: PoseStyle) -> dict[str, Any]:
 def _shape_entry(
     shape: Shape, style: PoseStyle, base_dir: PathLike | None, inline: bool
 ) -> tuple[str, dict[str, Any]]:
-    if isinstance(shape, Box):
-        return "primitives", {"type": "box", "dimensions": list(shape.size)}
-    if isinstance(shape, Sphere):
-        return "primitives", {"type": "sphere", "dimensions": [shape.radius]}
-    if isinstance(shape, Cylinder):
-        return "primitives", {"type": "cylinder", "dimensions": [shape.length, shape.radius]}
+    if isinstance(shape, (Box, Sphere, Cylinder)):
+        if isinstance(shape, Box):
+            kind, dims = "box", list(shape.size)
+        elif isinstance(shape, Sphere):
+            kind, dims = "sphere", [shape.radius]
+        else:
+            kind, dims = "cylinder", [shape.length, shape.radius]  # [height, radius]
+        code = next(k for k, v in _PRIMITIVES.items() if v == kind)
+        return "primitives", {"type": code if style == "map" else kind, "dimensions": dims}
     assert isinstance(shape, Mesh)
     if shape.path is not None and not inline:
         entry: dict[str, Any] = {"resource": relative_path(shape.path, base_dir)}
         if shape.scale != (1.0, 1.0, 1.0):
-            entry["scale"] = list(shape.scale)
+            entry["dimensions"] = list(shape.scale)
         return "meshes", entry
     vertices, faces = shape.triangle_arrays()
     triangles: list[Any] = faces.tolist()
@@ -350,8 +365,8 @@ def scene_to_moveit_dict(
     objects = []
     for o in scene:
         obj: dict[str, Any] = {"header": {"frame_id": frame_id}, "id": o.name}
-        obj["pose"] = pose_entry(o.pose, style)
-        for shape, pose in primitive_parts(o):
+        for shape, local in primitive_parts(o):
+            pose = o.pose * local  # no object pose: robowflex and MoveIt < 1.1 ignore it
             key, entry = _shape_entry(shape, style, base_dir, inline_meshes)
             obj.setdefault(key, []).append(entry)
             poses_key = "primitive_poses" if key == "primitives" else "mesh_poses"
@@ -368,4 +383,4 @@ def moveit_yaml_text(
         scene, style=style, frame_id=frame_id, base_dir=path.parent, inline_meshes=inline_meshes
     )
     head = f"# MoveIt PlanningScene written by reftraj ({style} style poses)\n"
-    return head + yaml.safe_dump(data, sort_keys=False, default_flow_style=None, width=100)
+    return head + dump_yaml12(data)
