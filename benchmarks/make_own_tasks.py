@@ -2,7 +2,7 @@
 
 Run: ``python benchmarks/make_own_tasks.py [--out reftraj/tasks/data] [--check]``.
 
-The scene (``own_bookshelf.yaml``) is a two-column, three-row bookcase of our own standing on
+The scene (``scenes/own_bookshelf.yaml``) is a two-column, three-row bookcase of our own standing on
 the floor in front of a mounting table; the robot's base stands on the table (its top at z = 0,
 the robot base frame being the world frame), touching it (the task files allow that pair). The
 bookcase is turned 20 deg about z, so every board is a rotated object; the file is written the
@@ -28,9 +28,8 @@ from reftraj.collision import CollisionChecker
 from reftraj.ik import IKConfig, IKSolver
 from reftraj.robot import Robot
 from reftraj.scene import Box, Obstacle, Pose, Scene
-from reftraj.tasks import Task
 
-SCENE_FILE = "own_bookshelf.yaml"
+SCENE_FILE = "scenes/own_bookshelf.yaml"  # relative to the task files
 
 # ------------------------------------------------------------------------- the geometry [m]
 BOARD = 0.02  # board thickness
@@ -75,7 +74,8 @@ def own_scene() -> Scene:
     scene = Scene(name="own_bookshelf")
     scene.add(Obstacle("table", Box(TABLE), Pose([0.0, 0.0, -TABLE[2] / 2])))  # type: ignore[arg-type]
     for name, size, centre in _boards():
-        scene.add(Obstacle(name, Box(size), PLACEMENT * Pose(np.array(centre))))
+        exact = tuple(round(x, 9) for x in size)  # as written to the file
+        scene.add(Obstacle(name, Box(exact), PLACEMENT * Pose(np.array(centre))))
     return scene
 
 
@@ -133,7 +133,7 @@ def solve_goal(robot: Robot, checker: CollisionChecker, arm: Arm, row: int, colu
 
 # ------------------------------------------------------------------------------ the files
 def _fmt(xs: object) -> str:
-    return "[" + ", ".join(f"{float(x):.6g}" for x in xs) + "]"  # type: ignore[attr-defined]
+    return "[" + ", ".join(f"{float(x):.9g}" for x in xs) + "]"  # type: ignore[attr-defined]
 
 
 def scene_yaml(scene: Scene) -> str:
@@ -195,26 +195,6 @@ def task_toml(arm: Arm, k: int, p: np.ndarray, r: np.ndarray, q: np.ndarray, rob
     )
 
 
-def python_task(name: str) -> Task:
-    """The task ``name`` built here from its task file's angles (until task files load)."""
-    import tomllib
-
-    from reftraj.tasks import Task
-
-    data = tomllib.loads(
-        (FsPath(__file__).parents[1] / "reftraj/tasks/data" / f"{name}.toml").read_text()
-    )
-    return Task.from_degrees(
-        name,
-        Robot.load(data["robot"]["name"]),
-        own_scene(),
-        data["start"]["deg"],
-        data["goal"]["deg"],
-        description=data["description"],
-        allowed_collisions=[tuple(p) for p in data["allowed_collisions"]],
-    )
-
-
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=FsPath, default=FsPath("reftraj/tasks/data"))
@@ -243,6 +223,7 @@ def main(argv: list[str] | None = None) -> int:
     if not args.check:
         args.out.mkdir(parents=True, exist_ok=True)
         for name, text in files.items():
+            (args.out / name).parent.mkdir(parents=True, exist_ok=True)
             (args.out / name).write_text(text, encoding="utf-8")
             print("wrote", args.out / name)
     return 0

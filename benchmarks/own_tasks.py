@@ -55,10 +55,10 @@ PYROBOPLAN_RESOLUTION = 0.05  # pyroboplan's discrete segment-check step [rad] (
 
 
 def own_task(name: str) -> Task:
-    """A task of the family by name."""
-    from make_own_tasks import python_task
+    """A task of the family by name (a registered task file of ``reftraj/tasks/data``)."""
+    from reftraj.tasks import make_task
 
-    return python_task(name)
+    return make_task(name)
 
 
 # ------------------------------------------------------------------------------ planning

@@ -19,61 +19,61 @@ world:
       primitives:
         - {type: box, dimensions: [0.32, 0.9, 0.02]}
       primitive_poses:
-        - position: [0.667182, 0.242834, -0.2]
-          orientation: [0, 0, 0.173648, 0.984808]
+        - position: [0.667181761, 0.242834302, -0.2]
+          orientation: [0, 0, 0.173648178, 0.984807753]
     - id: shelf_1
       header: {frame_id: world}
       primitives:
         - {type: box, dimensions: [0.32, 0.9, 0.02]}
       primitive_poses:
-        - position: [0.667182, 0.242834, 0.08]
-          orientation: [0, 0, 0.173648, 0.984808]
+        - position: [0.667181761, 0.242834302, 0.08]
+          orientation: [0, 0, 0.173648178, 0.984807753]
     - id: shelf_2
       header: {frame_id: world}
       primitives:
         - {type: box, dimensions: [0.32, 0.9, 0.02]}
       primitive_poses:
-        - position: [0.667182, 0.242834, 0.36]
-          orientation: [0, 0, 0.173648, 0.984808]
+        - position: [0.667181761, 0.242834302, 0.36]
+          orientation: [0, 0, 0.173648178, 0.984807753]
     - id: shelf_3
       header: {frame_id: world}
       primitives:
         - {type: box, dimensions: [0.32, 0.9, 0.02]}
       primitive_poses:
-        - position: [0.667182, 0.242834, 0.64]
-          orientation: [0, 0, 0.173648, 0.984808]
+        - position: [0.667181761, 0.242834302, 0.64]
+          orientation: [0, 0, 0.173648178, 0.984807753]
     - id: side_0
       header: {frame_id: world}
       primitives:
         - {type: box, dimensions: [0.32, 0.02, 1.25]}
       primitive_poses:
-        - position: [0.817671, -0.17063, 0.025]
-          orientation: [0, 0, 0.173648, 0.984808]
+        - position: [0.817670624, -0.170630451, 0.025]
+          orientation: [0, 0, 0.173648178, 0.984807753]
     - id: side_1
       header: {frame_id: world}
       primitives:
         - {type: box, dimensions: [0.32, 0.02, 1.25]}
       primitive_poses:
-        - position: [0.667182, 0.242834, 0.025]
-          orientation: [0, 0, 0.173648, 0.984808]
+        - position: [0.667181761, 0.242834302, 0.025]
+          orientation: [0, 0, 0.173648178, 0.984807753]
     - id: side_2
       header: {frame_id: world}
       primitives:
         - {type: box, dimensions: [0.32, 0.02, 1.25]}
       primitive_poses:
-        - position: [0.516693, 0.656299, 0.025]
-          orientation: [0, 0, 0.173648, 0.984808]
+        - position: [0.516692898, 0.656299055, 0.025]
+          orientation: [0, 0, 0.173648178, 0.984807753]
     - id: back
       header: {frame_id: world}
       primitives:
         - {type: box, dimensions: [0.02, 0.9, 1.25]}
       primitive_poses:
-        - position: [0.82693, 0.300978, 0.025]
-          orientation: [0, 0, 0.173648, 0.984808]
+        - position: [0.826929506, 0.300977726, 0.025]
+          orientation: [0, 0, 0.173648178, 0.984807753]
     - id: plinth
       header: {frame_id: world}
       primitives:
         - {type: box, dimensions: [0.32, 0.9, 0.39]}
       primitive_poses:
-        - position: [0.667182, 0.242834, -0.405]
-          orientation: [0, 0, 0.173648, 0.984808]
+        - position: [0.667181761, 0.242834302, -0.405]
+          orientation: [0, 0, 0.173648178, 0.984807753]
