@@ -48,7 +48,8 @@ def test_tasks_json(capsys: pytest.CaptureFixture[str]) -> None:
     for row in data:
         assert row["start_valid"] is True and row["goal_valid"] is True
         assert row["start_clearance"] > 0 and row["goal_clearance"] > 0
-        assert row["time_bound"] == pytest.approx(TIME_BOUNDS[row["name"]], abs=1e-3)
+        if row["name"] in TIME_BOUNDS:  # the paper's tasks (FACTS.md); the others have none
+            assert row["time_bound"] == pytest.approx(TIME_BOUNDS[row["name"]], abs=1e-3)
 
 
 def test_tasks_subset(capsys: pytest.CaptureFixture[str]) -> None:

@@ -47,7 +47,8 @@ def naive_collides(task: Task, q: np.ndarray) -> bool:
 
 
 def test_registered_names() -> None:
-    assert list(available_tasks()) == list(TASK_NAMES)
+    # the paper's tasks first; our own family follows (tests/test_own_tasks.py)
+    assert list(available_tasks())[: len(TASK_NAMES)] == list(TASK_NAMES)
 
 
 def test_unknown_task_name_lists_valid_names() -> None:
@@ -55,7 +56,7 @@ def test_unknown_task_name_lists_valid_names() -> None:
         make_task("bookshelf-7")
     for name in TASK_NAMES:
         assert name in str(err.value)
-    assert err.value.valid == tuple(sorted(TASK_NAMES))
+    assert err.value.valid == tuple(sorted(available_tasks()))
 
 
 def test_make_task_builds_a_new_task_each_call() -> None:
