@@ -55,6 +55,11 @@ FloatArray = NDArray[np.float64]
 MODES = ("stop", "blend")
 _TOL = 1e-6  # relative tolerance on the derivative limits, absolute [rad] on positions
 _OK = (ruckig.Result.Working, ruckig.Result.Finished)
+#: Ruckig plans within the velocity and acceleration limits shrunk by this fraction, so that the
+#: commands of the sampled positions (their differences over dt, exact up to a round-off of
+#: ~1e-13 rad/s) stay inside the acceleration plant's window ``|qd_k - qd_(k-1)| <= a dt`` while
+#: Ruckig runs at the limit (arms whose acceleration limit binds for long, e.g. the UR5).
+_SHRINK = 1e-9
 
 
 @dataclass(frozen=True)
@@ -343,7 +348,8 @@ def time_parameterize(
                 input="path",
                 value=i,
             )
-    lim = limits.scaled(cfg.velocity_scale, cfg.acceleration_scale, cfg.jerk_scale)
+    keep = 1.0 - _SHRINK
+    lim = limits.scaled(cfg.velocity_scale * keep, cfg.acceleration_scale * keep, cfg.jerk_scale)
     if cfg.mode == "blend":
         vel = _blend_velocities(wp, lim, cfg.blend_velocity_fraction)
     else:
