@@ -19,9 +19,10 @@ RL (``--part rl``): per task and seed (default 3 seeds), the reference planned w
 then the full TD3 variant trained on the acceleration plant within ``--budget`` env steps
 (default 1M), its kept policy handed over to the finisher and judged by the verifier beside the
 PID tuned within the limits and Ruckig on the same reference: verified greedy success and time
-to rest. The episode length follows the reference (``--episode-factor`` times its Ruckig time)
-unless ``--env max_steps=N`` sets it; ``--env KEY=VALUE`` sets any EnvConfig field (TOML
-values). ``--quick``: 3 seeds for planning, 1 seed and 20k steps for RL (a smoke run).
+to rest. The task file's settings apply (its episode length, by default a multiple of the
+reference's Ruckig time, and its ``[training.*]`` overrides), then ``--set SECTION.FIELD=VALUE``
+(the same overrides, TOML values, e.g. ``--set curriculum.kind='"reference"'``). ``--quick``:
+3 seeds for planning, 1 seed and 20k steps for RL (a smoke run).
 
 Writes ``own_tasks_<part>.md`` and ``.jsonl`` in ``--out`` (default ``benchmarks/results``),
 every row stamped with the command, the commit and the date. Needs pyroboplan (the ``bench``
@@ -51,6 +52,7 @@ TASKS = tuple(f"{arm}-bookshelf-{k}" for arm in ("ur5", "panda") for k in (1, 2,
 BASELINES = ("rrt-pid", "rrt-ruckig-stop", "rrt-ruckig-blend")
 STEP = 1.0  # extension step of both planners [rad] (our RRTConfig default)
 SHORTCUTS = 200  # shortcut attempts of both planners (our ShortcutConfig default)
+PLANT = "acceleration"  # the RL part's plant
 PYROBOPLAN_RESOLUTION = 0.05  # pyroboplan's discrete segment-check step [rad] (its default)
 
 
@@ -189,46 +191,55 @@ def planning_part(
 
 # ------------------------------------------------------------------------------------ RL
 def rl_one(
-    name: str, seed: int, budget: int, factor: float, env: dict[str, Any], eval_every: int
+    name: str, seed: int, budget: int, overrides: dict[str, dict[str, Any]], eval_every: int
 ) -> dict[str, Any]:
-    """Train the full variant on ``name`` with ``seed``; RL, PID and Ruckig, verified."""
-    from dataclasses import replace
+    """Train the full variant on ``name`` with ``seed``; RL, PID and Ruckig, verified.
+
+    The task file's settings apply (its episode length, by default ``factor`` times the
+    reference's Ruckig time, and its ``[training.*]`` overrides), then ``overrides``.
+    """
+    from dataclasses import asdict, replace
 
     import torch
 
     from reftraj.bench.methods import evaluate_policy_method, run_baseline
     from reftraj.learners.train import TrainConfig, make_env_for_task, train, variant
     from reftraj.planning import plan_reference
+    from reftraj.tasks import episode_steps_for, make_task_file
+    from reftraj.tasks.taskfile import apply_overrides
 
     torch.set_num_threads(1)
-    task = own_task(name)
+    tf = make_task_file(name)
+    task = tf.task
     ref = plan_reference(task, np.random.default_rng(seed))
-    ruckig = run_baseline("rrt-ruckig-stop", task, ref.path, max_steps=5000)
     base = TrainConfig(total_steps=budget, seed=seed, eval_every=eval_every)
-    env_kw = dict(env)
-    if "max_steps" not in env_kw:
-        t_ref = ruckig.metrics.time_to_rest if ruckig.metrics is not None else None
-        env_kw["max_steps"] = int(np.ceil(factor * (t_ref or 1.0) / base.env.dt))
-    cfg = variant("full", replace(base, env=replace(base.env, plant="acceleration", **env_kw)))
+    cfg = tf.train_config(replace(base, env=replace(base.env, plant=PLANT)))
+    steps = tf.episode.steps
+    if steps == "auto":
+        steps = episode_steps_for(task, ref.path, PLANT, tf.episode.factor)
+    cfg = variant("full", replace(cfg, env=replace(cfg.env, max_steps=int(steps))))
+    cfg = apply_overrides(cfg, overrides, source="--set")
     max_steps = max(1000, 3 * int(cfg.env.max_steps))
     t0 = time.perf_counter()
     res = train(make_env_for_task(task, ref.path, cfg), cfg)
     wall = time.perf_counter() - t0
     results = {"rl": evaluate_policy_method(res.policy(), task, "rl", ref.path, max_steps)}
     for method in BASELINES:
-        results[method] = run_baseline(method, task, ref.path, max_steps=max_steps)
+        results[method] = run_baseline(method, task, ref.path, max_steps=max_steps, plant=PLANT)
     row: dict[str, Any] = {
         "task": name,
         "seed": seed,
         "budget": budget,
         "episode_steps": int(cfg.env.max_steps),
-        "env": {k: v for k, v in env_kw.items()},
+        "overrides": overrides,
+        "curriculum": asdict(cfg.env.curriculum),
         "steps": res.steps,
         "wall_time": wall,
         "reference_length": _path_length(ref.path.waypoints),
-        "rest_bound": task.rest_time_bound(0.0035),
+        "rest_bound": task.rest_time_bound(cfg.env.dt),
         "curriculum_goals": res.curriculum.goals_reached,
         "curriculum_finished": res.curriculum.finished,
+        "evaluations": res.evaluations,
     }
     for key, r in results.items():
         m = r.metrics
@@ -239,13 +250,13 @@ def rl_one(
 
 
 def rl_part(
-    tasks: list[str], seeds: int, budget: int, factor: float, env: dict[str, Any]
+    tasks: list[str], seeds: int, budget: int, overrides: dict[str, dict[str, Any]]
 ) -> list[dict[str, Any]]:
     rows = []
     eval_every = max(1000, min(10_000, budget // 10))
     for name in tasks:
         for seed in range(seeds):
-            row = rl_one(name, seed, budget, factor, env, eval_every)
+            row = rl_one(name, seed, budget, overrides, eval_every)
             rows.append(row)
             print(
                 f"{name} seed {seed}: RL verified {row['rl_verified']} "
@@ -345,15 +356,17 @@ def rl_markdown(rows: list[dict[str, Any]], stamp: dict[str, str]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _env_overrides(items: list[str]) -> dict[str, Any]:
+def _overrides(items: list[str]) -> dict[str, dict[str, Any]]:
+    """``--set SECTION.FIELD=VALUE`` (a TOML value) items as task-file training overrides."""
     import tomllib
 
-    out: dict[str, Any] = {}
+    out: dict[str, dict[str, Any]] = {}
     for item in items:
         key, sep, value = item.partition("=")
-        if not sep:
-            raise SystemExit(f"--env takes KEY=VALUE (a TOML value), got {item!r}")
-        out[key.strip()] = tomllib.loads(f"v = {value}")["v"]
+        section, dot, name = key.strip().partition(".")
+        if not (sep and dot):
+            raise SystemExit(f"--set takes SECTION.FIELD=VALUE (a TOML value), got {item!r}")
+        out.setdefault(section, {})[name] = tomllib.loads(f"v = {value}")["v"]
     return out
 
 
@@ -364,8 +377,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seeds", type=int, default=None, help="planning 20, RL 3 (quick: 3, 1)")
     ap.add_argument("--time-limit", type=float, default=10.0, help="per planning attempt [s]")
     ap.add_argument("--budget", type=int, default=None, help="RL env steps (quick: 20000)")
-    ap.add_argument("--episode-factor", type=float, default=2.0)
-    ap.add_argument("--env", action="append", default=[], metavar="KEY=VALUE")
+    ap.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="SECTION.FIELD=VALUE",
+        help="a training override as in a task file's [training.SECTION] (e.g. curriculum.kind="
+        "'\"reference\"'); repeatable",
+    )
     ap.add_argument("--tasks", default=",".join(TASKS))
     ap.add_argument("--no-pyroboplan", action="store_true")
     ap.add_argument("--out", type=FsPath, default=FsPath(__file__).resolve().parent / "results")
@@ -393,7 +412,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.part in ("rl", "all"):
         seeds = args.seeds or (1 if args.quick else 3)
         budget = args.budget or (20_000 if args.quick else 1_000_000)
-        rows = rl_part(tasks, seeds, budget, args.episode_factor, _env_overrides(args.env))
+        rows = rl_part(tasks, seeds, budget, _overrides(args.set))
         _write(args.out / f"own_tasks_rl{suffix}", rows, stamp, rl_markdown)
     return 0
 

@@ -111,3 +111,27 @@ def test_plan_and_ruckig_baseline_verified(family):
     result = run_baseline("rrt-ruckig-stop", task, ref.path, max_steps=3000)
     assert result.metrics is not None and result.metrics.success, result.details
     assert result.metrics.time_to_rest >= task.rest_time_bound(0.0035)
+
+
+def test_docs_page_code_runs():
+    """The python blocks of docs/own_tasks.md run, in order, in one namespace."""
+    import re
+
+    text = (ROOT / "docs" / "own_tasks.md").read_text(encoding="utf-8")
+    blocks = re.findall(r"^```python\n(.*?)^```", text, flags=re.S | re.M)
+    assert blocks
+    namespace: dict[str, object] = {"__name__": "__docs__"}
+    for k, block in enumerate(blocks):
+        exec(compile(block, f"own_tasks.md block {k + 1}", "exec"), namespace)
+    assert namespace["task"].name == "panda-bookshelf-2"  # type: ignore[attr-defined]
+
+
+def test_docs_page_shows_the_shipped_task_file():
+    """The task file printed on docs/own_tasks.md is the shipped one (comments aside)."""
+    text = (ROOT / "docs" / "own_tasks.md").read_text(encoding="utf-8")
+    shown = text.split("```toml\n", 1)[1].split("```", 1)[0]
+    shipped = (DATA / "ur5-bookshelf-1.toml").read_text(encoding="utf-8")
+    assert (
+        shown.strip()
+        == "\n".join(line for line in shipped.splitlines() if not line.startswith("#")).strip()
+    )
