@@ -25,9 +25,10 @@ reference's Ruckig time, and its ``[training.*]`` overrides), then ``--set SECTI
 3 seeds for planning, 1 seed and 20k steps for RL (a smoke run).
 
 Writes ``own_tasks_<part>.md`` and ``.jsonl`` in ``--out`` (default ``benchmarks/results``),
-every row stamped with the command, the commit and the date. Needs pyroboplan (the ``bench``
-extra; installed with ``--no-deps``: its planning modules need only Pinocchio) for the
-pyroboplan columns; without it they are left out.
+every row stamped with the command, the commit and the date. The pyroboplan columns need
+pyroboplan, installed without its dependencies (``pip install --no-deps pyroboplan==1.3.1``: its
+metadata pins ``pin==4.0.0`` and requires Drake, which its RRT does not use; the RRT needs
+Pinocchio, NumPy and meshcat); without it they are left out.
 """
 
 from __future__ import annotations
@@ -35,6 +36,8 @@ from __future__ import annotations
 import argparse
 import contextlib
 import io
+import json
+import os
 import statistics
 import sys
 import time
@@ -282,7 +285,11 @@ _PLANNING = (
         "returned that our checker finds in collision (counted as a failure). Times: wall-clock "
         "planning + shortcutting over the successful seeds [s]. In brackets: pyroboplan's "
         "paths that collide before its shortcutting. Found median: over every returned path, "
-        "colliding ones included."
+        "colliding ones included. Why pyroboplan's shortcut paths collide: pyroboplan 1.3.1's "
+        "`shortcut_path`, after checking the shortcut q_low -> q_high, keeps `path[:i_low] + "
+        "path[i_high - 1:]` with q_high written at `i_high - 1`, dropping q_low: the spliced "
+        "segment from the vertex before q_low to q_high is never checked (its own discrete check "
+        "finds it colliding)."
     ),
     (
         "task | planner | success | colliding (before shortcut) | not found | "
@@ -309,7 +316,8 @@ def _row(cells: list[Any]) -> str:
 
 def _header(title: str, stamp: dict[str, str], text: str, columns: str) -> list[str]:
     """Title, provenance, the explanation and the table's header rows (``columns``: "a | b")."""
-    made = f"Made by `{stamp['command']}` at commit {stamp['commit']} on {stamp['date']}."
+    made = f"Made by `{stamp['command']}` at commit {stamp['commit']} on {stamp['date']}"
+    made += f" (machine: {stamp['machine']})." if "machine" in stamp else "."
     rule = "|---" * (columns.count("|") + 1) + "|"
     return [f"# Own tasks: {title}", "", made, "", text, "", _row([columns]), rule]
 
@@ -387,17 +395,32 @@ def main(argv: list[str] | None = None) -> int:
     )
     ap.add_argument("--tasks", default=",".join(TASKS))
     ap.add_argument("--no-pyroboplan", action="store_true")
+    ap.add_argument(
+        "--render", action="store_true", help="only rewrite the .md files from the .jsonl ones"
+    )
     ap.add_argument("--out", type=FsPath, default=FsPath(__file__).resolve().parent / "results")
     args = ap.parse_args(argv)
     from reftraj.run_report import provenance
 
-    stamp = provenance()
+    load = os.getloadavg()[0]
+    stamp = {
+        **provenance(),
+        "machine": f"load average {load:.1f} on {os.cpu_count()} cores at the start",
+    }
     tasks = [t for t in args.tasks.split(",") if t]
     unknown = sorted(set(tasks) - set(TASKS))
     if unknown:
         raise SystemExit(f"unknown tasks {unknown}; the family is {', '.join(TASKS)}")
     args.out.mkdir(parents=True, exist_ok=True)
     suffix = "_quick" if args.quick else ""
+    if args.render:
+        for part, render in (("planning", planning_markdown), ("rl", rl_markdown)):
+            stem = args.out / f"own_tasks_{part}{suffix}"
+            if stem.with_suffix(".jsonl").is_file():
+                lines = stem.with_suffix(".jsonl").read_text().splitlines()
+                rows = [json.loads(line) for line in lines if line.strip()]
+                stem.with_suffix(".md").write_text(render(rows, rows[0]))
+        return 0
     if args.part in ("planning", "all"):
         with_pyroboplan = not args.no_pyroboplan
         if with_pyroboplan:
