@@ -9,7 +9,13 @@ import pytest
 
 from reftraj.bench.methods import run_baseline
 from reftraj.errors import CollisionModelError, ConfigError, TaskError
-from reftraj.optimize import OptimizeConfig, optimal_motion, optimize, ruckig_start
+from reftraj.optimize import (
+    MinTimeProblem,
+    OptimizeConfig,
+    optimal_motion,
+    optimize,
+    ruckig_start,
+)
 from reftraj.planning.path import Path
 from reftraj.scene import Mesh, Obstacle, Pose, Scene
 from reftraj.tasks.task import Task
@@ -72,8 +78,12 @@ def test_optimal_is_a_method_through_the_same_rollout(free_task: Task) -> None:
 
 def test_errors_name_their_input(bookshelf2: Task, free_task: Task) -> None:
     init = _straight(free_task)
-    with pytest.raises(ConfigError, match="jerk"):
-        optimize(free_task, init, plant="jerk")
+    with pytest.raises(ConfigError, match="plant"):
+        optimize(free_task, init, plant="torque")
+    with pytest.raises(ConfigError, match="jerk=False"):  # a problem built for another plant
+        optimize(free_task, init, plant="jerk", problem=MinTimeProblem(free_task))
+    with pytest.raises(ConfigError, match="jobs"):
+        optimal_motion(free_task, seeds=(), jobs=0)
     with pytest.raises(ConfigError, match="goal"):
         optimize(free_task, init.__class__.from_positions(init.q[:-5], DT))
     # a start closer to an obstacle than the optimizer's margin allows

@@ -42,10 +42,6 @@ IntArray = NDArray[np.intp]
 _EPS = 1e-5  # [m] smoothing of the norms (conservative: at most this much below the norm)
 
 
-def _snorm(x: ca.SX) -> ca.SX:
-    return ca.sqrt(ca.sumsqr(x) + _EPS**2) - _EPS
-
-
 @dataclass(frozen=True)
 class Primitive:
     """One obstacle in a form the optimizer can express.
@@ -65,8 +61,9 @@ class Primitive:
     size: FloatArray
 
     def sdf(self, c: ca.SX) -> ca.SX:
-        """Signed distance (or a lower bound) [m] from point ``c`` (3, 1) to the obstacle."""
-        return _sdf(self.family, c, ca.DM(self.params()))
+        """Signed distances (or lower bounds) [m] of points ``c`` (3, m) to the obstacle, (1, m)."""
+        x = ca.mtimes(ca.DM(self.rotation.T), c - ca.repmat(ca.DM(self.position), 1, c.shape[1]))
+        return _local_sdf(self.family, x, self.params()[12:15])
 
     @property
     def family(self) -> str:
@@ -91,24 +88,27 @@ class Primitive:
         return np.concatenate([self.rotation.T.ravel(order="F"), self.position, size])
 
 
-def _sdf(family: str, c: ca.SX, par: ca.SX | ca.DM) -> ca.SX:
-    """Signed distance of ``c`` to the obstacle whose parameters are ``par``.
+def _norms(x: ca.SX) -> ca.SX:
+    """Smoothed norms of the columns of ``x`` (k, m): ``sqrt(|x|^2 + e^2) - e``, (1, m)."""
+    return ca.sqrt(ca.sum1(x**2) + _EPS**2) - _EPS
 
-    Signed distance of ``c`` (3, 1) to the obstacle whose :meth:`Primitive.params` is
-    ``par`` (15, 1).
+
+def _local_sdf(family: str, x: ca.SX, size: FloatArray) -> ca.SX:
+    """Signed distances of points ``x`` (3, m) in the obstacle's frame, (1, m).
+
+    ``size`` as in :meth:`Primitive.params`: box half sides; capsule/cylinder radius, half length.
     """
-    rt = ca.reshape(par[:9], 3, 3)
-    x = ca.mtimes(rt, c - par[9:12])
-    size = par[12:15]
     if family == "capsule":
-        z = ca.fmin(ca.fmax(x[2], -size[1]), size[1])
-        return _snorm(ca.vertcat(x[0], x[1], x[2] - z)) - size[0]
+        z = ca.fmin(ca.fmax(x[2, :], -size[1]), size[1])
+        return _norms(ca.vertcat(x[0, :], x[1, :], x[2, :] - z)) - size[0]
     if family == "cylinder":
-        radial = ca.sqrt(x[0] ** 2 + x[1] ** 2 + _EPS**2) - _EPS
-        u = ca.vertcat(radial - size[0], ca.fabs(x[2]) - size[1])
+        radial = _norms(x[:2, :])
+        u = ca.vertcat(radial - size[0], ca.fabs(x[2, :]) - size[1])
+        inside = ca.fmax(u[0, :], u[1, :])
     else:
-        u = ca.fabs(x) - size
-    return _snorm(ca.fmax(u, 0)) + ca.fmin(ca.mmax(u), 0)
+        u = ca.fabs(x) - ca.repmat(ca.DM(size), 1, x.shape[1])
+        inside = ca.fmax(ca.fmax(u[0, :], u[1, :]), u[2, :])
+    return _norms(ca.fmax(u, 0)) + ca.fmin(inside, 0)
 
 
 def scene_primitives(geom_model: pin.GeometryModel, n_robot: int) -> list[Primitive]:
@@ -146,6 +146,9 @@ def scene_primitives(geom_model: pin.GeometryModel, n_robot: int) -> list[Primit
     return out
 
 
+_INDEX_FIELDS = ("self_a", "self_b", "scene_ball", "scene_obstacle")
+
+
 @dataclass(frozen=True)
 class BallPairs:
     """The ball pairs the optimizer keeps apart, in two groups.
@@ -165,6 +168,19 @@ class BallPairs:
 
     def __len__(self) -> int:
         return int(self.self_a.shape[0] + self.scene_ball.shape[0])
+
+    def offset(self, k: int) -> BallPairs:
+        """The same pairs with every ball index moved by ``k`` (balls of stacked configurations)."""
+        return BallPairs(
+            self.self_a + k, self.self_b + k, self.scene_ball + k, self.scene_obstacle,
+            self.margin, self.self_margin,
+        )  # fmt: skip
+
+    @staticmethod
+    def join(parts: list[BallPairs]) -> BallPairs:
+        """All the pairs of ``parts`` (same margins), in order."""
+        a, b, c, d = (np.concatenate([getattr(x, f) for x in parts]) for f in _INDEX_FIELDS)
+        return BallPairs(a, b, c, d, parts[0].margin, parts[0].self_margin)
 
 
 def ball_pairs(
@@ -195,18 +211,30 @@ def ball_pairs(
 
 
 def pair_distances(
-    centres: ca.SX, spheres: RobotSpheres, prims: list[Primitive], pairs: BallPairs
+    centres: ca.SX, radii: FloatArray, prims: list[Primitive], pairs: BallPairs
 ) -> ca.SX:
-    """Clearances [m] of every ball pair minus its margin.
+    """Clearances [m] of ball pairs minus their margins, self pairs then scene pairs.
 
-    Clearances [m] of every ball pair minus its margin (>= 0 means apart by the margin), in
-    the order self pairs then scene pairs; ``centres`` of shape (3, S).
+    The pairs' ball indices are columns of ``centres`` (3, C), whose radii are ``radii`` (C,):
+    the balls of one configuration (``C = S``) or of several stacked side by side. ``>= 0``
+    means apart by the margin. Built column-wise (one expression per obstacle, not per pair).
     """
-    r = spheres.radii
     out = []
-    for a, b in zip(pairs.self_a, pairs.self_b, strict=True):
-        d = _snorm(centres[:, int(a)] - centres[:, int(b)])
-        out.append(d - float(r[a] + r[b]) - pairs.self_margin)
-    for s, o in zip(pairs.scene_ball, pairs.scene_obstacle, strict=True):
-        out.append(prims[int(o)].sdf(centres[:, int(s)]) - float(r[s]) - pairs.margin)
-    return ca.vertcat(*out) if out else ca.SX(0, 1)
+    if pairs.self_a.size:
+        d = _norms(centres[:, pairs.self_a.tolist()] - centres[:, pairs.self_b.tolist()])
+        rr = radii[pairs.self_a] + radii[pairs.self_b] + pairs.self_margin
+        out.append(d.T - ca.DM(rr))
+    order: list[IntArray] = []
+    for o in np.unique(pairs.scene_obstacle):
+        k = np.flatnonzero(pairs.scene_obstacle == o)
+        balls = pairs.scene_ball[k]
+        sdf = prims[int(o)].sdf(centres[:, balls.tolist()]).T
+        out.append(sdf - ca.DM(radii[balls] + pairs.margin))
+        order.append(k)
+    if not out:
+        return ca.SX(0, 1)
+    ns = pairs.self_a.size
+    perm = np.arange(ns)
+    if order:  # back to the order of the pairs
+        perm = np.concatenate([perm, ns + np.argsort(np.concatenate(order))])
+    return ca.vertcat(*out)[perm.tolist()]

@@ -23,6 +23,17 @@ The optimal ``T`` is then rounded up to ``K dt`` by slowing the whole motion by
 keeps every constraint, and the motion is sampled at ``k dt``; so what is played is exactly what
 the NLP's constraints allow, within IPOPT's tolerances (far below the verifier's).
 
+The jerk-limited transcription (``MinTimeProblem(..., jerk=True)``, for the jerk plant): knots
+``q_i, v_i, a_i``, one constant jerk ``j_i`` per segment, the exact cubic integration, ``|j_i| <=
+j_max``, ``|a_i| <= a_max`` (the acceleration is linear in a segment), ``|v_i| <= v_max - j_max
+h^2 / 8`` (the velocity is quadratic: at most that bulge between its knots), and rest at both
+ends (``v = a = 0``). The sampled motion then keeps every discrete limit: ``qd_k``, ``qdd_k`` and
+``jerk_k`` are means of ``v``, ``a`` and ``j`` under windows of one, two and three steps, and the
+motion extended by rest before and after is C2, so even the first and the hold samples' jerks
+are such means. Unlike the constant-acceleration case no boundary jump is allowed, so its time
+is the continuous optimum (in free space Ruckig's straight-line time, sampled: tested); the
+discrete model may allow a step or so less at each end (no discrete jerk bound is computed).
+
 Collision avoidance: at ``samples_per_segment`` points of every segment (fractions of ``h``)
 the positions are the segment's polynomial; there, each active ball pair
 (:mod:`reftraj.optimize.collision`) must be apart by its margin plus ``OptimizeConfig.margin``.
@@ -67,7 +78,9 @@ class OptimizeConfig:
 
     Attributes:
         segments: number of segments ``N``; None: ``duration of the warm start / (4 dt)``,
-            clipped to [min_segments, max_segments].
+            clipped to [min_segments, max_segments] (the jerk-limited transcription: twice
+            that, clipped to [2 min_segments, max_segments], since its optimal switching times
+            need the finer grid).
         min_segments, max_segments: the range of the automatic ``N``.
         samples_per_segment: collision evaluation points per segment (>= 1), default 2.
         margin: clearance [m] the NLP keeps beyond the checker's margins (covers the motion
@@ -130,73 +143,88 @@ class OptimizeConfig:
             if not (math.isfinite(y) and y >= 0):
                 raise ConfigError(f"{name} must be >= 0, got {y!r}", input=name, value=y)
 
-    def n_segments(self, duration: float) -> int:
-        """``N`` for a warm start of ``duration`` [s]."""
+    def n_segments(self, duration: float, jerk: bool = False) -> int:
+        """``N`` for a warm start of ``duration`` [s] (``jerk``: the jerk-limited transcription)."""
         if self.segments is not None:
             return self.segments
-        n = math.ceil(duration / (4.0 * self.dt))
-        return int(min(max(n, self.min_segments), self.max_segments))
+        k = 2 if jerk else 1
+        n = math.ceil(k * duration / (4.0 * self.dt))
+        return int(min(max(n, k * self.min_segments), self.max_segments))
 
 
 @dataclass(frozen=True)
 class Knots:
     """A point of the transcription.
 
-    ``h`` [s], ``q`` (N+1, nq) [rad], ``v`` (N+1, nq) [rad/s], ``a`` (N, nq) [rad/s^2].
+    ``h`` [s], ``q`` (N+1, nq) [rad], ``v`` (N+1, nq) [rad/s]; without ``j``, ``a`` (N, nq)
+    [rad/s^2] is each segment's constant acceleration; with ``j`` (N, nq) [rad/s^3], each
+    segment's constant jerk, ``a`` (N+1, nq) is the acceleration at the knots.
     """
 
     h: float
     q: FloatArray
     v: FloatArray
     a: FloatArray
+    j: FloatArray | None = None
 
     @property
     def n(self) -> int:
         """Number of segments."""
-        return int(self.a.shape[0])
+        return int(self.q.shape[0] - 1)
 
     @property
     def duration(self) -> float:
         """``N h`` [s]."""
         return self.n * self.h
 
+    def _at(self, q0: FloatArray, v0: FloatArray, seg: IntArray, tau: FloatArray) -> FloatArray:
+        """Positions ``tau`` [s] (column) into segments ``seg`` from knot states ``q0, v0``."""
+        out = q0[seg] + v0[seg] * tau + 0.5 * self.a[seg] * tau**2
+        if self.j is not None:
+            out += self.j[seg] * tau**3 / 6.0
+        return out
+
     def positions(self, points: FloatArray) -> FloatArray:
         """Positions [rad] at normalized times ``points`` (in segments: i + f), shape (P, nq)."""
         i = np.minimum(np.floor(points).astype(np.intp), self.n - 1)
-        tau = (points - i)[:, None] * self.h
-        return self.q[i] + self.v[i] * tau + 0.5 * self.a[i] * tau**2
+        return self._at(self.q, self.v, i, (points - i)[:, None] * self.h)
 
     def to_trajectory(self, start: FloatArray, goal: FloatArray, dt: float) -> Trajectory:
-        """The motion slowed to the next multiple ``K dt`` of its duration and sampled every ``dt``.
+        """The motion slowed to the next multiple ``K dt`` of its duration, sampled every ``dt``.
 
-        The motion slowed to the next multiple ``K dt`` of its duration and sampled every
-        ``dt`` (module notes); integrated forward from ``start`` with the knots' accelerations
-        (no jumps at the knots), and the rounding residue at the end (IPOPT's tolerance, ~1e-9
-        rad) spread linearly over the motion, so that it starts and ends exactly.
+        Slowing by ``lambda = K dt / T >= 1`` divides velocities, accelerations and jerks by
+        ``lambda``, ``lambda^2``, ``lambda^3`` (module notes). Integrated forward from ``start``
+        with the segments' accelerations (or jerks; no jumps at the knots), and the rounding
+        residue at the end (IPOPT's tolerance, ~1e-9 rad) spread linearly over the motion, so
+        that it starts and ends exactly.
         """
         n, h = self.n, self.h
         qf = np.empty_like(self.q)
         vf = np.empty_like(self.v)
         qf[0], vf[0] = start, self.v[0]
+        ones = np.ones(1, dtype=np.intp)
         for i in range(n):
-            qf[i + 1] = qf[i] + vf[i] * h + 0.5 * self.a[i] * h * h
+            seg = i * ones
+            qf[i + 1] = self._at(qf, vf, seg, np.full((1, 1), h))[0]
             vf[i + 1] = vf[i] + self.a[i] * h
+            if self.j is not None:
+                vf[i + 1] += 0.5 * self.j[i] * h * h
         total = n * h
         k = max(1, math.ceil(total / dt - 1e-9))
         t = np.arange(k + 1) * (total / k)  # solution time of the samples k dt / lambda
         seg = np.minimum((t / h).astype(np.intp), n - 1)
-        tau = (t - seg * h)[:, None]
-        q = qf[seg] + vf[seg] * tau + 0.5 * self.a[seg] * tau**2
+        q = self._at(qf, vf, seg, (t - seg * h)[:, None])
         q += (t / total)[:, None] * (goal - qf[n])
         q[0], q[-1] = start, goal
         return Trajectory.from_positions(q, dt)
 
 
-def knots_from_trajectory(traj: Trajectory, n: int) -> Knots:
+def knots_from_trajectory(traj: Trajectory, n: int, jerk: bool = False) -> Knots:
     """A warm start for ``n`` segments from a sampled motion.
 
-    Positions interpolated at ``n + 1`` equally spaced times, velocities and accelerations by
-    differences (not exactly consistent with the integration: IPOPT makes them so).
+    Positions interpolated at ``n + 1`` equally spaced times, velocities, accelerations (and
+    jerks, with ``jerk``: the accelerations at the knots, zero at the ends) by differences (not
+    exactly consistent with the integration: IPOPT makes them so).
     """
     total = max(traj.duration, traj.dt)
     h = total / n
@@ -204,8 +232,12 @@ def knots_from_trajectory(traj: Trajectory, n: int) -> Knots:
     v = np.gradient(q, h, axis=0)
     v[0] = 0.0
     v[-1] = 0.0
-    a = np.diff(v, axis=0) / h
-    return Knots(h, q, v, a)
+    if not jerk:
+        return Knots(h, q, v, np.diff(v, axis=0) / h)
+    a = np.gradient(v, h, axis=0)
+    a[0] = 0.0
+    a[-1] = 0.0
+    return Knots(h, q, v, a, np.diff(a, axis=0) / h)
 
 
 class MinTimeProblem:
@@ -217,18 +249,23 @@ class MinTimeProblem:
     Args:
         task: the task (robot, scene, start, goal, checker margins).
         config: settings (default :class:`OptimizeConfig()`).
+        jerk: the jerk-limited transcription (piecewise constant jerk, module notes) instead of
+            the piecewise constant acceleration.
 
     Raises:
         CollisionModelError: a robot geometry or an obstacle the optimizer cannot express.
     """
 
-    def __init__(self, task: object, config: OptimizeConfig | None = None) -> None:
+    def __init__(
+        self, task: object, config: OptimizeConfig | None = None, *, jerk: bool = False
+    ) -> None:
         from reftraj.tasks.task import Task
 
         if not isinstance(task, Task):
             raise ConfigError(f"task must be a Task, got {type(task).__name__}", input="task")
         self.task = task
         self.config = config or OptimizeConfig()
+        self.jerk = bool(jerk)
         checker = task.checker
         gm = checker.geom_model
         n_robot = task.robot.collision_model.ngeoms
@@ -240,7 +277,9 @@ class MinTimeProblem:
         )
         self.centres = sphere_centres_function(task.robot.model, self.spheres)
         q = ca.SX.sym("q", task.robot.nq)
-        self._dist = ca.Function("dist", [q], [pair_distances(self.centres(q), *self._parts())])
+        self._dist = ca.Function(
+            "dist", [q], [pair_distances(self.centres(q), self.spheres.radii, *self._parts()[1:])]
+        )
         self._batch: dict[int, ca.Function] = {}
 
         lim = task.robot.limits
@@ -249,6 +288,7 @@ class MinTimeProblem:
         # a hair inside the limits, so that IPOPT's bound tolerance never shows in the verifier
         self.vmax = lim.velocity * (1.0 - 1e-7)
         self.amax = lim.acceleration * (1.0 - 1e-7)
+        self.jmax = lim.jerk * (1.0 - 1e-7)
 
     def _parts(
         self, idx: IntArray | None = None
@@ -307,21 +347,33 @@ class MinTimeProblem:
         cfg, nq, n = self.config, self.nq, guess.n
         task = self.task
         dt = cfg.dt
-        # scaled unknowns (order 1): h = h_max hs, v = v_max vs, a = a_max as
+        jerk = self.jerk
+        # scaled unknowns (order 1): h = h_max hs, v = v_max vs, a = a_max as, j = j_max js
         hs = ca.SX.sym("h")
         qs = ca.SX.sym("q", nq, n + 1)
         vs = ca.SX.sym("v", nq, n + 1)
-        as_ = ca.SX.sym("a", nq, n)
+        as_ = ca.SX.sym("a", nq, n + 1 if jerk else n)
+        js = ca.SX.sym("j", nq, n if jerk else 0)
         h = h_max * hs
         q = qs
         v = vs * ca.repmat(ca.DM(self.vmax), 1, n + 1)
-        a = as_ * ca.repmat(ca.DM(self.amax), 1, n)
+        a = as_ * ca.repmat(ca.DM(self.amax), 1, as_.shape[1])
+        jk = js * ca.repmat(ca.DM(self.jmax), 1, js.shape[1])
         vscale = ca.repmat(ca.DM(self.vmax), 1, n)
-        g_parts = [
-            ca.vec(q[:, 1:] - q[:, :-1] - v[:, :-1] * h - 0.5 * a * h**2),
-            ca.vec((v[:, 1:] - v[:, :-1] - a * h) / vscale),
-        ]
-        lbg = [np.zeros(2 * nq * n)]
+        if jerk:
+            a0 = a[:, :-1]
+            g_parts = [
+                ca.vec(q[:, 1:] - q[:, :-1] - v[:, :-1] * h - 0.5 * a0 * h**2 - jk * h**3 / 6),
+                ca.vec((v[:, 1:] - v[:, :-1] - a0 * h - 0.5 * jk * h**2) / vscale),
+                ca.vec((a[:, 1:] - a0 - jk * h) / ca.repmat(ca.DM(self.amax), 1, n)),
+            ]
+        else:
+            g_parts = [
+                ca.vec(q[:, 1:] - q[:, :-1] - v[:, :-1] * h - 0.5 * a * h**2),
+                ca.vec((v[:, 1:] - v[:, :-1] - a * h) / vscale),
+            ]
+        n_eq = (3 if jerk else 2) * nq * n
+        lbg = [np.zeros(n_eq)]
         points = self.evaluation_points(n)
         seg = np.minimum(np.floor(points).astype(np.intp), n - 1)
         frac = points - seg
@@ -329,12 +381,22 @@ class MinTimeProblem:
         for p in range(points.size):
             i = int(seg[p])
             tau = float(frac[p]) * h
-            qps.append(q[:, i] + v[:, i] * tau + 0.5 * a[:, i] * tau**2)
+            qp = q[:, i] + v[:, i] * tau + 0.5 * a[:, i] * tau**2
+            qps.append(qp + jk[:, i] * tau**3 / 6 if jerk else qp)
+        # the active pairs of every point, the points' balls side by side: one expression per
+        # obstacle (building them pair by pair took seconds)
+        cols: list[ca.SX] = []
+        sub: list[BallPairs] = []
         for p, idx in sorted(active.items()):
             if idx.size == 0:
                 continue
-            g_parts.append(pair_distances(self.centres(qps[p]), *self._parts(idx)))
-            lbg.append(np.zeros(idx.size))
+            sub.append(self._parts(idx)[2].offset(len(self.spheres) * len(cols)))
+            cols.append(self.centres(qps[p]))
+        if sub:
+            radii = np.tile(self.spheres.radii, len(cols))
+            dist = pair_distances(ca.horzcat(*cols), radii, self.primitives, BallPairs.join(sub))
+            g_parts.append(dist)
+            lbg.append(np.zeros(dist.shape[0]))
         # positions inside the limits at every evaluation point, tightened by the most a
         # quadratic piece of length h / m can bulge past its ends (a_max (h / m)^2 / 8)
         m = cfg.samples_per_segment
@@ -343,10 +405,17 @@ class MinTimeProblem:
             g_parts.append(qp - ca.DM(self.lower) - bulge)
             g_parts.append(ca.DM(self.upper) - qp - bulge)
         lbg.append(np.zeros(2 * nq * len(qps)))
+        if jerk:
+            # the velocity is quadratic in a segment: tightened at the knots by the most it
+            # can bulge past them (j_max h^2 / 8)
+            vb = 1.0 - ca.DM(self.jmax / self.vmax) * h**2 / 8.0
+            for i in range(n + 1):
+                g_parts.append(ca.vertcat(vb - vs[:, i], vb + vs[:, i]))
+            lbg.append(np.zeros(2 * nq * (n + 1)))
         gg = ca.vertcat(*g_parts)
-        eff = ca.sumsqr(as_) / (n * nq)
+        eff = ca.sumsqr(js if jerk else as_) / (n * nq)
         f = n * h * (1.0 + cfg.regularization * eff)
-        xs = ca.vertcat(hs, ca.vec(qs), ca.vec(vs), ca.vec(as_))
+        xs = ca.vertcat(hs, ca.vec(qs), ca.vec(vs), ca.vec(as_), ca.vec(js))
         opts: dict[str, Any] = {
             "print_time": False,
             "ipopt": {
@@ -364,23 +433,28 @@ class MinTimeProblem:
         hi_q = np.repeat(self.upper[:, None], n + 1, axis=1)
         lo_q[:, 0] = hi_q[:, 0] = task.start
         lo_q[:, -1] = hi_q[:, -1] = task.goal
-        # scaled bounds: |v| <= 1 (the ends: a_max dt / 2 / v_max), |a| <= 1, h in (0, 1]
+        # scaled bounds: |v| <= 1, |a| <= 1, |j| <= 1, h in (0, 1]; the ends: with constant
+        # accelerations |v| <= a_max dt / 2 / v_max, with jerks at rest (v = a = 0)
         hi_v = np.ones((nq, n + 1))
-        hi_v[:, 0] = hi_v[:, -1] = np.minimum(1.0, 0.5 * self.amax * dt / self.vmax)
-        one_a = np.ones(nq * n)
-        lbx = np.concatenate([[1e-6], lo_q.T.ravel(), -hi_v.T.ravel(), -one_a])
-        ubx = np.concatenate([[1.0], hi_q.T.ravel(), hi_v.T.ravel(), one_a])
+        end_v = 0.0 if jerk else np.minimum(1.0, 0.5 * self.amax * dt / self.vmax)
+        hi_v[:, 0] = hi_v[:, -1] = end_v
+        hi_a = np.ones(as_.shape)
+        if jerk:
+            hi_a[:, 0] = hi_a[:, -1] = 0.0
+        one_j = np.ones(js.numel())
+        lbx = np.concatenate([[1e-6], lo_q.T.ravel(), -hi_v.T.ravel(), -hi_a.T.ravel(), -one_j])
+        ubx = np.concatenate([[1.0], hi_q.T.ravel(), hi_v.T.ravel(), hi_a.T.ravel(), one_j])
         x0 = np.concatenate(
             [
                 [guess.h / h_max],
                 guess.q.ravel(),
                 (guess.v / self.vmax).ravel(),
                 (guess.a / self.amax).ravel(),
+                np.zeros(0) if guess.j is None else (guess.j / self.jmax).ravel(),
             ]
         )
         x0 = np.clip(x0, lbx, ubx)
         lbg_all = np.concatenate(lbg)
-        n_eq = 2 * nq * n
         ubg_all = np.concatenate([np.zeros(n_eq), np.full(lbg_all.size - n_eq, np.inf)])
         sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg_all, ubg=ubg_all)
         st = solver.stats()
@@ -390,6 +464,9 @@ class MinTimeProblem:
         k += nq * (n + 1)
         vv = xv[k : k + nq * (n + 1)].reshape(n + 1, nq) * self.vmax
         k += nq * (n + 1)
-        av = xv[k:].reshape(n, nq) * self.amax
-        out = Knots(float(xv[0]) * h_max, qv, vv, av)
+        na = as_.shape[1]
+        av = xv[k : k + nq * na].reshape(na, nq) * self.amax
+        k += nq * na
+        jv = xv[k:].reshape(n, nq) * self.jmax if jerk else None
+        out = Knots(float(xv[0]) * h_max, qv, vv, av, jv)
         return out, str(st["return_status"]), bool(st["success"]), int(st.get("iter_count", 0))

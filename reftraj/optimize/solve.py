@@ -17,14 +17,17 @@ never slower than a verified motion it started from.
 
 from __future__ import annotations
 
+import multiprocessing as mp
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from reftraj.errors import ConfigError, PlanningError, TaskError
+from reftraj.learners._state import check_int
 from reftraj.optimize.problem import (
     Knots,
     MinTimeProblem,
@@ -47,8 +50,9 @@ __all__ = [
     "ruckig_start",
 ]
 
-#: Plants whose constraint sets the optimizer's motions satisfy (the jerk is not limited).
-SUPPORTED_PLANTS = ("velocity", "acceleration")
+#: Plants whose constraint sets the optimizer's motions satisfy ("jerk": with the jerk-limited
+#: transcription, :class:`MinTimeProblem` ``jerk=True``).
+SUPPORTED_PLANTS = ("velocity", "acceleration", "jerk")
 
 
 @dataclass(frozen=True)
@@ -69,6 +73,8 @@ class StartResult:
         first_violation: the verifier's first violation of the optimized motion, if any.
         trajectory: the optimized motion (None: no solution).
         initial: the initial motion.
+        cpu_time: CPU seconds of this start's process (the same work as ``solve_time``; on a
+            shared machine the figure that does not depend on the load).
     """
 
     source: str
@@ -84,6 +90,7 @@ class StartResult:
     first_violation: str | None = None
     trajectory: Trajectory | None = field(default=None, repr=False, compare=False)
     initial: Trajectory | None = field(default=None, repr=False, compare=False)
+    cpu_time: float = 0.0
 
     def row(self) -> dict[str, Any]:
         """The scalar fields, JSON-ready."""
@@ -98,6 +105,7 @@ class StartResult:
             "iterations": self.iterations,
             "constraints": self.constraints,
             "solve_time": self.solve_time,
+            "cpu_time": self.cpu_time,
             "first_violation": self.first_violation,
         }
 
@@ -114,6 +122,9 @@ class OptimumResult:
         source: which start gave it, and whether it is the optimized motion or the initial one.
         starts: every start, in order.
         solve_time: wall-clock seconds of all starts (reference planning included).
+        cpu_time: CPU seconds of all starts (planning included; summed over the processes
+            when the starts ran in parallel).
+        jobs: processes the starts ran in.
     """
 
     task: str
@@ -123,6 +134,8 @@ class OptimumResult:
     source: str
     starts: tuple[StartResult, ...]
     solve_time: float
+    cpu_time: float = 0.0
+    jobs: int = 1
 
     @property
     def n_verified(self) -> int:
@@ -142,18 +155,26 @@ class OptimumResult:
             "time": self.time,
             "source": self.source,
             "solve_time": self.solve_time,
+            "cpu_time": self.cpu_time,
+            "jobs": self.jobs,
             "starts": len(self.starts),
             "verified_starts": self.n_verified,
             "per_start": [s.row() for s in self.starts],
         }
 
 
-def _check_plant(plant: str) -> None:
+def _check_plant(plant: str, problem: MinTimeProblem | None = None) -> None:
     if plant not in SUPPORTED_PLANTS:
         raise ConfigError(
-            f"the optimizer makes motions for the plants {', '.join(SUPPORTED_PLANTS)}, got "
-            f"{plant!r} (it does not limit the jerk)",
+            f"plant must be one of {', '.join(SUPPORTED_PLANTS)}, got {plant!r}",
             input="plant",
+            value=plant,
+        )
+    if problem is not None and problem.jerk != (plant == "jerk"):
+        raise ConfigError(
+            f"problem was built with jerk={problem.jerk}, which does not fit the plant "
+            f"{plant!r} (expected jerk={plant == 'jerk'})",
+            input="problem",
             value=plant,
         )
 
@@ -208,12 +229,35 @@ def _time(v: Verdict, traj: Trajectory) -> float:
 
 
 _BLENDS = (0.25, 0.5, 0.75, 1.0)
+_APART = 1e-7  # [m] a pair this far inside its margin at a solution counts as violated
 
 
 def _near(problem: MinTimeProblem, qs: np.ndarray, within: float) -> dict[int, np.ndarray]:
     """Row of ``qs`` -> the ball pairs whose clearance there is below ``within`` [m]."""
     c = problem.clearances(qs)
     return {p: np.flatnonzero(row < within) for p, row in enumerate(c)}
+
+
+def _add_swept(
+    problem: MinTimeProblem,
+    active: dict[int, np.ndarray],
+    p0: np.ndarray,
+    p1: np.ndarray,
+    within: float,
+) -> bool:
+    """Add to ``active`` the pairs closer than ``within`` [m] anywhere between two motions.
+
+    ``p0``, ``p1``: the configurations of the evaluation points (P, nq) of two motions; the
+    pairs are looked for at blends of the two. Returns whether any pair was added.
+    """
+    added = False
+    for s in _BLENDS:
+        for p, idx in _near(problem, p0 + s * (p1 - p0), within).items():
+            extra = np.setdiff1d(idx, active[p])
+            if extra.size:
+                active[p] = np.union1d(active[p], extra)
+                added = True
+    return added
 
 
 def _active(problem: MinTimeProblem, knots: Knots, within: float) -> dict[int, np.ndarray]:
@@ -236,7 +280,8 @@ def optimize(
         task: the task.
         initial: a motion from ``task.start`` to ``task.goal`` sampled at ``config.dt``.
         config: settings (default :class:`OptimizeConfig()`).
-        plant: the plant to verify for (``"acceleration"`` or ``"velocity"``).
+        plant: the plant to verify for (:data:`SUPPORTED_PLANTS`; ``"jerk"`` optimizes with
+            the jerk-limited transcription).
         source: a label for the start.
         problem: a :class:`MinTimeProblem` of this task to reuse (built otherwise).
 
@@ -249,15 +294,15 @@ def optimize(
         CollisionModelError: a shape the optimizer cannot express.
     """
     cfg = config or OptimizeConfig()
-    _check_plant(plant)
+    _check_plant(plant, problem)
     _check_initial(task, initial, cfg.dt)
-    t0 = time.perf_counter()
-    prob = problem if problem is not None else MinTimeProblem(task, cfg)
+    t0, c0 = time.perf_counter(), time.process_time()
+    prob = problem if problem is not None else MinTimeProblem(task, cfg, jerk=plant == "jerk")
     _check_endpoints(prob)
     v0 = verify(initial, task, plant, clearance=False)
     t_init = _time(v0, initial)
-    n = cfg.n_segments(initial.duration)
-    guess = knots_from_trajectory(initial, n)
+    n = cfg.n_segments(initial.duration, prob.jerk)
+    guess = knots_from_trajectory(initial, n, jerk=prob.jerk)
     h_max = 1.5 * max(initial.duration, cfg.dt) / n
     active = _active(prob, guess, cfg.activation)
     status, iters, rounds, n_con = "not solved", 0, 0, 0
@@ -275,36 +320,35 @@ def optimize(
         last = (traj, v)
         if v.ok and (best is None or _time(v, traj) < best[0]):
             best = (_time(v, traj), traj)
-        # the pairs that come close anywhere between the start of the round and its solution
-        # (not only at the solution: a solve that cut through an obstacle is redone from the
-        # same start with those pairs, instead of being pushed out from inside)
+        # a verified motion ends the start: more rounds only add constraints (their optimum
+        # is no faster near this one) and each costs a build and a solve; so does a solution
+        # that keeps every ball pair apart at every evaluation point (a KKT point of the NLP
+        # with all the pairs: the others are inactive there)
         p0, p1 = guess.positions(points), new.positions(points)
-        added = False
-        for s in _BLENDS:
-            near = _near(prob, p0 + s * (p1 - p0), 0.5 * cfg.activation)
-            for p, idx in near.items():
-                extra = np.setdiff1d(idx, active[p])
-                if extra.size:
-                    active[p] = np.union1d(active[p], extra)
-                    added = True
+        if v.ok or float(np.min(prob.clearances(p1), initial=np.inf)) >= -_APART:
+            break
+        # else the pairs that come close anywhere between the start of the round and its
+        # solution (not only at the solution: a solve that cut through an obstacle is redone
+        # from the same start with those pairs, instead of being pushed out from inside)
+        added = _add_swept(prob, active, p0, p1, 0.5 * cfg.activation)
         if not added:
             break
-    elapsed = time.perf_counter() - t0
+    elapsed, cpu = time.perf_counter() - t0, time.process_time() - c0
     if best is not None:
         return StartResult(
             source, t_init, v0.ok, best[0], True, status, rounds, iters, n_con, elapsed,
-            None, best[1], initial,
+            None, best[1], initial, cpu,
         )  # fmt: skip
     if last is None:
         return StartResult(
             source, t_init, v0.ok, None, False, status, rounds, iters, n_con, elapsed,
-            None, None, initial,
+            None, None, initial, cpu,
         )  # fmt: skip
     traj, v = last
     fv = None if v.first_violation is None else v.first_violation.message
     return StartResult(
         source, t_init, v0.ok, _time(v, traj), False, status, rounds, iters, n_con, elapsed,
-        fv, traj, initial,
+        fv, traj, initial, cpu,
     )  # fmt: skip
 
 
@@ -327,6 +371,34 @@ def ruckig_start(task: Task, seed: int, mode: str = "blend", dt: float = 0.0035)
     return res.trajectory
 
 
+#: What the worker processes of :func:`optimal_motion` inherit (set before they fork: a Task
+#: does not pickle): task, config, plant, mode, problem.
+_FORKED: dict[str, Any] = {}
+
+
+def _run_start(job: tuple[str, int | Trajectory, str]) -> StartResult:
+    """One start of :func:`optimal_motion` with what :data:`_FORKED` holds.
+
+    ``job``: ``("seed", seed, source)`` (planned here) or ``("initial", motion, source)``.
+    """
+    task, cfg, plant, mode, prob = (_FORKED[k] for k in ("task", "cfg", "plant", "mode", "prob"))
+    kind, what, src = job
+    if kind == "initial":
+        assert isinstance(what, Trajectory)
+        return optimize(task, what, cfg, plant=plant, source=src, problem=prob)
+    t1, c1 = time.perf_counter(), time.process_time()
+    try:
+        init = ruckig_start(task, int(what), mode, cfg.dt)  # type: ignore[arg-type]
+    except PlanningError as exc:
+        return StartResult(
+            src, None, False, None, False, f"no start: {exc}", 0, 0, 0,
+            time.perf_counter() - t1, cpu_time=time.process_time() - c1,
+        )  # fmt: skip
+    res = optimize(task, init, cfg, plant=plant, source=src, problem=prob)
+    # planning included
+    return replace(res, solve_time=time.perf_counter() - t1, cpu_time=time.process_time() - c1)
+
+
 def optimal_motion(
     task: Task,
     seeds: Sequence[int] = (0, 1, 2),
@@ -335,6 +407,7 @@ def optimal_motion(
     *,
     plant: str = DEFAULT_PLANT,
     mode: str = "blend",
+    jobs: int = 1,
 ) -> OptimumResult:
     """The fastest verified rest-to-rest motion over several starts (module notes).
 
@@ -343,8 +416,11 @@ def optimal_motion(
         seeds: RRT seeds; each gives a Ruckig (``mode``) motion along its shortcut path.
         initial: more initial motions (e.g. a learnt policy's verified rollout).
         config: settings (default :class:`OptimizeConfig()`).
-        plant: the plant to verify for (``"acceleration"`` or ``"velocity"``).
+        plant: the plant to verify for (:data:`SUPPORTED_PLANTS`; ``"jerk"`` optimizes with
+            the jerk-limited transcription).
         mode: Ruckig's timing mode of the seeded starts (``"blend"`` or ``"stop"``).
+        jobs: run the starts (planning included) in this many forked processes, >= 1 (the
+            result is the same; 1, or no ``fork`` start method: in this process).
 
     Returns:
         The result: ``trajectory`` None when no motion, optimized or initial, was verified
@@ -355,24 +431,25 @@ def optimal_motion(
     """
     cfg = config or OptimizeConfig()
     _check_plant(plant)
-    t0 = time.perf_counter()
-    prob = MinTimeProblem(task, cfg)
+    jobs = check_int(jobs, "jobs", 1)
+    t0, c0 = time.perf_counter(), time.process_time()
+    prob = MinTimeProblem(task, cfg, jerk=plant == "jerk")
     _check_endpoints(prob)
-    starts: list[StartResult] = []
-    for seed in seeds:
-        src = f"rrt-ruckig-{mode} seed {seed}"
-        t1 = time.perf_counter()
-        try:
-            init = ruckig_start(task, int(seed), mode, cfg.dt)
-        except PlanningError as exc:
-            starts.append(
-                StartResult(src, None, False, None, False, f"no start: {exc}", 0, 0, 0,
-                            time.perf_counter() - t1)
-            )  # fmt: skip
-            continue
-        starts.append(optimize(task, init, cfg, plant=plant, source=src, problem=prob))
-    for i, init in enumerate(initial):
-        starts.append(optimize(task, init, cfg, plant=plant, source=f"initial {i}", problem=prob))
+    work: list[tuple[str, int | Trajectory, str]] = [
+        ("seed", int(seed), f"rrt-ruckig-{mode} seed {seed}") for seed in seeds
+    ]
+    work += [("initial", init, f"initial {i}") for i, init in enumerate(initial)]
+    _FORKED.update(task=task, cfg=cfg, plant=plant, mode=mode, prob=prob)
+    try:
+        jobs = min(jobs, len(work)) if "fork" in mp.get_all_start_methods() else 1
+        if jobs > 1:
+            ctx = mp.get_context("fork")
+            with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as ex:
+                starts = list(ex.map(_run_start, work))
+        else:
+            starts = [_run_start(job) for job in work]
+    finally:
+        _FORKED.clear()
     best: tuple[float, str, Trajectory] | None = None
     for s in starts:
         for ok, t, traj, what in (
@@ -389,4 +466,6 @@ def optimal_motion(
         "none verified" if best is None else best[1],
         tuple(starts),
         time.perf_counter() - t0,
+        (time.process_time() - c0) + (sum(s.cpu_time for s in starts) if jobs > 1 else 0.0),
+        max(jobs, 1),
     )
