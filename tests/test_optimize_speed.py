@@ -20,10 +20,7 @@ def test_stacked_distances_equal_each_configurations(bookshelf2: Task) -> None:
     n_pairs = len(prob.pairs)
     picks = [np.sort(rng.choice(n_pairs, 40, replace=False)) for _ in range(2)]
     n_balls = len(prob.spheres)
-    parts = [
-        prob._parts(idx)[2].offset(n_balls * k)
-        for k, idx in enumerate(picks)
-    ]
+    parts = [prob._parts(idx)[2].offset(n_balls * k) for k, idx in enumerate(picks)]
     q = ca.SX.sym("q", bookshelf2.robot.nq, 2)
     centres = ca.horzcat(prob.centres(q[:, 0]), prob.centres(q[:, 1]))
     expr = pair_distances(
