@@ -233,8 +233,8 @@ def evaluate(
 ) -> MethodResult:
     """Roll ``controller`` out on ``task`` on ``plant`` and score it.
 
-    Roll ``controller`` out on ``task`` on ``plant`` and score it (clearance at every
-    sample, the verifier on the whole motion).
+    The score is :func:`~reftraj.metrics.metrics` of the rollout, with the clearance at every
+    sample and the verifier's verdict on the whole motion.
 
     The rollout runs until the robot is at rest at the goal (or ``max_steps``); with ``paper``
     it stops at the first entry into the goal radius, as the paper's evaluation does.
@@ -295,9 +295,9 @@ def evaluate_policy_method(
 ) -> MethodResult:
     """Evaluate a trained policy on ``task``.
 
-    Evaluate a trained policy: on an executable plant handed over to the finisher (a
-    hand-over that cannot be made collision-free is a failed result), as in the paper with
-    ``paper``. ``plant`` defaults to the policy's own (``policy.plant``).
+    On an executable plant the policy hands over to the finisher (a hand-over that cannot be
+    made collision-free is a failed result); with ``paper`` it is evaluated as in the paper.
+    ``plant`` defaults to the policy's own (``policy.plant``).
     """
     from reftraj.errors import PlanningError
 

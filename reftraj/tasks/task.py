@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, cast
 
@@ -36,8 +37,7 @@ DEFAULT_GOAL_RADIUS = 0.26
 def velocity_time_bound(q0: ArrayLike, q1: ArrayLike, velocity: ArrayLike) -> float:
     """Shortest time [s] to move from q0 to q1 with joint speeds bounded by ``velocity``.
 
-    Shortest time [s] to move from q0 to q1 with joint speeds bounded by ``velocity`` alone
-    (accelerations ignored): ``max_i |q1_i - q0_i| / v_i``.
+    Accelerations are ignored: ``max_i |q1_i - q0_i| / v_i``.
     """
     a, b, v = (np.asarray(x, dtype=float) for x in (q0, q1, velocity))
     return float(np.max(np.abs(b - a) / v))
@@ -53,8 +53,7 @@ def reach_time_bound(
 ) -> float:
     """Shortest time [s] for any controller to reach ``goal`` within ``radius``.
 
-    Shortest time [s] in which *any* controller can bring the robot from rest at ``start``
-    to within ``radius`` of ``goal``, in the simulator's model (velocity commands held for
+    Starting from rest at ``start``, in the simulator's model (velocity commands held for
     ``dt``, |qd_i| <= v_i and, if given, |qd_i(k) - qd_i(k-1)| <= a_i dt), obstacles ignored.
 
     Each joint moves independently: after k steps joint i can be anywhere within
@@ -96,11 +95,10 @@ def rest_time_bound(
 ) -> float:
     """Shortest time [s] for any motion from rest at ``start`` to rest at ``goal``.
 
-    Shortest time [s] in which *any* motion brings the robot from rest at ``start`` to rest
-    exactly at ``goal`` within the velocity and acceleration limits, obstacles ignored, in the
-    discrete model every plant and the verifier use (the velocity ``qd_k`` held during step k,
-    ``|qd_k| <= v``, ``|qd_k - qd_{k-1}| <= a dt``, ``qd_0 = 0``, and held still after the
-    arrival, so the last moving step's velocity is at most ``a dt``).
+    Rest exactly at ``goal``, within the velocity and acceleration limits, obstacles ignored,
+    in the discrete model every plant and the verifier use (the velocity ``qd_k`` held during
+    step k, ``|qd_k| <= v``, ``|qd_k - qd_{k-1}| <= a dt``, ``qd_0 = 0``, and held still after
+    the arrival, so the last moving step's velocity is at most ``a dt``).
 
     Each joint is independent: arriving at sample K - 1 and holding still at sample K, joint i
     covers at most ``D_i(K) = dt * sum_{k=1..K} min(v_i, k a_i dt, (K - k) a_i dt)`` (and any
@@ -147,10 +145,18 @@ class Task:
         goal_radius: reached when ||q - goal||_2 <= goal_radius [rad], > 0.
         margin: collision margin [m] of the task's checker, >= 0.
         description: one line for listings.
+        allowed_collisions: allowed-collision pairs, never checked by the task's checker (nor by
+            anything built on it: simulator, planners, verifier, optimizer): ``(robot link,
+            obstacle name)`` or ``(robot link, robot link)``, e.g. ``[("base_link", "table")]``
+            for a mounting table touching the base (:mod:`reftraj.collision.allowed`). Kept
+            normalised (link first, two links in alphabetical order, sorted).
 
     Raises:
         TaskError: start or goal of the wrong shape, non-finite, outside the position limits or in
-            collision; the message says which and why.
+            collision; an allowed pair with an unknown name (the valid names are listed); the
+            message says which and why.
+        CollisionModelError: the robot's fixed base collides with an obstacle and the pair is
+            not allowed.
     """
 
     name: str
@@ -161,6 +167,7 @@ class Task:
     goal_radius: float = DEFAULT_GOAL_RADIUS
     margin: float = 0.0
     description: str = ""
+    allowed_collisions: Sequence[tuple[str, str]] = ()
     _checker: CollisionChecker | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -212,6 +219,7 @@ class Task:
                 )
             setattr(self, attr, x)
         checker = self.checker
+        self.allowed_collisions = checker.allowed
         for attr in ("start", "goal"):
             q = getattr(self, attr)
             bad = self.robot.limits.violations(q)
@@ -250,9 +258,26 @@ class Task:
 
     @property
     def checker(self) -> CollisionChecker:
-        """The collision checker of this task (built once, with the task's margin)."""
+        """The collision checker of this task (built once, with its margin and allowed pairs).
+
+        Rebuilt when the scene changed (``checker.stale``).
+
+        Raises:
+            TaskError: an allowed pair names something the robot or the scene lacks.
+        """
         if self._checker is None or self._checker.stale:
-            self._checker = CollisionChecker(self.robot, self.scene, margin=self.margin)
+            try:
+                self._checker = CollisionChecker(
+                    self.robot, self.scene, margin=self.margin, allowed=self.allowed_collisions
+                )
+            except ConfigError as exc:
+                if exc.input != "allowed":
+                    raise
+                raise TaskError(
+                    f"task {self.name!r}: allowed_collisions: {exc}",
+                    input="allowed_collisions",
+                    value=exc.value,
+                ) from None
         return self._checker
 
     def with_goal(self, goal: ArrayLike, name: str | None = None) -> Task:
@@ -271,15 +296,17 @@ class Task:
             self.goal_radius,
             self.margin,
             self.description,
+            self.allowed_collisions,
         )
         return t
 
     def with_limits(self, limits: Limits, name: str | None = None) -> Task:
         """The same task for the robot with other joint limits.
 
-        The same task for the robot with other joint limits (:meth:`Robot.with_limits`,
-        e.g. ``task.with_limits(task.robot.limits.scaled(acceleration=0.5))``); shares the
-        scene, builds its own checker. Start and goal are validated against the new limits.
+        :meth:`Robot.with_limits`, e.g.
+        ``task.with_limits(task.robot.limits.scaled(acceleration=0.5))``; shares the scene and
+        the allowed pairs, builds its own checker. Start and goal are validated against the new
+        limits.
 
         Raises:
             RobotError: ``limits`` is not a Limits for this robot's joints.
@@ -294,6 +321,7 @@ class Task:
             self.goal_radius,
             self.margin,
             self.description,
+            self.allowed_collisions,
         )
 
     def reached(self, q: ArrayLike) -> bool:
@@ -307,8 +335,7 @@ class Task:
     def reach_time_bound(self, dt: float, acceleration_limited: bool = False) -> float:
         """Lower bound [s] on the time to the goal radius for any controller.
 
-        Lower bound [s] on the time to the goal radius for any controller
-        (:func:`reach_time_bound`), with or without the robot's acceleration limits.
+        :func:`reach_time_bound`, with or without the robot's acceleration limits.
         """
         lim = self.robot.limits
         return reach_time_bound(
@@ -323,27 +350,37 @@ class Task:
     def rest_time_bound(self, dt: float) -> float:
         """Lower bound [s] on the time from rest at the start to rest exactly at the goal.
 
-        Lower bound [s] on the time from rest at the start to rest exactly at the goal within
-        the robot's velocity and acceleration limits, obstacles ignored
+        Within the robot's velocity and acceleration limits, obstacles ignored
         (:func:`rest_time_bound`).
         """
         lim = self.robot.limits
         return rest_time_bound(self.start, self.goal, lim.velocity, lim.acceleration, dt)
 
     def summary(self) -> dict[str, Any]:
-        """Validity, clearance [m] of start and goal, and the velocity-only time bound [s]."""
+        """Validity and clearances of start and goal, and the velocity-only time bound [s].
+
+        Keys: ``name``, ``robot``, ``obstacles`` (count), ``allowed_collisions``; per ``start``
+        and ``goal``: ``<end>_valid``, ``<end>_clearance`` [m] (robot-obstacle: the smallest
+        signed distance over the robot-obstacle pairs, inf without obstacles) with
+        ``<end>_closest`` (its pair, robot geometry first), ``<end>_self_clearance`` [m] (over
+        the robot's self pairs) with ``<end>_self_closest``; ``line_free`` (the straight
+        joint-space line start -> goal is collision-free) and ``time_bound`` [s]. Allowed pairs
+        count in neither clearance.
+        """
         c = self.checker
         out: dict[str, Any] = {
             "name": self.name,
             "robot": self.robot.name,
             "obstacles": len(self.scene),
+            "allowed_collisions": [list(p) for p in self.allowed_collisions],
         }
         for attr in ("start", "goal"):
             q = getattr(self, attr)
-            d = c.distance(q)
             out[f"{attr}_valid"] = c.is_valid(q)
-            out[f"{attr}_clearance"] = d.distance
-            out[f"{attr}_closest"] = d.pair
+            for key, kind in (("", "scene"), ("_self", "self")):
+                d = c.distance(q, kind=kind)
+                out[f"{attr}{key}_clearance"] = d.distance
+                out[f"{attr}{key}_closest"] = d.pair
         out["line_free"] = c.segment_free(self.start, self.goal)
         out["time_bound"] = self.time_bound()
         return out
