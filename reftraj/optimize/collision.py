@@ -1,6 +1,8 @@
 """Smooth distance constraints between the robot's covering balls and the scene's primitives.
 
-Every pair the task's :class:`~reftraj.collision.CollisionChecker` checks becomes ball pairs:
+Every pair the task's :class:`~reftraj.collision.CollisionChecker` checks becomes ball pairs
+(its model's collision pairs: the task's ``allowed_collisions`` are not among them, so an
+allowed pair, a table under the base or a link resting on it, is never constrained):
 a self pair of two robot geometries gives every pair of their balls
 (``|c_a - c_b| - r_a - r_b``), a robot-obstacle pair gives each ball of the geometry against the
 obstacle (``sdf(c) - r``). The obstacles' signed distances are exact or lower bounds:
