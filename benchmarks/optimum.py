@@ -1,12 +1,16 @@
 """The optimum as a yardstick: time-optimal rest-to-rest motions on the paper's 7 tasks.
 
-Run: ``python benchmarks/optimum.py [--tasks ...] [--seeds 0 1 2] [--jobs 2] [--tag T]``.
+Run: ``python benchmarks/optimum.py [--tasks ...] [--seeds 0 1 2] [--jobs 2]
+[--plant acceleration|jerk] [--tag T]``.
 
-For every task: the optimizer (:func:`reftraj.optimize.optimal_motion`) from the Ruckig (blend)
-motion of each RRT seed; the fastest verified motion, its solve time, how many starts were
-verified; beside it Ruckig (stop, blend) along the seed-0 path (rerun here), the obstacle-free
-rest-to-rest bound, and the PID and learnt-policy figures of seed 0 quoted from
-``benchmarks/results/summary_acceleration.md`` (the previous session's runs). Writes
+For every task, one after the other: the optimizer (:func:`reftraj.optimize.optimal_motion`,
+its starts in ``--jobs`` processes) from the Ruckig (blend) motion of each RRT seed; the
+fastest verified motion, its solve time (wall and CPU seconds, planning included), how many
+starts were verified; beside it Ruckig (stop, blend) along the seed-0 path (rerun here, on the
+same plant), the obstacle-free rest-to-rest bound, and on the acceleration plant the PID and
+learnt-policy figures of seed 0 quoted from ``benchmarks/results/summary_acceleration.md`` (the
+previous session's runs). The default tasks are the 7 paper tasks and the UR5 / Panda
+bookshelf tasks that are registered (the table says which were not). Writes
 ``benchmarks/results/optimum_<tag>.jsonl`` (one row per task, stamped) and ``.md``.
 """
 
@@ -15,12 +19,13 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path as FsPath
 from typing import Any
 
 RESULTS = FsPath(__file__).resolve().parent / "results"
 SUMMARY = RESULTS / "summary_acceleration.md"
+PAPER_TASKS = [f"bookshelf-{i}" for i in range(1, 7)] + ["open-computer"]
+ARM_TASKS = [f"{arm}-bookshelf-{i}" for arm in ("ur5", "panda") for i in range(1, 4)]
 
 
 def _quoted() -> dict[str, dict[str, str]]:
@@ -35,7 +40,7 @@ def _quoted() -> dict[str, dict[str, str]]:
     return out
 
 
-def _one(name: str, seeds: list[int]) -> dict[str, Any]:
+def _one(name: str, seeds: list[int], jobs: int, plant: str) -> dict[str, Any]:
     import numpy as np
 
     from reftraj.bench.methods import run_baseline
@@ -47,9 +52,9 @@ def _one(name: str, seeds: list[int]) -> dict[str, Any]:
     ref = plan_reference(task, np.random.default_rng(seeds[0]))
     ruckig = {}
     for m in ("rrt-ruckig-stop", "rrt-ruckig-blend"):
-        r = run_baseline(m, task, ref.path)
+        r = run_baseline(m, task, ref.path, plant=plant)
         ruckig[m] = r.metrics.time_to_rest if r.success and r.metrics else None
-    res = optimal_motion(task, seeds=seeds)
+    res = optimal_motion(task, seeds=seeds, plant=plant, jobs=jobs)
     return {
         "task": name,
         "rest_bound": task.rest_time_bound(0.0035),
@@ -68,36 +73,40 @@ def main(argv: list[str] | None = None) -> int:
     from reftraj.tasks import available_tasks
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--tasks", nargs="*", default=list(available_tasks()))
+    registered = set(available_tasks())
+    default = [t for t in PAPER_TASKS + ARM_TASKS if t in registered]
+    parser.add_argument("--tasks", nargs="*", default=default)
     parser.add_argument("--seeds", nargs="*", type=int, default=[0, 1, 2])
-    parser.add_argument("--jobs", type=int, default=2, help="processes (at most 2 here)")
+    parser.add_argument("--jobs", type=int, default=2, help="processes per task (its starts)")
+    parser.add_argument("--plant", default="acceleration", choices=["acceleration", "jerk"])
     parser.add_argument("--tag", default="7tasks")
     args = parser.parse_args(argv)
     stamp = provenance()
-    with ProcessPoolExecutor(max_workers=max(1, min(args.jobs, 2))) as ex:
-        rows = list(ex.map(_one, args.tasks, [args.seeds] * len(args.tasks)))
+    rows = [_one(name, args.seeds, args.jobs, args.plant) for name in args.tasks]
     RESULTS.mkdir(parents=True, exist_ok=True)
     jl = RESULTS / f"optimum_{args.tag}.jsonl"
     with jl.open("w") as fh:
         for r in rows:
             fh.write(json.dumps({**r, **stamp}) + "\n")
-    quoted = _quoted()
+    quoted = _quoted() if args.plant == "acceleration" else {}
     md = [
         "# The optimum: time to rest at the goal [s] (ratio to the obstacle-free bound), "
-        "acceleration plant",
+        f"{args.plant} plant",
         "",
         f"Made by `{stamp['command']}` at commit {stamp['commit']} on {stamp['date']}.",
         "",
         "Optimal: the fastest verified motion of `reftraj.optimize.optimal_motion` over the RRT "
         f"seeds {args.seeds} (each a Ruckig-blend warm start); solve time = all starts, "
-        "planning included, on the shared 2-core machine. Ruckig: along the seed-"
+        f"planning included, in {args.jobs} processes on the shared 2-core machine: wall "
+        "seconds (they depend on the other users' load) and CPU seconds (summed over the "
+        "processes; they do not). Ruckig: along the seed-"
         f"{args.seeds[0]} path, rerun here. PID and RL (seed 0): quoted from "
         "`benchmarks/results/summary_acceleration.md` (the previous session's runs; '-': not "
         "verified). RL / optimal: how far the learnt policy is from the optimum.",
         "",
-        "| task | bound | optimal | Ruckig stop | Ruckig blend | PID (quoted) | RL (quoted) | "
-        "RL / optimal | verified starts | solve time [s] | kept |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        f"| task | bound{' (no jerk limit)' if args.plant == 'jerk' else ''} | optimal | Ruckig stop | Ruckig blend | PID (quoted) | RL (quoted) | "
+        "RL / optimal | verified starts | solve time [s] | CPU [s] | kept |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         b, t = r["rest_bound"], r["time"]
@@ -110,13 +119,13 @@ def main(argv: list[str] | None = None) -> int:
         md.append(
             f"| {r['task']} | {b:.4f} | {opt} | {_f(r['ruckig_stop'])} | "
             f"{_f(r['ruckig_blend'])} | {q.get('pid', '-')} | {rl} | {gap} | "
-            f"{r['verified_starts']}/{r['starts']} | {r['solve_time']:.1f} | {r['source']} |"
+            f"{r['verified_starts']}/{r['starts']} | {r['solve_time']:.1f} | "
+            f"{r['cpu_time']:.1f} | {r['source']} |"
         )
-    md += [
-        "",
-        "The UR5 / Panda bookshelf tasks of issue 10 do not exist yet: not benchmarked.",
-        "",
-    ]
+    missing = [t for t in ARM_TASKS if t not in registered]
+    md += [""]
+    if missing:
+        md += [f"Not registered when this ran, so not benchmarked: {', '.join(missing)}.", ""]
     (RESULTS / f"optimum_{args.tag}.md").write_text("\n".join(md))
     print("\n".join(md))
     return 0
