@@ -65,29 +65,22 @@ class Primitive:
     def sdf(self, c: ca.SX) -> ca.SX:
         """Signed distances (or lower bounds) [m] of points ``c`` (3, m) to the obstacle, (1, m)."""
         x = ca.mtimes(ca.DM(self.rotation.T), c - ca.repmat(ca.DM(self.position), 1, c.shape[1]))
-        return _local_sdf(self.family, x, self.params()[12:15])
+        return _local_sdf(self.family, x, self.sizes)
 
     @property
     def family(self) -> str:
         """The formula: ``"box"``, ``"capsule"`` or ``"cylinder"``.
 
-        The formula: ``"box"``, ``"capsule"`` (a sphere is a capsule of length 0) or
-        ``"cylinder"``.
+        A sphere is a capsule of length 0.
         """
         return "capsule" if self.kind == "sphere" else self.kind
 
-    def params(self) -> FloatArray:
-        """The obstacle as numbers: rotation transpose, centre and sizes.
-
-        The obstacle as numbers: its rotation's transpose (9, column-major), its centre (3)
-        and its sizes (3): box half sides; capsule/cylinder radius, half length, 0.
-        """
+    @property
+    def sizes(self) -> FloatArray:
+        """The sizes as three numbers: box half sides; capsule/cylinder radius, half length, 0."""
         size = np.zeros(3)
-        if self.kind == "sphere":
-            size[0] = self.size[0]
-        else:
-            size[: self.size.shape[0]] = self.size
-        return np.concatenate([self.rotation.T.ravel(order="F"), self.position, size])
+        size[: self.size.shape[0]] = self.size
+        return size
 
 
 def _norms(x: ca.SX) -> ca.SX:
@@ -98,7 +91,7 @@ def _norms(x: ca.SX) -> ca.SX:
 def _local_sdf(family: str, x: ca.SX, size: FloatArray) -> ca.SX:
     """Signed distances of points ``x`` (3, m) in the obstacle's frame, (1, m).
 
-    ``size`` as in :meth:`Primitive.params`: box half sides; capsule/cylinder radius, half length.
+    ``size`` as :attr:`Primitive.sizes`.
     """
     if family == "capsule":
         z = ca.fmin(ca.fmax(x[2, :], -size[1]), size[1])

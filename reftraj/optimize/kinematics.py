@@ -71,8 +71,8 @@ class RobotSpheres:
 def _capsule_count(radius: float, length: float, inflation: float) -> int:
     """Fewest balls covering a segment of ``length`` [m] within ``inflation``.
 
-    Fewest balls on a segment of ``length`` [m] whose covering radius exceeds ``radius`` by at
-    most ``inflation`` [m].
+    The balls sit on the segment; their covering radius exceeds the capsule's ``radius`` by at
+    most ``inflation`` [m] (module notes).
     """
     if length <= 0.0:
         return 1
@@ -151,8 +151,8 @@ def _joint_frame(model: pin.Model, joint: int) -> int:
 def sphere_centres_function(model: pin.Model, spheres: RobotSpheres) -> ca.Function:
     """Symbolic ``centres(q) -> C``: the balls' centres in the world frame [m].
 
-    ``centres(q) -> C``: the balls' centres in the world frame [m], C of shape (3, S), for
-    joint positions q [rad] of shape (nq, 1); symbolic, built once per robot.
+    ``C`` of shape (3, S) for joint positions ``q`` [rad] of shape (nq, 1); built once per
+    robot.
     """
     q = ca.SX.sym("q", model.nq)
     poses: dict[int, tuple[ca.SX, ca.SX]] = {}

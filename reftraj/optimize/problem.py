@@ -306,8 +306,8 @@ class MinTimeProblem:
     def clearances(self, qs: FloatArray) -> FloatArray:
         """Every ball pair's clearance minus its margin [m] at configurations ``qs``.
 
-        Every ball pair's clearance minus its margin [m] at configurations ``qs`` (P, nq):
-        shape (P, n_pairs).
+        ``qs`` of shape (P, nq); the result of shape (P, n_pairs), pairs in the order of
+        :attr:`pairs` (self pairs, then scene pairs).
         """
         m = qs.shape[0]
         f = self._batch.get(m)
@@ -338,8 +338,9 @@ class MinTimeProblem:
     ) -> tuple[Knots, str, bool, int]:
         """One IPOPT solve from ``guess`` with the collision constraints ``active``.
 
-        One IPOPT solve from ``guess`` with the collision constraints ``active`` (evaluation
-        point index -> ball pair indices), ``h`` in (0, h_max].
+        ``active`` maps an evaluation point's index to the ball pairs constrained there; the
+        segment duration ``h`` is free in (0, h_max]. The NLP is built anew (its size follows
+        ``active``; building is about as costly as solving on the long tasks).
 
         Returns:
             The solution, IPOPT's return status, its success flag and iteration count.
