@@ -236,8 +236,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--no-optimum",
         action="store_true",
         help="skip the time-optimal motion (reftraj.optimize) that the report on the "
-        "acceleration plant measures every method against (seconds on BookShelf 1-3, about a "
-        "minute on 4-6)",
+        "acceleration and jerk plants measures every method against (seconds on BookShelf 1-3, "
+        "tens of seconds on 4-6)",
     )
     r.add_argument(
         "--force",

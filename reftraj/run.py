@@ -187,10 +187,10 @@ def run_task(
             last one (None: the TrainConfig default, about once a minute; 0: by steps only).
         force: write into ``out_dir`` even if it holds files that are not a reftraj run, or a
             run (started afresh; without ``resume``).
-        optimum: on the acceleration plant, also compute the time-optimal motion around the
-            obstacles (``"optimal"``, :mod:`reftraj.optimize`, warm-started from Ruckig along the
-            reference; a few seconds on BookShelf 1-3, about a minute on 4-6) as the report's
-            yardstick, beside ``baselines``. Ignored on another plant.
+        optimum: on the acceleration and jerk plants, also compute the time-optimal motion
+            around the obstacles (``"optimal"``, :mod:`reftraj.optimize`, warm-started from
+            Ruckig along the reference; seconds on BookShelf 1-3, tens of seconds on 4-6) as the
+            report's yardstick, beside ``baselines``. Ignored on the velocity plant.
         overrides: training settings by section and field, as a task file's ``[training.*]``
             (:func:`reftraj.tasks.taskfile.apply_overrides`), applied over the task file's.
         episode_steps: the episode length [steps] or ``"auto"``, instead of the task file's
@@ -242,7 +242,7 @@ def run_task(
     if episode_steps is not None:
         episode = EpisodeSettings(episode_steps, episode.factor)
     methods = baselines if baselines is not None else baselines_for(plant)
-    if optimum and plant == "acceleration" and OPTIMAL not in methods:
+    if optimum and plant in ("acceleration", "jerk") and OPTIMAL not in methods:
         methods = (*methods, OPTIMAL)
     variant(variant_name, base)  # an unknown variant is refused before anything is written
     task_obj = tf.task

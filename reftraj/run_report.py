@@ -93,8 +93,9 @@ def _optimum_gap(results: list[MethodResult]) -> list[str]:
         f"Against the optimum ({t_opt:.4f} s, the time-optimal verified motion around the "
         "obstacles, `reftraj.optimize`): "
         + (", ".join(parts) if parts else "no other method verified")
-        + ". The optimum meets the plant's constraint set (position, velocity, acceleration); "
-        "Ruckig's motions also keep the jerk limits, a stricter set.",
+        + ". The optimum meets the plant's constraint set (position, velocity, acceleration, "
+        "and jerk on the jerk plant); on the acceleration plant Ruckig's motions also keep the "
+        "jerk limits, a stricter set.",
         "",
     ]
 
