@@ -42,7 +42,7 @@ def _override_sections() -> dict[str, tuple[type, tuple[str, ...], Callable[...,
         return v
 
     return {
-        "env": (EnvConfig, ("reward", "curriculum", "plant", "max_steps"), env),
+        "env": (EnvConfig, ("reward", "curriculum", *_ELSEWHERE), env),
         "reward": (RewardWeights, (), reward),
         "curriculum": (CurriculumConfig, (), curriculum),
         "td3": (TD3Config, (), td3),
@@ -53,7 +53,13 @@ def _override_sections() -> dict[str, tuple[type, tuple[str, ...], Callable[...,
 #: The ``[training.<section>]`` names: env, reward, curriculum, td3, train. ``env.plant`` and
 #: ``env.max_steps`` are left out (the top-level ``plant`` and ``[episode] steps`` set them).
 OVERRIDE_SECTIONS = ("env", "reward", "curriculum", "td3", "train")
-_WHERE_INSTEAD = {"env.plant": "the top-level plant key", "env.max_steps": "[episode] steps"}
+_WHERE_INSTEAD = {
+    "env.plant": "the top-level plant key",
+    "env.max_steps": "[episode] steps",
+    "env.episode_factor": "[episode] factor",
+}
+#: EnvConfig fields a task file sets elsewhere (:data:`_WHERE_INSTEAD` says where).
+_ELSEWHERE = ("plant", "max_steps", "episode_factor")
 
 
 def _current(cfg: TrainConfig, section: str) -> Any:
