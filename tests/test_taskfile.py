@@ -667,3 +667,23 @@ def test_run_settings_file_then_overrides_then_explicit_arguments(tmp_path: Path
     assert (cfg.total_steps, cfg.seed, cfg.env.plant, cfg.max_wall_time) == (99, 3, "velocity", 5.0)
     bare = _settings(resolve_task("bookshelf-1"), **none)
     assert (bare.total_steps, bare.seed, bare.env.plant) == (DEFAULT_BUDGET, 0, "acceleration")
+
+
+def test_the_template_names_every_key() -> None:
+    import re
+
+    from reftraj.robot import Tool
+    from reftraj.tasks import taskfile as tfm
+
+    keys = {
+        *tfm._TOP_KEYS,
+        *tfm._ROBOT_KEYS,
+        *tfm._SCENE_KEYS,
+        *tfm._GOAL_KEYS,
+        *tfm._IK_KEYS,
+        *tfm._REGION_KEYS,
+        *tfm._EPISODE_KEYS,
+        *(f.name for f in Tool.__dataclass_fields__.values()),
+    }
+    missing = sorted(k for k in keys if not re.search(rf"\b{k}\b", TEMPLATE))
+    assert not missing, missing
