@@ -88,6 +88,7 @@ nav:
       - The optimum: optimum.md
       - Robots: robots.md
       - Scenes from other tools: scenes.md
+      - Our own task family: own_tasks.md
       - Visualization: visualization.md
       - Reliability: reliability.md
   - Architecture: architecture.md

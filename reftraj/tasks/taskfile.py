@@ -474,9 +474,7 @@ def _read_robot(r: _Reader, raw: Any) -> Robot:
                 robot = _robot_step(r, "robot.locked_joints", robot.with_locked_joints, locked)
             if "tcp_frame" in t:
                 tcp = r.text(t["tcp_frame"], "robot.tcp_frame")
-                robot = _robot_step(
-                    r, "robot.tcp_frame", lambda f: robot._derived(tcp_frame=f), tcp
-                )
+                robot = _robot_step(r, "robot.tcp_frame", robot.with_tcp_frame, tcp)
     except TaskError:
         raise
     except ReftrajError as exc:
