@@ -83,7 +83,7 @@ def check_array(value: ArrayLike, name: str, shape: tuple[int, ...], dtype: type
         raise ConfigError(
             f"{name} must have shape {shape}, got shape {arr.shape}", input=name, value=arr.shape
         )
-    if not np.all(np.isfinite(arr)):
+    if not np.isfinite(arr).all():
         raise ConfigError(f"{name} must be finite (no NaN or inf)", input=name)
     return arr
 
