@@ -508,20 +508,8 @@ deg = [60.0, -100.0, 100.0, -90.0, -90.0]
         bad(tmp_path, text.replace(old, new), *words)
 
 
-TABLE = """
-allowed_collisions = [["base_link", "table"]]
-[robot]
-name = "ur5"
-[[obstacle]]
-name = "table"
-type = "box"
-size = [1.0, 1.0, 0.05]
-position = [0.0, 0.0, -0.025]
-[start]
-deg = [0.0, -90.0, 90.0, -90.0, -90.0, 0.0]
-[goal]
-deg = [60.0, -100.0, 100.0, -90.0, -90.0, 0.0]
-"""
+#: The UR5 on its mounting table (an allowed pair), a crate and a Cartesian goal.
+TABLE = (Path(__file__).parent / "data" / "ur5_crate_task.toml").read_text()
 
 
 def test_allowed_pairs_let_a_mounting_table_touch_the_base(tmp_path: Path) -> None:
@@ -542,3 +530,140 @@ def test_allowed_pairs_let_a_mounting_table_touch_the_base(tmp_path: Path) -> No
         "allowed_collisions",
         "list",
     )
+
+
+MOVEIT = """
+name: shelf
+world:
+  collision_objects:
+    - id: board
+      header: {frame_id: world}
+      primitives:
+        - {type: box, dimensions: [0.3, 0.3, 0.02]}
+      primitive_poses:
+        - {position: [0.5, 0.0, 0.0], orientation: [0.0, 0.0, 0.0, 1.0]}
+    - id: bottle
+      header: {frame_id: shelf_frame}
+      primitives:
+        - {type: cylinder, dimensions: [0.2, 0.03]}
+      primitive_poses:
+        - position: {x: 0.0, y: 0.0, z: 0.1}
+          orientation: {x: 0.0, y: 0.0, z: 0.0, w: 1.0}
+"""
+
+
+def test_moveit_yaml_scene_with_frames_placed_by_a_rotation(tmp_path: Path) -> None:
+    write(tmp_path, MOVEIT, "shelf.yaml")
+    entry = """
+[[scene]]
+file = "shelf.yaml"
+xyz = [0.0, 0.0, 0.6]
+rpy_deg = [0.0, 0.0, 90.0]
+[scene.frames.shelf_frame]
+xyz = [0.5, 0.1, 0.01]
+"""
+    t = load_task(write(tmp_path, BASE + entry))
+    assert t.scene.names == ("board", "bottle")
+    np.testing.assert_allclose(t.scene["board"].pose.position, [0.0, 0.5, 0.6], atol=1e-12)
+    # bottle: (0.5, 0.1, 0.11) in the scene frame, turned 90 deg about z, raised 0.6 m
+    np.testing.assert_allclose(t.scene["bottle"].pose.position, [-0.1, 0.5, 0.71], atol=1e-12)
+    msg = bad(tmp_path, BASE + entry.split("[scene.frames")[0], "scene[0].file", "shelf_frame")
+    assert "world" in msg  # the known frames are listed
+    bad(
+        tmp_path,
+        BASE + entry.replace("xyz = [0.5", "pos = [0.5"),
+        "scene[0].frames.shelf_frame.pos",
+    )
+
+
+def test_scene_package_dirs_resolve_package_meshes(tmp_path: Path) -> None:
+    mesh = tmp_path / "ws" / "props" / "meshes"
+    mesh.mkdir(parents=True)
+    (mesh / "cube.stl").write_text(
+        "solid c\n"
+        + "".join(
+            f"facet normal 0 0 1\nouter loop\nvertex {a}\nvertex {b}\nvertex {c}\nendloop\n"
+            "endfacet\n"
+            for a, b, c in [
+                ("0 0 0", "0.1 0 0", "0 0.1 0"),
+                ("0 0 0", "0 0.1 0", "0 0 0.1"),
+                ("0 0 0", "0 0 0.1", "0.1 0 0"),
+                ("0.1 0 0", "0 0 0.1", "0 0.1 0"),
+            ]
+        )
+        + "endsolid c\n"
+    )
+    (tmp_path / "scenes").mkdir()
+    write(
+        tmp_path / "scenes",
+        """
+[[obstacle]]
+name = "prop"
+type = "mesh"
+path = "package://props/meshes/cube.stl"
+position = [2.0, 0.0, 0.0]
+""",
+        "props.toml",
+    )
+    text = BASE + '[[scene]]\nfile = "scenes/props.toml"\npackage_dirs = ["ws"]\n'
+    t = load_task(write(tmp_path, text))
+    assert t.scene.names == ("prop",)
+    bad(tmp_path, BASE + '[[scene]]\nfile = "scenes/props.toml"\n', "scene[0].file", "package_dirs")
+    bad(
+        tmp_path,
+        text.replace('["ws"]', '["nowhere"]'),
+        "scene[0].package_dirs[0]",
+        "does not exist",
+    )
+
+
+def test_goal_region_makes_the_run_goal_conditioned(tmp_path: Path) -> None:
+    from dataclasses import replace
+
+    from reftraj.learners.train import TrainConfig
+    from reftraj.run import _training_env
+
+    text = CART + "[goal.region]\nwidth_mm = 60\nheight_mm = 40\ncount = 2\n"
+    tf = load_task_file(write(tmp_path, text))
+    line = JointPath(np.stack([tf.task.start, tf.task.goal]))
+    cfg = TrainConfig()
+    assert len(_training_env(tf, line, cfg, 0).goals) == 1  # not asked: the task's goal alone
+    cfg = replace(cfg, env=replace(cfg.env, goal_conditioned=True))
+    env = _training_env(tf, line, cfg, 0)
+    assert env.config.goal_conditioned and len(env.goals) == 1 + len(tf.goal_set().goals) > 1
+    np.testing.assert_array_equal(env.goals[0], tf.task.goal)
+
+
+def test_run_settings_file_then_overrides_then_explicit_arguments(tmp_path: Path) -> None:
+    from reftraj.run import DEFAULT_BUDGET, _settings
+
+    text = (
+        'plant = "jerk"\n'
+        + BASE
+        + (
+            "[training.train]\ntotal_steps = 1234\nseed = 7\nmax_wall_time = 60.0\n"
+            "[training.reward]\nw6 = -0.2\n"
+        )
+    )
+    tf = load_task_file(write(tmp_path, text))
+    none = dict(
+        budget=None,
+        seed=None,
+        plant=None,
+        max_wall_time=None,
+        checkpoint_every=None,
+        checkpoint_seconds=None,
+        progress=False,
+        overrides=None,
+    )
+    cfg = _settings(tf, **none)
+    assert (cfg.total_steps, cfg.seed, cfg.max_wall_time) == (1234, 7, 60.0)
+    assert cfg.env.plant == "jerk" and cfg.env.reward.w6 == -0.2
+    given = {**none, "overrides": {"reward": {"w6": -0.3}, "train": {"seed": 8}}}
+    cfg = _settings(tf, **given)
+    assert cfg.env.reward.w6 == -0.3 and cfg.seed == 8
+    explicit = {**given, "budget": 99, "seed": 3, "plant": "velocity", "max_wall_time": 5.0}
+    cfg = _settings(tf, **explicit)
+    assert (cfg.total_steps, cfg.seed, cfg.env.plant, cfg.max_wall_time) == (99, 3, "velocity", 5.0)
+    bare = _settings(resolve_task("bookshelf-1"), **none)
+    assert (bare.total_steps, bare.seed, bare.env.plant) == (DEFAULT_BUDGET, 0, "acceleration")
