@@ -111,8 +111,8 @@ def _num(row: dict[str, Any], key: str, fmt: str, unit: str = "", missing: str =
 def _write_views(out: FsPath, results: list[MethodResult]) -> list[str]:
     """Write the run's plots and 3-D replay and return the report's section on them.
 
-    Write the run's plots and 3-D replay (:func:`reftraj.viz.write_run_views`, the ``viz``
-    extra) and return the report's section that shows them, or says what is missing and why.
+    Through :func:`reftraj.viz.write_run_views` (the ``viz`` extra); without it, or without
+    trajectories, the section says what is missing and why.
     """
     import importlib.util
 

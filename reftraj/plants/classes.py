@@ -98,8 +98,8 @@ class VelocityPlant:
     def _steps_to_limit(self, q: FloatArray) -> int:
         """Steps that certainly cannot reach a position limit from ``q``.
 
-        Steps that certainly cannot reach a position limit from ``q`` (each joint moves at
-        most v_max * dt per step), less one for rounding; 0 means check every step.
+        Each joint moves at most v_max * dt per step; one step less for rounding; 0 means
+        check every step.
         """
         margin = np.minimum(q - self._lower, self._upper - q) * self._inv_vdt
         return max(int(margin.min()) - 1, 0)
@@ -269,8 +269,7 @@ class AccelerationPlant:
     def _steps_to_zone(self, q: FloatArray) -> int:
         """Steps from ``q`` during which no joint can come within braking distance of a limit.
 
-        Steps from ``q`` during which no joint can come within braking distance of a limit
-        (each moves at most v_max dt per step), less one for rounding.
+        Each joint moves at most v_max dt per step; one step less for rounding.
         """
         margin = (np.minimum(q - self._c[0], self._c[1] - q) - self._zone) * self._inv_vdt
         return max(int(margin.min()) - 1, 0)

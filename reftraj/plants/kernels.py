@@ -106,8 +106,7 @@ def _python(fn: Callable[..., int]) -> Callable[..., int]:
 def _ramp(a: float, jd: float, dt: float) -> float:
     """Velocity gained after this step while an acceleration ``a`` ramps down to zero.
 
-    Velocity gained after this step while an acceleration ``a`` > 0 ramps down to zero at
-    the jerk limit: dt * sum_{k >= 1} max(a - k j dt, 0) (0 for a <= 0).
+    The ramp runs at the jerk limit: dt * sum_{k >= 1} max(a - k j dt, 0); 0 for a <= 0.
     """
     if a <= 0.0:
         return 0.0
@@ -226,11 +225,10 @@ def _extreme_ok(
 ) -> float:
     """The acceleration between ``near`` and ``far`` farthest from ``near`` satisfying ``mode``.
 
-    The acceleration between ``near`` and ``far`` farthest from ``near`` that satisfies the
-    predicate ``mode``, which is monotone and holds on the ``near`` side (bisection): ``far``
-    when it holds there, ``near`` when it holds nowhere. With ``near`` the lower end this is the
-    largest acceptable value of a decreasing predicate, with ``near`` the upper end the smallest
-    of an increasing one.
+    By bisection: the predicate ``mode`` is monotone and holds on the ``near`` side; the result
+    is ``far`` when it holds there, ``near`` when it holds nowhere. With ``near`` the lower end
+    this is the largest acceptable value of a decreasing predicate, with ``near`` the upper end
+    the smallest of an increasing one.
     """
     if _ok(mode, q, v, far, target, vmax, amax, jd, dt, lower, upper):
         return far
