@@ -44,6 +44,7 @@ def _one(name: str, seeds: list[int], jobs: int, plant: str) -> dict[str, Any]:
     import numpy as np
 
     from reftraj.bench.methods import run_baseline
+    from reftraj.errors import ReftrajError
     from reftraj.optimize import optimal_motion
     from reftraj.planning.reference import plan_reference
     from reftraj.tasks import make_task
@@ -54,7 +55,10 @@ def _one(name: str, seeds: list[int], jobs: int, plant: str) -> dict[str, Any]:
     for m in ("rrt-ruckig-stop", "rrt-ruckig-blend"):
         r = run_baseline(m, task, ref.path, plant=plant)
         ruckig[m] = r.metrics.time_to_rest if r.success and r.metrics else None
-    res = optimal_motion(task, seeds=seeds, plant=plant, jobs=jobs)
+    try:
+        res = optimal_motion(task, seeds=seeds, plant=plant, jobs=jobs)
+    except ReftrajError as exc:  # e.g. a start the optimizer's cover cannot keep apart
+        return {"task": name, "rest_bound": task.rest_time_bound(0.0035), "error": str(exc)}
     return {
         "task": name,
         "rest_bound": task.rest_time_bound(0.0035),
@@ -109,6 +113,9 @@ def main(argv: list[str] | None = None) -> int:
         "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
+        if "error" in r:
+            md.append(f"| {r['task']} | {r['rest_bound']:.4f} | not solved: {r['error']} |")
+            continue
         b, t = r["rest_bound"], r["time"]
         q = quoted.get(r["task"], {})
         rl = q.get("rl", "-")

@@ -121,3 +121,22 @@ def test_box_obstacles_are_exact() -> None:
         if d > 1e-3:
             assert float(f(p)) == pytest.approx(d, abs=2e-5)
             assert float(f(p)) <= d + 1e-9  # never above: conservative
+
+
+def test_convex_links_are_covered_by_their_balls(panda) -> None:  # type: ignore[no-untyped-def]
+    """Every vertex of the Panda's convex link hulls lies inside one of its covering balls."""
+    from reftraj.optimize.kinematics import fit_spheres
+
+    gm = panda.collision_model
+    balls = fit_spheres(gm, gm.ngeoms, 0.003)
+    n_convex = 0
+    for i, obj in enumerate(gm.geometryObjects):
+        if not hasattr(obj.geometry, "points"):
+            continue
+        n_convex += 1
+        rot = np.asarray(obj.placement.rotation)
+        pts = np.asarray(obj.geometry.points(), dtype=float) @ rot.T + obj.placement.translation
+        mine = balls.of(i)
+        d = np.linalg.norm(pts[:, None] - balls.centres[mine][None], axis=2) - balls.radii[mine]
+        assert np.all(d.min(axis=1) <= 1e-9), obj.name
+    assert n_convex >= 5

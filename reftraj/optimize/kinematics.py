@@ -6,9 +6,12 @@ apart, each of radius ``sqrt(r^2 + s^2 / 4)``: every point of the capsule lies w
 segment point, and that point lies within ``s / 2`` of a centre along the axis, so it is within
 ``sqrt(r^2 + s^2/4)`` of that centre (in the caps, within ``r`` of an end centre). The cover is
 conservative (it contains the capsule); ``n`` is the smallest count whose radius exceeds ``r`` by
-at most ``inflation``. A sphere is its own cover. Other robot shapes (boxes, meshes, cylinders)
-are not expressed: :func:`fit_spheres` raises a :class:`~reftraj.errors.CollisionModelError`
-that names them.
+at most ``inflation``. A sphere is its own cover. A convex hull (the UR5's and Panda's links), a
+box or a cylinder is first enclosed in a capsule (on the principal axis of its vertices, the
+radius the farthest vertex from the segment: it contains the hull, conservatively, often with
+centimetres to spare), which is then covered so. Other robot shapes (triangle meshes) are not
+expressed: :func:`fit_spheres` raises a :class:`~reftraj.errors.CollisionModelError` that names
+them.
 
 Sphere centres are affine in the pose of their parent joint, whose forward kinematics come from
 :func:`reftraj.ik.frame_pose_function` (the pip wheel has no ``pinocchio.casadi``).
@@ -80,6 +83,56 @@ def _capsule_count(radius: float, length: float, inflation: float) -> int:
     return max(2, math.ceil(length / spacing - 1e-12) + 1)
 
 
+def _segment_balls(
+    a: FloatArray, b: FloatArray, radius: float, inflation: float
+) -> tuple[FloatArray, FloatArray]:
+    """Centres (n, 3) and radii (n,) of the balls covering the capsule ``a``-``b``, ``radius``."""
+    length = float(np.linalg.norm(b - a))
+    n = _capsule_count(radius, length, inflation)
+    if n == 1:
+        return (0.5 * (a + b))[None], np.array([radius + 0.5 * length])
+    spacing = length / (n - 1)
+    t = np.linspace(0.0, 1.0, n)[:, None]
+    return a + t * (b - a), np.full(n, math.sqrt(radius**2 + spacing**2 / 4.0))
+
+
+def _hull_points(shape: coal.CollisionGeometry) -> FloatArray:
+    """Points whose convex hull is ``shape`` (a box's corners, a convex mesh's vertices).
+
+    A cylinder (radius ``r``, half length ``l``) gives the ends of its axis and two points
+    ``r`` from them, so that its enclosing capsule is the capsule ``(r, l)``, which contains it.
+    """
+    if isinstance(shape, coal.Box):
+        h = np.asarray(shape.halfSide, dtype=float)
+        return np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)]) * h
+    if isinstance(shape, coal.Cylinder):
+        r, half = float(shape.radius), float(shape.halfLength)
+        return np.array([[0, 0, -half], [0, 0, half], [r, 0, -half], [r, 0, half]])
+    return np.asarray(shape.points(), dtype=float)
+
+
+def _enclosing_capsule(points: FloatArray) -> tuple[FloatArray, FloatArray, float]:
+    """A capsule (segment ``a``-``b``, radius) that contains every point of ``points`` (m, 3).
+
+    On the points' principal axis, its ends moved in by the largest distance from the axis; the
+    radius is then the largest distance of a point from the segment. A capsule is convex, so
+    it contains the points' convex hull (a conservative cover of a convex geometry).
+    """
+    centre = points.mean(axis=0)
+    x = points - centre
+    axis = np.linalg.svd(x, full_matrices=False)[2][0]
+    s = x @ axis
+    radial = float(np.max(np.linalg.norm(x - s[:, None] * axis, axis=1)))
+    lo, hi = float(s.min()) + radial, float(s.max()) - radial
+    if lo > hi:
+        lo = hi = 0.5 * (float(s.min()) + float(s.max()))
+    a, b = centre + lo * axis, centre + hi * axis
+    d = b - a
+    t = np.clip((points - a) @ d / max(float(d @ d), 1e-300), 0.0, 1.0)
+    r = float(np.max(np.linalg.norm(points - (a + t[:, None] * d), axis=1)))
+    return a, b, r
+
+
 def fit_spheres(geom_model: pin.GeometryModel, n_robot: int, inflation: float) -> RobotSpheres:
     """Cover the first ``n_robot`` geometries of ``geom_model`` (the robot's) with balls.
 
@@ -110,18 +163,19 @@ def fit_spheres(geom_model: pin.GeometryModel, n_robot: int, inflation: float) -
         pos = np.asarray(obj.placement.translation, dtype=float)
         if isinstance(shape, coal.Capsule):
             r, half = float(shape.radius) + swept, float(shape.halfLength)
-            n = _capsule_count(r, 2.0 * half, inflation)
-            z = np.linspace(-half, half, n)
-            spacing = 2.0 * half / (n - 1)
-            local = np.stack([np.zeros(n), np.zeros(n), z], axis=1)
-            rad = [math.sqrt(r**2 + spacing**2 / 4.0)] * n
+            ends = np.array([[0.0, 0.0, -half], [0.0, 0.0, half]])
+            local, rad = _segment_balls(ends[0], ends[1], r, inflation)
         elif isinstance(shape, coal.Sphere):
             local = np.zeros((1, 3))
-            rad = [float(shape.radius) + swept]
+            rad = np.array([float(shape.radius) + swept])
+        elif isinstance(shape, coal.ConvexBase | coal.Box | coal.Cylinder):
+            a, b, r = _enclosing_capsule(_hull_points(shape))
+            local, rad = _segment_balls(a, b, r + swept, inflation)
         else:
             raise CollisionModelError(
                 f"robot collision geometry {obj.name!r} is a {type(shape).__name__}; the "
-                "optimizer covers capsules and spheres only (model the link with capsules)",
+                "optimizer covers capsules, spheres, boxes, cylinders and convex hulls only "
+                "(model the link with capsules)",
                 input=obj.name,
                 value=type(shape).__name__,
             )
