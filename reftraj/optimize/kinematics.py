@@ -55,6 +55,8 @@ class RobotSpheres:
         joint: parent joint of each ball (0: the fixed base), shape (S,).
         centres: centres in the parent joint's frame [m], shape (S, 3).
         radii: radii [m], shape (S,).
+        enclosed: per robot geometry, whether it was enclosed in a capsule first (a convex
+            hull, box or cylinder: its cover is looser).
     """
 
     geometry: IntArray
@@ -62,6 +64,7 @@ class RobotSpheres:
     joint: IntArray
     centres: FloatArray
     radii: FloatArray
+    enclosed: tuple[bool, ...] = ()
 
     def __len__(self) -> int:
         return int(self.radii.shape[0])
@@ -155,6 +158,7 @@ def fit_spheres(geom_model: pin.GeometryModel, n_robot: int, inflation: float) -
     centres: list[FloatArray] = []
     radii: list[float] = []
     names = tuple(geom_model.geometryObjects[i].name for i in range(n_robot))
+    enclosed = [False] * n_robot
     for i in range(n_robot):
         obj = geom_model.geometryObjects[i]
         shape = obj.geometry
@@ -169,6 +173,7 @@ def fit_spheres(geom_model: pin.GeometryModel, n_robot: int, inflation: float) -
             local = np.zeros((1, 3))
             rad = np.array([float(shape.radius) + swept])
         elif isinstance(shape, coal.ConvexBase | coal.Box | coal.Cylinder):
+            enclosed[i] = True
             a, b, r = _enclosing_capsule(_hull_points(shape))
             local, rad = _segment_balls(a, b, r + swept, inflation)
         else:
@@ -190,6 +195,7 @@ def fit_spheres(geom_model: pin.GeometryModel, n_robot: int, inflation: float) -
         np.asarray(joints, dtype=np.intp),
         np.asarray(centres, dtype=float).reshape(-1, 3),
         np.asarray(radii, dtype=float),
+        tuple(enclosed),
     )
 
 

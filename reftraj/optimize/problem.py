@@ -328,6 +328,14 @@ class MinTimeProblem:
             f"{names[s.geometry[p.scene_ball[j]]]} <-> {self.primitives[p.scene_obstacle[j]].name}"
         )
 
+    def pair_geometries(self, k: int) -> tuple[int, ...]:
+        """The robot geometries (indices) of ball pair ``k``: two for a self pair, else one."""
+        p, g = self.pairs, self.spheres.geometry
+        ns = p.self_a.shape[0]
+        if k < ns:
+            return int(g[p.self_a[k]]), int(g[p.self_b[k]])
+        return (int(g[p.scene_ball[k - ns]]),)
+
     def evaluation_points(self, n: int) -> FloatArray:
         """Normalized times (segment index + fraction) of the collision evaluation points."""
         m = self.config.samples_per_segment

@@ -26,7 +26,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from reftraj.errors import ConfigError, PlanningError, TaskError
+from reftraj.errors import CollisionModelError, ConfigError, PlanningError, TaskError
 from reftraj.learners._state import check_int
 from reftraj.optimize.problem import (
     Knots,
@@ -182,24 +182,38 @@ def _check_plant(plant: str, problem: MinTimeProblem | None = None) -> None:
 def _check_endpoints(problem: MinTimeProblem) -> None:
     """Check that start and goal satisfy the NLP's own collision constraints.
 
-    Start and goal must satisfy the NLP's own collision constraints (covering balls and the
-    extra margin), else no motion can: a TaskError names the closest pair.
+    Else no motion can. A TaskError names the closest pair; a CollisionModelError when that
+    pair has a robot geometry enclosed in a capsule (a convex hull, box or cylinder: the cover,
+    not the margins, is what does not fit there, so the optimizer cannot express this robot).
     """
     task = problem.task
     for what, q in (("start", task.start), ("goal", task.goal)):
         c = problem.clearances(q[None])[0]
         k = int(np.argmin(c)) if c.size else -1
-        if k >= 0 and c[k] < 0.0:
-            raise TaskError(
-                f"task {task.name!r}: the {what} is infeasible for the optimizer: the covering "
-                f"balls of {problem.pair_name(k)} are {-1000 * c[k]:.1f} mm inside the "
-                f"optimizer's margin ({1000 * problem.config.margin:.1f} mm beyond the "
-                "checker's, balls inflated by up to "
-                f"{1000 * problem.config.inflation:.1f} mm); lower OptimizeConfig.margin or "
-                "inflation",
-                input=what,
+        if k < 0 or c[k] >= 0.0:
+            continue
+        enclosed = [g for g in problem.pair_geometries(k) if problem.spheres.enclosed[g]]
+        if enclosed:
+            name = problem.spheres.geometry_names[enclosed[0]]
+            raise CollisionModelError(
+                f"task {task.name!r}: at the {what}, the capsule the optimizer encloses robot "
+                f"geometry {name!r} in (a convex hull, box or cylinder) is "
+                f"{-1000 * c[k]:.1f} mm inside its margin ({problem.pair_name(k)}): the "
+                "optimizer cannot express this robot closely enough here (model the link with "
+                "capsules)",
+                input=name,
                 value=float(c[k]),
             )
+        raise TaskError(
+            f"task {task.name!r}: the {what} is infeasible for the optimizer: the covering "
+            f"balls of {problem.pair_name(k)} are {-1000 * c[k]:.1f} mm inside the "
+            f"optimizer's margin ({1000 * problem.config.margin:.1f} mm beyond the "
+            "checker's, balls inflated by up to "
+            f"{1000 * problem.config.inflation:.1f} mm); lower OptimizeConfig.margin or "
+            "inflation",
+            input=what,
+            value=float(c[k]),
+        )
 
 
 def _check_initial(task: Task, initial: Trajectory, dt: float) -> None:
