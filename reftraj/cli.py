@@ -6,6 +6,9 @@ Subcommands:
             run, ``--json`` prints the results as JSON.
     replay  write (``--open``: and open in the browser) the 3-D replay of a finished run
             folder: ``replay.html``, every method's motion in the scene (the ``viz`` extra).
+    bench   run a benchmark suite (``reftraj bench table1 --quick``): the grid of cells of
+            ``benchmarks/suites/SUITE.toml`` on a process pool or Ray, resumable, with a
+            summary and plots in ``OUT/SUITE/<timestamp>/``.
     tasks   list every registered task: robot, validity of start and goal, their clearance to
             the obstacles and between the robot's own links (each with its closest pair) and
             the velocity-only time bound.
@@ -160,6 +163,52 @@ def _cmd_replay(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_bench(args: argparse.Namespace) -> int:
+    import shlex
+
+    from reftraj.errors import ReftrajError
+
+    try:
+        from reftraj.bench.suite import run_suite
+
+        def report(cell: object, output: object, done: int, total: int) -> None:
+            from reftraj.bench.suite.executors import CellFailure
+
+            what = f"failed: {output.error}" if isinstance(output, CellFailure) else "done"
+            print(f"[{done}/{total}] {cell.key}: {what}", flush=True)  # type: ignore[attr-defined]
+
+        command = "reftraj " + " ".join(shlex.quote(a) for a in args.argv)
+        run = run_suite(
+            args.suite,
+            quick=args.quick,
+            seeds=args.seeds,
+            executor=args.executor,
+            workers=args.workers,
+            address=args.address,
+            out=args.out,
+            resume=args.resume,
+            new=args.new,
+            command=command,
+            on_cell=None if args.no_progress else report,
+        )
+    except ReftrajError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(
+            f"interrupted; finished cells are kept. Resume with: reftraj bench {args.suite}"
+            f"{' --quick' if args.quick else ''} (continues the newest unfinished run)",
+            file=sys.stderr,
+        )
+        return 130
+    print(
+        f"{run.folder}: {run.ran} cells run, {run.skipped} already finished"
+        f"{f', {len(run.failed)} failed' if run.failed else ''}, {run.total} in the suite; "
+        f"summary in {run.folder / 'summary.md'}"
+    )
+    return 0 if not run.failed else 1
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``reftraj`` command."""
     from reftraj.run import DEFAULT_BUDGET, DEFAULT_BUDGET_DURATION, package_version
@@ -260,6 +309,29 @@ def build_parser() -> argparse.ArgumentParser:
     )
     v.add_argument("--open", action="store_true", help="open it in the web browser")
     v.set_defaults(func=_cmd_replay)
+    b = sub.add_parser(
+        "bench",
+        help="run a benchmark suite (table1, fig3, fig5, fig6, table2, frontier, perf)",
+        description="Run a benchmark suite of benchmarks/suites/ (or a suite file): its grid "
+        "of cells on a local process pool or a Ray cluster, each finished cell written to "
+        "OUT/SUITE/<timestamp>/ (cells.csv, summary.md, plots). Running the same command again "
+        "continues the newest unfinished run of the same configuration.",
+    )
+    b.add_argument("suite", help="a suite name (benchmarks/suites/NAME.toml) or a .toml path")
+    b.add_argument("--quick", action="store_true", help="the suite's [quick] values (minutes)")
+    b.add_argument("--seeds", type=_positive_int, default=None, help="number of seeds")
+    b.add_argument("--executor", choices=["local", "ray"], default="local")
+    b.add_argument("--address", default=None, help="Ray cluster address (with --executor ray)")
+    b.add_argument(
+        "--workers", type=_positive_int, default=None, help="parallel cells (default: the cores)"
+    )
+    b.add_argument("--out", default="bench", help="folder of the runs (default bench/)")
+    b.add_argument("--resume", metavar="RUN_DIR", default=None, help="continue this run folder")
+    b.add_argument(
+        "--new", action="store_true", help="start a new run folder even if one can be continued"
+    )
+    b.add_argument("--no-progress", action="store_true", help="no line per finished cell")
+    b.set_defaults(func=_cmd_bench)
     p = sub.add_parser("tasks", help="list the registered tasks and check them")
     p.add_argument("names", nargs="*", help="task names (default: all)")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
@@ -280,6 +352,7 @@ def _positive_int(text: str) -> int:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``reftraj`` command; returns the exit status."""
     args = build_parser().parse_args(argv)
+    args.argv = list(sys.argv[1:] if argv is None else argv)
     return int(args.func(args))
 
 

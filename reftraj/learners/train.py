@@ -87,7 +87,8 @@ class TrainResult:
         env: the training env, as given (a ReachEnv or a wrapper of one).
         schedule: the loop's episode state at the end: the curriculum
             (:attr:`curriculum`), the references (:attr:`references`) and their records.
-        history: one dict per episode (step, return, success, time to goal, curriculum, losses).
+        history: one dict per episode (step, return, return_no_reference: the return without
+            the reference terms w7 and w8, success, time to goal, curriculum, losses).
         evaluations: one dict per evaluation.
         steps: env steps done.
         interrupted: stopped by Ctrl-C (a checkpoint was written when ``out_dir`` was given).
@@ -329,10 +330,12 @@ def train(
                 t = 0
                 terminated = truncated = False
                 info: dict[str, Any] = {}
+                free = 0.0  # the return without the reference terms (the paper's Fig. 3 metric)
                 while not (terminated or truncated):
                     action = learner.act(obs, explore=True)
                     next_obs, r, terminated, truncated, info = env.step(action)
                     reward = float(r)
+                    free += reward - info.get("r_path_distance", 0.0) - info.get("r_progress", 0.0)
                     learner.observe(obs, action, reward, next_obs, terminated)
                     act_buf[t] = action
                     rew_buf[t] = reward
@@ -368,6 +371,7 @@ def train(
                     "episode": episodes,
                     "step": steps,
                     "return": ep.episode_return,
+                    "return_no_reference": free,
                     "length": ep.length,
                     "reached": ep.reached,
                     "collided": ep.collided,

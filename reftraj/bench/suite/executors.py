@@ -1,0 +1,134 @@
+"""Executors: where a suite's cells run (a local process pool, or a Ray cluster).
+
+Both take the cells and yield ``(cell, output_or_error)`` as cells finish, in any order; the
+run writes each result as it comes. A cell seeds itself from its key
+(:meth:`~reftraj.bench.suite.cells.Cell.seed_globals`), so the numbers do not depend on the
+executor, the number of workers or the order.
+"""
+
+from __future__ import annotations
+
+import os
+import traceback
+from collections.abc import Iterator, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from typing import Any
+
+from reftraj.bench.suite.cells import Cell, CellOutput, run_cell
+from reftraj.errors import ConfigError
+
+__all__ = ["EXECUTORS", "CellFailure", "run_cells"]
+
+#: The executors ``reftraj bench --executor`` accepts.
+EXECUTORS = ("local", "ray")
+
+
+class CellFailure:
+    """A cell that raised: its error's type, message and traceback (recorded, retried on resume)."""
+
+    def __init__(self, error: str, trace: str) -> None:
+        self.error = error
+        self.trace = trace
+
+
+def _safe(cell: Cell) -> CellOutput | CellFailure:
+    """Run ``cell``; an exception becomes a :class:`CellFailure` (the suite goes on)."""
+    try:
+        return run_cell(cell)
+    except KeyboardInterrupt:
+        raise
+    except Exception as exc:  # recorded with its traceback
+        return CellFailure(f"{type(exc).__name__}: {exc}", traceback.format_exc())
+
+
+def default_workers() -> int:
+    """One worker per core available to this process."""
+    try:
+        return max(len(os.sched_getaffinity(0)), 1)
+    except AttributeError:  # pragma: no cover - not Linux
+        return max(os.cpu_count() or 1, 1)
+
+
+def run_cells(
+    cells: Sequence[Cell],
+    executor: str = "local",
+    workers: int | None = None,
+    address: str | None = None,
+) -> Iterator[tuple[Cell, CellOutput | CellFailure]]:
+    """Run ``cells`` on ``executor``; yield each with its output as it finishes.
+
+    Args:
+        cells: the cells to run.
+        executor: ``"local"`` (a process pool; one worker runs the cells in this process) or
+            ``"ray"`` (the ``ray`` extra: a local Ray instance, or the cluster at ``address``).
+        workers: parallel cells (default: the cores; on Ray, the cluster's CPUs).
+        address: the Ray cluster's address (``ray.init(address=...)``; e.g. ``"auto"``).
+
+    Raises:
+        ConfigError: an unknown executor, ``workers`` < 1, or Ray asked for but not installed.
+    """
+    if executor not in EXECUTORS:
+        raise ConfigError(
+            f"executor must be one of {list(EXECUTORS)}, got {executor!r}",
+            input="executor",
+            value=executor,
+        )
+    if workers is not None and workers < 1:
+        raise ConfigError(f"workers must be >= 1, got {workers}", input="workers", value=workers)
+    if executor == "ray":
+        yield from _ray(cells, workers, address)
+        return
+    n = workers or default_workers()
+    if n == 1 or len(cells) <= 1:
+        for c in cells:
+            yield c, _safe(c)
+        return
+    import multiprocessing as mp
+
+    with ProcessPoolExecutor(max_workers=n, mp_context=mp.get_context("spawn")) as pool:
+        pending: dict[Future[Any], Cell] = {pool.submit(_safe, c): c for c in cells}
+        try:
+            while pending:
+                done, _ = wait(pending, return_when=FIRST_COMPLETED)
+                for f in done:
+                    yield pending.pop(f), f.result()
+        finally:
+            for f in pending:
+                f.cancel()
+
+
+def _ray(
+    cells: Sequence[Cell], workers: int | None, address: str | None
+) -> Iterator[tuple[Cell, CellOutput | CellFailure]]:
+    try:
+        import ray
+    except ImportError as exc:
+        raise ConfigError(
+            "the ray executor needs the ray package: pip install 'reftraj[ray]' (or use "
+            "--executor local)",
+            input="executor",
+            value="ray",
+        ) from exc
+    started = not ray.is_initialized()
+    if started:
+        kw: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False}
+        if address:
+            kw["address"] = address
+        elif workers:
+            kw["num_cpus"] = workers
+        # the workers import reftraj from where this process does
+        kw["runtime_env"] = {"env_vars": {"PYTHONPATH": os.environ.get("PYTHONPATH", "")}}
+        ray.init(**kw)
+    pending: dict[Any, Cell] = {}
+    try:
+        remote = ray.remote(num_cpus=1)(_safe)
+        pending.update({remote.remote(c): c for c in cells})
+        while pending:
+            done, _ = ray.wait(list(pending), num_returns=1)
+            for ref in done:
+                yield pending.pop(ref), ray.get(ref)
+    finally:
+        for ref in pending:  # stopped early (an interruption): cancel the rest
+            ray.cancel(ref, force=True)
+        if started:
+            ray.shutdown()

@@ -1,0 +1,272 @@
+"""The ``perf`` suite's measurements: the code's speed beside its reference, in the same cell.
+
+Each measurement times ours and its reference interleaved in the same process, so a change of
+machine load hits both alike, and returns rows ``{quantity, unit, ours, reference_name,
+reference, ratio}`` (ratio = ours / reference; for a throughput, reference / ours, so that a
+ratio below 1 always means ours is faster). The measurements reuse ``benchmarks/perf_core.py``
+and ``benchmarks/perf_learner.py`` (loaded from the source checkout):
+
+* ``collision``: ``CollisionChecker.in_collision`` against the raw all-pairs
+  ``pinocchio.computeCollisions``, on free and on random configurations;
+* ``env_step``: ``ReachEnv.step`` against the collision check alone;
+* ``planning``: RRT-Connect + shortcutting (``plan_reference``) against pyroboplan's
+  RRT-Connect on the same problem (where installed; OMPL's with our checker where installed);
+* ``ruckig``: Ruckig time-parameterization, blend against stop;
+* ``td3_update``: our TD3 gradient step against the naive autograd step and Stable-Baselines3's
+  TD3 ``train`` step (same network sizes and batch, where installed);
+* ``training``: env steps per second of training (act + env step + updates) against
+  Stable-Baselines3's TD3 ``learn`` on the same env.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import statistics
+import sys
+import time
+from pathlib import Path
+from types import ModuleType
+from typing import Any
+
+import numpy as np
+
+from reftraj.errors import ConfigError
+
+__all__ = ["MEASURES", "measure"]
+
+_BENCH = Path(__file__).resolve().parents[3] / "benchmarks"
+
+
+def _bench_module(name: str) -> ModuleType:
+    """``benchmarks/<name>.py`` of the source checkout as a module."""
+    if name in sys.modules:
+        return sys.modules[name]
+    path = _BENCH / f"{name}.py"
+    if not path.is_file():
+        raise ConfigError(
+            f"the perf suite needs {path} (a source checkout of reftraj)", input="measure"
+        )
+    if str(_BENCH) not in sys.path:
+        sys.path.insert(0, str(_BENCH))
+    spec = importlib.util.spec_from_file_location(name, path)
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[name] = mod
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def _row(
+    quantity: str,
+    unit: str,
+    ours: float,
+    ref_name: str | None,
+    ref: float | None,
+    faster_low: bool = True,
+) -> dict[str, Any]:
+    ratio = None
+    if ref:
+        ratio = ours / ref if faster_low else ref / ours
+    return {
+        "quantity": quantity,
+        "unit": unit,
+        "ours": ours,
+        "reference_name": ref_name,
+        "reference": ref,
+        "ratio": ratio,
+    }
+
+
+def _collision(s: dict[str, Any]) -> list[dict[str, Any]]:
+    t = _bench_module("perf_core").bench_collision(int(s["n"]))
+    return [
+        _row(
+            f"in_collision ({k})",
+            "us",
+            t[f"{k}_ours"],
+            "pinocchio.computeCollisions",
+            t[f"{k}_raw"],
+        )
+        for k in ("free", "random")
+    ]
+
+
+def _env_step(s: dict[str, Any]) -> list[dict[str, Any]]:
+    t = _bench_module("perf_core").bench_env(int(s["n"]))
+    return [_row("ReachEnv.step", "us", t["env_step"], "in_collision alone", t["in_collision"])]
+
+
+def _ruckig(s: dict[str, Any]) -> list[dict[str, Any]]:
+    t = _bench_module("perf_core").bench_timing(max(int(s["repeats"]), 1))
+    return [_row("Ruckig blend (BookShelf 2 path)", "ms", t["blend"], "Ruckig stop", t["stop"])]
+
+
+def _planning(s: dict[str, Any]) -> list[dict[str, Any]]:
+    from reftraj.planning.reference import plan_reference
+    from reftraj.tasks import make_task
+
+    task = make_task("bookshelf-2")
+    n = max(int(s["plans"]), 1)
+    ours = []
+    for k in range(n):
+        t0 = time.perf_counter()
+        plan_reference(task, np.random.default_rng(k))
+        ours.append((time.perf_counter() - t0) * 1e3)
+    mine = statistics.median(ours)
+    rows = []
+    ref = _pyroboplan_ms(task, n)
+    rows.append(_row("RRT-Connect + shortcut", "ms", mine, "pyroboplan RRT-Connect", ref))
+    if importlib.util.find_spec("ompl") is not None:
+        cmp = _bench_module("ompl_compare")
+        times = []
+        for _ in range(n):
+            t0 = time.perf_counter()
+            cmp.plan_ompl(task.checker, task.start, task.goal, 5.0)
+            times.append((time.perf_counter() - t0) * 1e3)
+        rows.append(
+            _row(
+                "RRT-Connect + shortcut",
+                "ms",
+                mine,
+                "OMPL RRT-Connect, our checker",
+                statistics.median(times),
+            )
+        )
+    return rows
+
+
+def _pyroboplan_ms(task: Any, n: int) -> float | None:
+    """Median time [ms] of pyroboplan's RRT-Connect on ``task``'s models; None if missing."""
+    if importlib.util.find_spec("pyroboplan") is None:
+        return None
+    try:
+        from pyroboplan.planning.rrt import RRTPlanner, RRTPlannerOptions
+    except ImportError:
+        return None
+    robot = task.robot
+    checker = task.checker
+    times = []
+    for k in range(n):
+        opts = RRTPlannerOptions(
+            bidirectional_rrt=True, max_planning_time=5.0, rrt_connect=True, rng_seed=k
+        )
+        planner = RRTPlanner(robot.model, checker.geom_model, options=opts)
+        t0 = time.perf_counter()
+        planner.plan(np.asarray(task.start), np.asarray(task.goal))
+        times.append((time.perf_counter() - t0) * 1e3)
+    return statistics.median(times)
+
+
+def _td3_update(s: dict[str, Any]) -> list[dict[str, Any]]:
+    import torch
+
+    import reftraj.learners.td3 as ours
+
+    pl = _bench_module("perf_learner")
+    torch.set_num_threads(1)
+    n, repeats = max(int(s["update_steps"]), 1), max(int(s["repeats"]), 1)
+    kw = pl._variant(False)
+    runs: dict[str, Any] = {"ours": pl._learner_step(ours, kw), "naive": pl._naive_step(kw)}
+    sb3 = _sb3_step(ours.TD3Config(**kw))
+    if sb3 is not None:
+        runs["sb3"] = sb3
+    for fn in runs.values():
+        fn(5)  # warm up (and compile)
+    steps = {k: (lambda fn=fn: fn(1)) for k, fn in runs.items()}  # one gradient step a call
+    us = _bench_module("_timing").interleaved_us(steps, n=n, repeats=repeats)
+    med = {k: v / 1e3 for k, v in us.items()}
+    rows = [
+        _row("TD3 gradient step (plain)", "ms", med["ours"], "naive autograd step", med["naive"])
+    ]
+    if "sb3" in med:
+        rows.append(
+            _row(
+                "TD3 gradient step (plain)",
+                "ms",
+                med["ours"],
+                "Stable-Baselines3 TD3.train",
+                med["sb3"],
+            )
+        )
+    return rows
+
+
+def _sb3_model(cfg: Any) -> Any:
+    """SB3's TD3 on BookShelf 1 with our network sizes, batch and learning rate; None if missing."""
+    if importlib.util.find_spec("stable_baselines3") is None:
+        return None
+    import gymnasium
+    from stable_baselines3 import TD3
+
+    import reftraj  # noqa: F401  (registers the envs)
+
+    env = gymnasium.make("reftraj/BookShelf-1-v0")
+    hidden = list(getattr(cfg, "hidden", (256, 256)))
+    return TD3(
+        "MlpPolicy",
+        env,
+        batch_size=int(cfg.batch_size),
+        learning_rate=float(getattr(cfg, "actor_lr", 3e-4)),
+        policy_kwargs={"net_arch": hidden},
+        learning_starts=0,
+        seed=0,
+        device="cpu",
+        verbose=0,
+    )
+
+
+def _sb3_step(cfg: Any) -> Any:
+    model = _sb3_model(cfg)
+    if model is None:
+        return None
+    model.learn(total_timesteps=max(int(cfg.batch_size), 300))  # fills the buffer, sets up
+
+    def run(n: int) -> None:
+        model.train(gradient_steps=n, batch_size=int(cfg.batch_size))
+
+    return run
+
+
+def _training(s: dict[str, Any]) -> list[dict[str, Any]]:
+    import torch
+
+    import reftraj.learners.td3 as ours
+
+    torch.set_num_threads(1)
+    steps = max(int(s["env_steps"]), 1)
+    t = _bench_module("perf_learner").bench_training(ours, steps)
+    model = _sb3_model(ours.TD3Config())
+    ref = None
+    if model is not None:
+        t0 = time.perf_counter()
+        model.learn(total_timesteps=steps)
+        ref = steps / (time.perf_counter() - t0)
+    return [
+        _row(
+            "training throughput (BookShelf 1)", "env steps/s", t["steps_per_s"],
+            "Stable-Baselines3 TD3.learn", ref, faster_low=False,
+        )
+    ]  # fmt: skip
+
+
+#: measure name -> function of the settings returning its rows.
+MEASURES = {
+    "collision": _collision,
+    "env_step": _env_step,
+    "planning": _planning,
+    "ruckig": _ruckig,
+    "td3_update": _td3_update,
+    "training": _training,
+}
+
+
+def measure(name: str, settings: dict[str, Any]) -> list[dict[str, Any]]:
+    """Run the measurement ``name`` (a key of :data:`MEASURES`) with the suite's settings."""
+    fn = MEASURES.get(name)
+    if fn is None:
+        raise ConfigError(
+            f"unknown perf measure {name!r}: expected one of {sorted(MEASURES)}",
+            input="grid.measures",
+            value=name,
+        )
+    return fn(settings)

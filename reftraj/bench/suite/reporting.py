@@ -1,0 +1,384 @@
+"""A suite run's report: ``summary.md`` (mean, spread, median per group) and PNG plots.
+
+:func:`write_report` reads a run folder (``run.json`` and the finished cells) and writes, in it,
+``summary.md``: the header (command, commit, machine, date, how many cells finished; a quick
+run says so at the top) and the kind's tables; and the kind's plots:
+
+* ``methods`` (Table I): per task, plant and method the success count, the mean, standard
+  deviation and median over seeds of the time to rest (acceleration plant) or of the time to
+  the goal radius (the paper's yardstick, velocity plant), the limit ratios, the obstacle-free
+  bounds, and the paper's Table I beside ours;
+* ``learning`` (Figures 3 and 6): the final results per variant and ``curves_<task>.png``: the
+  return without the reference terms and the greedy success against env steps, the mean over
+  seeds with a one-standard-deviation band;
+* ``profiles`` (Figure 5): ``accelerations_<task>.png``: every method's per-joint accelerations
+  against the limits (:func:`reftraj.viz.plot_joint_profiles`);
+* ``generalization`` (Table II): train / test / overall successes, the test goals outside the
+  nominal goal's success ball apart, the paper's counts beside;
+* ``frontier``: time to rest against the acceleration cap, ``frontier_<task>.png``
+  (:func:`reftraj.viz.plot_frontier`);
+* ``perf``: ours, the reference and their ratio per quantity.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import statistics
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from reftraj._io import atomic_write_text
+from reftraj.bench.suite.runner import read_rows
+
+__all__ = ["PAPER_TABLE1", "PAPER_TABLE2", "stats", "write_report"]
+
+#: The paper's Table I: time [s] to reach the goal (velocity plant, until the goal radius).
+PAPER_TABLE1: dict[str, dict[str, float]] = {
+    "rrt-pid": {
+        "open-computer": 0.82, "bookshelf-1": 0.56, "bookshelf-2": 0.65, "bookshelf-3": 0.62,
+        "bookshelf-4": 0.80, "bookshelf-5": 0.75, "bookshelf-6": 1.28,
+    },
+    "rl": {
+        "open-computer": 0.22, "bookshelf-1": 0.34, "bookshelf-2": 0.26, "bookshelf-3": 0.25,
+        "bookshelf-4": 0.48, "bookshelf-5": 0.55, "bookshelf-6": 0.50,
+    },
+}  # fmt: skip
+#: The paper's Table II: (W, H, N) -> (train reached, train goals, test reached, test goals).
+PAPER_TABLE2 = {(100.0, 100.0, 10): (10, 10, 49, 50), (200.0, 200.0, 50): (49, 50, 45, 50)}
+
+
+def _num(x: Any) -> float | None:
+    if x is None or x == "" or isinstance(x, bool):
+        return None
+    try:
+        v = float(x)
+    except (TypeError, ValueError):
+        return None
+    return v if math.isfinite(v) else None
+
+
+def stats(values: Iterable[Any]) -> dict[str, float | int | None]:
+    """Summary statistics of the finite numbers among ``values``.
+
+    ``n``, ``mean``, ``std`` (sample; 0 for one value), ``median``, ``min``, ``max`` (None where
+    there are no numbers).
+    """
+    xs = [v for v in (_num(x) for x in values) if v is not None]
+    if not xs:
+        return {"n": 0, "mean": None, "std": None, "median": None, "min": None, "max": None}
+    return {
+        "n": len(xs),
+        "mean": statistics.fmean(xs),
+        "std": statistics.stdev(xs) if len(xs) > 1 else 0.0,
+        "median": statistics.median(xs),
+        "min": min(xs),
+        "max": max(xs),
+    }
+
+
+def _f(x: Any, d: int = 3) -> str:
+    v = _num(x)
+    return "-" if v is None else f"{v:.{d}f}"
+
+
+def _ms(s: dict[str, Any], d: int = 3) -> str:
+    """``mean ± std (median m)``."""
+    if not s["n"]:
+        return "-"
+    return f"{_f(s['mean'], d)} ± {_f(s['std'], d)} (median {_f(s['median'], d)})"
+
+
+def _groups(
+    rows: Sequence[dict[str, Any]], keys: Sequence[str]
+) -> dict[tuple[Any, ...], list[dict[str, Any]]]:
+    out: dict[tuple[Any, ...], list[dict[str, Any]]] = {}
+    for r in rows:
+        out.setdefault(tuple(r.get(k) for k in keys), []).append(r)
+    return out
+
+
+def _count(rows: Sequence[dict[str, Any]], key: str) -> str:
+    ok = sum(1 for r in rows if r.get(key) is True)
+    return f"{ok}/{len(rows)}"
+
+
+# ---------------------------------------------------------------------------- per kind
+def _methods(rows: list[dict[str, Any]], folder: Path) -> str:
+    out = []
+    rest = [r for r in rows if r.get("plant") != "velocity"]
+    if rest:
+        out.append(
+            "## Executable yardstick (rest to rest at the goal, verified within the plant's "
+            "limits)\n\n| task | plant | method | verified | time to rest [s] | / rest bound "
+            "(mean) | time to goal radius [s] | max acc / limit (max) | rest bound [s] |\n"
+            "|---|---|---|---|---|---|---|---|---|"
+        )
+        for (task, plant, method), g in _groups(rest, ("task", "plant", "method")).items():
+            ok = [r for r in g if r.get("success") is True]
+            t = stats(r.get("time_to_rest") for r in ok)
+            bound = _num(g[0].get("rest_bound"))
+            ratio = None if t["mean"] is None or not bound else t["mean"] / bound
+            out.append(
+                f"| {task} | {plant} | {method} | {_count(g, 'success')} | {_ms(t)} | "
+                f"{_f(ratio, 2)} | {_ms(stats(r.get('time_to_goal') for r in g))} | "
+                f"{_f(stats(r.get('acceleration_ratio') for r in g)['max'], 2)} | {_f(bound)} |"
+            )
+        out.append("")
+    vel = [r for r in rows if r.get("plant") == "velocity"]
+    if vel:
+        out.append(
+            "## The paper's yardstick (velocity plant: commands applied exactly, until the "
+            "first entry into the goal radius; not executable on the arm)\n\n"
+            "| task | method | reached w/o collision | time to goal radius [s] | paper's Table I "
+            "[s] | max acc / limit (max) | bound, vel / acc limits [s] |\n"
+            "|---|---|---|---|---|---|---|"
+        )
+        for (task, method), g in _groups(vel, ("task", "method")).items():
+            ok = [r for r in g if r.get("reached_clean") is True]
+            paper_key = "rrt-pid" if method == "rrt-pid-unlimited" else method
+            paper = PAPER_TABLE1.get(paper_key, {}).get(str(task))
+            out.append(
+                f"| {task} | {method} | {_count(g, 'reached_clean')} | "
+                f"{_ms(stats(r.get('time_to_goal') for r in ok))} | {_f(paper, 2)} | "
+                f"{_f(stats(r.get('acceleration_ratio') for r in g)['max'], 2)} | "
+                f"{_f(g[0].get('reach_bound'))} / {_f(g[0].get('reach_bound_acc'))} |"
+            )
+        out.append(
+            "\nThe paper's PID row is beside `rrt-pid-unlimited` (the paper's PID was not held to "
+            "the acceleration limits) and its RL row beside `rl`."
+        )
+    return "\n".join(out)
+
+
+def _learning(rows: list[dict[str, Any]], folder: Path) -> str:
+    final = [r for r in rows if r.get("row") == "final"]
+    out = [
+        "## Final greedy policy (handed over to the finisher)\n\n| task | variant | verified | "
+        "time to rest [s] | final return w/o reference terms |\n|---|---|---|---|---|"
+    ]
+    curve = [r for r in rows if r.get("row") == "curve"]
+    last: dict[tuple[Any, ...], list[float]] = {}
+    for (task, var, _seed), g in _groups(curve, ("task", "variant", "seed")).items():
+        vals = [v for v in (_num(r.get("return_no_reference")) for r in g) if v is not None]
+        if vals:
+            last.setdefault((task, var), []).append(vals[-1])
+    for (task, var), g in _groups(final, ("task", "variant")).items():
+        ok = [r for r in g if r.get("success") is True]
+        out.append(
+            f"| {task} | {var} | {_count(g, 'success')} | "
+            f"{_ms(stats(r.get('time_to_rest') for r in ok))} | "
+            f"{_ms(stats(last.get((task, var), [])), 1)} |"
+        )
+    for task in dict.fromkeys(r.get("task") for r in curve):
+        name = f"curves_{task}.png"
+        if _plot_curves([r for r in curve if r.get("task") == task], folder / name, str(task)):
+            out.append(f"\n![learning curves, {task}]({name})")
+    return "\n".join(out)
+
+
+def _plot_curves(rows: list[dict[str, Any]], path: Path, task: str) -> bool:
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:  # pragma: no cover - matplotlib is a dependency of the viz extra
+        return False
+    metrics = (("return_no_reference", "return without the reference terms"),
+               ("eval_success", "greedy success rate"))  # fmt: skip
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
+    for var, g in _groups(rows, ("variant",)).items():
+        seeds = _groups(g, ("seed",))
+        for ax, (m, label) in zip(axes, metrics, strict=True):
+            curves = []
+            for sg in seeds.values():
+                pts = [(float(r["step"]), _num(r.get(m))) for r in sg]
+                pts = [(x, y) for x, y in pts if y is not None]
+                if pts:
+                    curves.append(np.array(pts))
+            if not curves:
+                continue
+            end = min(c[-1, 0] for c in curves)
+            start = max(c[0, 0] for c in curves)
+            grid = np.linspace(start, end, 50) if end > start else np.array([start])
+            ys = np.array([np.interp(grid, c[:, 0], c[:, 1]) for c in curves])
+            mean, std = ys.mean(axis=0), ys.std(axis=0)
+            (line,) = ax.plot(grid, mean, label=f"{var[0]} ({len(curves)} seeds)")
+            ax.fill_between(grid, mean - std, mean + std, color=line.get_color(), alpha=0.2)
+            ax.set_xlabel("env steps")
+            ax.set_ylabel(label)
+    axes[0].legend(fontsize=8)
+    fig.suptitle(f"{task}: mean over seeds, band one standard deviation")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return True
+
+
+def _profiles(rows: list[dict[str, Any]], folder: Path) -> str:
+    from reftraj.tasks import make_task
+    from reftraj.timing.trajectory import Trajectory
+
+    out = [
+        "## Per-joint peak accelerations / limit (seed 0)\n\n| task | method | verified | "
+        "time to rest [s] | per joint |\n|---|---|---|---|---|"
+    ]
+    cells = {
+        json.loads(p.read_text())["id"]: json.loads(p.read_text())
+        for p in (folder / "cells").glob("*.json")
+    }
+    for task in dict.fromkeys(r.get("task") for r in rows):
+        trajs = {}
+        for r in rows:
+            if r.get("task") != task or r.get("seed") != 0:
+                continue
+            per = r.get("max_acceleration_ratio_per_joint")
+            out.append(
+                f"| {task} | {r.get('method')} | {r.get('success')} | {_f(r.get('time_to_rest'))} "
+                f"| {'-' if not per else ', '.join(f'{x:.2f}' for x in json.loads(per))} |"
+            )
+            for art in cells.get(r["cell"], {}).get("artifacts", []):
+                with np.load(folder / "artifacts" / art) as z:
+                    trajs[str(r.get("method"))] = Trajectory(
+                        z["q"], z["qd"], z["qdd"], z["jerk"], float(z["dt"])
+                    )
+        if trajs:
+            try:
+                from reftraj.viz import plot_joint_profiles
+            except ImportError:  # pragma: no cover
+                continue
+            name = f"accelerations_{task}.png"
+            fig = plot_joint_profiles(
+                trajs, make_task(str(task)).robot.limits, ("acceleration",),
+                title=f"{task}: joint accelerations", path=folder / name,
+            )  # fmt: skip
+            import matplotlib.pyplot as plt
+
+            plt.close(fig)
+            out.append(f"\n![joint accelerations, {task}]({name})\n")
+    return "\n".join(out)
+
+
+def _generalization(rows: list[dict[str, Any]], folder: Path) -> str:
+    out = [
+        "## Goal generalization (reached without collision: the paper's count; executable: "
+        "handed over to the finisher, verified)\n\n| (W, H, N) | seeds | train | test | overall | "
+        "test outside the nominal goal's ball | executable train / test | paper train / test |\n"
+        "|---|---|---|---|---|---|---|---|"
+    ]
+    for (w, h, n), g in _groups(rows, ("width_mm", "height_mm", "n_train")).items():
+
+        def tot(k: str, g: list[dict[str, Any]] = g) -> int:
+            return int(sum(_num(r.get(k)) or 0 for r in g))
+
+        paper = PAPER_TABLE2.get((float(w), float(h), int(n)))
+        ptxt = "-" if paper is None else f"{paper[0]}/{paper[1]} / {paper[2]}/{paper[3]}"
+        out.append(
+            f"| ({w:.0f}, {h:.0f}, {n}) | {len(g)} | {tot('train_reached')}/{tot('train_goals')} "
+            f"| {tot('test_reached')}/{tot('test_goals')} | "
+            f"{tot('train_reached') + tot('test_reached')}/{tot('train_goals') + tot('test_goals')}"
+            f" | {tot('test_outside_reached')}/{tot('test_outside_ball')} | "
+            f"{tot('train_executable')}/{tot('train_goals')} / "
+            f"{tot('test_executable')}/{tot('test_goals')} | {ptxt} |"
+        )
+    out.append(
+        "\nA test goal is outside the nominal goal's success ball when it lies farther than the "
+        "goal radius from the task's goal: reaching the nominal goal would not count for it."
+    )
+    return "\n".join(out)
+
+
+def _frontier(rows: list[dict[str, Any]], folder: Path) -> str:
+    out = [
+        "## Time to rest [s] against the acceleration cap (x the published limits)\n\n"
+        "| task | method | cap | verified | time to rest [s] | / bound |\n|---|---|---|---|---|---|"
+    ]
+    agg = []
+    for (task, method, cap), g in _groups(rows, ("task", "method", "cap")).items():
+        t = stats(r.get("time_to_rest") for r in g if r.get("verified") in (True, None))
+        ok = "-" if method == "bound" else _count(g, "verified")
+        out.append(
+            f"| {task} | {method} | {cap} | {ok} | {_ms(t)} | "
+            f"{_f(stats(r.get('ratio_to_bound') for r in g)['mean'], 2)} |"
+        )
+        if t["median"] is not None:
+            agg.append({"task": task, "method": method, "cap": cap, "time_to_rest": t["median"]})
+    for task in dict.fromkeys(r["task"] for r in agg):
+        try:
+            from reftraj.viz import plot_frontier
+        except ImportError:  # pragma: no cover
+            break
+        name = f"frontier_{task}.png"
+        fig = plot_frontier([r for r in agg if r["task"] == task], task, path=folder / name)
+        import matplotlib.pyplot as plt
+
+        plt.close(fig)
+        out.append(f"\n![frontier, {task}]({name})")
+    return "\n".join(out)
+
+
+def _perf(rows: list[dict[str, Any]], folder: Path) -> str:
+    out = [
+        "## Speed, ours beside the reference in the same run (median over seeds; ratio < 1: "
+        "ours is faster)\n\n| measure | quantity | unit | ours | reference | reference value "
+        "| ratio |\n|---|---|---|---|---|---|---|"
+    ]
+    for (m, q, ref), g in _groups(rows, ("measure", "quantity", "reference_name")).items():
+        out.append(
+            f"| {m} | {q} | {g[0].get('unit')} | {_f(stats(r.get('ours') for r in g)['median'])} "
+            f"| {ref or '-'} | {_f(stats(r.get('reference') for r in g)['median'])} | "
+            f"{_f(stats(r.get('ratio') for r in g)['median'], 2)} |"
+        )
+    return "\n".join(out)
+
+
+_KIND = {
+    "methods": _methods,
+    "learning": _learning,
+    "profiles": _profiles,
+    "generalization": _generalization,
+    "frontier": _frontier,
+    "perf": _perf,
+}
+
+
+def write_report(folder: str | Path) -> Path:
+    """Write ``summary.md`` and the plots of a run folder; returns the summary's path."""
+    folder = Path(folder)
+    head = json.loads((folder / "run.json").read_text())
+    cfg = head["config"]
+    rows = read_rows(folder)
+    done = len(list((folder / "cells").glob("*.json")))
+    failed = sorted((folder / "failed").glob("*.json")) if (folder / "failed").is_dir() else []
+    lines = [f"# Suite {head['suite']}: {head.get('description', '')}\n"]
+    if cfg.get("quick"):
+        lines.append(
+            "**Quick run** (`--quick`: tiny budgets, few seeds): it checks the machinery, its "
+            "numbers are not results.\n"
+        )
+    m = head.get("machine", {})
+    lines += [
+        f"- command: `{head.get('command')}`",
+        f"- commit: {head.get('commit')}"
+        + (" (with local changes)" if head.get("local_changes") else ""),
+        f"- machine: {m.get('node')}, {m.get('processor')}, {m.get('cores')} cores, "
+        f"{m.get('platform')}, Python {m.get('python')}",
+        f"- started: {head.get('date')}",
+        f"- grid: {json.dumps(cfg.get('grid'))} x {cfg.get('seeds')} seeds; settings "
+        f"{json.dumps(cfg.get('settings'))}",
+        f"- cells finished: {done} of {len(head.get('cells', []))}"
+        + (f"; {len(failed)} failed (see failed/)" if failed else ""),
+        "",
+    ]
+    if rows:
+        lines.append(_KIND[cfg["kind"]](rows, folder))
+    for p in failed:
+        f = json.loads(p.read_text())
+        lines.append(f"\n- failed cell `{f['key']}`: {f['error']}")
+    path = folder / "summary.md"
+    atomic_write_text(path, "\n".join(lines) + "\n")
+    return path

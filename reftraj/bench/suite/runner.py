@@ -1,0 +1,288 @@
+"""A suite's run: its folder, its cells run on an executor, resumable after any stop.
+
+``run_suite("table1", out="bench")`` writes ``bench/table1/<UTC timestamp>/``:
+
+* ``run.json``: the header: format, the suite's resolved configuration (grid, seeds,
+  settings, quick or not), the command, the commit (and whether the tree had local changes),
+  the machine, the start date, the number of cells;
+* ``cells/<id>.json``: one file per finished cell (its key, parameters and rows), written
+  atomically when the cell ends: the marker that the cell is done;
+* ``artifacts/<id>-<name>``: files a cell produced (Figure 5's trajectories), written before its
+  cell file;
+* ``failed/<id>.json``: a cell that raised (error and traceback); it is run again on resume;
+* ``cells.csv``: every finished cell's rows, one line per cell and evaluation, rewritten
+  atomically after each cell (so a kill never leaves half a line);
+* ``summary.md`` and the plots (``*.png``), written at the end (:mod:`.reporting`).
+
+Resuming. A run skips the cells whose file is in its folder. By default (neither ``resume``
+nor ``new``) ``run_suite`` continues the newest folder of the suite under ``out`` that is not
+finished and has the same configuration; otherwise it starts a new folder. ``resume=PATH``
+continues that folder (refused, naming the differing keys, when its configuration differs);
+``new`` always starts a new folder. The executor and the number of workers may differ on
+resume: they do not change the numbers.
+"""
+
+from __future__ import annotations
+
+import csv
+import datetime as _dt
+import io
+import json
+import os
+import platform
+import shlex
+import subprocess
+import sys
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from reftraj._diff import describe_differences, differences
+from reftraj._io import atomic_write_bytes, atomic_write_text, json_dumps, remove_orphan_temporaries
+from reftraj.bench.suite.cells import Cell, CellOutput, expand
+from reftraj.bench.suite.config import SuiteConfig, load_suite
+from reftraj.bench.suite.executors import CellFailure, run_cells
+from reftraj.errors import ConfigError
+
+__all__ = ["BENCH_FORMAT", "SuiteRun", "read_rows", "run_suite"]
+
+#: ``run.json``'s ``format``: what marks a folder as a suite run.
+BENCH_FORMAT = "reftraj-bench"
+
+
+@dataclass
+class SuiteRun:
+    """What :func:`run_suite` did.
+
+    Attributes:
+        folder: the run folder.
+        suite: the configuration it ran.
+        total: cells of the suite.
+        skipped: cells already finished (resumed).
+        ran: cells run by this call that finished.
+        failed: keys of the cells that raised (with their error).
+        resumed: whether an existing folder was continued.
+    """
+
+    folder: Path
+    suite: SuiteConfig
+    total: int
+    skipped: int = 0
+    ran: int = 0
+    failed: dict[str, str] = field(default_factory=dict)
+    resumed: bool = False
+
+    @property
+    def complete(self) -> bool:
+        """Whether every cell of the suite is finished."""
+        return self.skipped + self.ran == self.total
+
+
+def _git(*args: str) -> str | None:
+    root = Path(__file__).resolve().parents[3]
+    try:
+        r = subprocess.run(
+            ["git", "-C", str(root), *args], capture_output=True, text=True, timeout=10
+        )
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return r.stdout.strip() if r.returncode == 0 else None
+
+
+def _machine() -> dict[str, Any]:
+    from reftraj.bench.suite.executors import default_workers
+
+    return {
+        "node": platform.node(),
+        "platform": platform.platform(),
+        "processor": platform.processor() or platform.machine(),
+        "cores": default_workers(),
+        "python": sys.version.split()[0],
+    }
+
+
+def _now() -> _dt.datetime:
+    return _dt.datetime.now(_dt.timezone.utc)
+
+
+def _is_run(folder: Path) -> dict[str, Any] | None:
+    try:
+        head = json.loads((folder / "run.json").read_text())
+    except (OSError, ValueError):
+        return None
+    return head if isinstance(head, dict) and head.get("format") == BENCH_FORMAT else None
+
+
+def _done_ids(folder: Path) -> set[str]:
+    return {p.stem for p in (folder / "cells").glob("*.json")}
+
+
+def _pick_folder(
+    suite: SuiteConfig, out: Path, resume: str | Path | None, new: bool, n_cells: int
+) -> tuple[Path, bool]:
+    config = suite.to_dict()
+    if resume is not None:
+        folder = Path(resume)
+        head = _is_run(folder)
+        if head is None:
+            raise ConfigError(
+                f"--resume {folder}: not a suite run folder (no run.json written by reftraj bench)",
+                input="resume",
+                value=str(folder),
+            )
+        diff = differences(head.get("config", {}), config)
+        if diff:
+            raise ConfigError(
+                f"--resume {folder}: its suite configuration differs from this one: "
+                f"{describe_differences(head.get('config', {}), config, diff)}",
+                input="resume",
+                value=str(folder),
+            )
+        return folder, True
+    root = out / suite.name
+    if not new and root.is_dir():
+        for folder in sorted((p for p in root.iterdir() if p.is_dir()), reverse=True):
+            head = _is_run(folder)
+            if head is None or differences(head.get("config", {}), config):
+                continue
+            if len(_done_ids(folder)) < n_cells:
+                return folder, True
+            break  # the newest run of this configuration is finished: start another
+    stamp = _now().strftime("%Y%m%dT%H%M%SZ")
+    folder = root / stamp
+    k = 1
+    while folder.exists():
+        folder = root / f"{stamp}-{k}"
+        k += 1
+    return folder, False
+
+
+def read_rows(folder: str | Path) -> list[dict[str, Any]]:
+    """Every finished cell's rows of the run folder, in the suite's cell order."""
+    folder = Path(folder)
+    rows: list[dict[str, Any]] = []
+    order = _order(folder)
+    files = sorted((folder / "cells").glob("*.json"), key=lambda p: order.get(p.stem, 1 << 30))
+    for p in files:
+        data = json.loads(p.read_text())
+        rows.extend({"cell": data["id"], **r} for r in data["rows"])
+    return rows
+
+
+def _order(folder: Path) -> dict[str, int]:
+    head = _is_run(folder) or {}
+    return {cid: i for i, cid in enumerate(head.get("cells", []))}
+
+
+def _csv(rows: list[dict[str, Any]]) -> str:
+    cols: dict[str, None] = {}
+    for r in rows:
+        cols.update(dict.fromkeys(r))
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=list(cols), lineterminator="\n")
+    w.writeheader()
+    for r in rows:
+        w.writerow({k: "" if r.get(k) is None else r.get(k) for k in cols})
+    return buf.getvalue()
+
+
+def run_suite(
+    name: str | Path,
+    *,
+    quick: bool = False,
+    seeds: int | None = None,
+    executor: str = "local",
+    workers: int | None = None,
+    address: str | None = None,
+    out: str | Path = "bench",
+    resume: str | Path | None = None,
+    new: bool = False,
+    command: str | None = None,
+    report: bool = True,
+    on_cell: Callable[[Cell, CellOutput | CellFailure, int, int], None] | None = None,
+) -> SuiteRun:
+    """Run (or continue) a suite; see the module docstring for the folder and resuming.
+
+    Args:
+        name: a shipped suite (``table1``, ...) or a suite file's path.
+        quick: the suite's ``[quick]`` values.
+        seeds: replace the suite's number of seeds.
+        executor: ``"local"`` or ``"ray"`` (:func:`~reftraj.bench.suite.executors.run_cells`).
+        workers: parallel cells (default: the cores).
+        address: the Ray cluster's address.
+        out: the folder that holds every suite's runs (``out/<suite>/<timestamp>``).
+        resume: continue this run folder.
+        new: start a new folder even if an unfinished run of the same configuration exists.
+        command: the command line to record (default: this process's).
+        report: write ``summary.md`` and the plots at the end.
+        on_cell: called after each cell with (cell, output, cells done, total).
+
+    Raises:
+        ConfigError: a bad suite file, executor or resume folder (nothing is written).
+    """
+    suite = load_suite(name, quick=quick, seeds=seeds)
+    cells = expand(suite)
+    folder, resumed = _pick_folder(suite, Path(out), resume, new, len(cells))
+    if resumed:
+        remove_orphan_temporaries(folder)
+        for sub in ("cells", "artifacts", "failed"):
+            if (folder / sub).is_dir():
+                remove_orphan_temporaries(folder / sub)
+    else:
+        head = {
+            "format": BENCH_FORMAT,
+            "suite": suite.name,
+            "description": suite.description,
+            "config": suite.to_dict(),
+            "source": suite.source,
+            "command": command or " ".join(shlex.quote(a) for a in sys.argv),
+            "commit": _git("rev-parse", "HEAD"),
+            "local_changes": bool(_git("status", "--porcelain", "--untracked-files=no")),
+            "machine": _machine(),
+            "date": _now().isoformat(timespec="seconds"),
+            "executor": executor,
+            "cells": [c.id for c in cells],
+            "keys": [c.key for c in cells],
+        }
+        atomic_write_text(folder / "run.json", json_dumps(head, indent=2))
+    done = _done_ids(folder)
+    todo = [c for c in cells if c.id not in done]
+    result = SuiteRun(folder, suite, len(cells), skipped=len(cells) - len(todo), resumed=resumed)
+    for cell, output in run_cells(todo, executor, workers, address):
+        if isinstance(output, CellFailure):
+            result.failed[cell.key] = output.error
+            atomic_write_text(
+                folder / "failed" / f"{cell.id}.json",
+                json_dumps({"id": cell.id, "key": cell.key, "params": cell.params,
+                            "error": output.error, "trace": output.trace,
+                            "date": _now().isoformat(timespec="seconds")}, indent=2),
+            )  # fmt: skip
+        else:
+            names = []
+            for art, data in output.artifacts.items():
+                atomic_write_bytes(folder / "artifacts" / f"{cell.id}-{art}", data)
+                names.append(f"{cell.id}-{art}")
+            record = {
+                "id": cell.id,
+                "key": cell.key,
+                "params": cell.params,
+                "rows": output.rows,
+                "artifacts": names,
+                "date": _now().isoformat(timespec="seconds"),
+            }
+            atomic_write_text(folder / "cells" / f"{cell.id}.json", json_dumps(record, indent=1))
+            failed = folder / "failed" / f"{cell.id}.json"
+            if failed.exists():
+                os.unlink(failed)
+            result.ran += 1
+            atomic_write_text(folder / "cells.csv", _csv(read_rows(folder)))
+        if on_cell is not None:
+            on_cell(cell, output, result.skipped + result.ran, result.total)
+    if not (folder / "cells.csv").exists():
+        atomic_write_text(folder / "cells.csv", _csv(read_rows(folder)))
+    if report:
+        from reftraj.bench.suite.reporting import write_report
+
+        write_report(folder)
+    return result

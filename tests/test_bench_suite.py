@@ -1,0 +1,264 @@
+"""The benchmark suite (reftraj.bench.suite, ``reftraj bench``): suite files checked, every
+shipped suite's ``--quick`` version run with sanity checks on its numbers, a run killed mid-way
+resumed to the same numbers as an uninterrupted one, and the same numbers on Ray as locally."""
+
+from __future__ import annotations
+
+import csv
+import importlib.util
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from reftraj.bench.suite import (
+    SUITES_DIR,
+    TIMING_COLUMNS,
+    expand,
+    load_suite,
+    read_rows,
+    run_suite,
+)
+from reftraj.cli import main
+from reftraj.errors import ConfigError
+
+ROOT = Path(__file__).resolve().parent.parent
+SHIPPED = ("table1", "fig3", "fig5", "fig6", "table2", "frontier", "perf")
+
+# a small grid of quick cells (Ruckig and the bound: well under a second each)
+TINY = """
+kind = "frontier"
+description = "tiny"
+seeds = 1
+[grid]
+tasks = ["bookshelf-1"]
+methods = ["bound", "ruckig-blend"]
+caps = [0.5, 1.0, 2.0]
+"""
+
+
+def _write(tmp_path: Path, text: str, name: str = "tiny.toml") -> Path:
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+def _numbers(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The rows without the timing columns (those differ between runs)."""
+    return [{k: v for k, v in r.items() if k not in TIMING_COLUMNS} for r in rows]
+
+
+# ---------------------------------------------------------------------------- suite files
+@pytest.mark.parametrize(
+    ("text", "named"),
+    [
+        ('kind = "methods"\nseedz = 2\n', "seedz"),
+        (
+            'kind = "frontier"\n[grid]\ntasks = ["a"]\nmethods = ["bound"]\ncaps = [1]\n'
+            "kaps = [2]\n",
+            "kaps",
+        ),
+        ('kind = "perf"\n[grid]\nmeasures = ["ruckig"]\n[settings]\nrepeat = 1\n', "repeat"),
+        ('kind = "perf"\n[grid]\nmeasures = ["ruckig"]\n[quick.settings]\nnn = 1\n', "nn"),
+        ('kind = "perf"\n[grid]\nmeasures = ["ruckig"]\n[quick]\nseed = 1\n', "seed"),
+        ('kind = "perf"\n[grid]\nmeasures = "ruckig"\n', "grid.measures"),
+        ('kind = "perf"\n[grid]\nmeasures = ["ruckig"]\n[settings]\nn = "many"\n', "settings.n"),
+        ('kind = "perf"\n[grid]\nmeasures = ["ruckig"]\n[settings]\nn = 1.5\n', "settings.n"),
+        ('kind = "tables"\n', "kind"),
+        ('kind = "methods"\n[grid]\ntasks = ["bookshelf-1"]\n', "methods"),
+        ('kind = "perf"\nseeds = 0\n[grid]\nmeasures = ["ruckig"]\n', "seeds"),
+    ],
+)
+def test_suite_file_errors_name_the_key(tmp_path: Path, text: str, named: str) -> None:
+    path = _write(tmp_path, text)
+    with pytest.raises(ConfigError) as err:
+        load_suite(path)
+    assert named in str(err.value) and str(path) in str(err.value)
+
+
+def test_unknown_suite_lists_the_shipped_ones(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["bench", "tabel1", "--out", "/nonexistent-never-written"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: unknown suite 'tabel1'") and "table1" in err
+
+
+def test_shipped_suites_load_full_and_quick() -> None:
+    assert sorted(p.stem for p in SUITES_DIR.glob("*.toml")) == sorted(SHIPPED)
+    for name in SHIPPED:
+        full, quick = load_suite(name), load_suite(name, quick=True)
+        assert quick.quick and not full.quick
+        n_full, n_quick = len(expand(full)), len(expand(quick))
+        assert 0 < n_quick <= n_full
+        keys = [c.key for c in expand(full)]
+        assert len(set(keys)) == len(keys)  # every cell has its own key
+    t1 = load_suite("table1")
+    cells = expand(t1)
+    assert len(cells) == 7 * 5 * (5 + 5) * 1  # optimal: acceleration only; unlimited PID: velocity
+    assert {c.params["plant"] for c in cells if c.params["method"] == "optimal"} == {"acceleration"}
+    assert {c.params["plant"] for c in cells if c.params["method"] == "rrt-pid-unlimited"} == {
+        "velocity"
+    }
+    assert load_suite("fig3", seeds=3).seeds == 3
+
+
+# ---------------------------------------------------------------------------- quick suites
+def _finite_positive(x: Any) -> bool:
+    return isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x) and x > 0
+
+
+def _check_methods(rows: list[dict[str, Any]]) -> None:
+    for r in rows:
+        assert isinstance(r["success"], bool)
+        if r["plant"] == "velocity":
+            if r["reached_clean"]:
+                assert _finite_positive(r["time_to_goal"])
+                assert r["time_to_goal"] >= r["reach_bound"] - 1e-9
+        elif r["success"]:  # verified: rest to rest within the limits, above the bound
+            assert _finite_positive(r["time_to_rest"])
+            assert r["time_to_rest"] >= r["rest_bound"] - 1e-9
+            assert r["acceleration_ratio"] <= 1 + 1e-6 and r["velocity_ratio"] <= 1 + 1e-6
+    assert any(r["success"] for r in rows)  # Ruckig is verified on BookShelf 1
+
+
+def _check_learning(rows: list[dict[str, Any]]) -> None:
+    curve = [r for r in rows if r["row"] == "curve"]
+    assert curve and all(0 <= r["eval_success"] <= 1 for r in curve)
+    for r in curve:
+        assert math.isfinite(r["return_no_reference"]) and math.isfinite(r["return"])
+        if r["variant"] == "no-reference":  # w7 = w8 = 0: the two returns agree
+            assert r["return_no_reference"] == pytest.approx(r["return"], abs=1e-6)
+    final = [r for r in rows if r["row"] == "final"]
+    assert {(r["variant"], r["seed"]) for r in final} == {(r["variant"], r["seed"]) for r in curve}
+
+
+def _check_table2(rows: list[dict[str, Any]]) -> None:
+    for r in rows:
+        for part in ("train", "test"):
+            assert 0 <= r[f"{part}_reached"] <= r[f"{part}_goals"]
+            assert 0 <= r[f"{part}_executable"] <= r[f"{part}_goals"]
+        assert 0 <= r["test_outside_reached"] <= r["test_outside_ball"] <= r["test_goals"]
+        assert r["test_goals"] + r["test_unreachable_ik"] == 3
+
+
+def _check_frontier(rows: list[dict[str, Any]]) -> None:
+    bound = {r["cap"]: r["time_to_rest"] for r in rows if r["method"] == "bound"}
+    assert bound[0.5] > bound[1.0]  # a lower acceleration cap: a slower bound
+    for r in rows:
+        if r["method"] != "bound" and r["verified"]:
+            assert r["time_to_rest"] >= bound[r["cap"]] - 1e-9
+
+
+def _check_perf(rows: list[dict[str, Any]]) -> None:
+    assert {r["measure"] for r in rows} == set(load_suite("perf").grid["measures"])
+    for r in rows:
+        assert _finite_positive(r["ours"])
+        if r["reference"] is not None:
+            assert _finite_positive(r["reference"]) and _finite_positive(r["ratio"])
+
+
+def _check_profiles(rows: list[dict[str, Any]]) -> None:
+    for r in rows:
+        per = json.loads(r["max_acceleration_ratio_per_joint"])
+        assert len(per) == 6 and max(per) <= 1 + 1e-6
+
+
+CHECKS = {
+    "table1": (_check_methods, []),
+    "fig3": (_check_learning, ["curves_bookshelf-2.png"]),
+    "fig5": (_check_profiles, ["accelerations_bookshelf-1.png"]),
+    "fig6": (_check_learning, ["curves_bookshelf-1.png"]),
+    "table2": (_check_table2, []),
+    "frontier": (_check_frontier, ["frontier_bookshelf-1.png"]),
+    "perf": (_check_perf, []),
+}
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_quick_suite_runs_and_is_sane(tmp_path: Path, name: str) -> None:
+    run = run_suite(name, quick=True, out=tmp_path, workers=1, command="test")
+    assert run.complete and not run.failed and run.ran == run.total
+    folder = run.folder
+    assert folder.parent == tmp_path / name
+    head = json.loads((folder / "run.json").read_text())
+    assert head["command"] == "test" and head["config"]["quick"] is True
+    assert head["machine"]["cores"] >= 1 and head["date"] and "commit" in head
+    rows = read_rows(folder)
+    assert rows
+    with (folder / "cells.csv").open() as fh:
+        lines = list(csv.DictReader(fh))
+    assert len(lines) == len(rows)  # one CSV row per cell and evaluation
+    assert {r["cell"] for r in lines} == set(head["cells"])
+    check, plots = CHECKS[name]
+    check(rows)
+    summary = (folder / "summary.md").read_text()
+    assert "**Quick run**" in summary and f"cells finished: {run.total} of {run.total}" in summary
+    for p in plots:
+        assert (folder / p).stat().st_size > 5000 and p in summary
+    if name == "table1":
+        assert "| 0.56 |" in summary and "| 0.34 |" in summary  # the paper's Table I beside ours
+
+
+# ---------------------------------------------------------------------------- resume
+def test_killed_run_resumes_to_the_uninterrupted_numbers(tmp_path: Path) -> None:
+    suite = _write(tmp_path, TINY)
+    out = tmp_path / "killed"
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    cmd = [sys.executable, "-m", "reftraj.cli", "bench", str(suite), "--out", str(out)]
+    proc = subprocess.Popen([*cmd, "--workers", "1"], env=env, stdout=subprocess.DEVNULL)
+    cells_dir = None
+    deadline = time.monotonic() + 120
+    try:
+        while time.monotonic() < deadline:
+            found = list(out.glob("tiny/*/cells/*.json"))
+            if found:
+                cells_dir = found[0].parent
+                break
+            assert proc.poll() is None, "the run ended before a cell finished"
+            time.sleep(0.02)
+    finally:
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+    assert cells_dir is not None
+    folder = cells_dir.parent
+    n_before = len(list(cells_dir.glob("*.json")))
+    assert 1 <= n_before < 6, "killed mid-run"
+    # what was written is whole: every cell file parses, the CSV (if any) has whole rows
+    for p in cells_dir.glob("*.json"):
+        json.loads(p.read_text())
+    # the same command continues the newest unfinished run, skipping the finished cells
+    again = run_suite(suite, out=out, workers=1)
+    assert again.resumed and again.folder == folder
+    assert again.skipped == n_before and again.ran == 6 - n_before and again.complete
+    assert not list(folder.rglob("*.tmp"))
+    fresh = run_suite(suite, out=tmp_path / "fresh", workers=1)
+    assert _numbers(read_rows(folder)) == _numbers(read_rows(fresh.folder))
+    # a finished run is not continued: the same command starts a new folder
+    third = run_suite(suite, out=out, workers=1, report=False)
+    assert third.folder != folder and not third.resumed
+    # resuming a folder under another configuration is refused, naming the key
+    with pytest.raises(ConfigError, match="seeds"):
+        run_suite(suite, out=out, seeds=2, resume=folder)
+
+
+# ---------------------------------------------------------------------------- executors
+@pytest.mark.skipif(importlib.util.find_spec("ray") is None, reason="ray is not installed")
+def test_ray_gives_the_local_numbers(tmp_path: Path) -> None:
+    suite = _write(tmp_path, TINY.replace("caps = [0.5, 1.0, 2.0]", "caps = [0.5, 1.0]"))
+    local = run_suite(suite, out=tmp_path / "local", workers=1, report=False)
+    os.environ.setdefault("PYTHONPATH", str(ROOT))
+    ray = run_suite(suite, out=tmp_path / "ray", executor="ray", workers=2, report=False)
+    assert ray.complete and not ray.failed
+    assert _numbers(read_rows(local.folder)) == _numbers(read_rows(ray.folder))
+
+
+def test_bad_executor_is_refused(tmp_path: Path) -> None:
+    suite = _write(tmp_path, TINY)
+    with pytest.raises(ConfigError, match="executor"):
+        run_suite(suite, out=tmp_path, executor="dask")
