@@ -168,6 +168,12 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
     from reftraj.errors import ReftrajError
 
+    if args.suite == "results":
+        from reftraj.bench.suite.results import write_results
+
+        path = write_results(args.out, args.results_file)
+        print(f"{path} written from the newest runs under {args.out}")
+        return 0
     try:
         from reftraj.bench.suite import run_suite
 
@@ -317,7 +323,11 @@ def build_parser() -> argparse.ArgumentParser:
         "OUT/SUITE/<timestamp>/ (cells.csv, summary.md, plots). Running the same command again "
         "continues the newest unfinished run of the same configuration.",
     )
-    b.add_argument("suite", help="a suite name (benchmarks/suites/NAME.toml) or a .toml path")
+    b.add_argument(
+        "suite",
+        help="a suite name (benchmarks/suites/NAME.toml) or a .toml path; 'results': write "
+        "benchmarks/RESULTS.md from the newest run of every suite under --out",
+    )
     b.add_argument("--quick", action="store_true", help="the suite's [quick] values (minutes)")
     b.add_argument("--seeds", type=_positive_int, default=None, help="number of seeds")
     b.add_argument("--executor", choices=["local", "ray"], default="local")
@@ -331,6 +341,12 @@ def build_parser() -> argparse.ArgumentParser:
         "--new", action="store_true", help="start a new run folder even if one can be continued"
     )
     b.add_argument("--no-progress", action="store_true", help="no line per finished cell")
+    b.add_argument(
+        "--results-file",
+        default="benchmarks/RESULTS.md",
+        metavar="PATH",
+        help="with SUITE 'results': the page to write (default benchmarks/RESULTS.md)",
+    )
     b.set_defaults(func=_cmd_bench)
     p = sub.add_parser("tasks", help="list the registered tasks and check them")
     p.add_argument("names", nargs="*", help="task names (default: all)")

@@ -237,7 +237,8 @@ def test_killed_run_resumes_to_the_uninterrupted_numbers(tmp_path: Path) -> None
     assert again.resumed and again.folder == folder
     assert again.skipped == n_before and again.ran == 6 - n_before and again.complete
     assert not list(folder.rglob("*.tmp"))
-    fresh = run_suite(suite, out=tmp_path / "fresh", workers=1)
+    # uninterrupted, on a pool of two worker processes: the same numbers
+    fresh = run_suite(suite, out=tmp_path / "fresh", workers=2, report=False)
     assert _numbers(read_rows(folder)) == _numbers(read_rows(fresh.folder))
     # a finished run is not continued: the same command starts a new folder
     third = run_suite(suite, out=out, workers=1, report=False)
@@ -262,3 +263,27 @@ def test_bad_executor_is_refused(tmp_path: Path) -> None:
     suite = _write(tmp_path, TINY)
     with pytest.raises(ConfigError, match="executor"):
         run_suite(suite, out=tmp_path, executor="dask")
+
+
+def test_results_page_from_the_newest_runs(tmp_path: Path) -> None:
+    suite = _write(
+        tmp_path, TINY.replace("caps = [0.5, 1.0, 2.0]", "caps = [1.0]"), "frontier.toml"
+    )
+    run = run_suite(suite, out=tmp_path / "bench", workers=1)
+    dest = tmp_path / "benchmarks" / "RESULTS.md"
+    assert (
+        main(["bench", "results", "--out", str(tmp_path / "bench"), "--results-file", str(dest)])
+        == 0
+    )
+    text = dest.read_text()
+    assert "## frontier: tiny (full, finished)" in text and "## table1\n\nNot run yet" in text
+    assert "](results/suites/frontier-frontier_bookshelf-1.png)" in text
+    assert (dest.parent / "results" / "suites" / "frontier-frontier_bookshelf-1.png").is_file()
+    assert str(run.folder.name) not in text  # the page links its own copies of the plots
+    # the hand-written judgement of the claims survives a rewrite
+    dest.write_text(text.replace("not comparable here", "not comparable here (checked)"))
+    assert (
+        main(["bench", "results", "--out", str(tmp_path / "bench"), "--results-file", str(dest)])
+        == 0
+    )
+    assert "not comparable here (checked)" in dest.read_text()

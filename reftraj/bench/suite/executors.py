@@ -23,6 +23,15 @@ __all__ = ["EXECUTORS", "CellFailure", "run_cells"]
 EXECUTORS = ("local", "ray")
 
 
+#: Modules the local pool's fork server imports before forking the workers.
+_PRELOAD = (
+    "reftraj.bench.suite.cells",
+    "reftraj.bench.methods",
+    "reftraj.learners.train",
+    "reftraj.planning.reference",
+)
+
+
 class CellFailure:
     """A cell that raised: its error's type, message and traceback (recorded, retried on resume)."""
 
@@ -85,7 +94,11 @@ def run_cells(
         return
     import multiprocessing as mp
 
-    with ProcessPoolExecutor(max_workers=n, mp_context=mp.get_context("spawn")) as pool:
+    # a fork server that imported the heavy modules once (and ran nothing) forks the workers:
+    # they start at once, and never inherit threads of a process that trained
+    ctx = mp.get_context("forkserver")
+    ctx.set_forkserver_preload(list(_PRELOAD))
+    with ProcessPoolExecutor(max_workers=n, mp_context=ctx) as pool:
         pending: dict[Future[Any], Cell] = {pool.submit(_safe, c): c for c in cells}
         try:
             while pending:

@@ -25,13 +25,14 @@ from __future__ import annotations
 import json
 import math
 import statistics
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from reftraj._io import atomic_write_text
+from reftraj.bench.suite.config import KINDS
 from reftraj.bench.suite.runner import read_rows
 
 __all__ = ["PAPER_TABLE1", "PAPER_TABLE2", "stats", "write_report"]
@@ -336,13 +337,9 @@ def _perf(rows: list[dict[str, Any]], folder: Path) -> str:
     return "\n".join(out)
 
 
-_KIND = {
-    "methods": _methods,
-    "learning": _learning,
-    "profiles": _profiles,
-    "generalization": _generalization,
-    "frontier": _frontier,
-    "perf": _perf,
+#: kind -> its report: the function named ``_<kind>`` above (one for every kind, at import).
+_KIND: dict[str, Callable[[list[dict[str, Any]], Path], str]] = {
+    kind: globals()[f"_{kind}"] for kind in KINDS
 }
 
 

@@ -1,0 +1,108 @@
+"""``benchmarks/RESULTS.md``: the newest run of every suite, assembled into one page.
+
+``reftraj bench results --out bench`` (or :func:`write_results`) takes, for each shipped suite,
+the newest run folder under ``bench/<suite>/`` (a finished one before an unfinished one),
+writes its tables (:mod:`.reporting`) under a heading that says whether it is a quick run or a
+full one, how many cells finished, the command, the commit, the machine and the date, copies its
+plots to ``benchmarks/results/suites/`` and keeps the hand-written judgement of the paper's
+claims (the part of the page from :data:`CLAIMS_MARK` on) as it was.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+from reftraj._io import atomic_write_text
+from reftraj.bench.suite.reporting import _KIND
+from reftraj.bench.suite.runner import _done_ids, _is_run, read_rows
+
+__all__ = ["CLAIMS_MARK", "SUITE_ORDER", "newest_run", "write_results"]
+
+#: The suites in the page's order.
+SUITE_ORDER = ("table1", "fig3", "fig5", "fig6", "table2", "frontier", "perf")
+#: The heading from which the page is written by hand (kept when the page is rewritten).
+CLAIMS_MARK = "## The paper's claims"
+
+_JUDGE = "to be judged on the full {} run"
+_CLAIM_ROWS = (
+    ("RL beats RRT + shortcut + PID on every task (Table I)", _JUDGE.format("table1"), ""),
+    ("the reference (and its updates) speed learning up (Fig. 3)", _JUDGE.format("fig3"), ""),
+    ("the policy's accelerations stay smooth (Fig. 5)", _JUDGE.format("fig5"), ""),
+    ("curriculum and self-imitation are needed (Fig. 6)", _JUDGE.format("fig6"), ""),
+    (
+        "the policy generalizes to nearby goals (Table II)",
+        _JUDGE.format("table2"),
+        "test goals inside the nominal goal's success ball are counted apart",
+    ),
+    (
+        "0.22 s on OpenComputer (Table I)",
+        "not comparable here",
+        "below this arm's velocity-only bound for the task, 0.333 s (`reftraj tasks`)",
+    ),
+)
+_CLAIMS = (
+    f"{CLAIMS_MARK}\n\nEach claim is judged on the full runs above: holds / fails / not "
+    "comparable here, with why.\n\n| claim (the paper) | verdict | why |\n|---|---|---|\n"
+    + "".join(f"| {a} | {b} | {c} |\n" for a, b, c in _CLAIM_ROWS)
+)
+
+
+def newest_run(root: Path, suite: str) -> Path | None:
+    """The newest finished run folder of ``suite`` under ``root``, else the newest one."""
+    base = root / suite
+    if not base.is_dir():
+        return None
+    runs = sorted((p for p in base.iterdir() if _is_run(p) is not None), reverse=True)
+    for p in runs:
+        head = _is_run(p) or {}
+        if len(_done_ids(p)) == len(head.get("cells", [])):
+            return p
+    return runs[0] if runs else None
+
+
+def write_results(root: str | Path, dest: str | Path) -> Path:
+    """Assemble ``dest`` (RESULTS.md) from the newest run of each suite under ``root``."""
+    root, dest = Path(root), Path(dest)
+    plots = dest.parent / "results" / "suites"
+    claims = _CLAIMS
+    if dest.is_file():
+        text = dest.read_text()
+        if CLAIMS_MARK in text:
+            claims = text[text.index(CLAIMS_MARK) :]
+    parts = [
+        "# Results\n",
+        "Made by `reftraj bench SUITE` (docs/benchmarks.md) and assembled by `reftraj bench "
+        "results`. A section marked **quick** holds the `--quick` run of its suite: tiny budgets "
+        "that check the machinery, not results; the full runs replace them.\n",
+    ]
+    for suite in SUITE_ORDER:
+        folder = newest_run(root, suite)
+        if folder is None:
+            parts.append(f"## {suite}\n\nNot run yet: `reftraj bench {suite}`.\n")
+            continue
+        head = json.loads((folder / "run.json").read_text())
+        cfg = head["config"]
+        n_done, n_all = len(_done_ids(folder)), len(head.get("cells", []))
+        label = "**quick**" if cfg.get("quick") else "full"
+        state = "finished" if n_done == n_all else f"{n_done} of {n_all} cells finished"
+        m = head.get("machine", {})
+        body = _KIND[cfg["kind"]](read_rows(folder), folder) if n_done else "No cell finished."
+        for png in sorted(folder.glob("*.png")):
+            plots.mkdir(parents=True, exist_ok=True)
+            target = plots / f"{suite}-{png.name}"
+            shutil.copyfile(png, target)
+            body = body.replace(f"]({png.name})", f"](results/suites/{target.name})")
+        body = body.replace("\n## ", "\n### ")
+        if body.startswith("## "):
+            body = "#" + body
+        parts.append(
+            f"## {suite}: {head.get('description', '')} ({label}, {state})\n\n"
+            f"`{head.get('command')}`, commit {str(head.get('commit'))[:10]}"
+            f"{' (with local changes)' if head.get('local_changes') else ''}, "
+            f"{m.get('cores')} cores ({m.get('processor')}), {head.get('date')}.\n\n{body}\n"
+        )
+    parts.append(claims)
+    atomic_write_text(dest, "\n".join(parts))
+    return dest
