@@ -174,6 +174,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         path = write_results(args.out, args.results_file)
         print(f"{path} written from the newest runs under {args.out}")
         return 0
+    command = "reftraj " + " ".join(shlex.quote(a) for a in args.argv)
     try:
         from reftraj.bench.suite import run_suite
 
@@ -183,7 +184,6 @@ def _cmd_bench(args: argparse.Namespace) -> int:
             what = f"failed: {output.error}" if isinstance(output, CellFailure) else "done"
             print(f"[{done}/{total}] {cell.key}: {what}", flush=True)  # type: ignore[attr-defined]
 
-        command = "reftraj " + " ".join(shlex.quote(a) for a in args.argv)
         run = run_suite(
             args.suite,
             quick=args.quick,
@@ -202,8 +202,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         return 2
     except KeyboardInterrupt:
         print(
-            f"interrupted; finished cells are kept. Resume with: reftraj bench {args.suite}"
-            f"{' --quick' if args.quick else ''} (continues the newest unfinished run)",
+            f"interrupted; the finished cells are kept. Resume with the same command: {command}",
             file=sys.stderr,
         )
         return 130

@@ -83,6 +83,24 @@ def test_suite_file_errors_name_the_key(tmp_path: Path, text: str, named: str) -
     assert named in str(err.value) and str(path) in str(err.value)
 
 
+@pytest.mark.parametrize(
+    ("old", "new", "named"),
+    [
+        ('tasks = ["bookshelf-1"]', 'tasks = ["bookshelf-9"]', "grid.tasks has 'bookshelf-9'"),
+        ('"ruckig-blend"]', '"ruckig-blnd"]', "grid.methods has 'ruckig-blnd'"),
+        ("caps = [0.5, 1.0, 2.0]", "caps = [0.5, -1.0]", "grid.caps"),
+    ],
+)
+def test_grid_values_are_checked_before_anything_is_written(
+    tmp_path: Path, old: str, new: str, named: str
+) -> None:
+    assert old in TINY
+    suite = _write(tmp_path, TINY.replace(old, new))
+    with pytest.raises(ConfigError, match=named):
+        run_suite(suite, out=tmp_path / "out")
+    assert not (tmp_path / "out").exists()
+
+
 def test_unknown_suite_lists_the_shipped_ones(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["bench", "tabel1", "--out", "/nonexistent-never-written"]) == 2
     err = capsys.readouterr().err
@@ -164,9 +182,11 @@ def _check_perf(rows: list[dict[str, Any]]) -> None:
 
 
 def _check_profiles(rows: list[dict[str, Any]]) -> None:
+    assert {r["method"] for r in rows} == {"rl", "rrt-ruckig-blend"}
     for r in rows:
-        per = json.loads(r["max_acceleration_ratio_per_joint"])
-        assert len(per) == 6 and max(per) <= 1 + 1e-6
+        if r["method"] == "rrt-ruckig-blend" or r["success"]:  # a motion was played
+            per = json.loads(r["max_acceleration_ratio_per_joint"])
+            assert len(per) == 6 and max(per) <= 1 + 1e-6
 
 
 CHECKS = {
@@ -287,3 +307,26 @@ def test_results_page_from_the_newest_runs(tmp_path: Path) -> None:
         == 0
     )
     assert "not comparable here (checked)" in dest.read_text()
+
+
+def test_ctrl_c_during_training_records_no_cell(tmp_path: Path) -> None:
+    """Training turns Ctrl-C into a stop at the next episode: that cell is not finished."""
+    import threading
+
+    suite = _write(
+        tmp_path,
+        'kind = "learning"\n[grid]\ntasks = ["bookshelf-1"]\nvariants = ["full"]\n'
+        "[settings]\ntrain_steps = 20000\neval_every = 10000\n",
+    )
+    import reftraj.learners.train  # noqa: F401  (imported: the signal lands in the training)
+
+    expand(load_suite(suite))
+    timer = threading.Timer(3.0, lambda: os.kill(os.getpid(), signal.SIGINT))
+    timer.start()
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            run_suite(suite, out=tmp_path / "out", workers=1)
+    finally:
+        timer.cancel()
+    (folder,) = (tmp_path / "out" / "tiny").iterdir()
+    assert not list(folder.glob("cells/*.json"))

@@ -113,8 +113,65 @@ def _applies(kind: str, p: dict[str, Any]) -> bool:
     return m in baselines_for(plant)
 
 
+def _known(suite: SuiteConfig) -> dict[str, list[Any]]:
+    """Grid key -> the values it accepts (for this suite's kind)."""
+    from reftraj.bench.methods import BASELINES, OPTIMAL
+    from reftraj.bench.suite.perf import MEASURES
+    from reftraj.learners.train_config import VARIANTS
+    from reftraj.sim import PLANTS
+    from reftraj.tasks import available_tasks
+
+    methods = [*BASELINES, OPTIMAL, "rl"]
+    return {
+        "tasks": list(available_tasks()),
+        "methods": ["bound", *_FRONTIER] if suite.kind == "frontier" else methods,
+        "plants": list(PLANTS),
+        "variants": list(VARIANTS),
+        "measures": sorted(MEASURES),
+    }
+
+
+def _check(suite: SuiteConfig) -> None:
+    """Refuse a grid value no cell could run (before anything is written)."""
+    known = _known(suite)
+    where = f"suite file {suite.source}" + (" ([quick] values)" if suite.quick else "")
+    for key, values in suite.grid.items():
+        for v in values:
+            if key == "cases":
+                try:
+                    _case(v)
+                except ConfigError as exc:
+                    raise ConfigError(f"{where}: grid.cases: {exc}", input="grid.cases") from exc
+            elif key == "caps":
+                if isinstance(v, bool) or not isinstance(v, int | float) or not v > 0:
+                    raise ConfigError(
+                        f"{where}: grid.caps must hold numbers > 0, got {v!r}", input="grid.caps"
+                    )
+            elif v not in known[key]:
+                raise ConfigError(
+                    f"{where}: grid.{key} has {v!r}; expected one of {known[key]}",
+                    input=f"grid.{key}",
+                    value=v,
+                )
+    for key in ("plant", "task"):
+        v = suite.settings.get(key)
+        options = known["plants" if key == "plant" else "tasks"]
+        if v is not None and v not in options:
+            raise ConfigError(
+                f"{where}: settings.{key} is {v!r}; expected one of {options}",
+                input=f"settings.{key}",
+                value=v,
+            )
+
+
 def expand(suite: SuiteConfig) -> list[Cell]:
-    """The cells of ``suite``: the product of its grid with its seeds, in file order."""
+    """The cells of ``suite``: the product of its grid with its seeds, in file order.
+
+    Raises:
+        ConfigError: a grid value no cell could run (an unknown task, method, plant, variant or
+            measure, a malformed case or cap), naming the file and the key.
+    """
+    _check(suite)
     keys = list(suite.grid)
     cells = []
     for values in itertools.product(*(suite.grid[k] for k in keys)):
@@ -177,7 +234,18 @@ def _train(
     from reftraj.learners.train import make_env_for_task, train
 
     cfg = _train_config(s, seed, plant, variant_name)
-    return train(make_env_for_task(task, path, cfg), cfg)
+    return _trained(train(make_env_for_task(task, path, cfg), cfg))
+
+
+def _trained(result: Any) -> Any:
+    """``result`` of a training run that was not stopped by a signal.
+
+    Training turns Ctrl-C and SIGTERM into a stop at the next episode boundary; a cell must not
+    record such a run as finished, so the interruption goes on as a KeyboardInterrupt.
+    """
+    if result.interrupted:
+        raise KeyboardInterrupt(f"training interrupted at step {result.steps}")
+    return result
 
 
 def _method(
@@ -326,7 +394,7 @@ def _generalization(p: dict[str, Any], s: dict[str, Any]) -> CellOutput:
     cfg = replace(cfg, env=env.config)
     from reftraj.learners.train import train
 
-    res = train(env, cfg)
+    res = _trained(train(env, cfg))
     policy = res.policy()
     base = make_task(str(s["task"]))
     test = sample_goals(

@@ -98,16 +98,16 @@ def run_cells(
     # they start at once, and never inherit threads of a process that trained
     ctx = mp.get_context("forkserver")
     ctx.set_forkserver_preload(list(_PRELOAD))
-    with ProcessPoolExecutor(max_workers=n, mp_context=ctx) as pool:
-        pending: dict[Future[Any], Cell] = {pool.submit(_safe, c): c for c in cells}
-        try:
-            while pending:
-                done, _ = wait(pending, return_when=FIRST_COMPLETED)
-                for f in done:
-                    yield pending.pop(f), f.result()
-        finally:
-            for f in pending:
-                f.cancel()
+    pool = ProcessPoolExecutor(max_workers=n, mp_context=ctx)
+    pending: dict[Future[Any], Cell] = {}
+    try:
+        pending.update({pool.submit(_safe, c): c for c in cells})
+        while pending:
+            done, _ = wait(pending, return_when=FIRST_COMPLETED)
+            for f in done:
+                yield pending.pop(f), f.result()
+    finally:  # stopped early (Ctrl-C reaches the workers too): do not wait for running cells
+        pool.shutdown(wait=not pending, cancel_futures=True)
 
 
 def _ray(
