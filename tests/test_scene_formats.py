@@ -126,6 +126,16 @@ def test_both_pose_styles_read_the_same(tmp_path: Path, pose: str) -> None:
     assert_pose(crate.pose, se3([0.1, 0.2, 0.3], [0.0, 0.0, S, S]))
 
 
+def test_map_keys_missing_are_zero_as_in_a_ros_message(tmp_path: Path) -> None:
+    pose = "{position: {x: 0.5}, orientation: {z: 1}}"
+    path = write(tmp_path / "s.yaml", moveit_text(BOX_OBJECT.format(frame="world", pose=pose)))
+    crate = Scene.from_file(path)["crate"]
+    assert_pose(crate.pose, se3([0.5, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0]))
+    half = BOX_OBJECT.format(frame="world", pose="{orientation: {z: 0.7071}}")  # w forgotten
+    with pytest.raises(SceneError, match=r"pose: orientation .* unit quaternion .*norm 0\.7071"):
+        Scene.from_file(write(tmp_path / "h.yaml", moveit_text(half)))
+
+
 def test_frame_id_resolved_and_unknown_frame_named(tmp_path: Path) -> None:
     pose = "{position: [1, 0, 0]}"
     path = write(tmp_path / "s.yaml", moveit_text(BOX_OBJECT.format(frame="base_link", pose=pose)))
@@ -713,3 +723,34 @@ def test_moveit_remove_all_and_names_that_look_like_numbers(tmp_path: Path) -> N
     scene.to_moveit_yaml(tmp_path / "n.yaml")
     back = Scene.from_file(tmp_path / "n.yaml")
     assert back.name == "2e3" and back.names == names
+
+
+@pytest.mark.parametrize("fmt", ["yaml", "toml"])
+def test_package_dirs_must_be_a_list(workspace: Path, fmt: str) -> None:
+    path = write(workspace / f"s.{fmt}", (mesh_yaml if fmt == "yaml" else mesh_toml)("x.obj"))
+    with pytest.raises(
+        SceneError, match=r"package_dirs must be a list of folders, got '.*src' \(one"
+    ):
+        Scene.from_file(path, package_dirs=str(workspace / "ws" / "src"))  # type: ignore[arg-type]
+
+
+@settings(
+    max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(
+    cut=st.integers(0, len(MOVEIT_SCENE)),
+    junk=st.sampled_from(["", "x", "-1", "nan", "1e400", "99999999999", "* a", ".", "\n"]),
+    keep_tail=st.booleans(),
+)
+def test_edited_rviz_scene_loads_or_is_a_scene_error(
+    tmp_path: Path, cut: int, junk: str, keep_tail: bool
+) -> None:
+    """Any cut or insertion gives a scene or a SceneError, never another exception."""
+    text = MOVEIT_SCENE[:cut] + junk + (MOVEIT_SCENE[cut:] if keep_tail else "")
+    path = write(tmp_path / "edited.scene", text)
+    try:
+        scene = Scene.from_file(path)
+    except SceneError as exc:
+        assert str(exc).startswith(f"scene file {path}")
+    else:
+        assert all(isinstance(o, Obstacle) for o in scene)

@@ -179,7 +179,8 @@ def baseline_controller(
         details: dict[str, Any] = {"pid": tuned.config.to_dict(), "trials": len(tuned.trials)}
         if paper:
             return pid, details
-        return _finished(pid, task, plant, details)
+        steps = math.ceil(tuned.time_to_goal / tuned.config.dt) + 1000  # past the goal entry
+        return _finished(pid, task, plant, details, steps)
     if method in ("rrt-ruckig-stop", "rrt-ruckig-blend"):
         mode = method.rsplit("-", 1)[1]
         res = time_parameterize(
@@ -211,12 +212,15 @@ def _optimal(task: Task, path: Path, plant: str) -> tuple[Controller, dict[str, 
 
 
 def _finished(
-    controller: Controller, task: Task, plant: str, details: dict[str, Any]
+    controller: Controller, task: Task, plant: str, details: dict[str, Any], max_steps: int = 1000
 ) -> tuple[Controller, dict[str, Any]]:
-    """``controller`` handed over to the finisher (Ruckig to rest at the goal)."""
+    """``controller`` handed over to the finisher (Ruckig to rest at the goal).
+
+    ``max_steps`` bounds the controller's rollout in which the hand-over is chosen.
+    """
     from reftraj.control.finisher import finish
 
-    fin = finish(controller, task, plant=plant)
+    fin = finish(controller, task, plant=plant, max_steps=max_steps)
     return fin.controller, {**details, "finisher": fin.summary()}
 
 
@@ -233,8 +237,8 @@ def evaluate(
 ) -> MethodResult:
     """Roll ``controller`` out on ``task`` on ``plant`` and score it.
 
-    Roll ``controller`` out on ``task`` on ``plant`` and score it (clearance at every
-    sample, the verifier on the whole motion).
+    The score is :func:`~reftraj.metrics.metrics` of the rollout, with the clearance at every
+    sample and the verifier's verdict on the whole motion.
 
     The rollout runs until the robot is at rest at the goal (or ``max_steps``); with ``paper``
     it stops at the first entry into the goal radius, as the paper's evaluation does.
@@ -295,9 +299,9 @@ def evaluate_policy_method(
 ) -> MethodResult:
     """Evaluate a trained policy on ``task``.
 
-    Evaluate a trained policy: on an executable plant handed over to the finisher (a
-    hand-over that cannot be made collision-free is a failed result), as in the paper with
-    ``paper``. ``plant`` defaults to the policy's own (``policy.plant``).
+    On an executable plant the policy hands over to the finisher (a hand-over that cannot be
+    made collision-free is a failed result); with ``paper`` it is evaluated as in the paper.
+    ``plant`` defaults to the policy's own (``policy.plant``).
     """
     from reftraj.errors import PlanningError
 
