@@ -309,19 +309,20 @@ def test_results_page_from_the_newest_runs(tmp_path: Path) -> None:
     assert "not comparable here (checked)" in dest.read_text()
 
 
-def test_ctrl_c_during_training_records_no_cell(tmp_path: Path) -> None:
-    """Training turns Ctrl-C into a stop at the next episode: that cell is not finished."""
+def test_ctrl_c_during_training_records_no_cell_and_resumes_the_training(tmp_path: Path) -> None:
+    """Training turns Ctrl-C into a stop at the next episode (with a checkpoint): that cell is
+    not finished, and it continues from the checkpoint when the run resumes."""
     import threading
 
     suite = _write(
         tmp_path,
         'kind = "learning"\n[grid]\ntasks = ["bookshelf-1"]\nvariants = ["full"]\n'
-        "[settings]\ntrain_steps = 20000\neval_every = 10000\n",
+        "[settings]\ntrain_steps = 3000\neval_every = 3000\n",
     )
     import reftraj.learners.train  # noqa: F401  (imported: the signal lands in the training)
 
     expand(load_suite(suite))
-    timer = threading.Timer(3.0, lambda: os.kill(os.getpid(), signal.SIGINT))
+    timer = threading.Timer(2.0, lambda: os.kill(os.getpid(), signal.SIGINT))
     timer.start()
     try:
         with pytest.raises(KeyboardInterrupt):
@@ -330,3 +331,11 @@ def test_ctrl_c_during_training_records_no_cell(tmp_path: Path) -> None:
         timer.cancel()
     (folder,) = (tmp_path / "out" / "tiny").iterdir()
     assert not list(folder.glob("cells/*.json"))
+    # the training left its checkpoint in the cell's work folder: the cell continues from it
+    (work,) = (folder / "work").iterdir()
+    assert (work / "checkpoint.pt").is_file()
+    again = run_suite(suite, out=tmp_path / "out", workers=1, report=False)
+    assert again.resumed and again.complete and again.folder == folder
+    final = [r for r in read_rows(folder) if r["row"] == "final"]
+    assert final[0]["resumed_training"] is True and final[0]["step"] >= 3000
+    assert not work.exists()  # removed once the cell is done

@@ -14,15 +14,18 @@ accelerations for the Figure 5 plot), which the run writes into its folder.
 
 from __future__ import annotations
 
+import contextvars
 import hashlib
 import io
 import itertools
 import json
 import math
 import random
+import shutil
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path as FsPath
 from typing import Any
 
 import numpy as np
@@ -32,11 +35,23 @@ from reftraj.errors import ConfigError
 
 __all__ = ["TIMING_COLUMNS", "Cell", "CellOutput", "expand", "run_cell"]
 
-#: Columns that measure time on the machine (they differ between runs; every other column of
-#: a cell's rows is the same for the same key).
+#: Columns that measure time on the machine or how the run went (they differ between runs;
+#: every other column of a cell's rows is the same for the same key).
 TIMING_COLUMNS = frozenset(
-    {"setup_time", "wall_time", "steps_per_s", "cell_time", "ours", "reference", "ratio"}
+    {
+        "setup_time",
+        "wall_time",
+        "steps_per_s",
+        "cell_time",
+        "ours",
+        "reference",
+        "ratio",
+        "resumed_training",
+    }
 )
+
+#: The running cell's work folder (:attr:`Cell.work_dir`), for its training's checkpoints.
+_WORK: contextvars.ContextVar[str | None] = contextvars.ContextVar("work_dir", default=None)
 
 #: Grid key -> the cell parameter it gives (``tasks = [...]`` gives each cell a ``task``).
 _PARAM = {
@@ -58,11 +73,15 @@ class Cell:
         kind: the suite's kind (which function runs it).
         params: parameter -> value (``task``, ``method``, ``plant``, ``seed``, ...).
         settings: the suite's settings (budgets), the same for every cell of a run.
+        work_dir: where the cell's training checkpoints itself (None: nowhere); a cell stopped
+            mid-training continues from its checkpoint there when it runs again. Not part of
+            the key.
     """
 
     kind: str
     params: dict[str, Any]
     settings: dict[str, Any] = field(default_factory=dict)
+    work_dir: str | None = field(default=None, compare=False)
 
     @property
     def key(self) -> str:
@@ -193,7 +212,11 @@ def run_cell(cell: Cell) -> CellOutput:
     if fn is None:
         raise ConfigError(f"unknown cell kind {cell.kind!r}", input="kind", value=cell.kind)
     t0 = time.perf_counter()
-    out = fn(cell.params, cell.settings)
+    token = _WORK.set(cell.work_dir)
+    try:
+        out = fn(cell.params, cell.settings)
+    finally:
+        _WORK.reset(token)
     dt = time.perf_counter() - t0
     out.rows = [{**cell.params, **_flat(r), "cell_time": dt} for r in out.rows]
     return out
@@ -221,31 +244,51 @@ def _train_config(s: dict[str, Any], seed: int, plant: str, variant_name: str = 
         total_steps=int(s["train_steps"]),
         seed=seed,
         max_wall_time=float(s["max_time"]) or None,
-        eval_every=int(s["eval_every"]),
-        checkpoint_seconds=None,
+        eval_every=int(s["eval_every"]),  # checkpoints: TrainConfig's cadence (a minute)
     )
     return variant(variant_name, replace(base, env=replace(base.env, plant=plant)))
 
 
 def _train(
     task: Any, path: Any, s: dict[str, Any], seed: int, plant: str, variant_name: str
-) -> Any:
-    """Train ``variant_name`` on ``task`` along ``path`` (its TrainResult)."""
-    from reftraj.learners.train import make_env_for_task, train
+) -> tuple[Any, bool]:
+    """Train ``variant_name`` on ``task`` along ``path`` (see :func:`_run_training`)."""
+    from reftraj.learners.train import make_env_for_task
 
     cfg = _train_config(s, seed, plant, variant_name)
-    return _trained(train(make_env_for_task(task, path, cfg), cfg))
+    return _run_training(make_env_for_task(task, path, cfg), cfg)
 
 
-def _trained(result: Any) -> Any:
-    """``result`` of a training run that was not stopped by a signal.
+def _run_training(env: Any, cfg: Any) -> tuple[Any, bool]:
+    """Train in the cell's work folder, continuing its checkpoint when there is one.
 
-    Training turns Ctrl-C and SIGTERM into a stop at the next episode boundary; a cell must not
-    record such a run as finished, so the interruption goes on as a KeyboardInterrupt.
+    Returns the TrainResult and whether it continued a checkpoint.
+
+    Training turns Ctrl-C and SIGTERM into a stop at the next episode boundary (with a
+    checkpoint); a cell must not record such a run as finished, so the interruption goes on as a
+    KeyboardInterrupt, and the cell continues from the checkpoint when it runs again. A
+    checkpoint that cannot be resumed (corrupted, another configuration) is dropped.
     """
-    if result.interrupted:
-        raise KeyboardInterrupt(f"training interrupted at step {result.steps}")
-    return result
+    from reftraj.errors import CheckpointError
+    from reftraj.learners.train import train
+
+    work = _WORK.get()
+    resume = False
+    if work is None:
+        res = train(env, cfg)
+    else:
+        resume = (FsPath(work) / "checkpoint.pt").is_file()
+        try:
+            res = train(env, cfg, work, resume=resume)
+        except CheckpointError:
+            if not resume:
+                raise
+            shutil.rmtree(work, ignore_errors=True)
+            resume = False
+            res = train(env, cfg, work)
+    if res.interrupted:
+        raise KeyboardInterrupt(f"training interrupted at step {res.steps}")
+    return res, resume
 
 
 def _method(
@@ -257,8 +300,12 @@ def _method(
     paper = plant == "velocity"
     if method != "rl":
         return run_baseline(method, task, path, plant=plant, paper=paper), {}
-    res = _train(task, path, s, seed, plant, "full")
-    facts = {"train_steps": res.steps, "wall_time": res.wall_time}
+    res, resumed = _train(task, path, s, seed, plant, "full")
+    facts = {
+        "train_steps": res.steps,
+        "wall_time": res.wall_time,
+        "resumed_training": resumed,
+    }
     ev = evaluate_policy_method(
         res.policy(), task, "rl", reference=path, details=facts, plant=plant, paper=paper
     )
@@ -290,7 +337,7 @@ def _learning(p: dict[str, Any], s: dict[str, Any]) -> CellOutput:
 
     task, path = _reference(p["task"], p["seed"])
     plant = str(s["plant"])
-    res = _train(task, path, s, p["seed"], plant, p["variant"])
+    res, resumed = _train(task, path, s, p["seed"], plant, p["variant"])
     rows: list[dict[str, Any]] = []
     hist = res.history
     k = 0
@@ -327,6 +374,7 @@ def _learning(p: dict[str, Any], s: dict[str, Any]) -> CellOutput:
             **fin.row(),
             "method": p["variant"],
             "wall_time": res.wall_time,
+            "resumed_training": resumed,
         }
     )
     return CellOutput(rows)
@@ -392,9 +440,7 @@ def _generalization(p: dict[str, Any], s: dict[str, Any]) -> CellOutput:
     from dataclasses import replace
 
     cfg = replace(cfg, env=env.config)
-    from reftraj.learners.train import train
-
-    res = _trained(train(env, cfg))
+    res, resumed = _run_training(env, cfg)
     policy = res.policy()
     base = make_task(str(s["task"]))
     test = sample_goals(
@@ -431,6 +477,7 @@ def _generalization(p: dict[str, Any], s: dict[str, Any]) -> CellOutput:
         "goal_radius": radius,
         "train_steps": res.steps,
         "wall_time": res.wall_time,
+        "resumed_training": resumed,
     }
     return CellOutput([row])
 

@@ -10,6 +10,9 @@
 * ``artifacts/<id>-<name>``: files a cell produced (Figure 5's trajectories), written before its
   cell file;
 * ``failed/<id>.json``: a cell that raised (error and traceback); it is run again on resume;
+* ``work/<id>/``: the checkpoints of a cell's training while it runs (removed when the cell
+  is done): a cell stopped mid-training continues from there (not on a remote Ray cluster,
+  whose nodes do not share this disk);
 * ``cells.csv``: every finished cell's rows, one line per cell and evaluation, rewritten
   atomically after each cell (so a kill never leaves half a line);
 * ``summary.md`` and the plots (``*.png``), written at the end (:mod:`.reporting`).
@@ -31,10 +34,11 @@ import json
 import os
 import platform
 import shlex
+import shutil
 import subprocess
 import sys
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -247,7 +251,13 @@ def run_suite(
         }
         atomic_write_text(folder / "run.json", json_dumps(head, indent=2))
     done = _done_ids(folder)
-    todo = [c for c in cells if c.id not in done]
+    # a training cell checkpoints itself in work/<id>/ (where the executor shares this disk)
+    shared = executor == "local" or address is None
+    todo = [
+        replace(c, work_dir=str(folder / "work" / c.id) if shared else None)
+        for c in cells
+        if c.id not in done
+    ]
     result = SuiteRun(folder, suite, len(cells), skipped=len(cells) - len(todo), resumed=resumed)
     for cell, output in run_cells(todo, executor, workers, address):
         if isinstance(output, CellFailure):
@@ -276,6 +286,7 @@ def run_suite(
             if failed.exists():
                 os.unlink(failed)
             result.ran += 1
+            shutil.rmtree(folder / "work" / cell.id, ignore_errors=True)
             atomic_write_text(folder / "cells.csv", _csv(read_rows(folder)))
         if on_cell is not None:
             on_cell(cell, output, result.skipped + result.ran, result.total)
