@@ -75,6 +75,7 @@ if TYPE_CHECKING:  # the learners import torch: loaded when a run starts, not fo
     from reftraj.env import ReachEnv
     from reftraj.learners.train import TrainConfig, TrainResult
     from reftraj.planning import Path
+    from reftraj.tasks.taskfile import EpisodeSettings
 
 __all__ = [
     "DEFAULT_BUDGET",
@@ -206,8 +207,6 @@ def run_task(
         UnknownNameError: an unknown task, variant or plant.
         CheckpointError: the checkpoint to resume is missing, corrupted or another run's.
     """
-    from dataclasses import replace
-
     from reftraj.bench.methods import (
         OPTIMAL,
         baselines_for,
@@ -250,14 +249,7 @@ def run_task(
     t0 = time.perf_counter()
     ref = plan_reference(task_obj, np.random.default_rng(seed))
     plan_time = time.perf_counter() - t0
-    steps = episode.resolve(task_obj, ref.path, plant, base.env.dt)
-    eval_steps = base.eval_max_steps
-    if "eval_max_steps" not in _train_fields_set(tf, overrides):
-        eval_steps = steps  # an evaluation rollout is as long as an episode
-    base = replace(base, env=replace(base.env, max_steps=steps), eval_max_steps=eval_steps)
-    if tf.goal_region is not None and tf.goal_count > 0:  # goal-conditioned training
-        base = replace(base, env=replace(base.env, goal_conditioned=True))
-    cfg = variant(variant_name, base)
+    cfg = training_config(tf, ref.path, base, variant_name, overrides=overrides, episode=episode)
     config = _run_config(
         task_obj.name, seed, variant_name, plant, cfg, task_file=tf.record() if tf.text else None
     )
@@ -377,6 +369,38 @@ def _settings(
     if plant is not None:
         base = replace(base, env=replace(base.env, plant=plant))
     return base
+
+
+def training_config(
+    tf: TaskFile,
+    reference: Path,
+    base: TrainConfig,
+    variant_name: str = "full",
+    *,
+    overrides: Mapping[str, Mapping[str, Any]] | None = None,
+    episode: EpisodeSettings | None = None,
+) -> TrainConfig:
+    """The training settings of a run of ``tf`` along ``reference`` (what :func:`run_task` trains).
+
+    ``base`` (the run's settings) with the episode length of the task file's ``[episode]`` (or
+    ``episode``), evaluation rollouts as long as an episode unless the file or ``overrides`` set
+    ``eval_max_steps``, goal-conditioned when the file has a goal region, then the variant.
+    ``reftraj bench`` trains its cells with it.
+    """
+    from dataclasses import replace
+
+    from reftraj.learners.train import variant
+
+    episode = episode if episode is not None else tf.episode
+    plant = base.env.plant
+    steps = episode.resolve(tf.task, reference, plant, base.env.dt)
+    eval_steps = base.eval_max_steps
+    if "eval_max_steps" not in _train_fields_set(tf, overrides):
+        eval_steps = steps  # an evaluation rollout is as long as an episode
+    base = replace(base, env=replace(base.env, max_steps=steps), eval_max_steps=eval_steps)
+    if tf.goal_region is not None and tf.goal_count > 0:  # goal-conditioned training
+        base = replace(base, env=replace(base.env, goal_conditioned=True))
+    return variant(variant_name, base)
 
 
 def _task_spec(task: str | os.PathLike[str] | Task | TaskFile, tf: TaskFile) -> str:

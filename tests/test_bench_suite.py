@@ -118,7 +118,7 @@ def test_shipped_suites_load_full_and_quick() -> None:
         assert len(set(keys)) == len(keys)  # every cell has its own key
     t1 = load_suite("table1")
     cells = expand(t1)
-    assert len(cells) == 7 * 5 * (5 + 5) * 1  # optimal: acceleration only; unlimited PID: velocity
+    assert len(cells) == 13 * 5 * (5 + 5)  # optimal: acceleration only; unlimited PID: velocity
     assert {c.params["plant"] for c in cells if c.params["method"] == "optimal"} == {"acceleration"}
     assert {c.params["plant"] for c in cells if c.params["method"] == "rrt-pid-unlimited"} == {
         "velocity"

@@ -252,11 +252,33 @@ def _train_config(s: dict[str, Any], seed: int, plant: str, variant_name: str = 
 def _train(
     task: Any, path: Any, s: dict[str, Any], seed: int, plant: str, variant_name: str
 ) -> tuple[Any, bool]:
-    """Train ``variant_name`` on ``task`` along ``path`` (see :func:`_run_training`)."""
-    from reftraj.learners.train import make_env_for_task
+    """Train ``variant_name`` on ``task`` along ``path`` (see :func:`_run_training`).
 
-    cfg = _train_config(s, seed, plant, variant_name)
-    return _run_training(make_env_for_task(task, path, cfg), cfg)
+    As ``reftraj run`` trains it (:func:`reftraj.run.training_config`): the task file's
+    settings (episode length, ``[training.*]``, a goal region) under the suite's budget, seed,
+    plant, wall-time limit and evaluation cadence.
+    """
+    from dataclasses import replace
+
+    from reftraj.run import _settings, _training_env, training_config
+    from reftraj.tasks import available_tasks, resolve_task
+
+    # the registered task's file (its settings), holding the very task the cell evaluates on
+    # (the frontier's has capped limits)
+    tf = replace(resolve_task(task.name if task.name in available_tasks() else task), task=task)
+    base = _settings(
+        tf,
+        overrides=None,
+        budget=int(s["train_steps"]),
+        seed=seed,
+        plant=plant,
+        progress=False,
+        max_wall_time=float(s["max_time"]) or None,
+        checkpoint_every=None,
+        checkpoint_seconds=None,
+    )
+    cfg = training_config(tf, path, replace(base, eval_every=int(s["eval_every"])), variant_name)
+    return _run_training(_training_env(tf, path, cfg, seed), cfg)
 
 
 def _run_training(env: Any, cfg: Any) -> tuple[Any, bool]:
@@ -298,8 +320,9 @@ def _method(
     from reftraj.bench.methods import evaluate_policy_method, run_baseline
 
     paper = plant == "velocity"
+    steps = int(s.get("max_steps", 1000))  # the rollout's step budget
     if method != "rl":
-        return run_baseline(method, task, path, plant=plant, paper=paper), {}
+        return run_baseline(method, task, path, steps, plant=plant, paper=paper), {}
     res, resumed = _train(task, path, s, seed, plant, "full")
     facts = {
         "train_steps": res.steps,
@@ -307,7 +330,7 @@ def _method(
         "resumed_training": resumed,
     }
     ev = evaluate_policy_method(
-        res.policy(), task, "rl", reference=path, details=facts, plant=plant, paper=paper
+        res.policy(), task, "rl", path, steps, details=facts, plant=plant, paper=paper
     )
     return ev, facts
 
