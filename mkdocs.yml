@@ -90,6 +90,7 @@ nav:
       - Scenes from other tools: scenes.md
       - Visualization: visualization.md
       - Reliability: reliability.md
+      - Benchmarks: benchmarks.md
   - Architecture: architecture.md
   - API reference:
       - reftraj: api/index.md
