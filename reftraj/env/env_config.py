@@ -20,7 +20,12 @@ class EnvConfig:
     Attributes:
         max_steps: episode length limit (truncation) of the env itself, > 0 (``gymnasium.make``
             also wraps it in a ``TimeLimit`` of ``spec.max_episode_steps``, 300 too: the
-            episode ends at the smaller of the two).
+            episode ends at the smaller of the two); None: derived from the references,
+            ``episode_factor`` times their Ruckig time, never below 300
+            (:func:`~reftraj.env.episode_length.episode_steps_for`; :attr:`ReachEnv.max_steps
+            <reftraj.env.ReachEnv.max_steps>` is the length in force).
+        episode_factor: with ``max_steps=None``, the multiple of the references' Ruckig time an
+            episode lasts, >= 1.
         p_reset: probability of starting from a point of the reference, in [0, 1].
         dt: control period [s].
         reward: reward weights.
@@ -41,7 +46,7 @@ class EnvConfig:
             itself learns to arrive slowly (what the finisher then has to stop is small).
     """
 
-    max_steps: int = 300
+    max_steps: int | None = 300
     p_reset: float = 0.3
     dt: float = DEFAULT_DT
     reward: RewardWeights = field(default_factory=RewardWeights)
@@ -52,6 +57,7 @@ class EnvConfig:
     end_tolerance: float | None = None
     plant: str = DEFAULT_PLANT
     arrival_speed: float | None = None
+    episode_factor: float = 2.0
 
     def __post_init__(self) -> None:
         a = self.arrival_speed
@@ -63,9 +69,16 @@ class EnvConfig:
             from reftraj.errors import UnknownNameError
 
             raise UnknownNameError("plant", str(self.plant), list(PLANTS), input="plant")
-        if int(self.max_steps) != self.max_steps or self.max_steps < 1:
+        m = self.max_steps
+        if m is not None and (isinstance(m, bool) or int(m) != m or m < 1):
             raise ConfigError(
-                f"max_steps must be an integer >= 1, got {self.max_steps}", input="max_steps"
+                f"max_steps must be None (from the reference) or an integer >= 1, got {m!r}",
+                input="max_steps",
+            )
+        f = self.episode_factor
+        if isinstance(f, bool) or not (math.isfinite(f) and f >= 1.0):
+            raise ConfigError(
+                f"episode_factor must be a number >= 1, got {f!r}", input="episode_factor"
             )
         if not (0.0 <= self.p_reset <= 1.0):
             raise ConfigError(f"p_reset must be in [0, 1], got {self.p_reset}", input="p_reset")

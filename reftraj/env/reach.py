@@ -49,6 +49,7 @@ from reftraj._validate import real_vector
 from reftraj.env.codec import ObservationCodec
 from reftraj.env.curriculum import Curriculum
 from reftraj.env.env_config import EnvConfig
+from reftraj.env.episode_length import episode_steps_for
 from reftraj.env.rendering import RENDER_MODES, RENDER_SIZE, EnvView, _check_render_mode
 from reftraj.env.reset_options import RESET_OPTIONS, check_reset_options
 from reftraj.env.reward import PathProgress, reward_terms, step_measures
@@ -145,7 +146,10 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self._inv_vmax = 1.0 / self._vmax
         self._inv_amax = 1.0 / lim.acceleration
         self._obs = self.codec.empty()  # float64 work buffer; observations are float32 copies
-        self._traj = np.zeros((cfg.max_steps + 1, n))
+        #: the episode length in force [steps] (``config.max_steps``, or derived from the
+        #: references when None: the longest of :func:`episode_steps_for` over the goals)
+        self.max_steps = self._episode_steps()
+        self._traj = np.zeros((self.max_steps + 1, n))
         self._goal_index = 0
         self._goal, self._prog = self.goals[0], self._progress[0]
         self._nni = 0
@@ -164,6 +168,16 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self._w9 = self._final["acceleration_weight"]
 
     # ------------------------------------------------------------------ references
+    def _episode_steps(self) -> int:
+        cfg, task = self.config, self.task
+        if cfg.max_steps is not None:
+            return int(cfg.max_steps)
+        tasks = (task if np.array_equal(g, task.goal) else task.with_goal(g) for g in self.goals)
+        return max(
+            episode_steps_for(t, p.reference, cfg.plant, cfg.episode_factor, dt=cfg.dt)
+            for t, p in zip(tasks, self._progress, strict=True)
+        )
+
     def _make_progress(self, reference: Path, goal: FloatArray, name: str) -> PathProgress:
         if not isinstance(reference, Path):
             raise ConfigError(
@@ -420,7 +434,7 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self._traj[self._steps] = q
         self._episode_return += reward
         terminated = reached
-        truncated = not terminated and self._steps >= self.config.max_steps
+        truncated = not terminated and self._steps >= self.max_steps
         if terminated:
             self._ended = f"the episode terminated (goal reached) at step {self._steps}"
         elif truncated:

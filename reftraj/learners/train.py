@@ -316,7 +316,8 @@ def train(
     interrupted = False
     n_obs = env.observation_space.shape[0]  # type: ignore[index]
     n_act = env.action_space.shape[0]  # type: ignore[index]
-    longest = base.config.max_steps  # the env's own limit (a TimeLimit may end episodes sooner)
+    longest = base.max_steps  # the env's own limit (a TimeLimit may end episodes sooner)
+    eval_steps = max(cfg.eval_max_steps, longest)  # a long task's evaluation fits its episodes
     obs_buf = np.zeros((longest + 1, n_obs), dtype=np.float32)
     act_buf = np.zeros((longest, n_act), dtype=np.float32)
     rew_buf = np.zeros(longest)
@@ -391,7 +392,7 @@ def train(
                         "step": steps,
                         "episode": episodes,
                         "curriculum_finished": schedule.curriculum.finished,
-                        **evaluate_policy(learner, eval_tasks, cfg.eval_max_steps),
+                        **evaluate_policy(learner, eval_tasks, eval_steps),
                     }
                     evaluations.append(ev)
                     # only policies trained with the collision penalty fully applied compete
