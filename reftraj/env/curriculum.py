@@ -18,6 +18,19 @@ drowns the goal and collision terms (on BookShelf 1 with w9 = -0.01 from the sta
 in 150k steps against ~1500 without it); phased in once the agent reaches the goal without
 collisions, it shapes a policy that already works.
 
+A curriculum along the reference (``CurriculumConfig(kind="reference")``, ours, for long tasks):
+the goal of an episode is a point of the reference, at the fraction ``goal_fraction`` of its
+arc length (``reference_start``, 0.25, at first); each time ``success_rate`` (0.5) of the last
+``success_window`` (20) episodes reached their goal without collision, the goal moves
+``reference_step`` (0.1) further along the reference, until it is the true goal (fraction 1).
+Collisions cost the full penalty from the first episode (never free: a policy that learnt to
+pass through an obstacle while collisions were free has to unlearn it, which on the UR5
+bookcase task it did not), and the goal radius shrinks from ``radius_start`` to ``radius_end``
+as the fraction grows. The acceleration weight w9 then phases in over ``smoothing_goals`` goals
+reached at the true goal. The training loop's
+:class:`~reftraj.learners.schedule.EpisodeSchedule` turns the fraction into the episode's
+goal and the reference up to it (reset options ``goal`` and ``reference``).
+
 The curriculum belongs to the training loop, not to the env (which is episode-stateless): the
 loop counts the goals reached and passes the values of the next episode to
 :meth:`ReachEnv.reset <reftraj.env.ReachEnv.reset>` as options (:meth:`Curriculum.options`).
@@ -28,13 +41,17 @@ The state (t_goal) is saved and restored with the loop's checkpoints
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass
 from typing import Any
 
 from reftraj.env.reward import RewardWeights
 from reftraj.errors import CheckpointError, ConfigError
 
-__all__ = ["Curriculum", "CurriculumConfig"]
+__all__ = ["CURRICULUM_KINDS", "Curriculum", "CurriculumConfig"]
+
+#: the curricula: the paper's, and goals along the reference (long tasks)
+CURRICULUM_KINDS = ("paper", "reference")
 
 
 @dataclass(frozen=True)
@@ -50,6 +67,14 @@ class CurriculumConfig:
         penalty_end_goals: goal count at which the penalty is fully applied (> radius_goals).
         smoothing_goals: goals after ``penalty_end_goals`` over which the acceleration weight w9
             grows from 0 to its full value (0: in full from ``penalty_end_goals`` on).
+        kind: ``"paper"`` (the default: the schedule above) or ``"reference"`` (goals along
+            the reference, collisions never free; the fields below, the radii and
+            ``smoothing_goals`` apply, ``radius_goals`` and ``penalty_end_goals`` do not).
+        reference_start: the first goal's fraction of the reference's arc length, in (0, 1].
+        reference_step: how far [fraction of the arc length] the goal moves per advance, > 0.
+        success_window: episodes over which the success rate is measured, >= 1.
+        success_rate: the goal advances when this fraction of the last ``success_window``
+            episodes reached their goal without collision, in (0, 1].
     """
 
     enabled: bool = True
@@ -59,8 +84,32 @@ class CurriculumConfig:
     penalty_final: float = -10.0
     penalty_end_goals: int = 200
     smoothing_goals: int = 100
+    kind: str = "paper"
+    reference_start: float = 0.25
+    reference_step: float = 0.1
+    success_window: int = 20
+    success_rate: float = 0.5
 
     def __post_init__(self) -> None:
+        if self.kind not in CURRICULUM_KINDS:
+            from reftraj.errors import UnknownNameError
+
+            raise UnknownNameError(
+                "curriculum kind", str(self.kind), list(CURRICULUM_KINDS), input="kind"
+            )
+        for name, ok, want in (
+            ("reference_start", lambda x: 0.0 < x <= 1.0, "in (0, 1]"),
+            ("reference_step", lambda x: x > 0.0, "> 0"),
+            ("success_rate", lambda x: 0.0 < x <= 1.0, "in (0, 1]"),
+        ):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not (math.isfinite(v) and ok(v)):
+                raise ConfigError(f"{name} must be {want}, got {v!r}", input=name, value=v)
+        w = self.success_window
+        if isinstance(w, bool) or int(w) != w or w < 1:
+            raise ConfigError(
+                f"success_window must be an integer >= 1, got {w!r}", input="success_window"
+            )
         for name in ("radius_start", "radius_end"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
@@ -93,24 +142,66 @@ class Curriculum:
     """
 
     def __init__(self, config: CurriculumConfig | None = None) -> None:
-        self.config = config or CurriculumConfig()
+        self.config = c = config or CurriculumConfig()
         self.goals_reached = 0
+        #: along the reference: the fraction of its arc length at which the goal lies now
+        #: (1.0: the true goal; always 1.0 for the paper's curriculum or without curriculum)
+        self.goal_fraction = c.reference_start if self._along else 1.0
+        #: along the reference: the goals reached at the true goal (fraction 1)
+        self.final_goals = 0
+        self._recent: deque[bool] = deque(maxlen=c.success_window)
+
+    @property
+    def _along(self) -> bool:
+        return self.config.enabled and self.config.kind == "reference"
 
     def record_goal(self) -> None:
         """Count one more goal reached."""
         self.goals_reached += 1
+        if self._along and self.goal_fraction >= 1.0:
+            self.final_goals += 1
+
+    def end_episode(self, reached: bool, clean: bool) -> None:
+        """Count a finished training episode.
+
+        A goal reached counts (:meth:`record_goal`); along the reference the episode also
+        enters the success rate (``clean``: its goal reached without collision), and the goal
+        moves ``reference_step`` further when the rate reaches ``success_rate``.
+        """
+        if reached:
+            self.record_goal()
+        if not self._along or self.goal_fraction >= 1.0:
+            return
+        c, recent = self.config, self._recent
+        recent.append(bool(clean))
+        if len(recent) == c.success_window and sum(recent) >= c.success_rate * c.success_window:
+            self.goal_fraction = min(1.0, self.goal_fraction + c.reference_step)
+            if self.goal_fraction > 1.0 - 1e-9:
+                self.goal_fraction = 1.0
+            recent.clear()
 
     def goal_radius(self, goals: int | None = None) -> float:
-        """Goal radius [rad] after ``goals`` goals (default: the current count)."""
+        """Goal radius [rad] after ``goals`` goals (default: the current count).
+
+        Along the reference: from ``radius_start`` at the first goal to ``radius_end`` at the
+        true goal, linearly in the goal's fraction of the arc length.
+        """
         c, t = self.config, self.goals_reached if goals is None else goals
+        if self._along:
+            u0 = c.reference_start
+            x = 1.0 if u0 >= 1.0 else (self.goal_fraction - u0) / (1.0 - u0)
+            return c.radius_start + (c.radius_end - c.radius_start) * x
         if not c.enabled or t >= c.radius_goals:
             return c.radius_end
         return c.radius_start + (c.radius_end - c.radius_start) * t / c.radius_goals
 
     def collision_penalty(self, goals: int | None = None) -> float:
-        """Collision weight w3 (<= 0) after ``goals`` goals (default: the current count)."""
+        """Collision weight w3 (<= 0) after ``goals`` goals (default: the current count).
+
+        Along the reference: the full penalty from the start.
+        """
         c, t = self.config, self.goals_reached if goals is None else goals
-        if not c.enabled or t >= c.penalty_end_goals:
+        if not c.enabled or t >= c.penalty_end_goals or self._along:
             return c.penalty_final
         if t < c.radius_goals:
             return 0.0
@@ -126,6 +217,10 @@ class Curriculum:
         c, t = self.config, self.goals_reached if goals is None else goals
         if not c.enabled:
             return 1.0
+        if self._along:
+            if self.goal_fraction < 1.0:
+                return 0.0
+            return 1.0 if c.smoothing_goals == 0 else min(1.0, self.final_goals / c.smoothing_goals)
         if t < c.penalty_end_goals:
             return 0.0
         if c.smoothing_goals == 0:
@@ -162,28 +257,58 @@ class Curriculum:
     def finished(self) -> bool:
         """True once the final radius and penalties (w3 and w9) apply."""
         c = self.config
+        if self._along:
+            return self.goal_fraction >= 1.0 and self.final_goals >= c.smoothing_goals
         return not c.enabled or self.goals_reached >= c.penalty_end_goals + c.smoothing_goals
 
     def state_dict(self) -> dict[str, Any]:
-        """What a checkpoint stores."""
-        return {"goals_reached": self.goals_reached}
+        """What a checkpoint stores (along the reference: also the fraction and recent episodes)."""
+        if not self._along:
+            return {"goals_reached": self.goals_reached}
+        return {
+            "goals_reached": self.goals_reached,
+            "goal_fraction": self.goal_fraction,
+            "final_goals": self.final_goals,
+            "recent": [bool(x) for x in self._recent],
+        }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         """Restore :meth:`state_dict` output."""
         try:
             value = int(state["goals_reached"])
+            if self._along:
+                fraction = float(state["goal_fraction"])
+                final = int(state["final_goals"])
+                recent = [bool(x) for x in state["recent"]]
         except (KeyError, TypeError, ValueError) as exc:
             raise CheckpointError(
-                f"curriculum state is malformed: {state!r}", input="curriculum"
+                f"curriculum state is malformed: {state!r:.200}", input="curriculum"
             ) from exc
         if value < 0:
             raise CheckpointError(
                 f"curriculum goals_reached must be >= 0, got {value}", input="curriculum"
             )
+        if self._along:
+            c = self.config
+            if not (c.reference_start <= fraction <= 1.0) or final < 0:
+                raise CheckpointError(
+                    f"curriculum goal_fraction must be in [{c.reference_start}, 1] and "
+                    f"final_goals >= 0, got {fraction!r} and {final!r}",
+                    input="curriculum",
+                )
+            if len(recent) > c.success_window:
+                raise CheckpointError(
+                    f"curriculum recent must hold at most {c.success_window} episodes, got "
+                    f"{len(recent)}",
+                    input="curriculum",
+                )
+            self.goal_fraction, self.final_goals = fraction, final
+            self._recent = deque(recent, maxlen=c.success_window)
         self.goals_reached = value
 
     def __repr__(self) -> str:
+        along = f", goal at {self.goal_fraction:.2f} of the reference" if self._along else ""
         return (
             f"Curriculum(goals_reached={self.goals_reached}, radius={self.goal_radius():.3f}, "
-            f"w3={self.collision_penalty():.2f}, w9 x {self.smoothing_scale():.2f})"
+            f"w3={self.collision_penalty():.2f}, w9 x {self.smoothing_scale():.2f}{along})"
         )

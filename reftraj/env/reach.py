@@ -240,8 +240,8 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     # ------------------------------------------------------------------ gymnasium API
     @property
     def goal(self) -> FloatArray:
-        """The goal of the current episode [rad], shape (nq,)."""
-        return self.goals[self._goal_index]
+        """The goal of the current episode [rad], shape (nq,) (reset option ``goal`` if given)."""
+        return self._goal
 
     @property
     def goal_index(self) -> int:
@@ -270,6 +270,9 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
 
         Options (:data:`RESET_OPTIONS`; what the training loop passes is marked *):
             goal_index*: which goal of the goal set (default: drawn uniformly).
+            goal*: the episode's goal [rad], (nq,), instead of the goal set's (a point of the
+                reference, for the curriculum along the reference); the observation of a
+                goal-conditioned env still carries the goal set's.
             start: an explicit start configuration [rad] (no reset to the reference).
             from_reference*: force (True) or forbid (False) a start on the reference (default:
                 with probability ``p_reset``).
@@ -314,7 +317,7 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             self._passed[k] = (options["reference"], prog)  # type: ignore[index]
         else:
             prog = self._progress[k]
-        self._goal, self._prog = self.goals[k], prog
+        self._goal, self._prog = opts.get("goal", self.goals[k]), prog
         from_ref = bool(opts.get("from_reference", u_reset < self.config.p_reset))
         if "start" in opts:
             start = opts["start"]
@@ -342,7 +345,7 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
 
     def _reference_point(self, prog: PathProgress, u: float) -> FloatArray:
         pts = prog.points
-        far = np.linalg.norm(pts - self.goals[self._goal_index], axis=1) > self._radius
+        far = np.linalg.norm(pts - self._goal, axis=1) > self._radius
         candidates = np.flatnonzero(far)
         if candidates.size == 0:
             return self.task.start

@@ -19,6 +19,7 @@ __all__ = ["RESET_OPTIONS", "check_reset_options"]
 #: the keys :meth:`ReachEnv.reset` takes in ``options`` (see its docstring)
 RESET_OPTIONS = (
     "goal_index",
+    "goal",
     "start",
     "from_reference",
     "reference_point",
@@ -34,7 +35,8 @@ _WEIGHT_OPTIONS = ("collision_weight", "acceleration_weight")
 def check_reset_options(env: ReachEnv, seed: Any, options: Any) -> dict[str, Any]:
     """The checked ``seed`` and ``options`` of :meth:`ReachEnv.reset <reftraj.env.ReachEnv.reset>`.
 
-    ``options`` with a valid ``goal_index`` (an int), ``start`` (a float64 configuration inside
+    ``options`` with a valid ``goal_index`` (an int), ``goal`` (a float64 configuration inside
+    the position limits), ``start`` (a float64 configuration inside
     the position limits), ``from_reference`` (a bool), ``reference_point`` (a float in [0, 1)),
     ``reference`` (its PathProgress), the radius and the weights (floats); a ConfigError
     (CommandError for ``start``) otherwise.
@@ -88,6 +90,17 @@ def check_reset_options(env: ReachEnv, seed: Any, options: Any) -> dict[str, Any
                     value=v,
                 )
             opts[name] = x
+    for name in ("goal", "start"):
+        if name in opts:
+            q = real_vector(opts[name], env._n, f"options[{name!r}]")
+            bad = env.robot.limits.violations(q)
+            if bad:
+                raise CommandError(
+                    f"options[{name!r}] is outside the position limits: {'; '.join(bad)}",
+                    input=f"options[{name!r}]",
+                    value=q.tolist(),
+                )
+            opts[name] = q
     if "reference" in opts:
         k = opts.get("goal_index", 0 if len(env.goals) == 1 else None)
         if k is None:
@@ -97,20 +110,11 @@ def check_reset_options(env: ReachEnv, seed: Any, options: Any) -> dict[str, Any
             )
         path = opts["reference"]
         memo = env._passed[k]
-        if memo is not None and memo[0] is path:
+        goal = opts.get("goal", env.goals[k])
+        if memo is not None and memo[0] is path and np.array_equal(memo[1].reference.end, goal):
             opts["reference"] = memo[1]
         else:
-            opts["reference"] = env._make_progress(path, env.goals[k], "options['reference']")
-    if "start" in opts:
-        start = real_vector(opts["start"], env._n, "options['start']")
-        bad = env.robot.limits.violations(start)
-        if bad:
-            raise CommandError(
-                f"options['start'] is outside the position limits: {'; '.join(bad)}",
-                input="options['start']",
-                value=start.tolist(),
-            )
-        opts["start"] = start
+            opts["reference"] = env._make_progress(path, goal, "options['reference']")
     return opts
 
 

@@ -94,6 +94,8 @@ class EpisodeSchedule:
         self.records = [ReferenceRecord() for _ in env.goals]
         self.rng: np.random.Generator = np_random(seed)[0]
         self._values = self.curriculum.options(self.reward, self.training)
+        self._sub_goal = False  # the episode of the last options() heads for a point of the ref.
+        self._partials: dict[int, tuple[Path, float, Path]] = {}
 
     @property
     def goal_radius(self) -> float:
@@ -115,13 +117,32 @@ class EpisodeSchedule:
         k = int(rng.integers(len(self.references)))
         u_reset = float(rng.random())
         u_point = float(rng.random())
-        return {
+        opts = {
             "goal_index": k,
             "from_reference": u_reset < self.p_reset,
             "reference_point": u_point,
             "reference": self.references[k],
             **self._values,
         }
+        fraction = self.curriculum.goal_fraction if self.training else 1.0
+        self._sub_goal = fraction < 1.0
+        if self._sub_goal:  # the curriculum along the reference: a point of it, and the way there
+            opts["reference"] = path = self._partial(k, fraction)
+            opts["goal"] = path.end
+        return opts
+
+    def _partial(self, k: int, fraction: float) -> Path:
+        """The reference of goal ``k`` up to ``fraction`` of its arc length (memoised)."""
+        ref = self.references[k]
+        memo = self._partials.get(k)
+        if memo is not None and memo[0] is ref and memo[1] == fraction:
+            return memo[2]
+        s = fraction * ref.length()
+        cum = ref.cumulative_length()
+        inner = ref.waypoints[1:][cum[1:] < s - 1e-9]
+        path = Path(np.vstack([ref.start, inner, ref.interpolate(s)]))
+        self._partials[k] = (ref, fraction, path)
+        return path
 
     def end_episode(self, episode: Episode, info: dict[str, Any]) -> bool:
         """Count a goal reached and replace the reference when the episode is better.
@@ -134,12 +155,13 @@ class EpisodeSchedule:
             episode: the finished episode.
             info: the ``info`` of its last step (``episode_path`` when it terminated).
         """
-        if episode.reached and self.training:
-            self.curriculum.record_goal()
+        sub_goal, self._sub_goal = self._sub_goal, False
+        if self.training:
+            self.curriculum.end_episode(episode.reached, episode.clean_success)
             self._values = self.curriculum.options(self.reward, self.training)
         k = episode.goal_index
         radius = self.goal_radius
-        if not (
+        if sub_goal or not (  # an episode to a point of the reference never replaces it
             self.update_reference and should_update_reference(episode, self.records[k], radius)
         ):
             return False

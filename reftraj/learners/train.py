@@ -318,6 +318,7 @@ def train(
     n_act = env.action_space.shape[0]  # type: ignore[index]
     longest = base.max_steps  # the env's own limit (a TimeLimit may end episodes sooner)
     eval_steps = max(cfg.eval_max_steps, longest)  # a long task's evaluation fits its episodes
+    along = cfg.env.curriculum.enabled and cfg.env.curriculum.kind == "reference"
     obs_buf = np.zeros((longest + 1, n_obs), dtype=np.float32)
     act_buf = np.zeros((longest, n_act), dtype=np.float32)
     rew_buf = np.zeros(longest)
@@ -382,6 +383,8 @@ def train(
                     "reference_updated": updated,
                     **losses,
                 }
+                if along:  # the curriculum along the reference: where the goal lies now
+                    row["goal_fraction"] = schedule.curriculum.goal_fraction
                 history.append(row)
                 bar.update(
                     t, ret=f"{ep.episode_return:.1f}", goals=schedule.curriculum.goals_reached
