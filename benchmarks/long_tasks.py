@@ -85,7 +85,8 @@ def run_one(args: argparse.Namespace, seed: int) -> dict[str, Any]:
     cfg = variant("full", replace(base, env=env_cfg))
     env = make_env_for_task(task, ref.path, cfg)
     t0 = time.perf_counter()
-    res = train(env, cfg)
+    out_dir = None if args.log_dir is None else FsPath(args.log_dir) / f"seed{seed}"
+    res = train(env, cfg, out_dir=out_dir)
     wall = time.perf_counter() - t0
     rl = evaluate_policy_method(res.policy(), task, "rl", reference=ref.path, max_steps=3000)
     others = {n: run_baseline(n, task, ref.path, max_steps=3000) for n in BASELINES}
@@ -164,6 +165,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--max-steps", type=int, default=None, help="default: from the reference")
     ap.add_argument("--eval-every", type=int, default=10_000)
     ap.add_argument("--render", action="store_true", help="only rewrite the table")
+    ap.add_argument("--log-dir", default=None, help="train's out_dir (logs, checkpoints)")
     ap.add_argument("--out", default=str(FsPath(__file__).resolve().parent / "results"))
     args = ap.parse_args(argv)
     from reftraj.run import provenance

@@ -1,6 +1,8 @@
 """The learning environment: ReachEnv, its reward and curriculum, and Gymnasium registration."""
 
-from reftraj.env.curriculum import Curriculum, CurriculumConfig
+from reftraj.env.action_repeat import HeldController
+from reftraj.env.curriculum import CURRICULUM_KINDS, Curriculum, CurriculumConfig
+from reftraj.env.episode_length import EpisodeLengthWarning, episode_steps_for
 from reftraj.env.goal_dict import GoalDictWrapper
 from reftraj.env.reach import EnvConfig, ReachEnv
 from reftraj.env.registration import ENV_IDS, make_env, make_goal_env, make_reach_env, register_envs
@@ -15,15 +17,19 @@ from reftraj.env.reward import (
 register_envs()
 
 __all__ = [
+    "CURRICULUM_KINDS",
     "ENV_IDS",
     "Curriculum",
     "CurriculumConfig",
     "EnvConfig",
+    "EpisodeLengthWarning",
     "GoalDictWrapper",
+    "HeldController",
     "PathProgress",
     "ReachEnv",
     "RewardTerms",
     "RewardWeights",
+    "episode_steps_for",
     "make_env",
     "make_goal_env",
     "make_reach_env",

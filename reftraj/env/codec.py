@@ -70,8 +70,7 @@ class ObservationCodec:
     ) -> FloatArray:
         """Write the state part of an observation into ``out[:state_dim]``.
 
-        Write the state part of an observation into ``out[:state_dim]`` (float64; no
-        allocation): ``q`` [rad], ``qd`` [rad/s] and, with ``acceleration``, ``qdd``
+        float64, no allocation: ``q`` [rad], ``qd`` [rad/s] and, with ``acceleration``, ``qdd``
         [rad/s^2], each of shape (nq,). Returns ``out``.
         """
         n = self.nq
@@ -98,7 +97,7 @@ class ObservationCodec:
     def command(self, action: ArrayLike, out: FloatArray | None = None) -> FloatArray:
         """Action in [-1, 1]^nq -> joint velocity command [rad/s].
 
-        Action in [-1, 1]^nq -> joint velocity command [rad/s] (``action * v_max``; the
-        simulator clips it to the limits, which is clipping the action to [-1, 1]).
+        ``action * v_max``; the simulator clips it to the limits, which is clipping the action
+        to [-1, 1].
         """
         return np.multiply(action, self.v_max, out=out)

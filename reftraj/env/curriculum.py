@@ -29,7 +29,7 @@ bookcase task it did not), and the goal radius shrinks from ``radius_start`` to 
 as the fraction grows. The acceleration weight w9 then phases in over ``smoothing_goals`` goals
 reached at the true goal. The training loop's
 :class:`~reftraj.learners.schedule.EpisodeSchedule` turns the fraction into the episode's
-goal and the reference up to it (reset options ``goal`` and ``reference``).
+goal and the reference up to it (reset options ``episode_goal`` and ``reference``).
 
 The curriculum belongs to the training loop, not to the env (which is episode-stateless): the
 loop counts the goals reached and passes the values of the next episode to
@@ -211,8 +211,8 @@ class Curriculum:
     def smoothing_scale(self, goals: int | None = None) -> float:
         """Fraction in [0, 1] of the acceleration weight w9 that applies after ``goals`` goals.
 
-        Fraction in [0, 1] of the acceleration weight w9 that applies after ``goals`` goals
-        (default: the current count).
+        ``goals`` defaults to the current count; along the reference the fraction counts the
+        goals reached at the true goal.
         """
         c, t = self.config, self.goals_reached if goals is None else goals
         if not c.enabled:
@@ -230,9 +230,9 @@ class Curriculum:
     def options(self, reward: RewardWeights, training: bool = True) -> dict[str, float]:
         """The values of the next episode, as reset options.
 
-        The values of the next episode, as :meth:`ReachEnv.reset
-        <reftraj.env.ReachEnv.reset>` options: ``goal_radius`` [rad], ``collision_weight``
-        (w3) and ``acceleration_weight`` (w9 of ``reward`` scaled by :meth:`smoothing_scale`).
+        As :meth:`ReachEnv.reset <reftraj.env.ReachEnv.reset>` takes them: ``goal_radius``
+        [rad], ``collision_weight`` (w3) and ``acceleration_weight`` (w9 of ``reward`` scaled
+        by :meth:`smoothing_scale`).
 
         Args:
             reward: the env's reward weights (w3 applies without curriculum, w9 is scaled).

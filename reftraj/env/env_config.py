@@ -26,6 +26,10 @@ class EnvConfig:
             <reftraj.env.ReachEnv.max_steps>` is the length in force).
         episode_factor: with ``max_steps=None``, the multiple of the references' Ruckig time an
             episode lasts, >= 1.
+        action_repeat: plant steps of ``dt`` each action (velocity command) is held for, >= 1
+            (1: the paper's); the reward is summed over them, the goal and collisions are
+            checked at every one, and ``max_steps`` counts actions. A trained policy holds its
+            commands the same way (:class:`~reftraj.env.action_repeat.HeldController`).
         p_reset: probability of starting from a point of the reference, in [0, 1].
         dt: control period [s].
         reward: reward weights.
@@ -58,6 +62,7 @@ class EnvConfig:
     plant: str = DEFAULT_PLANT
     arrival_speed: float | None = None
     episode_factor: float = 2.0
+    action_repeat: int = 1
 
     def __post_init__(self) -> None:
         a = self.arrival_speed
@@ -74,6 +79,12 @@ class EnvConfig:
             raise ConfigError(
                 f"max_steps must be None (from the reference) or an integer >= 1, got {m!r}",
                 input="max_steps",
+            )
+        k = self.action_repeat
+        if isinstance(k, bool) or not isinstance(k, int) or k < 1:
+            raise ConfigError(
+                f"action_repeat must be an integer >= 1 [plant steps], got {k!r}",
+                input="action_repeat",
             )
         f = self.episode_factor
         if isinstance(f, bool) or not (math.isfinite(f) and f >= 1.0):

@@ -127,9 +127,10 @@ def check_episode_steps(
         auto = max(MIN_EPISODE_STEPS, math.ceil(DEFAULT_EPISODE_FACTOR * t / dt - 1e-9))
         warnings.warn(
             f"task {task.name!r}: {name} = {steps} steps ({steps * dt:.3f} s) cannot fit the "
-            f"reference, whose fastest motion (Ruckig, within the limits) takes {t:.3f} s; the "
-            f"goal cannot be reached in an episode. Leave the length to the reference "
-            f"(max_steps=None: {auto} steps) or set at least {math.ceil(t / dt)}",
+            f"reference, whose fastest motion (Ruckig, within the limits) takes {t:.3f} s: an "
+            f"episode reaches the goal only by a shorter way than the reference. Leave the "
+            f"length to the reference (max_steps=None: {auto} steps) or set at least "
+            f"{math.ceil(t / dt)}",
             EpisodeLengthWarning,
             stacklevel=2,
         )

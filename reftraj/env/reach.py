@@ -10,7 +10,10 @@ limits), ``"velocity"`` (the paper's: applied exactly), ``"jerk"``.
 The scaling of observations and actions is :class:`~reftraj.env.codec.ObservationCodec`'s
 (shared with :class:`~reftraj.learners.Policy` and :class:`~reftraj.env.GoalDictWrapper`).
 An episode ends (terminated) when ||q - goal|| <= the goal radius, or is truncated after
-``EnvConfig.max_steps`` (300) steps; the ids registered with Gymnasium also set
+``EnvConfig.max_steps`` (300) steps (None: from the reference's Ruckig time,
+:mod:`reftraj.env.episode_length`; :attr:`ReachEnv.max_steps` is the length in force). With
+``EnvConfig.action_repeat`` = k each action is held for k plant steps, each measured and
+rewarded (:mod:`reftraj.env.stepping`). The ids registered with Gymnasium also set
 ``spec.max_episode_steps`` (300), so ``gymnasium.make`` wraps the env in a ``TimeLimit``.
 Collisions do not end an episode: they are penalised (by the collision weight in force) and
 recorded.
@@ -49,10 +52,11 @@ from reftraj._validate import real_vector
 from reftraj.env.codec import ObservationCodec
 from reftraj.env.curriculum import Curriculum
 from reftraj.env.env_config import EnvConfig
-from reftraj.env.episode_length import episode_steps_for
+from reftraj.env.references import check_goal_index, episode_steps, make_progress, reference_point
 from reftraj.env.rendering import RENDER_MODES, RENDER_SIZE, EnvView, _check_render_mode
 from reftraj.env.reset_options import RESET_OPTIONS, check_reset_options
-from reftraj.env.reward import PathProgress, reward_terms, step_measures
+from reftraj.env.reward import PathProgress
+from reftraj.env.stepping import run_action
 from reftraj.errors import CommandError, ConfigError
 from reftraj.planning.path import Path
 from reftraj.sim import DEFAULT_DT, KinematicSim
@@ -132,7 +136,7 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         for k, (goal, ref) in enumerate(goals):
             g = real_vector(goal, n, f"goals[{k}] goal", ConfigError)
             self.goals.append(g)
-            self._progress.append(self._make_progress(ref, g, f"goals[{k}] reference"))
+            self._progress.append(make_progress(self, ref, g, f"goals[{k}] reference"))
         self._view = EnvView(task, self.goals, cfg.dt)  # the renderer and window, when needed
         # the reference last passed in options per goal, and its PathProgress (a memo: the
         # training loop passes the same Path object episode after episode)
@@ -148,12 +152,14 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self._obs = self.codec.empty()  # float64 work buffer; observations are float32 copies
         #: the episode length in force [steps] (``config.max_steps``, or derived from the
         #: references when None: the longest of :func:`episode_steps_for` over the goals)
-        self.max_steps = self._episode_steps()
-        self._traj = np.zeros((self.max_steps + 1, n))
+        self.max_steps = episode_steps(self)
+        #: plant steps of ``dt`` each action is held for (``config.action_repeat``)
+        self._repeat = cfg.action_repeat
+        self._traj = np.zeros((self.max_steps * self._repeat + 1, n))
         self._goal_index = 0
         self._goal, self._prog = self.goals[0], self._progress[0]
         self._nni = 0
-        self._steps = 0
+        self._steps = self._plant_steps = 0
         self._episode_collision = False
         self._episode_return = 0.0
         self._start_from_reference = False
@@ -168,61 +174,13 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self._w9 = self._final["acceleration_weight"]
 
     # ------------------------------------------------------------------ references
-    def _episode_steps(self) -> int:
-        cfg, task = self.config, self.task
-        if cfg.max_steps is not None:
-            return int(cfg.max_steps)
-        tasks = (task if np.array_equal(g, task.goal) else task.with_goal(g) for g in self.goals)
-        return max(
-            episode_steps_for(t, p.reference, cfg.plant, cfg.episode_factor, dt=cfg.dt)
-            for t, p in zip(tasks, self._progress, strict=True)
-        )
-
-    def _make_progress(self, reference: Path, goal: FloatArray, name: str) -> PathProgress:
-        if not isinstance(reference, Path):
-            raise ConfigError(
-                f"{name} must be a reftraj Path, got {type(reference).__name__}", input=name
-            )
-        if reference.nq != self._n:
-            raise ConfigError(f"{name} has {reference.nq} joints, the robot {self._n}", input=name)
-        cfg = self.config
-        d0 = float(np.linalg.norm(reference.start - self.task.start))
-        if d0 > cfg.start_tolerance:
-            raise ConfigError(
-                f"{name} starts {d0:.4f} rad from the task start (tolerance {cfg.start_tolerance})",
-                input=name,
-                value=d0,
-            )
-        d1 = float(np.linalg.norm(reference.end - goal))
-        if d1 > cfg.reference_end_tolerance:
-            raise ConfigError(
-                f"{name} ends {d1:.4f} rad from its goal (tolerance {cfg.reference_end_tolerance})",
-                input=name,
-                value=d1,
-            )
-        if d1 > 0.0:
-            reference = Path(np.vstack([reference.waypoints, goal]))
-        return PathProgress(reference, cfg.reward.path_step, self._max_step)
-
-    def _check_goal_index(self, k: Any, name: str) -> int:
-        m = len(self.goals)
-        if isinstance(k, bool | np.bool_) or not isinstance(k, int | np.integer):
-            raise ConfigError(
-                f"{name} must be an int in [0, {m}), got {type(k).__name__} {k!r}",
-                input="goal_index",
-                value=k,
-            )
-        if not 0 <= k < m:
-            raise ConfigError(f"{name} must be in [0, {m}), got {k}", input="goal_index", value=k)
-        return int(k)
-
     def reference(self, goal_index: int = 0) -> Path:
         """The reference path of a goal given at construction.
 
-        The reference path of a goal given at construction (ending exactly at the goal): the
-        one an episode follows unless ``reset(options={"reference": ...})`` passes another.
+        It ends exactly at the goal; an episode follows it unless
+        ``reset(options={"reference": ...})`` passes another.
         """
-        return self._progress[self._check_goal_index(goal_index, "goal_index")].reference
+        return self._progress[check_goal_index(self, goal_index, "goal_index")].reference
 
     def prepare_reference(self, path: Path, goal_index: int = 0) -> Path:
         """``path`` as this env uses it as the reference of goal ``goal_index``.
@@ -234,13 +192,13 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             ConfigError: the path does not start at the task start or end near the goal, or
                 goal_index is not an index of :attr:`goals`.
         """
-        k = self._check_goal_index(goal_index, "goal_index")
-        return self._make_progress(path, self.goals[k], "reference").reference
+        k = check_goal_index(self, goal_index, "goal_index")
+        return make_progress(self, path, self.goals[k], "reference").reference
 
     # ------------------------------------------------------------------ gymnasium API
     @property
     def goal(self) -> FloatArray:
-        """The goal of the current episode [rad], shape (nq,) (reset option ``goal`` if given)."""
+        """The goal of the current episode [rad], shape (nq,) (option ``episode_goal`` if given)."""
         return self._goal
 
     @property
@@ -270,9 +228,9 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
 
         Options (:data:`RESET_OPTIONS`; what the training loop passes is marked *):
             goal_index*: which goal of the goal set (default: drawn uniformly).
-            goal*: the episode's goal [rad], (nq,), instead of the goal set's (a point of the
-                reference, for the curriculum along the reference); the observation of a
-                goal-conditioned env still carries the goal set's.
+            episode_goal*: the episode's goal [rad], (nq,), instead of the goal set's (a point
+                of the reference, for the curriculum along the reference); the observation of
+                a goal-conditioned env still carries the goal set's.
             start: an explicit start configuration [rad] (no reset to the reference).
             from_reference*: force (True) or forbid (False) a start on the reference (default:
                 with probability ``p_reset``).
@@ -317,20 +275,20 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             self._passed[k] = (options["reference"], prog)  # type: ignore[index]
         else:
             prog = self._progress[k]
-        self._goal, self._prog = opts.get("goal", self.goals[k]), prog
+        self._goal, self._prog = opts.get("episode_goal", self.goals[k]), prog
         from_ref = bool(opts.get("from_reference", u_reset < self.config.p_reset))
         if "start" in opts:
             start = opts["start"]
             from_ref = False
         elif from_ref:
-            start = self._reference_point(prog, float(opts.get("reference_point", u_point)))
+            start = reference_point(self, prog, float(opts.get("reference_point", u_point)))
         else:
             start = self.task.start
         self.sim.reset(start)
         self._start_from_reference = from_ref
         q = self.sim.q
         self._nni = prog.nearest(q)
-        self._steps = 0
+        self._steps = self._plant_steps = 0
         self._traj[0] = q
         self._episode_collision = self.sim.in_collision()
         self._episode_return = 0.0
@@ -343,14 +301,6 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         """The checked ``seed`` and ``options`` of :meth:`reset` (:func:`check_reset_options`)."""
         return check_reset_options(self, seed, options)
 
-    def _reference_point(self, prog: PathProgress, u: float) -> FloatArray:
-        pts = prog.points
-        far = np.linalg.norm(pts - self._goal, axis=1) > self._radius
-        candidates = np.flatnonzero(far)
-        if candidates.size == 0:
-            return self.task.start
-        return pts[candidates[min(int(u * candidates.size), candidates.size - 1)]].copy()
-
     def _observe(self) -> NDArray[np.float32]:
         # positions and speeds are inside their limits: obs is in [-1, 1] up to float64
         # rounding (~1e-16), which the float32 cast removes
@@ -361,7 +311,12 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     def step(
         self, action: ArrayLike
     ) -> tuple[NDArray[np.float32], float, bool, bool, dict[str, Any]]:
-        """Apply a normalised velocity action for one period.
+        """Apply a normalised velocity action for one period (``action_repeat`` plant steps).
+
+        With ``EnvConfig.action_repeat`` = k the command is held for k plant steps of ``dt``,
+        each measured and rewarded (the reward is the sum), the goal and collisions checked at
+        every one; the action ends at the first plant step that reaches the goal
+        (:mod:`reftraj.env.stepping`).
 
         Args:
             action: shape (nq,), in [-1, 1] (values outside are clipped).
@@ -374,7 +329,8 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         Returns:
             observation, reward, terminated, truncated, info. ``info`` holds the reward terms
             (``r_*``), ``collision``, ``limit_hit``, ``goal_distance`` [rad],
-            ``path_distance``, ``progress``, ``reached``, ``is_success`` (reached without a
+            ``path_distance`` (the largest over the plant steps), ``progress`` (summed),
+            ``reached``, ``is_success`` (reached without a
             collision in the episode), ``episode_collision`` and, when terminated,
             ``episode_path`` (:meth:`episode_path`).
         """
@@ -400,67 +356,19 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             # finite, but a * v_max overflows: clip first (the same command)
             self.codec.command(np.clip(a, -1.0, 1.0), out=cmd)
             info_sim = self.sim.step(cmd)
-        q = self.sim.q
-        # the previous configuration is the last row of the episode record
-        d_goal, acc_norm, acc_sq, d_path, nni = step_measures(
-            self._prog if self._uses_reference else None,
-            self._traj[self._steps],
-            q,
-            self._goal,
-            info_sim.acceleration,
-            self._inv_amax,
-        )
-        reached = d_goal <= self._radius
-        if reached and self._arrival is not None:
-            reached = float(np.max(np.abs(self.sim.qd) * self._inv_vmax)) <= self._arrival
-        if nni < 0:
-            nni = self._nni
-        progress = nni - self._nni
-        self._nni = nni
-        collision = info_sim.collision
-        self._episode_collision |= collision
-        terms = reward_terms(
-            self._weights,
-            d_goal,
-            reached,
-            collision,
-            info_sim.limit_hit,
-            acc_norm,
-            acc_sq,
-            d_path,
-            progress,
-            self._w3,
-            self._w9,
-        )
-        reward = terms.total
+        out = run_action(self, info_sim, self._repeat)
+        reward = out.reward
         self._steps += 1
-        self._traj[self._steps] = q
         self._episode_return += reward
-        terminated = reached
+        terminated = out.reached
         truncated = not terminated and self._steps >= self.max_steps
         if terminated:
             self._ended = f"the episode terminated (goal reached) at step {self._steps}"
         elif truncated:
             self._ended = f"the episode was truncated after max_steps = {self._steps} steps"
-        info: dict[str, Any] = {
-            "r_goal_distance": terms[0],
-            "r_goal": terms[1],
-            "r_collision": terms[2],
-            "r_angle_limit": terms[3],
-            "r_acceleration": terms[4],
-            "r_step": terms[5],
-            "r_path_distance": terms[6],
-            "r_progress": terms[7],
-            "r_acceleration_squared": terms[8],
-            "collision": collision,
-            "limit_hit": info_sim.limit_hit,
-            "goal_distance": d_goal,
-            "path_distance": d_path,
-            "progress": progress,
-            "reached": reached,
-            "is_success": reached and not self._episode_collision,
-            "episode_collision": self._episode_collision,
-        }
+        info = out.info()
+        info["is_success"] = terminated and not self._episode_collision
+        info["episode_collision"] = self._episode_collision
         if terminated:  # what a reference update needs (a clean success is a termination)
             info["episode_path"] = self.episode_path()
         if self.render_mode == "human":
@@ -471,9 +379,9 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     def render(self) -> NDArray[np.uint8] | None:
         """The image of the arm now, in its scene, with the episode's goal marked.
 
-        The image of the arm now, in its scene, the episode's goal marked by a green ball at
-        its tool centre point: shape (height, width, 3) = (360, 480, 3), uint8 (``"rgb_array"``;
-        ``"human"`` also shows it). None without a ``render_mode`` (Gymnasium's convention).
+        The goal is a green ball at its tool centre point; shape (height, width, 3) =
+        (360, 480, 3), uint8 (``"rgb_array"``; ``"human"`` also shows it). None without a
+        ``render_mode`` (Gymnasium's convention).
 
         Before the first :meth:`reset` the arm is drawn at the task's start. Raises
         ConfigError: ``"human"`` where no display exists or matplotlib is missing.
@@ -504,6 +412,11 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         return self._steps
 
     @property
+    def episode_plant_steps(self) -> int:
+        """Plant steps of ``dt`` made in the current episode (``action_repeat`` per action)."""
+        return self._plant_steps
+
+    @property
     def episode_collision(self) -> bool:
         """Whether the current episode has collided so far."""
         return self._episode_collision
@@ -520,7 +433,7 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
 
     def episode_path(self) -> Path:
         """The joint positions visited this episode (start included) as a Path."""
-        pts = self._traj[: self._steps + 1]
+        pts = self._traj[: self._plant_steps + 1]
         if len(pts) < 2:
             raise ConfigError("the episode has no step yet", input="episode")
         return Path(pts.copy())

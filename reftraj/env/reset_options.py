@@ -2,14 +2,15 @@
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from reftraj._validate import real_vector
+from reftraj.env.references import check_goal_index, make_progress
 from reftraj.errors import CommandError, ConfigError
+from reftraj.limits import finite_float
 
 if TYPE_CHECKING:
     from reftraj.env.reach import ReachEnv
@@ -19,7 +20,7 @@ __all__ = ["RESET_OPTIONS", "check_reset_options"]
 #: the keys :meth:`ReachEnv.reset` takes in ``options`` (see its docstring)
 RESET_OPTIONS = (
     "goal_index",
-    "goal",
+    "episode_goal",
     "start",
     "from_reference",
     "reference_point",
@@ -35,11 +36,11 @@ _WEIGHT_OPTIONS = ("collision_weight", "acceleration_weight")
 def check_reset_options(env: ReachEnv, seed: Any, options: Any) -> dict[str, Any]:
     """The checked ``seed`` and ``options`` of :meth:`ReachEnv.reset <reftraj.env.ReachEnv.reset>`.
 
-    ``options`` with a valid ``goal_index`` (an int), ``goal`` (a float64 configuration inside
-    the position limits), ``start`` (a float64 configuration inside
-    the position limits), ``from_reference`` (a bool), ``reference_point`` (a float in [0, 1)),
-    ``reference`` (its PathProgress), the radius and the weights (floats); a ConfigError
-    (CommandError for ``start``) otherwise.
+    ``options`` with a valid ``goal_index`` (an int), ``episode_goal`` and ``start`` (float64
+    configurations inside the position limits), ``from_reference`` (a bool),
+    ``reference_point`` (a float in [0, 1)), ``reference`` (its PathProgress), the radius and
+    the weights (floats); a ConfigError (CommandError for ``start``, ``episode_goal``)
+    otherwise.
     """
     if seed is not None and (
         isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0
@@ -67,7 +68,7 @@ def check_reset_options(env: ReachEnv, seed: Any, options: Any) -> dict[str, Any
         )
     opts = dict(options)
     if "goal_index" in opts:
-        env._check_goal_index(opts["goal_index"], "options['goal_index']")
+        check_goal_index(env, opts["goal_index"], "options['goal_index']")
     if "from_reference" in opts and not isinstance(opts["from_reference"], bool | np.bool_):
         v = opts["from_reference"]
         raise ConfigError(
@@ -82,7 +83,7 @@ def check_reset_options(env: ReachEnv, seed: Any, options: Any) -> dict[str, Any
     ):
         if name in opts:
             v = opts[name]
-            x = _real(v)
+            x = finite_float(v)
             if x is None or not ok(x):
                 raise ConfigError(
                     f"options[{name!r}] must be {expected}, got {type(v).__name__} {v!r}",
@@ -90,7 +91,7 @@ def check_reset_options(env: ReachEnv, seed: Any, options: Any) -> dict[str, Any
                     value=v,
                 )
             opts[name] = x
-    for name in ("goal", "start"):
+    for name in ("episode_goal", "start"):
         if name in opts:
             q = real_vector(opts[name], env._n, f"options[{name!r}]")
             bad = env.robot.limits.violations(q)
@@ -110,23 +111,9 @@ def check_reset_options(env: ReachEnv, seed: Any, options: Any) -> dict[str, Any
             )
         path = opts["reference"]
         memo = env._passed[k]
-        goal = opts.get("goal", env.goals[k])
+        goal = opts.get("episode_goal", env.goals[k])
         if memo is not None and memo[0] is path and np.array_equal(memo[1].reference.end, goal):
             opts["reference"] = memo[1]
         else:
-            opts["reference"] = env._make_progress(path, goal, "options['reference']")
+            opts["reference"] = make_progress(env, path, goal, "options['reference']")
     return opts
-
-
-def _real(value: Any) -> float | None:
-    """``value`` as a finite float, or None when it is not a finite real number.
-
-    ``value`` as a finite float, or None when it is not a finite real number (bools are
-    not numbers here).
-    """
-    if isinstance(value, bool | np.bool_) or not isinstance(
-        value, int | float | np.integer | np.floating
-    ):
-        return None
-    x = float(value)
-    return x if math.isfinite(x) else None

@@ -1,5 +1,6 @@
 """Learners: the paper's TD3 variant behind a small protocol, its buffers and training loop."""
 
+from reftraj.env.episode_length import EpisodeLengthWarning, episode_steps_for
 from reftraj.learners.checkpoint import load_policy, save_policy
 from reftraj.learners.protocol import (
     Episode,
@@ -34,6 +35,7 @@ __all__ = [
     "VARIANTS",
     "Batch",
     "Episode",
+    "EpisodeLengthWarning",
     "EpisodeSchedule",
     "GoalTopK",
     "Learner",
@@ -47,6 +49,7 @@ __all__ = [
     "TrainResult",
     "UniformReplay",
     "available_learners",
+    "episode_steps_for",
     "evaluate_policy",
     "load_policy",
     "make_env_for_task",

@@ -14,7 +14,11 @@ __all__ = ["evaluate_policy"]
 
 
 def evaluate_policy(
-    learner: Learner, tasks: list[Task], max_steps: int, plant: str | None = None
+    learner: Learner,
+    tasks: list[Task],
+    max_steps: int,
+    plant: str | None = None,
+    action_repeat: int = 1,
 ) -> dict[str, float]:
     """Greedy rollouts of the learner's policy on each task.
 
@@ -27,14 +31,16 @@ def evaluate_policy(
     and the whole motion checked by the independent verifier: ``eval_verified`` (fraction of
     tasks whose motion passed) and ``eval_time_to_rest`` [s] (mean over the verified ones).
     On the velocity plant (the paper's, which does not limit acceleration) only the paper's
-    yardstick is computed (``eval_verified`` is NaN).
+    yardstick is computed (``eval_verified`` is NaN). ``action_repeat``: the control periods
+    the policy holds each command for (the training env's ``EnvConfig.action_repeat``).
     """
     from reftraj.control.finisher import finish
+    from reftraj.env.action_repeat import held
     from reftraj.errors import PlanningError
     from reftraj.metrics import metrics
     from reftraj.rollout import rollout
 
-    pol = learner.policy()
+    pol = held(learner.policy(), action_repeat)
     plant = plant or str(getattr(pol, "plant", "acceleration"))
     ok, reached, verified = 0, 0, 0
     times: list[float] = []

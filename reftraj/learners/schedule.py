@@ -128,7 +128,7 @@ class EpisodeSchedule:
         self._sub_goal = fraction < 1.0
         if self._sub_goal:  # the curriculum along the reference: a point of it, and the way there
             opts["reference"] = path = self._partial(k, fraction)
-            opts["goal"] = path.end
+            opts["episode_goal"] = path.end
         return opts
 
     def _partial(self, k: int, fraction: float) -> Path:

@@ -36,7 +36,9 @@ import gymnasium as gym
 import numpy as np
 
 from reftraj._io import remove_orphan_temporaries
+from reftraj.env.action_repeat import held
 from reftraj.env.curriculum import Curriculum
+from reftraj.env.episode_length import check_episode_steps
 from reftraj.env.reach import ReachEnv
 from reftraj.errors import CheckpointError, ReftrajError, TrainingDivergedError
 from reftraj.learners._train_controls import _Progress, _stop_flag
@@ -123,7 +125,9 @@ class TrainResult:
         rest within the limits; on the velocity plant: success rate first, then time to goal,
         then maximum acceleration), or the final one when no evaluation kept a snapshot.
         """
-        return self.best_policy if self.best_policy is not None else self.learner.policy()
+        if self.best_policy is not None:
+            return self.best_policy
+        return held(self.learner.policy(), _reach_env(self.env).config.action_repeat)
 
     @property
     def curriculum(self) -> Curriculum:
@@ -137,8 +141,17 @@ class TrainResult:
 
 
 def make_env_for_task(task: Task, reference: Path, config: TrainConfig) -> ReachEnv:
-    """The training env of a single-goal run."""
-    return ReachEnv(task, reference, config.env)
+    """The training env of a single-goal run.
+
+    With a set ``config.env.max_steps`` that cannot fit the reference's Ruckig time, warns
+    (:class:`~reftraj.env.episode_length.EpisodeLengthWarning`); ``max_steps=None`` derives the
+    length from the reference (:func:`~reftraj.env.episode_length.episode_steps_for`).
+    """
+    env = ReachEnv(task, reference, config.env)
+    c = config.env
+    if c.max_steps is not None:
+        check_episode_steps(task, env.reference(), c.max_steps * c.action_repeat, dt=c.dt)
+    return env
 
 
 def train(
@@ -191,6 +204,7 @@ def train(
     out = FsPath(out_dir) if out_dir is not None else None
     base = _reach_env(env)
     identity = task_identity(base)  # the references given at construction
+    repeat = base.config.action_repeat  # a policy holds its commands as the env did
     learner = make_learner(cfg.learner, env, cfg.seed, **dict(cfg.learner_options))
     history: list[dict[str, Any]] = []
     evaluations: list[dict[str, Any]] = []
@@ -240,7 +254,7 @@ def train(
                 ) from exc
             if best_state is not None and policy_from_state is not None:
                 try:
-                    best_policy = policy_from_state(best_state)
+                    best_policy = held(policy_from_state(best_state), repeat)
                 except (ReftrajError, KeyError, TypeError, ValueError, RuntimeError) as exc:
                     raise CheckpointError(
                         f"train checkpoint key 'best_policy' is malformed: {exc}",
@@ -376,7 +390,7 @@ def train(
                     "success": ep.clean_success,
                     "from_start": from_start,
                     "goal_index": goal_index,
-                    "time_to_goal": ep.length * cfg.env.dt if ep.reached else None,
+                    "time_to_goal": base.episode_plant_steps * cfg.env.dt if ep.reached else None,
                     "goals_reached": schedule.curriculum.goals_reached,
                     "goal_radius": schedule.goal_radius,
                     "collision_weight": schedule.collision_weight,
@@ -395,13 +409,13 @@ def train(
                         "step": steps,
                         "episode": episodes,
                         "curriculum_finished": schedule.curriculum.finished,
-                        **evaluate_policy(learner, eval_tasks, eval_steps),
+                        **evaluate_policy(learner, eval_tasks, eval_steps, action_repeat=repeat),
                     }
                     evaluations.append(ev)
                     # only policies trained with the collision penalty fully applied compete
                     if ev["curriculum_finished"] and _better(ev, best_eval):
                         best_eval = ev
-                        best_policy = learner.policy()
+                        best_policy = held(learner.policy(), repeat)
                         best_state = policy_state() if policy_state is not None else None
                     next_eval = (
                         (steps // cfg.eval_every + 1) * cfg.eval_every

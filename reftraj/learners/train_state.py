@@ -23,7 +23,7 @@ from reftraj._io import atomic_write_text, json_dumps
 from reftraj.env.reach import ReachEnv
 from reftraj.errors import CheckpointError, ConfigError
 from reftraj.learners._state import check_state
-from reftraj.learners.train_config import RESUME_FREE_KEYS
+from reftraj.learners.train_config import RESUME_FREE_KEYS, TrainConfig
 
 __all__ = ["CHECKPOINT_KIND", "task_identity"]
 
@@ -149,8 +149,8 @@ def _check_same_run(
 ) -> None:
     """Refuse a checkpoint of another configuration or of another task.
 
-    Refuse a checkpoint of another configuration (but for :data:`RESUME_FREE_KEYS`) or of
-    another task, naming the differing keys with their old -> new values.
+    The configuration may differ only in :data:`RESUME_FREE_KEYS`; the error names the differing
+    keys with their old -> new values.
     """
     for key, new, ignore, what in (
         ("config", config, RESUME_FREE_KEYS, "configuration"),
@@ -163,6 +163,8 @@ def _check_same_run(
                 input=key,
             )
         diff = differences(old, new, ignore)
+        if key == "config":
+            diff = [d for d in diff if not _added_at_default(old, new, d)]
         if diff:
             raise CheckpointError(
                 f"checkpoint {path} was written by a run with another {what}; it differs in "
@@ -170,6 +172,26 @@ def _check_same_run(
                 input=key,
                 value=diff,
             )
+
+
+def _added_at_default(old: dict[str, Any], new: dict[str, Any], dotted: str) -> bool:
+    """Whether setting ``dotted`` is absent from ``old`` and at its default in ``new``.
+
+    A checkpoint of an older reftraj has no key for a setting added since; it ran with what is
+    now that setting's default (e.g. ``env.action_repeat`` = 1), so it is the same run.
+    """
+    a: Any = old
+    b: Any = new
+    default: Any = TrainConfig().to_dict()
+    for part in dotted.split("."):
+        if not (isinstance(a, dict) and isinstance(b, dict) and isinstance(default, dict)):
+            return False
+        if part not in default or part not in b:
+            return False
+        if part not in a:
+            return bool(b[part] == default[part])
+        a, b, default = a[part], b[part], default[part]
+    return False
 
 
 def _first_non_finite(obj: Any, prefix: str) -> str | None:
