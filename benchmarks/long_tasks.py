@@ -54,7 +54,7 @@ def ur5_long_task() -> Any:
 
 
 def run_one(args: argparse.Namespace, seed: int) -> dict[str, Any]:
-    from dataclasses import replace
+    from dataclasses import asdict, replace
 
     import numpy as np
     import torch
@@ -95,6 +95,8 @@ def run_one(args: argparse.Namespace, seed: int) -> dict[str, Any]:
         "task": task.name,
         "seed": seed,
         "curriculum": args.curriculum,
+        "curriculum_config": asdict(cfg.env.curriculum),
+        "interrupted": res.interrupted,
         "action_repeat": args.action_repeat,
         "episode_factor": args.factor,
         "max_steps": env.max_steps,
@@ -128,6 +130,13 @@ def _f(x: Any, digits: int = 3) -> str:
     return "-" if x is None else f"{x:.{digits}f}"
 
 
+def _retreat(row: dict[str, Any]) -> str:
+    """The retreat rate of a curriculum along the reference (rows made before it existed: 0)."""
+    if row["curriculum"] != "reference":
+        return "-"
+    return f"{(row.get('curriculum_config') or {}).get('retreat_rate', 0.0):g}"
+
+
 def render(rows: list[dict[str, Any]], out: FsPath) -> None:
     lines = [
         "# Long tasks: the UR5 bookcase task, reference >= 7 rad and >= 2 s",
@@ -136,14 +145,14 @@ def render(rows: list[dict[str, Any]], out: FsPath) -> None:
         "`long_tasks.jsonl`). Acceleration plant, full variant. Time to rest [s] of verified "
         "motions (rest to rest within the limits, collision-free); '-': not verified.",
         "",
-        "| curriculum | repeat | episode [steps] | seed | steps | wall [s] | goals reached | "
+        "| curriculum (retreat rate) | repeat | episode [steps] | seed | steps | wall [s] | goals reached | "
         "clean successes (from start) | curriculum finished | evals verified | RL | PID | "
         "Ruckig stop | Ruckig blend | bound | reference [rad] / Ruckig [s] |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         lines.append(
-            f"| {r['curriculum']} | {r['action_repeat']} | {r['max_steps']} | {r['seed']} | "
+            f"| {r['curriculum']} ({_retreat(r)}) | {r['action_repeat']} | {r['max_steps']} | {r['seed']} | "
             f"{r['steps']} | {r['wall_time']:.0f} | {r['goals_reached']} | "
             f"{r['clean_successes']} ({r['clean_from_start']}) | {r['curriculum_finished']} | "
             f"{r['evals_verified']}/{len(r['evaluations'])} | {_f(r['rl_time_to_rest'])} | "

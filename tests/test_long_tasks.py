@@ -197,6 +197,12 @@ def test_reference_curriculum_advances_with_the_success_rate():
         c.end_episode(clean, clean)
     assert c.goal_fraction == pytest.approx(0.35)
     assert c.goal_radius() == pytest.approx(0.52 - 0.26 * 0.1 / 0.75)
+    for _ in range(4):  # a step too far: none of 4 reach it, one step back
+        c.end_episode(False, False)
+    assert c.goal_fraction == pytest.approx(0.25)
+    for _ in range(4):
+        c.end_episode(False, False)
+    assert c.goal_fraction == pytest.approx(0.25)  # never below the first goal
     while c.goal_fraction < 1.0:
         c.end_episode(True, True)
     assert c.goal_radius() == pytest.approx(0.26) and not c.finished
@@ -222,6 +228,8 @@ def test_the_papers_curriculum_is_unchanged():
         CurriculumConfig(kind="random")
     with pytest.raises(ConfigError):
         CurriculumConfig(kind="reference", reference_start=0.0)
+    with pytest.raises(ConfigError):
+        CurriculumConfig(kind="reference", retreat_rate=0.6)
 
 
 def test_schedule_sends_points_of_the_reference_and_keeps_the_reference(long_task, line):

@@ -22,7 +22,9 @@ A curriculum along the reference (``CurriculumConfig(kind="reference")``, ours, 
 the goal of an episode is a point of the reference, at the fraction ``goal_fraction`` of its
 arc length (``reference_start``, 0.25, at first); each time ``success_rate`` (0.5) of the last
 ``success_window`` (20) episodes reached their goal without collision, the goal moves
-``reference_step`` (0.1) further along the reference, until it is the true goal (fraction 1).
+``reference_step`` (0.1) further along the reference, until it is the true goal (fraction 1);
+when fewer than ``retreat_rate`` (0.1) of them did, it moves one step back (not below
+``reference_start``), so that a step too far does not stall the curriculum for good.
 Collisions cost the full penalty from the first episode (never free: a policy that learnt to
 pass through an obstacle while collisions were free has to unlearn it, which on the UR5
 bookcase task it did not), and the goal radius shrinks from ``radius_start`` to ``radius_end``
@@ -75,6 +77,8 @@ class CurriculumConfig:
         success_window: episodes over which the success rate is measured, >= 1.
         success_rate: the goal advances when this fraction of the last ``success_window``
             episodes reached their goal without collision, in (0, 1].
+        retreat_rate: the goal moves back one step when fewer than this fraction of them did,
+            in [0, ``success_rate``] (0: never back).
     """
 
     enabled: bool = True
@@ -89,6 +93,7 @@ class CurriculumConfig:
     reference_step: float = 0.1
     success_window: int = 20
     success_rate: float = 0.5
+    retreat_rate: float = 0.1
 
     def __post_init__(self) -> None:
         if self.kind not in CURRICULUM_KINDS:
@@ -105,6 +110,13 @@ class CurriculumConfig:
             v = getattr(self, name)
             if isinstance(v, bool) or not (math.isfinite(v) and ok(v)):
                 raise ConfigError(f"{name} must be {want}, got {v!r}", input=name, value=v)
+        r = self.retreat_rate
+        if isinstance(r, bool) or not (math.isfinite(r) and 0.0 <= r <= self.success_rate):
+            raise ConfigError(
+                f"retreat_rate must be in [0, success_rate = {self.success_rate}], got {r!r}",
+                input="retreat_rate",
+                value=r,
+            )
         w = self.success_window
         if isinstance(w, bool) or int(w) != w or w < 1:
             raise ConfigError(
@@ -166,7 +178,8 @@ class Curriculum:
 
         A goal reached counts (:meth:`record_goal`); along the reference the episode also
         enters the success rate (``clean``: its goal reached without collision), and the goal
-        moves ``reference_step`` further when the rate reaches ``success_rate``.
+        moves ``reference_step`` further when the rate reaches ``success_rate``, one step back
+        when it is below ``retreat_rate``.
         """
         if reached:
             self.record_goal()
@@ -174,10 +187,16 @@ class Curriculum:
             return
         c, recent = self.config, self._recent
         recent.append(bool(clean))
-        if len(recent) == c.success_window and sum(recent) >= c.success_rate * c.success_window:
+        if len(recent) < c.success_window:
+            return
+        n = sum(recent)
+        if n >= c.success_rate * c.success_window:
             self.goal_fraction = min(1.0, self.goal_fraction + c.reference_step)
             if self.goal_fraction > 1.0 - 1e-9:
                 self.goal_fraction = 1.0
+            recent.clear()
+        elif n < c.retreat_rate * c.success_window and self.goal_fraction > c.reference_start:
+            self.goal_fraction = max(c.reference_start, self.goal_fraction - c.reference_step)
             recent.clear()
 
     def goal_radius(self, goals: int | None = None) -> float:
