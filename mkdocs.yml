@@ -80,14 +80,18 @@ nav:
       - "7. Plots and the replay": tutorials/07_visualize.md
       - "8. The benchmark suite": tutorials/08_benchmarks.md
       - "9. Stable-Baselines3": tutorials/09_sb3.md
+      - "10. Your own problem": tutorials/10_own_problem.md
   - Guides:
       - Executable motions: executable.md
       - The environment: environment.md
       - Learning: learning.md
       - The optimum: optimum.md
       - Robots: robots.md
+      - Scenes from other tools: scenes.md
+      - Our own task family: own_tasks.md
       - Visualization: visualization.md
       - Reliability: reliability.md
+      - Benchmarks: benchmarks.md
   - Architecture: architecture.md
   - API reference:
       - reftraj: api/index.md

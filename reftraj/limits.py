@@ -7,10 +7,8 @@ units of the joint (radians for revolute joints, metres for prismatic ones).
 
 from __future__ import annotations
 
-import contextlib
 import math
-import numbers
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -18,158 +16,24 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from reftraj.errors import ConfigError, ReftrajError, RobotError
+from reftraj._validate import as_real, as_vector, finite_float, not_a_number, shown
+from reftraj.errors import ConfigError, RobotError
 
-__all__ = ["Limits", "as_real", "as_vector", "finite_float", "not_a_number", "shown"]
+__all__ = [
+    "Limits",
+    "apply_overrides",
+    "as_real",
+    "as_vector",
+    "finite_float",
+    "not_a_number",
+    "shown",
+]
 
 FloatArray = NDArray[np.float64]
 
 #: The limits a file or a URDF may give per joint, and those that must be > 0.
 _LIMIT_KEYS = ("lower", "upper", "velocity", "acceleration", "jerk")
 _POSITIVE_KEYS = ("velocity", "acceleration", "jerk")
-
-
-def shown(value: Any, width: int = 60) -> str:
-    """``repr(value)`` cut to ``width`` characters (a 400-digit integer stays readable)."""
-    text = repr(value.tolist() if isinstance(value, np.ndarray) else value)
-    return text if len(text) <= width else f"{text[: width - 15]}...({len(text)} chars)"
-
-
-def finite_float(value: Any) -> float | None:
-    """``value`` as a float if it is a real number with a finite float value, else None.
-
-    Booleans (``True == 1`` in Python), strings, complex numbers, None, integers too large for
-    a float (``OverflowError``) and integers a float cannot hold exactly (beyond 2**53, e.g.
-    9007199254740993) give None: nothing is converted or rounded silently.
-    """
-    if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Real):
-        return None
-    try:
-        out = float(value)
-    except (OverflowError, TypeError, ValueError):
-        return None
-    if isinstance(value, numbers.Integral) and math.isfinite(out) and int(out) != value:
-        return None
-    return out if math.isfinite(out) else None
-
-
-def not_a_number(value: Any) -> str:
-    """What ``value`` is, when :func:`finite_float` refuses it, for a message.
-
-    "a boolean", "a string", "an integer too large for a float", "an integer a float cannot hold
-    exactly", "NaN or infinite" or "a <type>".
-    """
-    if isinstance(value, bool | np.bool_):
-        return "a boolean"
-    if isinstance(value, str):
-        return "a string"
-    if isinstance(value, numbers.Real):
-        try:
-            out = float(value)
-        except OverflowError:
-            return "an integer too large for a float"
-        if math.isfinite(out):
-            return "an integer a float cannot hold exactly"
-        return "NaN or infinite"
-    return f"a {type(value).__name__}"
-
-
-def as_real(
-    value: Any,
-    name: str,
-    *,
-    positive: bool = False,
-    unit: str = "",
-    error: type[ReftrajError] = ConfigError,
-) -> float:
-    """``value`` as a finite float (> 0 if ``positive``), or raise ``error`` naming ``name``.
-
-    See :func:`finite_float` for what is refused.
-
-    Args:
-        value: the value to check.
-        name: the input's name, for the message.
-        positive: also require > 0.
-        unit: shown after "number" in the message, e.g. ``" [m]"``.
-        error: the ReftrajError subclass to raise.
-    """
-    out = finite_float(value)
-    if out is None or (positive and not out > 0.0):
-        kind = "a positive finite number" if positive else "a finite number"
-        why = f" ({not_a_number(value)})" if out is None else ""
-        msg = f"{name} must be {kind}{unit}, got {shown(value)}{why}"
-        raise error(msg, input=name, value=value)
-    return out
-
-
-#: what numpy would convert to float64 but is no real number: its dtype kind -> what it is
-_NOT_REAL = {
-    "b": "booleans",
-    "c": "complex numbers",
-    "U": "strings",
-    "S": "bytes",
-    "M": "datetimes",
-    "m": "timedeltas",
-    "V": "raw records",
-}
-
-
-def _not_real(raw: NDArray[Any]) -> str | None:
-    """Why the entries of ``raw`` are not all real float-sized numbers (None when they are)."""
-    kind = raw.dtype.kind
-    if kind in "iuf":
-        return None
-    if kind != "O":
-        return _NOT_REAL.get(kind, f"values of dtype {raw.dtype}")
-    for i, x in enumerate(raw.flat):  # Python numbers in an object array: each a float-sized real
-        if finite_float(x) is None and not (isinstance(x, float) and not math.isfinite(x)):
-            where = f"entry {i} is " if raw.ndim else ""
-            return f"{where}{not_a_number(x)}" + (
-                f" ({len(str(abs(x)))} digits)" if isinstance(x, int) and abs(x) > 2**64 else ""
-            )
-    return None
-
-
-def as_vector(value: ArrayLike, n: int, name: str, *, finite: bool = True) -> FloatArray:
-    """Convert ``value`` to a float64 vector of shape ``(n,)`` or raise a clear ConfigError.
-
-    Booleans (``True == 1``), strings, complex numbers (the imaginary part would be dropped),
-    ``None`` and other objects, and integers too large for a float or beyond what a float holds
-    exactly are refused, not converted; an object array of real numbers is accepted.
-
-    Args:
-        value: anything array-like.
-        n: expected length.
-        name: the argument's name, used in the error message.
-        finite: also reject NaN and infinite entries.
-
-    Returns:
-        A new float64 array of shape ``(n,)``.
-    """
-    expected = f"{name} must be real finite numbers (int or float), shape ({n},)"
-    try:
-        raw = value if isinstance(value, np.ndarray) else np.asarray(value)
-    except (TypeError, ValueError, OverflowError) as exc:  # ragged nesting, odd objects
-        raise ConfigError(
-            f"{expected}; got {shown(value)} ({exc})", input=name, value=value
-        ) from None
-    why = _not_real(raw)
-    if why is None and raw is not value and raw.dtype.kind in "iuf" and raw.size <= 4096:
-        # numpy turns [True, 1.0] into floats: look at the Python entries themselves
-        with contextlib.suppress(TypeError, ValueError):
-            why = _not_real(np.asarray(value, dtype=object))
-    if why is not None:
-        raise ConfigError(f"{expected}; got {why}: {shown(value)}", input=name, value=value)
-    arr = raw.astype(np.float64, copy=raw is value)  # always a new array
-    if arr.ndim == 0 and n == 1:
-        arr = arr.reshape(1)
-    if arr.shape != (n,):
-        raise ConfigError(
-            f"{name} must have shape ({n},), got shape {arr.shape}", input=name, value=value
-        )
-    if finite and not np.all(np.isfinite(arr)):
-        raise ConfigError(f"{name} must be finite, got {arr.tolist()}", input=name, value=value)
-    return arr
 
 
 def _positive(arr: FloatArray, name: str, names: Sequence[str]) -> None:
@@ -254,8 +118,8 @@ class Limits:
     def excess(self, kind: str, x: ArrayLike, name: str, rtol: float = 0.0) -> str | None:
         """A message for the first joint that exceeds its ``kind`` limit, else None.
 
-        A message for the first joint whose ``|x_i|`` exceeds its ``kind`` limit
-        (``"velocity"``, ``"acceleration"`` or ``"jerk"``) by more than ``rtol``, else None.
+        ``kind`` is ``"velocity"``, ``"acceleration"`` or ``"jerk"``; a joint exceeds it when
+        ``|x_i|`` is above the limit by more than ``rtol`` (relative).
 
         Args:
             kind: which derivative limit.
@@ -289,6 +153,73 @@ class Limits:
             arr = np.asarray(val, dtype=np.float64)
             kwargs[key] = np.full(self.n, float(arr)) if arr.ndim == 0 else arr
         return replace(self, **kwargs)
+
+    def overridden(
+        self,
+        overrides: Mapping[str, Mapping[str, float]],
+        where: str,
+        *,
+        within: Limits | None = None,
+        input: str | None = None,
+    ) -> Limits:
+        """A copy with checked per-joint overrides (:meth:`parse_overrides`) applied.
+
+        Args:
+            overrides: joint name -> {limit name -> value}, as :meth:`parse_overrides` returns.
+            where: what the overrides are, for messages.
+            within: bounds the overrides may not widen: each overridden position range must lie
+                within ``within``'s and each overridden velocity must not exceed its; None: no
+                bounds. Acceleration and jerk limits are not bounded.
+            input: the error's ``input``; default ``where``.
+
+        Raises:
+            RobotError: naming the joint and key: an unknown joint, lower >= upper, or a
+                value beyond ``within``.
+        """
+        name = where if input is None else input
+        arrays = {key: np.array(getattr(self, key)) for key in _LIMIT_KEYS}
+        apply_overrides(arrays, self.names, overrides, where, input=name)
+        if within is not None:
+            for jn, table in overrides.items():
+                i = self.names.index(jn)
+                bounds = {
+                    "lower": (arrays["lower"][i] < within.lower[i], f">= {within.lower[i]:.6g}"),
+                    "upper": (arrays["upper"][i] > within.upper[i], f"<= {within.upper[i]:.6g}"),
+                    "velocity": (
+                        arrays["velocity"][i] > within.velocity[i],
+                        f"<= {within.velocity[i]:.6g}",
+                    ),
+                }
+                for key, (wider, want) in bounds.items():
+                    if key in table and wider:
+                        raise RobotError(
+                            f"{where}: {jn}.{key} = {table[key]:.6g} widens the loaded limit; it "
+                            f"must be {want} (the URDF's or limits file's); to change the hardware "
+                            "limits load the robot with a limits file or use with_limits",
+                            input=name,
+                            value=table[key],
+                        )
+        try:
+            return Limits(self.names, *(arrays[key] for key in _LIMIT_KEYS))  # type: ignore[arg-type]
+        except ConfigError as exc:
+            raise RobotError(f"{where}: {exc}", input=name, value=overrides) from exc
+
+    def select(self, names: Sequence[str]) -> Limits:
+        """The limits of the joints ``names`` only, in that order (e.g. after locking joints).
+
+        Raises:
+            ConfigError: a name that is not one of :attr:`names` (the message lists them).
+        """
+        unknown = [n for n in names if n not in self.names]
+        if unknown:
+            raise ConfigError(
+                f"joints {unknown} are not among {list(self.names)}", input="names", value=unknown
+            )
+        idx = [self.names.index(n) for n in names]
+        return Limits(
+            tuple(names),
+            *(getattr(self, key)[idx] for key in _LIMIT_KEYS),
+        )
 
     def scaled(self, velocity: float = 1.0, acceleration: float = 1.0, jerk: float = 1.0) -> Limits:
         """A copy with velocity, acceleration and jerk limits multiplied by the given factors."""
@@ -344,13 +275,45 @@ class Limits:
             raise RobotError(
                 f"limits file {p} needs a [joints.<name>] table per joint", input=str(p)
             )
+        return Limits.parse_overrides(joints, f"limits file {p}", prefix="joints.", input=str(p))
+
+    @staticmethod
+    def parse_overrides(
+        joints: Mapping[str, Any], where: str, *, prefix: str = "", input: str | None = None
+    ) -> dict[str, dict[str, float]]:
+        """Check per-joint limit overrides ``{joint: {limit: value}}`` as a limits file gives them.
+
+        The same rules as :meth:`read_overrides` (which calls this on its ``[joints]`` table):
+        keys among ``lower``, ``upper``, ``velocity``, ``acceleration``, ``jerk``, each optionally
+        with ``_deg``; finite numbers; velocity, acceleration and jerk > 0; a limit once per joint.
+
+        Args:
+            joints: joint name -> {limit name -> value}.
+            where: what the overrides are, for messages (``"limits file x.toml"``).
+            prefix: shown before ``joint.key`` in messages (``"joints."`` for a file).
+            input: the error's ``input``; default ``where``.
+
+        Returns:
+            joint name -> {limit name -> value in SI units}.
+
+        Raises:
+            RobotError: naming ``where``, the key and the joint for any value that is not a
+                valid limit, and for an entry that is not a table.
+        """
+        name = where if input is None else input
+        if not isinstance(joints, Mapping):
+            raise RobotError(
+                f"{where} must map joint names to tables of limits, got {shown(joints)}",
+                input=name,
+                value=joints,
+            )
         out: dict[str, dict[str, float]] = {}
         for jname, table in joints.items():
-            if not isinstance(table, dict):
-                raise RobotError(f"limits file {p}: [joints.{jname}] must be a table", input=str(p))
+            if not isinstance(table, Mapping):
+                raise RobotError(f"{where}: [{prefix}{jname}] must be a table", input=name)
             entry: dict[str, float] = {}
             for key, val in table.items():
-                base, deg = (key[:-4], True) if key.endswith("_deg") else (key, False)
+                base, deg = (key[:-4], True) if str(key).endswith("_deg") else (key, False)
                 x = finite_float(val)
                 x = math.radians(x) if deg and x is not None else x
                 if base not in _LIMIT_KEYS:
@@ -374,9 +337,41 @@ class Limits:
                     entry[base] = x
                     continue
                 raise RobotError(
-                    f"limits file {p}: joints.{jname}.{key} = {shown(val)}{problem}",
-                    input=str(p),
+                    f"{where}: {prefix}{jname}.{key} = {shown(val)}{problem}",
+                    input=name,
                     value=val,
                 )
             out[str(jname)] = entry
         return out
+
+
+def apply_overrides(
+    arrays: Mapping[str, FloatArray],
+    names: Sequence[str],
+    overrides: Mapping[str, Mapping[str, float]],
+    where: str,
+    input: str | None = None,
+) -> None:
+    """Write checked overrides (:meth:`Limits.parse_overrides`) into per-joint arrays, in place.
+
+    Args:
+        arrays: limit name -> array of shape (n,), written in place.
+        names: the joint names, length n.
+        overrides: joint name -> {limit name -> value}.
+        where: what the overrides are, for the message.
+        input: the error's ``input``; default ``where``.
+
+    Raises:
+        RobotError: an override names a joint not in ``names`` (the message lists them).
+    """
+    unknown = sorted(set(overrides) - set(names))
+    if unknown:
+        raise RobotError(
+            f"{where} names joints {unknown} that the model lacks; joints are {list(names)}",
+            input=where if input is None else input,
+            value=unknown,
+        )
+    index = {jn: i for i, jn in enumerate(names)}
+    for jn, table in overrides.items():
+        for key, val in table.items():
+            arrays[key][index[jn]] = val

@@ -9,7 +9,13 @@ import pytest
 
 from reftraj.bench.methods import run_baseline
 from reftraj.errors import CollisionModelError, ConfigError, TaskError
-from reftraj.optimize import OptimizeConfig, optimal_motion, optimize, ruckig_start
+from reftraj.optimize import (
+    MinTimeProblem,
+    OptimizeConfig,
+    optimal_motion,
+    optimize,
+    ruckig_start,
+)
 from reftraj.planning.path import Path
 from reftraj.scene import Mesh, Obstacle, Pose, Scene
 from reftraj.tasks.task import Task
@@ -72,8 +78,12 @@ def test_optimal_is_a_method_through_the_same_rollout(free_task: Task) -> None:
 
 def test_errors_name_their_input(bookshelf2: Task, free_task: Task) -> None:
     init = _straight(free_task)
-    with pytest.raises(ConfigError, match="jerk"):
-        optimize(free_task, init, plant="jerk")
+    with pytest.raises(ConfigError, match="plant"):
+        optimize(free_task, init, plant="torque")
+    with pytest.raises(ConfigError, match="jerk=False"):  # a problem built for another plant
+        optimize(free_task, init, plant="jerk", problem=MinTimeProblem(free_task))
+    with pytest.raises(ConfigError, match="jobs"):
+        optimal_motion(free_task, seeds=(), jobs=0)
     with pytest.raises(ConfigError, match="goal"):
         optimize(free_task, init.__class__.from_positions(init.q[:-5], DT))
     # a start closer to an obstacle than the optimizer's margin allows
@@ -111,3 +121,31 @@ def test_box_obstacles_are_exact() -> None:
         if d > 1e-3:
             assert float(f(p)) == pytest.approx(d, abs=2e-5)
             assert float(f(p)) <= d + 1e-9  # never above: conservative
+
+
+def test_convex_links_are_covered_by_their_balls(panda) -> None:  # type: ignore[no-untyped-def]
+    """Every vertex of the Panda's convex link hulls lies inside one of its covering balls."""
+    from reftraj.optimize.kinematics import fit_spheres
+
+    gm = panda.collision_model
+    balls = fit_spheres(gm, gm.ngeoms, 0.003)
+    n_convex = 0
+    for i, obj in enumerate(gm.geometryObjects):
+        if not hasattr(obj.geometry, "points"):
+            continue
+        n_convex += 1
+        rot = np.asarray(obj.placement.rotation)
+        pts = np.asarray(obj.geometry.points(), dtype=float) @ rot.T + obj.placement.translation
+        mine = balls.of(i)
+        d = np.linalg.norm(pts[:, None] - balls.centres[mine][None], axis=2) - balls.radii[mine]
+        assert np.all(d.min(axis=1) <= 1e-9), obj.name
+    assert n_convex >= 5
+
+
+def test_a_hull_cover_that_does_not_fit_is_a_model_error() -> None:
+    """The UR5's shoulder hull, in its enclosing capsule, cuts into its table at the start."""
+    from reftraj.tasks import make_task
+
+    task = make_task("ur5-bookshelf-1")
+    with pytest.raises(CollisionModelError, match="shoulder_link_0"):
+        optimal_motion(task, seeds=())

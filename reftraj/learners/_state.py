@@ -83,7 +83,7 @@ def check_array(value: ArrayLike, name: str, shape: tuple[int, ...], dtype: type
         raise ConfigError(
             f"{name} must have shape {shape}, got shape {arr.shape}", input=name, value=arr.shape
         )
-    if not np.all(np.isfinite(arr)):
+    if not np.isfinite(arr).all():
         raise ConfigError(f"{name} must be finite (no NaN or inf)", input=name)
     return arr
 
@@ -200,8 +200,7 @@ def _same(a: Any, b: Any) -> bool:
 def torch_generator_state(value: Any, where: str, name: str) -> None:
     """Check that ``value`` is a state a CPU ``torch.Generator`` accepts.
 
-    Check that ``value`` is a state a CPU ``torch.Generator`` accepts (else a
-    CheckpointError naming ``name``).
+    Raises a CheckpointError naming ``name`` (in ``where``'s checkpoint) otherwise.
     """
     try:
         torch.Generator().set_state(value)

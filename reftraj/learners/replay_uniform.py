@@ -218,8 +218,7 @@ class UniformReplay:
     def gather(self, indices: I64, weights: F32) -> Batch:
         """The :class:`Batch` of the slots ``indices`` with the importance weights ``weights``.
 
-        The :class:`Batch` of the slots ``indices`` (int64, filled slots; unchecked) with
-        the importance weights ``weights`` (shape like ``indices``).
+        ``indices`` are int64 filled slots, unchecked; ``weights`` has the shape of ``indices``.
         """
         return Batch(
             obs=self._obs.take(indices, axis=0),
@@ -234,28 +233,26 @@ class UniformReplay:
     def columns(self) -> tuple[F32, F32, F32, F32, F32]:
         """The storage arrays over the whole capacity (read only).
 
-        The storage arrays ``(obs, actions, rewards, next_obs, dones)`` over the whole
-        capacity (rows past ``len(self)`` are zero), for a learner that gathers the rows of
-        :meth:`slots` itself; read only.
+        ``(obs, actions, rewards, next_obs, dones)``; rows past ``len(self)`` are zero. For a
+        learner that gathers the rows of :meth:`slots` itself.
         """
         return self._obs, self._actions, self._rewards, self._next_obs, self._dones
 
     def draw(self, n: int) -> Any:
         """The randomness of ``n`` sampled slots in one generator call (unchecked).
 
-        Unchecked (``n`` >= 1, buffer not empty): the randomness of ``n`` sampled slots in
-        one generator call, for :meth:`slots` in chunks of the batch size: here the slots
-        themselves, uniform in ``[0, len(self))``, shape (n,), int64. ``sample(b)`` is
-        ``gather(*slots(draw(b)))``.
+        Unchecked: ``n`` >= 1 and the buffer not empty. :meth:`slots` takes it in chunks of the
+        batch size; here it is the slots themselves, uniform in ``[0, len(self))``, shape (n,),
+        int64. ``sample(b)`` is ``gather(*slots(draw(b)))``.
         """
         return self._rng.integers(0, self._size, size=n)
 
     def slots(self, draws: Any, out: tuple[I64, F64] | None = None) -> tuple[I64, F64]:
         """The slots and the importance weights that ``draws`` select.
 
-        The slots and the importance weights (float64, here all 1) that ``draws`` (a slice
-        of :meth:`draw`'s output, shape (b,)) select from the buffer as it is now. ``out`` is
-        for :class:`PrioritizedReplay` (ignored here).
+        ``draws`` is a slice of :meth:`draw`'s output, shape (b,); the slots are taken from the
+        buffer as it is now and the weights are float64, here all 1. ``out`` is for
+        :class:`PrioritizedReplay` (ignored here).
         """
         b = draws.shape[0]
         ones = self._ones.get(b)

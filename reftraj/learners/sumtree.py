@@ -114,8 +114,7 @@ class SumTree:
     def prefix_sums(self) -> F64:
         """The exclusive prefix sums of the top level, then the total.
 
-        ``[0, cumsum(top)]``: the exclusive prefix sums of the top level, then the total
-        (read only; refreshed after writes).
+        ``[0, cumsum(top)]``, read only; refreshed after writes.
         """
         if self._dirty:
             _cumsum_kernel(self._top, self._excl)
@@ -228,9 +227,9 @@ class SumTree:
     def assign(self, idx: I64, p: F64) -> bool:
         """Unchecked :meth:`update` of priorities ``p`` at ``idx``.
 
-        Unchecked :meth:`update`: ``idx`` (int64, in range, may repeat: the last write
-        wins) and priorities ``p`` (float64, >= 0 where finite). Returns False, changing
-        nothing, if some priority is NaN or infinite (the caller raises).
+        ``idx`` is int64, in range, and may repeat (the last write wins); ``p`` is float64, >= 0
+        where finite. Returns False, changing nothing, if some priority is NaN or infinite (the
+        caller raises).
         """
         m = _assign_kernel(self._nodes, self._offsets, self._fanout, idx, p)
         if m != m:  # NaN: some priority was not finite
@@ -283,9 +282,8 @@ def _assign_kernel(
 ) -> float:  # pragma: no cover - compiled
     """Write ``leaves[idx] = p`` in order, recomputing ancestors; return the largest value.
 
-    ``leaves[idx] = p`` in order (repeats: the last write wins), each write followed by its
-    ancestors' recomputation from their children; returns the largest value kept (NaN,
-    writing nothing, if some ``p`` is NaN or infinite).
+    With repeated indices the last write wins. The largest value kept is returned; NaN, and
+    nothing written, if some ``p`` is NaN or infinite.
     """
     n = idx.shape[0]
     for i in range(n):
@@ -310,8 +308,8 @@ def _assign_kernel(
 def _rebuild_kernel(nodes: F64, offsets: I64, fanout: int) -> None:  # pragma: no cover
     """Recompute every internal node from its children, bottom up.
 
-    Recompute every internal node from its children, bottom up (the sums of
-    :func:`_assign_kernel`).
+    Each node becomes the sum of its ``fanout`` children, as :func:`_assign_kernel` keeps the
+    ancestors of a written leaf; for a reset that writes all leaves at once.
     """
     for lvl in range(offsets.shape[0] - 2):
         lo, up = offsets[lvl], offsets[lvl + 1]
@@ -332,12 +330,12 @@ def _descend_kernel(
 ) -> bool:  # pragma: no cover - compiled
     """For each prefix sum, the leaf index and its priority.
 
-    For each prefix sum the leaf index (``out_j``) and its priority (``out_v``): a search of
-    the top's prefix sums ``excl``, then per level the last child whose exclusive prefix sum
-    (added in order) is <= the residual. With ``stratified`` the prefixes are first made
-    ``(u_i + i) * total / b`` from the uniforms ``u`` in ``prefix``. Sorted prefixes are
-    searched by scanning on from the previous answer, others by bisection. Returns False if
-    some leaf found is empty (rounding at an interval's edge).
+    Written to ``out_j`` and ``out_v``: a search of the top's prefix sums ``excl``, then per
+    level the last child whose exclusive prefix sum (added in order) is <= the residual. With
+    ``stratified`` the prefixes are first made ``(u_i + i) * total / b`` from the uniforms
+    ``u`` in ``prefix``. Sorted prefixes are searched by scanning on from the previous answer,
+    others by bisection. Returns False if some leaf found is empty (rounding at an interval's
+    edge).
     """
     n_top = excl.shape[0] - 1
     depth = offsets.shape[0] - 2

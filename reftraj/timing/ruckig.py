@@ -55,6 +55,11 @@ FloatArray = NDArray[np.float64]
 MODES = ("stop", "blend")
 _TOL = 1e-6  # relative tolerance on the derivative limits, absolute [rad] on positions
 _OK = (ruckig.Result.Working, ruckig.Result.Finished)
+#: Ruckig plans within the velocity and acceleration limits shrunk by this fraction, so that the
+#: commands of the sampled positions (their differences over dt, exact up to a round-off of
+#: ~1e-13 rad/s) stay inside the acceleration plant's window ``|qd_k - qd_(k-1)| <= a dt`` while
+#: Ruckig runs at the limit (arms whose acceleration limit binds for long, e.g. the UR5).
+_SHRINK = 1e-9
 
 
 @dataclass(frozen=True)
@@ -243,9 +248,8 @@ class _Segmenter:
 def _reach_speed(direction: FloatArray, distance: float, limits: Limits) -> float:
     """Largest speed [rad/s] along ``direction`` reachable from rest within ``distance``.
 
-    Largest speed [rad/s] (Euclidean) along unit ``direction`` reachable from rest within
-    ``distance`` [rad] under the joint acceleration and jerk limits (path-wise, the slowest
-    joint governs).
+    The speed is Euclidean, ``direction`` a unit vector and ``distance`` [rad]; under the
+    joint acceleration and jerk limits, path-wise (the slowest joint governs).
     """
     _, a, j = _path_limits(direction, limits)
     if distance * j * j <= a**3:  # maximum acceleration never reached
@@ -311,8 +315,9 @@ def time_parameterize(
 ) -> TimingResult:
     """Time-optimal, jerk-limited trajectory through the waypoints of ``path``.
 
-    Time-optimal, jerk-limited trajectory through the waypoints of ``path`` (see the module
-    docstring for the two modes).
+    ``config.mode`` picks ``"stop"`` (rest at every waypoint) or ``"blend"`` (pass through the
+    interior ones where the blended segments pass their checks); the module docstring has the
+    details.
 
     Args:
         path: waypoints [rad], shape (N, nq), all inside the position limits.
@@ -343,7 +348,8 @@ def time_parameterize(
                 input="path",
                 value=i,
             )
-    lim = limits.scaled(cfg.velocity_scale, cfg.acceleration_scale, cfg.jerk_scale)
+    keep = 1.0 - _SHRINK
+    lim = limits.scaled(cfg.velocity_scale * keep, cfg.acceleration_scale * keep, cfg.jerk_scale)
     if cfg.mode == "blend":
         vel = _blend_velocities(wp, lim, cfg.blend_velocity_fraction)
     else:
