@@ -209,7 +209,7 @@ class TaskFile:
         """A bare task's settings: the run's plant, the env's episode length, no overrides."""
         from reftraj.env import EnvConfig
 
-        return cls(task, episode=EpisodeSettings(steps=EnvConfig().max_steps))
+        return cls(task, episode=EpisodeSettings(steps=EnvConfig().max_steps or "auto"))
 
     @property
     def digest(self) -> str:
