@@ -36,7 +36,9 @@ import gymnasium as gym
 import numpy as np
 
 from reftraj._io import remove_orphan_temporaries
+from reftraj.env.action_repeat import held
 from reftraj.env.curriculum import Curriculum
+from reftraj.env.episode_length import check_episode_steps
 from reftraj.env.reach import ReachEnv
 from reftraj.errors import CheckpointError, ReftrajError, TrainingDivergedError
 from reftraj.learners._train_controls import _Progress, _stop_flag
@@ -87,7 +89,8 @@ class TrainResult:
         env: the training env, as given (a ReachEnv or a wrapper of one).
         schedule: the loop's episode state at the end: the curriculum
             (:attr:`curriculum`), the references (:attr:`references`) and their records.
-        history: one dict per episode (step, return, success, time to goal, curriculum, losses).
+        history: one dict per episode (step, return, return_no_reference: the return without
+            the reference terms w7 and w8, success, time to goal, curriculum, losses).
         evaluations: one dict per evaluation.
         steps: env steps done.
         interrupted: stopped by Ctrl-C (a checkpoint was written when ``out_dir`` was given).
@@ -123,7 +126,9 @@ class TrainResult:
         rest within the limits; on the velocity plant: success rate first, then time to goal,
         then maximum acceleration), or the final one when no evaluation kept a snapshot.
         """
-        return self.best_policy if self.best_policy is not None else self.learner.policy()
+        if self.best_policy is not None:
+            return self.best_policy
+        return held(self.learner.policy(), _reach_env(self.env).config.action_repeat)
 
     @property
     def curriculum(self) -> Curriculum:
@@ -137,8 +142,17 @@ class TrainResult:
 
 
 def make_env_for_task(task: Task, reference: Path, config: TrainConfig) -> ReachEnv:
-    """The training env of a single-goal run."""
-    return ReachEnv(task, reference, config.env)
+    """The training env of a single-goal run.
+
+    With a set ``config.env.max_steps`` that cannot fit the reference's Ruckig time, warns
+    (:class:`~reftraj.env.episode_length.EpisodeLengthWarning`); ``max_steps=None`` derives the
+    length from the reference (:func:`~reftraj.env.episode_length.episode_steps_for`).
+    """
+    env = ReachEnv(task, reference, config.env)
+    c = config.env
+    if c.max_steps is not None:
+        check_episode_steps(task, env.reference(), c.max_steps * c.action_repeat, dt=c.dt)
+    return env
 
 
 def train(
@@ -191,6 +205,7 @@ def train(
     out = FsPath(out_dir) if out_dir is not None else None
     base = _reach_env(env)
     identity = task_identity(base)  # the references given at construction
+    repeat = base.config.action_repeat  # a policy holds its commands as the env did
     learner = make_learner(cfg.learner, env, cfg.seed, **dict(cfg.learner_options))
     history: list[dict[str, Any]] = []
     evaluations: list[dict[str, Any]] = []
@@ -240,7 +255,7 @@ def train(
                 ) from exc
             if best_state is not None and policy_from_state is not None:
                 try:
-                    best_policy = policy_from_state(best_state)
+                    best_policy = held(policy_from_state(best_state), repeat)
                 except (ReftrajError, KeyError, TypeError, ValueError, RuntimeError) as exc:
                     raise CheckpointError(
                         f"train checkpoint key 'best_policy' is malformed: {exc}",
@@ -316,7 +331,9 @@ def train(
     interrupted = False
     n_obs = env.observation_space.shape[0]  # type: ignore[index]
     n_act = env.action_space.shape[0]  # type: ignore[index]
-    longest = base.config.max_steps  # the env's own limit (a TimeLimit may end episodes sooner)
+    longest = base.max_steps  # the env's own limit (a TimeLimit may end episodes sooner)
+    eval_steps = max(cfg.eval_max_steps, longest)  # a long task's evaluation fits its episodes
+    along = cfg.env.curriculum.enabled and cfg.env.curriculum.kind == "reference"
     obs_buf = np.zeros((longest + 1, n_obs), dtype=np.float32)
     act_buf = np.zeros((longest, n_act), dtype=np.float32)
     rew_buf = np.zeros(longest)
@@ -329,10 +346,12 @@ def train(
                 t = 0
                 terminated = truncated = False
                 info: dict[str, Any] = {}
+                free = 0.0  # the return without the reference terms (the paper's Fig. 3 metric)
                 while not (terminated or truncated):
                     action = learner.act(obs, explore=True)
                     next_obs, r, terminated, truncated, info = env.step(action)
                     reward = float(r)
+                    free += reward - info.get("r_path_distance", 0.0) - info.get("r_progress", 0.0)
                     learner.observe(obs, action, reward, next_obs, terminated)
                     act_buf[t] = action
                     rew_buf[t] = reward
@@ -368,19 +387,22 @@ def train(
                     "episode": episodes,
                     "step": steps,
                     "return": ep.episode_return,
+                    "return_no_reference": free,
                     "length": ep.length,
                     "reached": ep.reached,
                     "collided": ep.collided,
                     "success": ep.clean_success,
                     "from_start": from_start,
                     "goal_index": goal_index,
-                    "time_to_goal": ep.length * cfg.env.dt if ep.reached else None,
+                    "time_to_goal": base.episode_plant_steps * cfg.env.dt if ep.reached else None,
                     "goals_reached": schedule.curriculum.goals_reached,
                     "goal_radius": schedule.goal_radius,
                     "collision_weight": schedule.collision_weight,
                     "reference_updated": updated,
                     **losses,
                 }
+                if along:  # the curriculum along the reference: where the goal lies now
+                    row["goal_fraction"] = schedule.curriculum.goal_fraction
                 history.append(row)
                 bar.update(
                     t, ret=f"{ep.episode_return:.1f}", goals=schedule.curriculum.goals_reached
@@ -391,13 +413,13 @@ def train(
                         "step": steps,
                         "episode": episodes,
                         "curriculum_finished": schedule.curriculum.finished,
-                        **evaluate_policy(learner, eval_tasks, cfg.eval_max_steps),
+                        **evaluate_policy(learner, eval_tasks, eval_steps, action_repeat=repeat),
                     }
                     evaluations.append(ev)
                     # only policies trained with the collision penalty fully applied compete
                     if ev["curriculum_finished"] and _better(ev, best_eval):
                         best_eval = ev
-                        best_policy = learner.policy()
+                        best_policy = held(learner.policy(), repeat)
                         best_state = policy_state() if policy_state is not None else None
                     next_eval = (
                         (steps // cfg.eval_every + 1) * cfg.eval_every

@@ -209,7 +209,7 @@ class TaskFile:
         """A bare task's settings: the run's plant, the env's episode length, no overrides."""
         from reftraj.env import EnvConfig
 
-        return cls(task, episode=EpisodeSettings(steps=EnvConfig().max_steps))
+        return cls(task, episode=EpisodeSettings(steps=EnvConfig().max_steps or "auto"))
 
     @property
     def digest(self) -> str:
@@ -474,9 +474,7 @@ def _read_robot(r: _Reader, raw: Any) -> Robot:
                 robot = _robot_step(r, "robot.locked_joints", robot.with_locked_joints, locked)
             if "tcp_frame" in t:
                 tcp = r.text(t["tcp_frame"], "robot.tcp_frame")
-                robot = _robot_step(
-                    r, "robot.tcp_frame", lambda f: robot._derived(tcp_frame=f), tcp
-                )
+                robot = _robot_step(r, "robot.tcp_frame", robot.with_tcp_frame, tcp)
     except TaskError:
         raise
     except ReftrajError as exc:
