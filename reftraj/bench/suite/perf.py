@@ -30,9 +30,10 @@ from typing import Any
 
 import numpy as np
 
+from reftraj.bench.suite.cells import CellOutput
 from reftraj.errors import ConfigError
 
-__all__ = ["MEASURES", "measure"]
+__all__ = ["MEASURES", "measure", "perf_cell"]
 
 _BENCH = Path(__file__).resolve().parents[3] / "benchmarks"
 
@@ -270,3 +271,8 @@ def measure(name: str, settings: dict[str, Any]) -> list[dict[str, Any]]:
             value=name,
         )
     return fn(settings)
+
+
+def perf_cell(p: dict[str, Any], s: dict[str, Any]) -> CellOutput:
+    """The ``perf`` suite's cell: the measurement ``p["measure"]`` (:func:`measure`)."""
+    return CellOutput(measure(str(p["measure"]), s))
