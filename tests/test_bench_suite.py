@@ -339,3 +339,21 @@ def test_ctrl_c_during_training_records_no_cell_and_resumes_the_training(tmp_pat
     final = [r for r in read_rows(folder) if r["row"] == "final"]
     assert final[0]["resumed_training"] is True and final[0]["step"] >= 3000
     assert not work.exists()  # removed once the cell is done
+
+
+def test_paper_table1_is_beside_its_counterparts_only(tmp_path: Path) -> None:
+    """The paper's PID (not held to the acceleration limits) is beside the unlimited PID, not
+    beside our limited one; its RL beside ours; nothing beside the methods it did not run."""
+    from reftraj.bench.suite.reporting import _KIND
+
+    def row(method: str, t: float) -> dict[str, Any]:
+        return {"task": "bookshelf-1", "plant": "velocity", "method": method, "seed": 0,
+                "reached_clean": True, "time_to_goal": t, "acceleration_ratio": 1.0,
+                "reach_bound": 0.1, "reach_bound_acc": 0.2}  # fmt: skip
+
+    methods = ("rrt-pid", "rrt-pid-unlimited", "rl", "rrt-ruckig-blend")
+    text = _KIND["methods"]([row(m, 0.5) for m in methods], tmp_path)
+    paper = {line.split(" | ")[1]: line.split(" | ")[4] for line in text.splitlines()
+             if line.startswith("| bookshelf-1 |")}  # fmt: skip
+    assert paper == {"rrt-pid": "-", "rrt-pid-unlimited": "0.56", "rl": "0.34",
+                     "rrt-ruckig-blend": "-"}  # fmt: skip

@@ -48,6 +48,9 @@ PAPER_TABLE1: dict[str, dict[str, float]] = {
         "bookshelf-4": 0.48, "bookshelf-5": 0.55, "bookshelf-6": 0.50,
     },
 }  # fmt: skip
+#: Our method -> the paper's Table I row beside it (the paper's PID was not held to the
+#: acceleration limits: our limited ``rrt-pid`` is no counterpart).
+_PAPER_ROW = {"rrt-pid-unlimited": "rrt-pid", "rl": "rl"}
 #: The paper's Table II: (W, H, N) -> (train reached, train goals, test reached, test goals).
 PAPER_TABLE2 = {(100.0, 100.0, 10): (10, 10, 49, 50), (200.0, 200.0, 50): (49, 50, 45, 50)}
 
@@ -140,8 +143,7 @@ def _methods(rows: list[dict[str, Any]], folder: Path) -> str:
         )
         for (task, method), g in _groups(vel, ("task", "method")).items():
             ok = [r for r in g if r.get("reached_clean") is True]
-            paper_key = "rrt-pid" if method == "rrt-pid-unlimited" else method
-            paper = PAPER_TABLE1.get(paper_key, {}).get(str(task))
+            paper = PAPER_TABLE1.get(_PAPER_ROW.get(str(method), ""), {}).get(str(task))
             out.append(
                 f"| {task} | {method} | {_count(g, 'reached_clean')} | "
                 f"{_ms(stats(r.get('time_to_goal') for r in ok))} | {_f(paper, 2)} | "
