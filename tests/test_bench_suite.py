@@ -55,6 +55,16 @@ def _numbers(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return [{k: v for k, v in r.items() if k not in TIMING_COLUMNS} for r in rows]
 
 
+@pytest.fixture(scope="module")
+def tiny_pool_numbers(tmp_path_factory: pytest.TempPathFactory) -> list[dict[str, Any]]:
+    """TINY run uninterrupted on a local pool of two worker processes: the reference numbers
+    that the resumed run and the Ray run must give (one run, read by both tests)."""
+    tmp = tmp_path_factory.mktemp("tiny-pool")
+    run = run_suite(_write(tmp, TINY), out=tmp / "out", workers=2, report=False)
+    assert run.complete and not run.failed
+    return _numbers(read_rows(run.folder))
+
+
 # ---------------------------------------------------------------------------- suite files
 @pytest.mark.parametrize(
     ("text", "named"),
@@ -226,7 +236,9 @@ def test_quick_suite_runs_and_is_sane(tmp_path: Path, name: str) -> None:
 
 
 # ---------------------------------------------------------------------------- resume
-def test_killed_run_resumes_to_the_uninterrupted_numbers(tmp_path: Path) -> None:
+def test_killed_run_resumes_to_the_uninterrupted_numbers(
+    tmp_path: Path, tiny_pool_numbers: list[dict[str, Any]]
+) -> None:
     suite = _write(tmp_path, TINY)
     out = tmp_path / "killed"
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
@@ -258,8 +270,7 @@ def test_killed_run_resumes_to_the_uninterrupted_numbers(tmp_path: Path) -> None
     assert again.skipped == n_before and again.ran == 6 - n_before and again.complete
     assert not list(folder.rglob("*.tmp"))
     # uninterrupted, on a pool of two worker processes: the same numbers
-    fresh = run_suite(suite, out=tmp_path / "fresh", workers=2, report=False)
-    assert _numbers(read_rows(folder)) == _numbers(read_rows(fresh.folder))
+    assert _numbers(read_rows(folder)) == tiny_pool_numbers
     # a finished run is not continued: the same command starts a new folder
     third = run_suite(suite, out=out, workers=1, report=False)
     assert third.folder != folder and not third.resumed
@@ -270,13 +281,15 @@ def test_killed_run_resumes_to_the_uninterrupted_numbers(tmp_path: Path) -> None
 
 # ---------------------------------------------------------------------------- executors
 @pytest.mark.skipif(importlib.util.find_spec("ray") is None, reason="ray is not installed")
-def test_ray_gives_the_local_numbers(tmp_path: Path) -> None:
-    suite = _write(tmp_path, TINY.replace("caps = [0.5, 1.0, 2.0]", "caps = [0.5, 1.0]"))
-    local = run_suite(suite, out=tmp_path / "local", workers=1, report=False)
+def test_ray_gives_the_local_numbers(
+    tmp_path: Path, tiny_pool_numbers: list[dict[str, Any]]
+) -> None:
     os.environ.setdefault("PYTHONPATH", str(ROOT))
-    ray = run_suite(suite, out=tmp_path / "ray", executor="ray", workers=2, report=False)
-    assert ray.complete and not ray.failed
-    assert _numbers(read_rows(local.folder)) == _numbers(read_rows(ray.folder))
+    # one Ray worker (a process apart from this one): starting fewer is most of the saving
+    ray = run_suite(_write(tmp_path, TINY), out=tmp_path / "ray", executor="ray", workers=1,
+                    report=False)  # fmt: skip
+    assert ray.complete and not ray.failed and ray.ran == len(tiny_pool_numbers)
+    assert _numbers(read_rows(ray.folder)) == tiny_pool_numbers
 
 
 def test_bad_executor_is_refused(tmp_path: Path) -> None:

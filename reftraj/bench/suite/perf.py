@@ -192,8 +192,11 @@ def _td3_update(s: dict[str, Any]) -> list[dict[str, Any]]:
     return rows
 
 
-def _sb3_model(cfg: Any) -> Any:
-    """SB3's TD3 on BookShelf 1 with our network sizes, batch and learning rate; None if missing."""
+def _sb3_model(cfg: Any, learning_starts: int = 0) -> Any:
+    """SB3's TD3 on BookShelf 1 with our network sizes, batch and learning rate; None if missing.
+
+    ``learning_starts``: env steps before its first gradient step.
+    """
     if importlib.util.find_spec("stable_baselines3") is None:
         return None
     import gymnasium
@@ -209,7 +212,7 @@ def _sb3_model(cfg: Any) -> Any:
         batch_size=int(cfg.batch_size),
         learning_rate=float(getattr(cfg, "actor_lr", 3e-4)),
         policy_kwargs={"net_arch": hidden},
-        learning_starts=0,
+        learning_starts=learning_starts,
         seed=0,
         device="cpu",
         verbose=0,
@@ -217,10 +220,12 @@ def _sb3_model(cfg: Any) -> Any:
 
 
 def _sb3_step(cfg: Any) -> Any:
-    model = _sb3_model(cfg)
+    batch = int(cfg.batch_size)
+    model = _sb3_model(cfg, learning_starts=batch)
     if model is None:
         return None
-    model.learn(total_timesteps=max(int(cfg.batch_size), 300))  # fills the buffer, sets up
+    # fills the buffer with a batch and sets the model up: one gradient step, not one per step
+    model.learn(total_timesteps=batch + 1)
 
     def run(n: int) -> None:
         model.train(gradient_steps=n, batch_size=int(cfg.batch_size))
