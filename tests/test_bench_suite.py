@@ -370,3 +370,20 @@ def test_paper_table1_is_beside_its_counterparts_only(tmp_path: Path) -> None:
              if line.startswith("| bookshelf-1 |")}  # fmt: skip
     assert paper == {"rrt-pid": "-", "rrt-pid-unlimited": "0.56", "rl": "0.34",
                      "rrt-ruckig-blend": "-"}  # fmt: skip
+
+
+def test_bounds_in_the_table_survive_a_failed_first_seed(tmp_path: Path) -> None:
+    """A failed run's row (no metrics, e.g. a planning error on seed 0) does not blank the
+    task's obstacle-free bounds in the Table I summary."""
+    from reftraj.bench.suite.reporting import _KIND
+
+    failed = {"task": "bookshelf-1", "method": "rrt-pid", "seed": 0, "success": False}
+    ok = {**failed, "seed": 1, "success": True, "reached_clean": True, "time_to_goal": 0.5,
+          "time_to_rest": 0.9, "acceleration_ratio": 1.0, "rest_bound": 0.25,
+          "reach_bound": 0.125, "reach_bound_acc": 0.375}  # fmt: skip
+    rows = [{**r, "plant": plant} for plant in ("acceleration", "velocity") for r in (failed, ok)]
+    text = _KIND["methods"](rows, tmp_path)
+    lines = [line for line in text.splitlines() if line.startswith("| bookshelf-1 |")]
+    assert len(lines) == 2
+    assert lines[0].endswith("| 0.250 |")  # the rest bound (acceleration plant)
+    assert lines[1].endswith("| 0.125 / 0.375 |")  # the reach bounds (velocity plant)

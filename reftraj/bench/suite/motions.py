@@ -14,6 +14,7 @@ import numpy as np
 from reftraj.bench.suite.cells import CellOutput
 from reftraj.bench.suite.training import run_method, task_and_reference
 from reftraj.errors import ConfigError
+from reftraj.sim import DEFAULT_DT
 
 __all__ = ["FRONTIER_METHODS", "frontier_cell", "methods_cell", "profiles_cell"]
 
@@ -23,7 +24,10 @@ def methods_cell(p: dict[str, Any], s: dict[str, Any]) -> CellOutput:
     task, path = task_and_reference(p["task"], p["seed"])
     res, facts = run_method(p["method"], task, path, s, p["seed"], p["plant"])
     row = {**res.row(), **facts, "yardstick": "paper" if p["plant"] == "velocity" else "rest"}
-    row["rest_bound"] = task.rest_time_bound(0.0035)
+    # the task's obstacle-free bounds on every row, a failed run's (no metrics) too
+    row["rest_bound"] = task.rest_time_bound(DEFAULT_DT)
+    row["reach_bound"] = task.reach_time_bound(DEFAULT_DT)
+    row["reach_bound_acc"] = task.reach_time_bound(DEFAULT_DT, acceleration_limited=True)
     row["reference_waypoints"] = len(path)
     return CellOutput([row])
 
@@ -70,7 +74,7 @@ def frontier_cell(p: dict[str, Any], s: dict[str, Any]) -> CellOutput:
     base = make_task(p["task"])
     lim = base.robot.limits.scaled(acceleration=cap, jerk=cap)
     task = base.with_limits(lim)
-    bound = task.rest_time_bound(0.0035)
+    bound = task.rest_time_bound(DEFAULT_DT)
     head = {"method": method, "cap": cap, "rest_bound": bound}
     if method == "bound":
         return CellOutput([{**head, "verified": None, "time_to_rest": bound, "ratio_to_bound": 1}])

@@ -105,6 +105,11 @@ def _groups(
     return out
 
 
+def _first(rows: Sequence[dict[str, Any]], key: str) -> Any:
+    """The first value of ``key`` among ``rows`` (a failed run's row may lack it), else None."""
+    return next((r[key] for r in rows if r.get(key) not in (None, "")), None)
+
+
 def _count(rows: Sequence[dict[str, Any]], key: str) -> str:
     ok = sum(1 for r in rows if r.get(key) is True)
     return f"{ok}/{len(rows)}"
@@ -124,7 +129,7 @@ def _methods(rows: list[dict[str, Any]], folder: Path) -> str:
         for (task, plant, method), g in _groups(rest, ("task", "plant", "method")).items():
             ok = [r for r in g if r.get("success") is True]
             t = stats(r.get("time_to_rest") for r in ok)
-            bound = _num(g[0].get("rest_bound"))
+            bound = _num(_first(g, "rest_bound"))
             ratio = None if t["mean"] is None or not bound else t["mean"] / bound
             out.append(
                 f"| {task} | {plant} | {method} | {_count(g, 'success')} | {_ms(t)} | "
@@ -148,7 +153,7 @@ def _methods(rows: list[dict[str, Any]], folder: Path) -> str:
                 f"| {task} | {method} | {_count(g, 'reached_clean')} | "
                 f"{_ms(stats(r.get('time_to_goal') for r in ok))} | {_f(paper, 2)} | "
                 f"{_f(stats(r.get('acceleration_ratio') for r in g)['max'], 2)} | "
-                f"{_f(g[0].get('reach_bound'))} / {_f(g[0].get('reach_bound_acc'))} |"
+                f"{_f(_first(g, 'reach_bound'))} / {_f(_first(g, 'reach_bound_acc'))} |"
             )
         out.append(
             "\nThe paper's PID row is beside `rrt-pid-unlimited` (the paper's PID was not held to "
