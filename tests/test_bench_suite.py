@@ -55,6 +55,16 @@ def _numbers(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return [{k: v for k, v in r.items() if k not in TIMING_COLUMNS} for r in rows]
 
 
+@pytest.fixture(scope="module")
+def tiny_pool_numbers(tmp_path_factory: pytest.TempPathFactory) -> list[dict[str, Any]]:
+    """TINY run uninterrupted on a local pool of two worker processes: the reference numbers
+    that the resumed run and the Ray run must give (one run, read by both tests)."""
+    tmp = tmp_path_factory.mktemp("tiny-pool")
+    run = run_suite(_write(tmp, TINY), out=tmp / "out", workers=2, report=False)
+    assert run.complete and not run.failed
+    return _numbers(read_rows(run.folder))
+
+
 # ---------------------------------------------------------------------------- suite files
 @pytest.mark.parametrize(
     ("text", "named"),
@@ -226,7 +236,9 @@ def test_quick_suite_runs_and_is_sane(tmp_path: Path, name: str) -> None:
 
 
 # ---------------------------------------------------------------------------- resume
-def test_killed_run_resumes_to_the_uninterrupted_numbers(tmp_path: Path) -> None:
+def test_killed_run_resumes_to_the_uninterrupted_numbers(
+    tmp_path: Path, tiny_pool_numbers: list[dict[str, Any]]
+) -> None:
     suite = _write(tmp_path, TINY)
     out = tmp_path / "killed"
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
@@ -258,8 +270,7 @@ def test_killed_run_resumes_to_the_uninterrupted_numbers(tmp_path: Path) -> None
     assert again.skipped == n_before and again.ran == 6 - n_before and again.complete
     assert not list(folder.rglob("*.tmp"))
     # uninterrupted, on a pool of two worker processes: the same numbers
-    fresh = run_suite(suite, out=tmp_path / "fresh", workers=2, report=False)
-    assert _numbers(read_rows(folder)) == _numbers(read_rows(fresh.folder))
+    assert _numbers(read_rows(folder)) == tiny_pool_numbers
     # a finished run is not continued: the same command starts a new folder
     third = run_suite(suite, out=out, workers=1, report=False)
     assert third.folder != folder and not third.resumed
@@ -270,13 +281,15 @@ def test_killed_run_resumes_to_the_uninterrupted_numbers(tmp_path: Path) -> None
 
 # ---------------------------------------------------------------------------- executors
 @pytest.mark.skipif(importlib.util.find_spec("ray") is None, reason="ray is not installed")
-def test_ray_gives_the_local_numbers(tmp_path: Path) -> None:
-    suite = _write(tmp_path, TINY.replace("caps = [0.5, 1.0, 2.0]", "caps = [0.5, 1.0]"))
-    local = run_suite(suite, out=tmp_path / "local", workers=1, report=False)
+def test_ray_gives_the_local_numbers(
+    tmp_path: Path, tiny_pool_numbers: list[dict[str, Any]]
+) -> None:
     os.environ.setdefault("PYTHONPATH", str(ROOT))
-    ray = run_suite(suite, out=tmp_path / "ray", executor="ray", workers=2, report=False)
-    assert ray.complete and not ray.failed
-    assert _numbers(read_rows(local.folder)) == _numbers(read_rows(ray.folder))
+    # one Ray worker (a process apart from this one): starting fewer is most of the saving
+    ray = run_suite(_write(tmp_path, TINY), out=tmp_path / "ray", executor="ray", workers=1,
+                    report=False)  # fmt: skip
+    assert ray.complete and not ray.failed and ray.ran == len(tiny_pool_numbers)
+    assert _numbers(read_rows(ray.folder)) == tiny_pool_numbers
 
 
 def test_bad_executor_is_refused(tmp_path: Path) -> None:
@@ -339,3 +352,38 @@ def test_ctrl_c_during_training_records_no_cell_and_resumes_the_training(tmp_pat
     final = [r for r in read_rows(folder) if r["row"] == "final"]
     assert final[0]["resumed_training"] is True and final[0]["step"] >= 3000
     assert not work.exists()  # removed once the cell is done
+
+
+def test_paper_table1_is_beside_its_counterparts_only(tmp_path: Path) -> None:
+    """The paper's PID (not held to the acceleration limits) is beside the unlimited PID, not
+    beside our limited one; its RL beside ours; nothing beside the methods it did not run."""
+    from reftraj.bench.suite.reporting import _KIND
+
+    def row(method: str, t: float) -> dict[str, Any]:
+        return {"task": "bookshelf-1", "plant": "velocity", "method": method, "seed": 0,
+                "reached_clean": True, "time_to_goal": t, "acceleration_ratio": 1.0,
+                "reach_bound": 0.1, "reach_bound_acc": 0.2}  # fmt: skip
+
+    methods = ("rrt-pid", "rrt-pid-unlimited", "rl", "rrt-ruckig-blend")
+    text = _KIND["methods"]([row(m, 0.5) for m in methods], tmp_path)
+    paper = {line.split(" | ")[1]: line.split(" | ")[4] for line in text.splitlines()
+             if line.startswith("| bookshelf-1 |")}  # fmt: skip
+    assert paper == {"rrt-pid": "-", "rrt-pid-unlimited": "0.56", "rl": "0.34",
+                     "rrt-ruckig-blend": "-"}  # fmt: skip
+
+
+def test_bounds_in_the_table_survive_a_failed_first_seed(tmp_path: Path) -> None:
+    """A failed run's row (no metrics, e.g. a planning error on seed 0) does not blank the
+    task's obstacle-free bounds in the Table I summary."""
+    from reftraj.bench.suite.reporting import _KIND
+
+    failed = {"task": "bookshelf-1", "method": "rrt-pid", "seed": 0, "success": False}
+    ok = {**failed, "seed": 1, "success": True, "reached_clean": True, "time_to_goal": 0.5,
+          "time_to_rest": 0.9, "acceleration_ratio": 1.0, "rest_bound": 0.25,
+          "reach_bound": 0.125, "reach_bound_acc": 0.375}  # fmt: skip
+    rows = [{**r, "plant": plant} for plant in ("acceleration", "velocity") for r in (failed, ok)]
+    text = _KIND["methods"](rows, tmp_path)
+    lines = [line for line in text.splitlines() if line.startswith("| bookshelf-1 |")]
+    assert len(lines) == 2
+    assert lines[0].endswith("| 0.250 |")  # the rest bound (acceleration plant)
+    assert lines[1].endswith("| 0.125 / 0.375 |")  # the reach bounds (velocity plant)
