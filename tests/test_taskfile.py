@@ -673,16 +673,20 @@ def test_the_template_names_every_key() -> None:
     import re
 
     from reftraj.robot import Tool
-    from reftraj.tasks import taskfile as tfm
+    from reftraj.tasks.taskfile import TOP_KEYS
+    from reftraj.tasks.taskfile_episode import EPISODE_KEYS
+    from reftraj.tasks.taskfile_goal import GOAL_KEYS, IK_KEYS, REGION_KEYS
+    from reftraj.tasks.taskfile_robot import ROBOT_KEYS
+    from reftraj.tasks.taskfile_scene import SCENE_KEYS
 
     keys = {
-        *tfm._TOP_KEYS,
-        *tfm._ROBOT_KEYS,
-        *tfm._SCENE_KEYS,
-        *tfm._GOAL_KEYS,
-        *tfm._IK_KEYS,
-        *tfm._REGION_KEYS,
-        *tfm._EPISODE_KEYS,
+        *TOP_KEYS,
+        *ROBOT_KEYS,
+        *SCENE_KEYS,
+        *GOAL_KEYS,
+        *IK_KEYS,
+        *REGION_KEYS,
+        *EPISODE_KEYS,
         *(f.name for f in Tool.__dataclass_fields__.values()),
     }
     missing = sorted(k for k in keys if not re.search(rf"\b{k}\b", TEMPLATE))
