@@ -156,8 +156,8 @@ def run_task(
 ) -> RunReport:
     """Run the main job for one task (see the module docstring).
 
-    Every argument and the folder are checked before anything is written; the reference is
-    planned before a resume is checked against the folder (the episode length may depend on it).
+    Every argument and the folder (a resume's settings too) are checked before anything is
+    written or planned.
     Settings come, each overriding the one before, from the defaults, the task file (``plant``,
     ``[episode]``, ``[training.*]``), ``overrides`` and the explicit arguments.
 
@@ -196,7 +196,9 @@ def run_task(
         overrides: training settings by section and field, as a task file's ``[training.*]``
             (:func:`reftraj.tasks.taskfile.apply_overrides`), applied over the task file's.
         episode_steps: the episode length [steps] or ``"auto"``, instead of the task file's
-            ``[episode] steps`` (a length that cannot fit the reference's Ruckig time warns).
+            ``[episode] steps`` (a length that cannot fit the reference's Ruckig time warns,
+            :class:`~reftraj.env.episode_length.EpisodeLengthWarning`; ``"auto"`` is
+            ``EnvConfig(max_steps=None)``, derived by the env from the reference).
 
     Raises:
         ConfigError: a bad argument or override, or ``out_dir`` refused (not a folder, not
@@ -243,27 +245,23 @@ def run_task(
     variant(variant_name, base)  # an unknown variant is refused before anything is written
     task_obj = tf.task
     out = FsPath(out_dir)
-    if not resume:  # resume is checked once the configuration is known (below)
-        _accept_out_dir(out, {}, resume=False, force=force)
-        _check_writable(out)
-
-    t0 = time.perf_counter()
-    ref = plan_reference(task_obj, np.random.default_rng(seed))
-    plan_time = time.perf_counter() - t0
-    steps = episode.resolve(task_obj, ref.path, plant, base.env.dt)
-    eval_steps = base.eval_max_steps
-    if "eval_max_steps" not in _train_fields_set(tf, overrides):
-        eval_steps = steps  # an evaluation rollout is as long as an episode
-    base = replace(base, env=replace(base.env, max_steps=steps), eval_max_steps=eval_steps)
+    # "auto": max_steps=None, the env derives the length from the reference; an evaluation
+    # rollout is at least as long as an episode (train() sees to it for a derived length)
+    base = replace(base, env=replace(base.env, **episode.env_settings()))
+    if episode.steps != "auto" and "eval_max_steps" not in _train_fields_set(tf, overrides):
+        base = replace(base, eval_max_steps=int(episode.steps))
     if tf.goal_region is not None and tf.goal_count > 0:  # goal-conditioned training
         base = replace(base, env=replace(base.env, goal_conditioned=True))
     cfg = variant(variant_name, base)
     config = _run_config(
         task_obj.name, seed, variant_name, plant, cfg, task_file=tf.record() if tf.text else None
     )
-    if resume:
-        _accept_out_dir(out, config, resume=True, force=force)
-        _check_writable(out)
+    _accept_out_dir(out, config if resume else {}, resume=resume, force=force)
+    _check_writable(out)
+
+    t0 = time.perf_counter()
+    ref = plan_reference(task_obj, np.random.default_rng(seed))
+    plan_time = time.perf_counter() - t0
     again = resume_command(
         spec,
         out,
@@ -396,11 +394,15 @@ def _training_env(tf: TaskFile, reference: Path, cfg: TrainConfig, seed: int) ->
     reference planned from ``seed``; the env is goal-conditioned (``cfg.env`` says so).
     """
     from reftraj.env import ReachEnv
+    from reftraj.env.episode_length import check_episode_steps
     from reftraj.learners.train import make_env_for_task
     from reftraj.planning.reference import plan_reference
 
     if not cfg.env.goal_conditioned:
-        return make_env_for_task(tf.task, reference, cfg)
+        return make_env_for_task(tf.task, reference, cfg)  # warns if a set length cannot fit
+    c = cfg.env
+    if c.max_steps is not None:
+        check_episode_steps(tf.task, reference, c.max_steps * c.action_repeat, dt=c.dt)
     rng = np.random.default_rng(seed)
     goals = [(tf.task.goal, reference)]
     goals += [(t.goal, plan_reference(t, rng).path) for t in tf.goal_set().tasks()]

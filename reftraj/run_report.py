@@ -218,7 +218,8 @@ def _write_report(
         f"{ref.path.length():.3f} rad (before shortcutting {ref.raw_path.length():.3f} rad), "
         f"planned in {1000 * plan_time:.1f} ms.",
         "",
-        f"Training: {len(hist)} episodes, {len(succ)} reached the goal without collision; "
+        f"Training: {len(hist)} episodes {_episode_length(result.env, cfg)}, {len(succ)} "
+        "reached the goal without collision; "
         f"curriculum at {result.curriculum.goals_reached} goals (radius "
         f"{result.schedule.goal_radius:.3f} rad, collision weight "
         f"{result.schedule.collision_weight:.1f}).",
@@ -269,3 +270,16 @@ def _write_report(
     atomic_write_text(out / "report.md", "\n".join(lines))
     write_report_html(out)
     atomic_write_text(out / "results.json", json_dumps(report.payload(), indent=2))
+
+
+def _episode_length(env: Any, cfg: TrainConfig) -> str:
+    """``"of up to N steps (T s; how)"``: the training env's episode length in force."""
+    from reftraj.env.episode_length import MIN_EPISODE_STEPS
+
+    c = cfg.env
+    n, k = int(env.unwrapped.max_steps), c.action_repeat
+    unit = "steps" if k == 1 else f"actions of {k} plant steps"
+    least = f"at least {MIN_EPISODE_STEPS} steps"
+    auto = f"{c.episode_factor:g} x the reference's Ruckig time, {least}"
+    how = "set" if c.max_steps is not None else auto
+    return f"of up to {n} {unit} ({n * k * c.dt:.2f} s; {how})"

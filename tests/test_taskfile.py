@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import shutil
 import warnings
 from pathlib import Path
@@ -75,7 +76,7 @@ def test_minimal_file_gives_the_task(tmp_path: Path) -> None:
     np.testing.assert_allclose(t.start, np.radians([0, -90, 90, -90, -90, 0]), atol=0, rtol=0)
     np.testing.assert_allclose(t.goal, np.radians([60, -100, 100, -90, -90, 0]), atol=0, rtol=0)
     assert t.goal_radius == DEFAULT_GOAL_RADIUS
-    assert tf.plant == "jerk" and tf.episode == EpisodeSettings("auto", 1.5)
+    assert tf.plant == "jerk" and tf.episode == EpisodeSettings("auto", None)
     assert tf.source == tmp_path / "my-task.toml" and tf.text == text and len(tf.digest) == 64
     assert load_task(tmp_path / "my-task.toml").name == "my-task"
 
@@ -324,28 +325,54 @@ def test_goal_region_draws_goals_for_goal_conditioned_training(tmp_path: Path) -
 
 
 def test_episode_keys(tmp_path: Path) -> None:
-    tf = load_task_file(write(tmp_path, BASE + "[episode]\nsteps = 800\nfactor = 2\n"))
-    assert tf.episode == EpisodeSettings(800, 2.0)
+    tf = load_task_file(write(tmp_path, BASE + "[episode]\nsteps = 800\nfactor = 3\n"))
+    assert tf.episode == EpisodeSettings(800, 3.0)
+    assert tf.episode.env_settings() == {"max_steps": 800, "episode_factor": 3.0}
     bad(tmp_path, BASE + "[episode]\nsteps = 0\n", "episode.steps", ">= 1")
     bad(tmp_path, BASE + '[episode]\nsteps = "long"\n', "episode.steps", '"auto"')
-    bad(tmp_path, BASE + "[episode]\nfactor = 0\n", "episode.factor", "positive")
+    bad(tmp_path, BASE + "[episode]\nfactor = 0.5\n", "episode.factor", ">= 1")
     bad(tmp_path, BASE + "[episode]\nlength = 3\n", "episode.length", "steps, factor")
+    with pytest.raises(ConfigError, match="factor must be >= 1"):
+        EpisodeSettings("auto", 0.5)
 
 
-def test_episode_length_from_the_reference_and_the_warning() -> None:
+def test_episode_length_is_the_envs_one_rule() -> None:
+    """``"auto"`` is the env's length from the reference (factor 2, at least 300), one code."""
+    import reftraj.env.episode_length as el
+    from reftraj.env import EnvConfig
+    from reftraj.learners import episode_steps_for as learners_rule
+    from reftraj.learners.train import TrainConfig, make_env_for_task
+
+    assert episode_steps_for is learners_rule is el.episode_steps_for
+    default = EnvConfig(**EpisodeSettings().env_settings())  # the file gives no factor
+    assert default.episode_factor == el.DEFAULT_EPISODE_FACTOR == 2.0 and default.max_steps is None
     task = make_task("bookshelf-1")
     line = JointPath(np.stack([task.start, task.goal]))
-    auto = episode_steps_for(task, line, "acceleration", factor=2.0)
-    one = episode_steps_for(task, line, "acceleration", factor=1.0)
-    assert one >= 1 and abs(auto - 2 * one) <= 1
-    assert EpisodeSettings("auto", 2.0).resolve(task, line, "acceleration", 0.0035) == auto
-    with pytest.warns(UserWarning, match=r"cannot fit the reference.*at least"):
-        assert EpisodeSettings(one // 2).resolve(task, line, "acceleration", 0.0035) == one // 2
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")
-        EpisodeSettings(one + 1).resolve(task, line, "acceleration", 0.0035)
-    with pytest.raises(KeyError, match="plant 'torque'"):
-        episode_steps_for(task, line, "torque")
+    one = math.ceil(el.reference_time(task, line) / 0.0035)  # the Ruckig time [steps]
+    assert episode_steps_for(task, line, "acceleration", factor=1.0, minimum=1) == one
+
+    def env_steps(episode: EpisodeSettings) -> tuple[int, list[warnings.WarningMessage]]:
+        cfg = TrainConfig(env=EnvConfig(**episode.env_settings()))
+        with warnings.catch_warnings(record=True) as seen:
+            warnings.simplefilter("always")
+            env = make_env_for_task(task, line, cfg)
+        return env.max_steps, seen
+
+    # the paper's task: a short reference, so "auto" is the paper's 300 steps
+    assert env_steps(EpisodeSettings()) == (300, [])
+    ten = episode_steps_for(task, line, "acceleration", factor=10.0)
+    assert (
+        ten > 300
+        and abs(ten - 10 * one) <= 10
+        and env_steps(EpisodeSettings("auto", 10.0))
+        == (
+            ten,
+            [],
+        )
+    )
+    n, seen = env_steps(EpisodeSettings(one // 2))  # a set length that cannot fit: one warning
+    assert n == one // 2 and [w.category for w in seen] == [el.EpisodeLengthWarning]
+    assert env_steps(EpisodeSettings(one + 1)) == (one + 1, [])
 
 
 def test_training_overrides_reach_every_settings_section(tmp_path: Path) -> None:

@@ -9,9 +9,12 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from reftraj.cli import main
+from reftraj.learners import episode_steps_for
+from reftraj.planning import Path as JointPath
 from reftraj.run_folder import run_task_of
 from reftraj.tasks import load_task_file
 
@@ -53,10 +56,15 @@ def test_reftraj_run_a_user_task_file(tmp_path: Path, capsys: pytest.CaptureFixt
         "sha256": tf.digest,
         "text": USER_TASK,
     }
-    steps = config["train"]["env"]["max_steps"]  # "auto": 1.5 x the reference's Ruckig time
-    assert config["train"]["eval_max_steps"] == steps and 50 < steps < 1000
+    # "auto": the env's length from the reference, 2 x its Ruckig time, at least 300 steps
+    env = config["train"]["env"]
+    assert env["max_steps"] is None and env["episode_factor"] == 2.0
+    reference = JointPath(np.load(out / "reference.npy"))
+    steps = episode_steps_for(tf.task, reference, "acceleration")
+    assert 300 <= steps < 1000
     report = (out / "report.md").read_text()
     assert report.startswith("# reftraj run: ur5-crate")
+    assert f"episodes of up to {steps} steps ({steps * 0.0035:.2f} s; 2 x the reference's" in report
     rebuilt = run_task_of(out)  # what the replay and the plots use
     assert rebuilt.name == "ur5-crate" and rebuilt.allowed_collisions == tf.task.allowed_collisions
     # an edited task file is not the run's: a resume is refused, naming it

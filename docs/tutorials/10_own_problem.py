@@ -39,7 +39,7 @@ world:
 # 2. The task file: the robot, the scene placed by a pose, a mounting table that touches the
 #    robot's base (an allowed pair), the start in degrees, a Cartesian goal solved by inverse
 #    kinematics (collision-free, seeded: the same file always gives the same goal), and the
-#    episode length from the reference ("auto": 1.5 x its Ruckig time).
+#    episode length from the reference ("auto": 2 x its Ruckig time, at least 300 steps).
 (folder / "task.toml").write_text(
     """
 name = "ur5-crate"
@@ -90,9 +90,9 @@ report = run_task(
     folder / "task.toml", out, budget=500 if quick else 60_000, progress=False, paper_table=False
 )
 print(results_table(report.results))
-config = json.loads((out / "config.json").read_text())
+config = json.loads((out / "config.json").read_text())  # max_steps None: "auto"
 print(
-    f"episode length: {config['train']['env']['max_steps']} steps (auto); task file sha256 "
+    f"episode length: {report.train.env.unwrapped.max_steps} steps (auto); task file sha256 "
     f"{config['task_file']['sha256'][:12]}... recorded for resume"
 )
 ruckig = next(r for r in report.results if r.method == "rrt-ruckig-blend")

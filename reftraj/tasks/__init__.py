@@ -1,5 +1,7 @@
 """Tasks: robot + scene + start + goal, task files, the paper's environments and a registry."""
 
+from typing import Any
+
 from reftraj.tasks.bookshelf import BOOKSHELF_GOALS_DEG, BOOKSHELF_START_DEG, bookshelf_scene
 from reftraj.tasks.goals import GoalRegion, GoalSample, GoalSet, sample_goals
 from reftraj.tasks.open_computer import (
@@ -25,11 +27,20 @@ from reftraj.tasks.task import (
 from reftraj.tasks.taskfile import (
     EpisodeSettings,
     TaskFile,
-    episode_steps_for,
     load_task,
     load_task_file,
     write_template,
 )
+
+
+def __getattr__(name: str) -> Any:
+    """``episode_steps_for``: the env's (:mod:`reftraj.env.episode_length`), on first use."""
+    if name == "episode_steps_for":
+        from reftraj.env.episode_length import episode_steps_for
+
+        return episode_steps_for
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 __all__ = [
     "BOOKSHELF_GOALS_DEG",

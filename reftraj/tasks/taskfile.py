@@ -41,8 +41,9 @@ The keys (units: metres, radians unless a key ends in ``_deg``/``deg`` or ``_mm`
   :meth:`TaskFile.goal_set`); ``reftraj run`` then trains one goal-conditioned policy on the
   task's goal and those, and evaluates it on the task's goal.
 - ``[episode]``: ``steps`` (an integer, or ``"auto"``, the default: ``factor`` times the
-  reference's Ruckig time, :func:`episode_steps_for`); ``factor`` (default
-  :data:`DEFAULT_EPISODE_FACTOR`). A set length shorter than the Ruckig time warns.
+  reference's Ruckig time, at least the paper's 300 steps, :func:`episode_steps_for`);
+  ``factor`` >= 1 (default :data:`DEFAULT_EPISODE_FACTOR`, 2). A set length shorter than the
+  Ruckig time warns (:class:`~reftraj.env.episode_length.EpisodeLengthWarning`).
 - ``[training.<section>]``: overrides of any field of the training settings by name:
   ``env`` (:class:`~reftraj.env.EnvConfig`), ``reward`` (:class:`~reftraj.env.RewardWeights`),
   ``curriculum`` (:class:`~reftraj.env.CurriculumConfig`), ``td3``
@@ -65,12 +66,7 @@ from reftraj.errors import ReftrajError, TaskError
 from reftraj.limits import shown
 from reftraj.tasks.goals import GoalRegion, GoalSet, sample_goals
 from reftraj.tasks.task import Task
-from reftraj.tasks.taskfile_episode import (
-    DEFAULT_EPISODE_FACTOR,
-    EPISODE_KEYS,
-    EpisodeSettings,
-    episode_steps_for,
-)
+from reftraj.tasks.taskfile_episode import EPISODE_KEYS, EpisodeSettings
 from reftraj.tasks.taskfile_goal import read_goal
 from reftraj.tasks.taskfile_overrides import OVERRIDE_SECTIONS, apply_overrides
 from reftraj.tasks.taskfile_reader import TaskFileReader
@@ -82,13 +78,11 @@ if TYPE_CHECKING:
     from reftraj.learners.train import TrainConfig
 
 __all__ = [
-    "DEFAULT_EPISODE_FACTOR",
     "OVERRIDE_SECTIONS",
     "TEMPLATE",
     "EpisodeSettings",
     "TaskFile",
     "apply_overrides",
-    "episode_steps_for",
     "load_task",
     "load_task_file",
     "task_file_from_dict",
@@ -96,6 +90,20 @@ __all__ = [
 ]
 
 PathLike = str | Path
+
+
+def __getattr__(name: str) -> Any:
+    """``DEFAULT_EPISODE_FACTOR``, ``episode_steps_for``: :mod:`reftraj.env.episode_length`'s.
+
+    Imported on first use: :mod:`reftraj.env` imports :mod:`reftraj.tasks`.
+    """
+    if name in ("DEFAULT_EPISODE_FACTOR", "episode_steps_for"):
+        from reftraj.env import episode_length
+
+        return getattr(episode_length, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
 #: The top-level keys of a task file.
 TOP_KEYS = (
     "name",
@@ -144,7 +152,8 @@ class TaskFile:
         """A bare task's settings: the run's plant, the env's episode length, no overrides."""
         from reftraj.env import EnvConfig
 
-        return cls(task, episode=EpisodeSettings(steps=EnvConfig().max_steps))
+        steps = EnvConfig().max_steps
+        return cls(task, episode=EpisodeSettings("auto" if steps is None else steps))
 
     @property
     def digest(self) -> str:
@@ -295,7 +304,7 @@ def _read_episode(r: TaskFileReader, raw: Any) -> EpisodeSettings:
                 f'must be an integer >= 1 or "auto", got {shown(ep["steps"])}',
                 ep["steps"],
             )
-    factor = r.real(ep.get("factor", DEFAULT_EPISODE_FACTOR), "episode.factor", positive=True)
+    factor = r.real(ep["factor"], "episode.factor", minimum=1.0) if "factor" in ep else None
     return EpisodeSettings(steps, factor)
 
 

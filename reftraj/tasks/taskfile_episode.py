@@ -1,27 +1,24 @@
 """The ``[episode]`` section of a task file: the episode length of training.
 
-``steps`` is an integer or ``"auto"`` (``factor`` times the reference's Ruckig time,
-:func:`episode_steps_for`).
+``steps`` is an integer or ``"auto"``: ``factor`` times the reference's Ruckig time, never below
+the paper's 300 steps. The length itself comes from :mod:`reftraj.env.episode_length` (one rule
+for the env, the learners and task files): :meth:`EpisodeSettings.env_settings` gives the
+:class:`~reftraj.env.EnvConfig` fields, and the env derives ``"auto"`` from its references
+(``max_steps=None``); a set length that cannot fit the reference's Ruckig time warns
+(:class:`~reftraj.env.episode_length.EpisodeLengthWarning`) where the training env is made
+(:func:`reftraj.learners.train.make_env_for_task`).
 """
 
 from __future__ import annotations
 
-import math
-import warnings
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import Any
 
 from reftraj.errors import ConfigError
 from reftraj.limits import as_real, shown
 
-if TYPE_CHECKING:
-    from reftraj.planning.path import Path as JointPath
-    from reftraj.tasks.task import Task
+__all__ = ["EPISODE_KEYS", "EpisodeSettings"]
 
-__all__ = ["DEFAULT_EPISODE_FACTOR", "EPISODE_KEYS", "EpisodeSettings", "episode_steps_for"]
-
-#: Default ``[episode] factor``: the episode lasts this many times the reference's Ruckig time.
-DEFAULT_EPISODE_FACTOR = 1.5
 #: The keys of ``[episode]``.
 EPISODE_KEYS = ("steps", "factor")
 
@@ -32,12 +29,13 @@ class EpisodeSettings:
 
     Attributes:
         steps: env steps per episode, >= 1, or ``"auto"``: ``factor`` times the reference's
-            Ruckig time (:func:`episode_steps_for`).
-        factor: the multiple of the Ruckig time [-] that ``"auto"`` gives, > 0.
+            Ruckig time, at least 300 (:func:`~reftraj.env.episode_length.episode_steps_for`).
+        factor: the multiple of the Ruckig time [-] that ``"auto"`` gives, >= 1; None: the
+            env's default, :data:`~reftraj.env.episode_length.DEFAULT_EPISODE_FACTOR` (2).
     """
 
     steps: int | str = "auto"
-    factor: float = DEFAULT_EPISODE_FACTOR
+    factor: float | None = None
 
     def __post_init__(self) -> None:
         s = self.steps
@@ -47,66 +45,25 @@ class EpisodeSettings:
                 input="steps",
                 value=s,
             )
-        object.__setattr__(self, "factor", as_real(self.factor, "factor", positive=True))
-
-    def resolve(self, task: Task, reference: JointPath, plant: str, dt: float) -> int:
-        """The episode length [steps] for ``reference``.
-
-        ``steps`` itself (with a :class:`UserWarning` when ``steps * dt`` is shorter than the
-        reference's Ruckig time: the episode cannot fit the motion), or the ``"auto"`` length.
-        """
-        ruckig = reference_time(task, reference, dt)
-        if self.steps == "auto":
-            return episode_steps_for(task, reference, plant, factor=self.factor, dt=dt)
-        steps = int(self.steps)
-        if steps * dt < ruckig:
-            need = math.ceil(ruckig / dt)
-            warnings.warn(
-                f"task {task.name!r}: an episode of {steps} steps ({steps * dt:.3f} s) cannot fit "
-                f"the reference, whose Ruckig time is {ruckig:.3f} s ({need} steps at dt = "
-                f'{dt * 1e3:g} ms); set [episode] steps = "auto" or at least {need}',
-                UserWarning,
-                stacklevel=2,
+        if self.factor is None:
+            return
+        f = as_real(self.factor, "factor")
+        if f < 1.0:
+            raise ConfigError(
+                f"episode factor must be >= 1 (a multiple of the Ruckig time), got {shown(f)}",
+                input="factor",
+                value=self.factor,
             )
-        return steps
+        object.__setattr__(self, "factor", f)
 
+    def env_settings(self) -> dict[str, Any]:
+        """The :class:`~reftraj.env.EnvConfig` fields of this length.
 
-def reference_time(task: Task, reference: JointPath, dt: float) -> float:
-    """The Ruckig time [s] of ``reference``: blended through its waypoints at the robot's limits."""
-    from reftraj.timing import TimingConfig, time_parameterize
-
-    timed = time_parameterize(reference, task.robot.limits, TimingConfig(dt=dt), task.checker)
-    return float(timed.trajectory.duration)
-
-
-def episode_steps_for(
-    task: Task,
-    reference: JointPath,
-    plant: str,
-    factor: float = DEFAULT_EPISODE_FACTOR,
-    *,
-    dt: float | None = None,
-) -> int:
-    """Episode length [steps] for a reference: ``ceil(factor * T / dt)``, at least 1.
-
-    ``T`` is the reference's Ruckig time (:func:`reference_time`: jerk-limited, blended through
-    its waypoints at the robot's velocity, acceleration and jerk limits), the time the fastest
-    of the baselines takes along it; ``factor`` leaves the learner room to explore around it.
-
-    Args:
-        task: the task (its robot's limits and checker).
-        reference: the reference path [rad], shape (N, nq).
-        plant: the plant of the episode (:data:`reftraj.sim.PLANTS`); every plant gets the same
-            length, so the velocity plant's episodes are as long as the executable ones.
-        factor: multiple of the Ruckig time, > 0.
-        dt: control period [s]; default :data:`reftraj.sim.DEFAULT_DT`.
-    """
-    from reftraj.sim import DEFAULT_DT, PLANTS
-
-    if plant not in PLANTS:
-        from reftraj.errors import UnknownNameError
-
-        raise UnknownNameError("plant", str(plant), list(PLANTS), input="plant")
-    f = as_real(factor, "factor", positive=True)
-    step = DEFAULT_DT if dt is None else as_real(dt, "dt", positive=True)
-    return max(1, math.ceil(f * reference_time(task, reference, step) / step - 1e-9))
+        ``max_steps`` (None for ``"auto"``: the env derives it from its references) and
+        ``episode_factor`` (left out when :attr:`factor` is None: the env's default).
+        """
+        steps = None if self.steps == "auto" else int(self.steps)
+        out: dict[str, Any] = {"max_steps": steps}
+        if self.factor is not None:
+            out["episode_factor"] = self.factor
+        return out
