@@ -603,7 +603,8 @@ xyz = [0.5, 0.1, 0.01]
     )
 
 
-def test_scene_package_dirs_resolve_package_meshes(tmp_path: Path) -> None:
+def _write_props_package(tmp_path: Path) -> None:
+    """A ROS-style package ``ws/props`` with a small tetrahedron mesh ``meshes/cube.stl``."""
     mesh = tmp_path / "ws" / "props" / "meshes"
     mesh.mkdir(parents=True)
     (mesh / "cube.stl").write_text(
@@ -620,6 +621,10 @@ def test_scene_package_dirs_resolve_package_meshes(tmp_path: Path) -> None:
         )
         + "endsolid c\n"
     )
+
+
+def test_scene_package_dirs_resolve_package_meshes(tmp_path: Path) -> None:
+    _write_props_package(tmp_path)
     (tmp_path / "scenes").mkdir()
     write(
         tmp_path / "scenes",
@@ -642,6 +647,19 @@ position = [2.0, 0.0, 0.0]
         "scene[0].package_dirs[0]",
         "does not exist",
     )
+
+
+def test_inline_obstacles_resolve_package_meshes_in_package_dirs(tmp_path: Path) -> None:
+    _write_props_package(tmp_path)
+    inline = (
+        '[[obstacle]]\nname = "prop"\ntype = "mesh"\n'
+        'path = "package://props/meshes/cube.stl"\nposition = [2.0, 0.0, 0.0]\n'
+    )
+    t = load_task(write(tmp_path, 'package_dirs = ["ws"]\n' + BASE + inline))
+    assert t.scene.names == ("prop",)
+    assert t.scene["prop"].shape.path == str((tmp_path / "ws/props/meshes/cube.stl").resolve())
+    bad(tmp_path, BASE + inline, "obstacle", "props", "package_dirs")
+    bad(tmp_path, 'package_dirs = ["nowhere"]\n' + BASE, "package_dirs[0]", "does not exist")
 
 
 def test_goal_region_makes_the_run_goal_conditioned(tmp_path: Path) -> None:

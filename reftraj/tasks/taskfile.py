@@ -27,7 +27,8 @@ The keys (units: metres, radians unless a key ends in ``_deg``/``deg`` or ``_mm`
   ``quat_xyzw``), with ``package_dirs`` for ``package://`` meshes and ``[scene.frames.<name>]``
   poses for MoveIt's ``header.frame_id``.
 - ``[[obstacle]]``: inline obstacles, the scene format's ``[[obstacle]]`` tables
-  (:mod:`reftraj.scene.formats`), in the robot's base frame.
+  (:mod:`reftraj.scene.formats`), in the robot's base frame; their ``package://`` meshes are
+  searched in the top-level ``package_dirs`` (folders, relative to the file).
 - ``allowed_collisions = [["link", "obstacle"], ["link", "link"], ...]``: pairs never checked.
 - ``[start]``: ``deg = [...]`` or ``rad = [...]`` (one of them: the unit is explicit).
 - ``[goal]``: ``deg``/``rad`` joint angles, or a Cartesian pose of ``frame`` (default the tcp
@@ -114,6 +115,7 @@ TOP_KEYS = (
     "scene",
     "obstacle",
     "allowed_collisions",
+    "package_dirs",
     "start",
     "goal",
     "episode",

@@ -25,7 +25,8 @@ SCENE_KEYS = ("file", *POSE_KEYS, "package_dirs", "frames")
 def read_scene(r: TaskFileReader, data: Mapping[str, Any], task_name: str) -> Scene:
     """The task's scene: the ``[[scene]]`` files placed by their poses and the ``[[obstacle]]``.
 
-    Named after the one scene file when there is only that, else ``task_name``.
+    Named after the one scene file when there is only that, else ``task_name``. The inline
+    obstacles' ``package://`` meshes are searched in the top-level ``package_dirs``.
     """
     from reftraj.errors import SceneError
     from reftraj.scene import Scene
@@ -53,10 +54,14 @@ def read_scene(r: TaskFileReader, data: Mapping[str, Any], task_name: str) -> Sc
         except SceneError as exc:
             raise r.error(f"{key}.file", str(exc), exc.value) from None
         parts.append(scene.transformed(pose))
+    inline_dirs = r.paths(data.get("package_dirs", []), "package_dirs")
     if "obstacle" in data:
         try:
             inline = Scene.from_dict(
-                {"obstacle": data["obstacle"]}, base_dir=r.base, source="inline"
+                {"obstacle": data["obstacle"]},
+                base_dir=r.base,
+                source="inline",
+                package_dirs=inline_dirs,
             )
         except SceneError as exc:
             raise r.error("obstacle", str(exc).removeprefix("inline: "), exc.value) from None

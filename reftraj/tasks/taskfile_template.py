@@ -27,6 +27,7 @@ description = "UR5 reaching over a box on its mounting table"
 # plant = "acceleration"         # acceleration | velocity | jerk (default: the run's)
 # Pairs never checked: [robot link, obstacle] or [robot link, robot link].
 allowed_collisions = [["base_link", "table"]]
+# package_dirs = []              # folders for package:// meshes of the inline [[obstacle]]s
 
 [robot]
 name = "ur5"                     # a registered robot: reftraj.available_robots()
@@ -106,8 +107,9 @@ rpy_deg = [180.0, 0.0, 0.0]      # or rpy = [...] [rad], quat_xyzw = [...]; none
 # seed = 0
 
 [episode]
-steps = "auto"                   # env steps per episode, or "auto": factor x Ruckig time
-# factor = 1.5
+steps = "auto"                   # env steps per episode, or "auto": factor x Ruckig time,
+                                 # at least 300 (a set length too short for the reference warns)
+# factor = 2.0                   # >= 1
 
 # Overrides of any training setting by name (reftraj run); the valid fields are those of
 # EnvConfig (env), RewardWeights (reward), CurriculumConfig (curriculum), TD3Config (td3) and
