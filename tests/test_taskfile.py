@@ -76,7 +76,7 @@ def test_minimal_file_gives_the_task(tmp_path: Path) -> None:
     np.testing.assert_allclose(t.start, np.radians([0, -90, 90, -90, -90, 0]), atol=0, rtol=0)
     np.testing.assert_allclose(t.goal, np.radians([60, -100, 100, -90, -90, 0]), atol=0, rtol=0)
     assert t.goal_radius == DEFAULT_GOAL_RADIUS
-    assert tf.plant == "jerk" and tf.episode == EpisodeSettings("auto", None)
+    assert tf.plant == "jerk" and tf.episode == EpisodeSettings("auto", 2.0)
     assert tf.source == tmp_path / "my-task.toml" and tf.text == text and len(tf.digest) == 64
     assert load_task(tmp_path / "my-task.toml").name == "my-task"
 
@@ -344,8 +344,7 @@ def test_episode_length_is_the_envs_one_rule() -> None:
     from reftraj.learners.train import TrainConfig, make_env_for_task
 
     assert episode_steps_for is learners_rule is el.episode_steps_for
-    default = EnvConfig(**EpisodeSettings().env_settings())  # the file gives no factor
-    assert default.episode_factor == el.DEFAULT_EPISODE_FACTOR == 2.0 and default.max_steps is None
+    assert EpisodeSettings().factor == el.DEFAULT_EPISODE_FACTOR == EnvConfig().episode_factor
     task = make_task("bookshelf-1")
     line = JointPath(np.stack([task.start, task.goal]))
     one = math.ceil(el.reference_time(task, line) / 0.0035)  # the Ruckig time [steps]

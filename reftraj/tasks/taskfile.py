@@ -306,8 +306,9 @@ def _read_episode(r: TaskFileReader, raw: Any) -> EpisodeSettings:
                 f'must be an integer >= 1 or "auto", got {shown(ep["steps"])}',
                 ep["steps"],
             )
-    factor = r.real(ep["factor"], "episode.factor", minimum=1.0) if "factor" in ep else None
-    return EpisodeSettings(steps, factor)
+    if "factor" not in ep:
+        return EpisodeSettings(steps)
+    return EpisodeSettings(steps, r.real(ep["factor"], "episode.factor", minimum=1.0))
 
 
 def load_task_file(path: PathLike) -> TaskFile:

@@ -11,7 +11,7 @@ for the env, the learners and task files): :meth:`EpisodeSettings.env_settings` 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from reftraj.errors import ConfigError
@@ -23,6 +23,13 @@ __all__ = ["EPISODE_KEYS", "EpisodeSettings"]
 EPISODE_KEYS = ("steps", "factor")
 
 
+def _default_factor() -> float:
+    """The env's default factor, read when a setting is made (reftraj.env imports this package)."""
+    from reftraj.env.episode_length import DEFAULT_EPISODE_FACTOR
+
+    return DEFAULT_EPISODE_FACTOR
+
+
 @dataclass(frozen=True)
 class EpisodeSettings:
     """The episode length of training.
@@ -30,12 +37,12 @@ class EpisodeSettings:
     Attributes:
         steps: env steps per episode, >= 1, or ``"auto"``: ``factor`` times the reference's
             Ruckig time, at least 300 (:func:`~reftraj.env.episode_length.episode_steps_for`).
-        factor: the multiple of the Ruckig time [-] that ``"auto"`` gives, >= 1; None: the
-            env's default, :data:`~reftraj.env.episode_length.DEFAULT_EPISODE_FACTOR` (2).
+        factor: the multiple of the Ruckig time [-] that ``"auto"`` gives, >= 1 (default
+            :data:`~reftraj.env.episode_length.DEFAULT_EPISODE_FACTOR`, 2).
     """
 
     steps: int | str = "auto"
-    factor: float | None = None
+    factor: float = field(default_factory=_default_factor)
 
     def __post_init__(self) -> None:
         s = self.steps
@@ -45,8 +52,6 @@ class EpisodeSettings:
                 input="steps",
                 value=s,
             )
-        if self.factor is None:
-            return
         f = as_real(self.factor, "factor")
         if f < 1.0:
             raise ConfigError(
@@ -60,10 +65,7 @@ class EpisodeSettings:
         """The :class:`~reftraj.env.EnvConfig` fields of this length.
 
         ``max_steps`` (None for ``"auto"``: the env derives it from its references) and
-        ``episode_factor`` (left out when :attr:`factor` is None: the env's default).
+        ``episode_factor``.
         """
         steps = None if self.steps == "auto" else int(self.steps)
-        out: dict[str, Any] = {"max_steps": steps}
-        if self.factor is not None:
-            out["episode_factor"] = self.factor
-        return out
+        return {"max_steps": steps, "episode_factor": self.factor}
