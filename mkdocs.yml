@@ -91,6 +91,7 @@ nav:
       - Our own task family: own_tasks.md
       - Visualization: visualization.md
       - Reliability: reliability.md
+      - Benchmarks: benchmarks.md
   - Architecture: architecture.md
   - API reference:
       - reftraj: api/index.md

@@ -75,6 +75,7 @@ if TYPE_CHECKING:  # the learners import torch: loaded when a run starts, not fo
     from reftraj.env import ReachEnv
     from reftraj.learners.train import TrainConfig, TrainResult
     from reftraj.planning import Path
+    from reftraj.tasks.taskfile import EpisodeSettings
 
 __all__ = [
     "DEFAULT_BUDGET",
@@ -208,8 +209,6 @@ def run_task(
         UnknownNameError: an unknown task, variant or plant.
         CheckpointError: the checkpoint to resume is missing, corrupted or another run's.
     """
-    from dataclasses import replace
-
     from reftraj.bench.methods import (
         OPTIMAL,
         baselines_for,
@@ -245,14 +244,7 @@ def run_task(
     variant(variant_name, base)  # an unknown variant is refused before anything is written
     task_obj = tf.task
     out = FsPath(out_dir)
-    # "auto": max_steps=None, the env derives the length from the reference; an evaluation
-    # rollout is at least as long as an episode (train() sees to it for a derived length)
-    base = replace(base, env=replace(base.env, **episode.env_settings()))
-    if episode.steps != "auto" and "eval_max_steps" not in _train_fields_set(tf, overrides):
-        base = replace(base, eval_max_steps=int(episode.steps))
-    if tf.goal_region is not None and tf.goal_count > 0:  # goal-conditioned training
-        base = replace(base, env=replace(base.env, goal_conditioned=True))
-    cfg = variant(variant_name, base)
+    cfg = training_config(tf, base, variant_name, overrides=overrides, episode=episode)
     config = _run_config(
         task_obj.name, seed, variant_name, plant, cfg, task_file=tf.record() if tf.text else None
     )
@@ -375,6 +367,36 @@ def _settings(
     if plant is not None:
         base = replace(base, env=replace(base.env, plant=plant))
     return base
+
+
+def training_config(
+    tf: TaskFile,
+    base: TrainConfig,
+    variant_name: str = "full",
+    *,
+    overrides: Mapping[str, Mapping[str, Any]] | None = None,
+    episode: EpisodeSettings | None = None,
+) -> TrainConfig:
+    """The training settings of a run of ``tf`` (what :func:`run_task` trains).
+
+    ``base`` (the run's settings) with the episode length of the task file's ``[episode]`` (or
+    ``episode``: ``"auto"`` is ``max_steps=None``, the env derives the length from its
+    references), evaluation rollouts as long as a set episode unless the file or ``overrides``
+    set ``eval_max_steps`` (train() makes them as long as a derived one), goal-conditioned when
+    the file has a goal region, then the variant. Needs no reference: a resume is checked
+    before one is planned. ``reftraj bench`` trains its cells with it.
+    """
+    from dataclasses import replace
+
+    from reftraj.learners.train import variant
+
+    episode = episode if episode is not None else tf.episode
+    base = replace(base, env=replace(base.env, **episode.env_settings()))
+    if episode.steps != "auto" and "eval_max_steps" not in _train_fields_set(tf, overrides):
+        base = replace(base, eval_max_steps=int(episode.steps))
+    if tf.goal_region is not None and tf.goal_count > 0:  # goal-conditioned training
+        base = replace(base, env=replace(base.env, goal_conditioned=True))
+    return variant(variant_name, base)
 
 
 def _task_spec(task: str | os.PathLike[str] | Task | TaskFile, tf: TaskFile) -> str:
