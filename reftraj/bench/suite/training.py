@@ -64,7 +64,7 @@ def train_on(
         checkpoint_every=None,
         checkpoint_seconds=None,
     )
-    cfg = training_config(tf, path, replace(base, eval_every=int(s["eval_every"])), variant_name)
+    cfg = training_config(tf, replace(base, eval_every=int(s["eval_every"])), variant_name)
     return run_training(_training_env(tf, path, cfg, seed), cfg)
 
 
