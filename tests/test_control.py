@@ -325,18 +325,27 @@ needs_pipeline = pytest.mark.skipif(
 )
 
 
+#: Every paper task, and one task of our own per arm (the UR5's and the Panda's acceleration
+#: limits bind for long: the Ruckig player's round-off showed there); tests/test_arms.py covers
+#: every arm by name.
+EVERY_GOAL_TASKS = [n for n in available_tasks() if not n.startswith(("ur5-", "panda-"))] + [
+    "ur5-bookshelf-2",
+    "panda-bookshelf-2",
+]
+
+
 @pytest.fixture(scope="module")
 def references() -> dict[str, tuple[Task, Path]]:
     """Each task's reference path (seed 0), planned once."""
     out = {}
-    for name in available_tasks():
+    for name in EVERY_GOAL_TASKS:
         t = make_task(name)
         out[name] = (t, plan_reference(t, np.random.default_rng(0)).path)
     return out
 
 
 @needs_pipeline
-@pytest.mark.parametrize("name", available_tasks())
+@pytest.mark.parametrize("name", EVERY_GOAL_TASKS)
 def test_tuned_pid_and_ruckig_player_reach_every_goal(
     name: str, references: dict[str, tuple[Task, Path]]
 ) -> None:
