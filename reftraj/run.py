@@ -85,7 +85,10 @@ __all__ = [
     "is_run_folder",
     "package_version",
     "resume_command",
+    "run_settings",
     "run_task",
+    "training_config",
+    "training_env",
 ]
 
 #: Default training budget [env steps] of the main job: 300k steps, the issue's budget for
@@ -222,7 +225,7 @@ def run_task(
 
     tf = resolve_task(task)
     spec = _task_spec(task, tf)
-    base = _settings(
+    base = run_settings(
         tf,
         overrides=overrides,
         budget=budget,
@@ -268,7 +271,7 @@ def run_task(
         episode_steps=episode_steps,
     )
 
-    env = _training_env(tf, ref.path, cfg, seed)
+    env = training_env(tf, ref.path, cfg, seed)
     config_text = json_dumps(config, indent=2)
     if not resume:  # marks the folder as a run before the first checkpoint
         atomic_write_text(out / "config.json", config_text)
@@ -324,7 +327,7 @@ def run_task(
     return report
 
 
-def _settings(
+def run_settings(
     tf: TaskFile,
     *,
     overrides: Mapping[str, Mapping[str, Any]] | None,
@@ -408,7 +411,7 @@ def _task_spec(task: str | os.PathLike[str] | Task | TaskFile, tf: TaskFile) -> 
     return str(tf.source) if tf.source is not None else tf.task.name
 
 
-def _training_env(tf: TaskFile, reference: Path, cfg: TrainConfig, seed: int) -> ReachEnv:
+def training_env(tf: TaskFile, reference: Path, cfg: TrainConfig, seed: int) -> ReachEnv:
     """The training env: the task's goal, plus the goal region's goals when the file has one.
 
     With a ``[goal.region]`` (``count`` > 0), the goals :meth:`TaskFile.goal_set` draws (IK,

@@ -665,21 +665,21 @@ def test_goal_region_makes_the_run_goal_conditioned(tmp_path: Path) -> None:
     from dataclasses import replace
 
     from reftraj.learners.train import TrainConfig
-    from reftraj.run import _training_env
+    from reftraj.run import training_env
 
     text = CART + "[goal.region]\nwidth_mm = 60\nheight_mm = 40\ncount = 2\n"
     tf = load_task_file(write(tmp_path, text))
     line = JointPath(np.stack([tf.task.start, tf.task.goal]))
     cfg = TrainConfig()
-    assert len(_training_env(tf, line, cfg, 0).goals) == 1  # not asked: the task's goal alone
+    assert len(training_env(tf, line, cfg, 0).goals) == 1  # not asked: the task's goal alone
     cfg = replace(cfg, env=replace(cfg.env, goal_conditioned=True))
-    env = _training_env(tf, line, cfg, 0)
+    env = training_env(tf, line, cfg, 0)
     assert env.config.goal_conditioned and len(env.goals) == 1 + len(tf.goal_set().goals) > 1
     np.testing.assert_array_equal(env.goals[0], tf.task.goal)
 
 
 def test_run_settings_file_then_overrides_then_explicit_arguments(tmp_path: Path) -> None:
-    from reftraj.run import DEFAULT_BUDGET, _settings
+    from reftraj.run import DEFAULT_BUDGET, run_settings
 
     text = (
         'plant = "jerk"\n'
@@ -700,16 +700,16 @@ def test_run_settings_file_then_overrides_then_explicit_arguments(tmp_path: Path
         progress=False,
         overrides=None,
     )
-    cfg = _settings(tf, **none)
+    cfg = run_settings(tf, **none)
     assert (cfg.total_steps, cfg.seed, cfg.max_wall_time) == (1234, 7, 60.0)
     assert cfg.env.plant == "jerk" and cfg.env.reward.w6 == -0.2
     given = {**none, "overrides": {"reward": {"w6": -0.3}, "train": {"seed": 8}}}
-    cfg = _settings(tf, **given)
+    cfg = run_settings(tf, **given)
     assert cfg.env.reward.w6 == -0.3 and cfg.seed == 8
     explicit = {**given, "budget": 99, "seed": 3, "plant": "velocity", "max_wall_time": 5.0}
-    cfg = _settings(tf, **explicit)
+    cfg = run_settings(tf, **explicit)
     assert (cfg.total_steps, cfg.seed, cfg.env.plant, cfg.max_wall_time) == (99, 3, "velocity", 5.0)
-    bare = _settings(resolve_task("bookshelf-1"), **none)
+    bare = run_settings(resolve_task("bookshelf-1"), **none)
     assert (bare.total_steps, bare.seed, bare.env.plant) == (DEFAULT_BUDGET, 0, "acceleration")
 
 

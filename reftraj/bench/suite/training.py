@@ -47,13 +47,13 @@ def train_on(
     """
     from dataclasses import replace
 
-    from reftraj.run import _settings, _training_env, training_config
+    from reftraj.run import run_settings, training_config, training_env
     from reftraj.tasks import available_tasks, resolve_task
 
     # the registered task's file (its settings), holding the very task the cell evaluates on
     # (the frontier's has capped limits)
     tf = replace(resolve_task(task.name if task.name in available_tasks() else task), task=task)
-    base = _settings(
+    base = run_settings(
         tf,
         overrides=None,
         budget=int(s["train_steps"]),
@@ -65,7 +65,7 @@ def train_on(
         checkpoint_seconds=None,
     )
     cfg = training_config(tf, replace(base, eval_every=int(s["eval_every"])), variant_name)
-    return run_training(_training_env(tf, path, cfg, seed), cfg)
+    return run_training(training_env(tf, path, cfg, seed), cfg)
 
 
 def run_training(env: Any, cfg: Any) -> tuple[Any, bool]:
