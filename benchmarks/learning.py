@@ -25,6 +25,11 @@ import argparse
 import json
 import sys
 import time
+
+try:
+    import tomllib
+except ModuleNotFoundError:  # Python 3.10
+    import tomli as tomllib
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path as FsPath
 from typing import Any
@@ -42,6 +47,7 @@ def run_one(
     reward: dict[str, float] | None = None,
     plant: str = "acceleration",
     arrival_speed: float | None = None,
+    overrides: dict[str, dict[str, Any]] | None = None,
 ) -> dict[str, Any]:
     from dataclasses import replace
 
@@ -61,6 +67,10 @@ def run_one(
     if reward:
         env_cfg = replace(env_cfg, reward=replace(env_cfg.reward, **reward))
     cfg = variant(variant_name, replace(base, env=env_cfg))
+    if overrides:
+        from reftraj.tasks.taskfile_overrides import apply_overrides
+
+        cfg = apply_overrides(cfg, overrides, source="--set")
     env = make_env_for_task(task, ref.path, cfg)
     t0 = time.perf_counter()
     res = train(env, cfg)
@@ -78,6 +88,7 @@ def run_one(
         "plant": plant,
         "arrival_speed": arrival_speed,
         "reward": {k: getattr(cfg.env.reward, k) for k in ("w5", "w9")},
+        "overrides": overrides or {},
         "steps": res.steps,
         "wall_time": wall,
         "steps_per_s": res.steps / wall,
@@ -140,6 +151,15 @@ def main(argv: list[str] | None = None) -> int:
         metavar="W=VALUE",
         help="reward weight overrides, e.g. w9=-1e-3 (RewardWeights fields)",
     )
+    ap.add_argument(
+        "--set",
+        nargs="*",
+        default=[],
+        metavar="SECTION.FIELD=VALUE",
+        help="any training setting, as a task file's [training.<section>] sets it (sections env, "
+        "reward, curriculum, td3, train; VALUE a TOML value), e.g. td3.gamma=0.98 "
+        "env.action_repeat=4 curriculum.kind='\"reference\"'",
+    )
     ap.add_argument("--tag", default="", help="suffix of the result file names")
     ap.add_argument(
         "--render",
@@ -154,6 +174,17 @@ def main(argv: list[str] | None = None) -> int:
         if not sep:
             ap.error(f"--reward expects W=VALUE, got {item!r}")
         reward[key] = float(value)
+    overrides: dict[str, dict[str, Any]] = {}
+    for item in args.set:
+        key, sep, value = item.partition("=")
+        section, dot, field = key.partition(".")
+        if not (sep and dot and section and field):
+            ap.error(f"--set expects SECTION.FIELD=VALUE, got {item!r}")
+        try:
+            parsed = tomllib.loads(f"v = {value}")["v"]
+        except tomllib.TOMLDecodeError:
+            parsed = value  # a bare word: a string
+        overrides.setdefault(section, {})[field] = parsed
     stem = f"{args.variant}_{args.plant}" + (f"_{args.tag}" if args.tag else "")
     if args.arrival_speed is not None:
         stem += f"_arrival{args.arrival_speed:g}"
@@ -178,6 +209,7 @@ def main(argv: list[str] | None = None) -> int:
                 reward,
                 args.plant,
                 args.arrival_speed,
+                overrides,
             ): (
                 t,
                 s,
@@ -206,7 +238,8 @@ def main(argv: list[str] | None = None) -> int:
         rs.sort(key=lambda r: r["seed"])
         bound = rs[0]["rest_bound"] if rs else float("nan")
         lines = [
-            f"# Learning: {task}, variant {args.variant}, plant {args.plant} {reward or ''}, "
+            f"# Learning: {task}, variant {args.variant}, plant {args.plant} {reward or ''}"
+            f"{overrides or ''}, "
             f"budget {args.budget} steps / {args.max_time} s",
             "",
             "Made by: "
