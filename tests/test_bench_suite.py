@@ -387,3 +387,20 @@ def test_bounds_in_the_table_survive_a_failed_first_seed(tmp_path: Path) -> None
     assert len(lines) == 2
     assert lines[0].endswith("| 0.250 |")  # the rest bound (acceleration plant)
     assert lines[1].endswith("| 0.125 / 0.375 |")  # the reach bounds (velocity plant)
+
+
+def test_run_order_puts_motions_first_then_training_seed_by_seed() -> None:
+    from reftraj.bench.suite.runner import run_order, trains
+
+    cells = expand(load_suite("table1"))
+    order = run_order(cells)
+    assert sorted(c.id for c in order) == sorted(c.id for c in cells)
+    flags = [trains(c) for c in order]
+    first_training = flags.index(True)
+    assert not any(flags[:first_training]) and all(flags[first_training:])
+    assert any(c.params["method"] == "rl" for c in order[first_training:])
+    seeds = [c.params["seed"] for c in order[first_training:]]
+    assert seeds == sorted(seeds) and seeds[0] == 0 and seeds[-1] == 4
+    # within a seed, the suite's order: every task's seed-0 training before any seed 1
+    tasks0 = [c.params["task"] for c in order[first_training:] if c.params["seed"] == 0]
+    assert len(set(tasks0)) == 13

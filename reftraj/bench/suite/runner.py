@@ -49,7 +49,7 @@ from reftraj.bench.suite.config import SuiteConfig, load_suite
 from reftraj.bench.suite.executors import CellFailure, run_cells
 from reftraj.errors import ConfigError
 
-__all__ = ["BENCH_FORMAT", "SuiteRun", "read_rows", "run_suite"]
+__all__ = ["BENCH_FORMAT", "SuiteRun", "read_rows", "run_order", "run_suite", "trains"]
 
 #: ``run.json``'s ``format``: what marks a folder as a suite run.
 BENCH_FORMAT = "reftraj-bench"
@@ -162,6 +162,23 @@ def _pick_folder(
     return folder, False
 
 
+def trains(cell: Cell) -> bool:
+    """Whether ``cell`` trains a policy (minutes to hours), not only computes motions (seconds)."""
+    return cell.kind in ("learning", "generalization") or cell.params.get("method") == "rl"
+
+
+def run_order(cells: list[Cell]) -> list[Cell]:
+    """The order in which a run starts its cells: cheap first, then training by seed.
+
+    The cells that compute motions come first, then the training cells seed by seed (seed 0
+    of every task and method, then seed 1, ...), each group in the suite's order. A run stopped
+    part way so holds whole seeds of every row rather than every seed of the first rows; the
+    cell files, ``cells.csv`` and the tables keep the suite's order.
+    """
+    index = {c.id: i for i, c in enumerate(cells)}
+    return sorted(cells, key=lambda c: (trains(c), int(c.params.get("seed", 0)), index[c.id]))
+
+
 def read_rows(folder: str | Path) -> list[dict[str, Any]]:
     """Every finished cell's rows of the run folder, in the suite's cell order."""
     folder = Path(folder)
@@ -253,11 +270,13 @@ def run_suite(
     done = _done_ids(folder)
     # a training cell checkpoints itself in work/<id>/ (where the executor shares this disk)
     shared = executor == "local" or address is None
-    todo = [
-        replace(c, work_dir=str(folder / "work" / c.id) if shared else None)
-        for c in cells
-        if c.id not in done
-    ]
+    todo = run_order(
+        [
+            replace(c, work_dir=str(folder / "work" / c.id) if shared else None)
+            for c in cells
+            if c.id not in done
+        ]
+    )
     result = SuiteRun(folder, suite, len(cells), skipped=len(cells) - len(todo), resumed=resumed)
     for cell, output in run_cells(todo, executor, workers, address):
         if isinstance(output, CellFailure):
