@@ -320,6 +320,18 @@ def test_results_page_from_the_newest_runs(tmp_path: Path) -> None:
         == 0
     )
     assert "not comparable here (checked)" in dest.read_text()
+    # a stopped run (a cell missing, no plots written yet): the page draws its plots
+    cells = sorted((run.folder / "cells").glob("*.json"))
+    cells[-1].unlink()
+    for png in run.folder.glob("*.png"):
+        png.unlink()
+    assert (
+        main(["bench", "results", "--out", str(tmp_path / "bench"), "--results-file", str(dest)])
+        == 0
+    )
+    text = dest.read_text()
+    assert f"{len(cells) - 1} of {len(cells)} cells finished" in text
+    assert (run.folder / "frontier_bookshelf-1.png").is_file()
 
 
 def test_ctrl_c_during_training_records_no_cell_and_resumes_the_training(tmp_path: Path) -> None:

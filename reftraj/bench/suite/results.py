@@ -2,7 +2,8 @@
 
 ``reftraj bench results --out bench`` (or :func:`write_results`) takes, for each shipped suite,
 the newest run folder under ``bench/<suite>/`` (a finished one before an unfinished one),
-writes its tables (:mod:`.reporting`) under a heading that says whether it is a quick run or a
+writes its tables (:mod:`.reporting`; the plots of an unfinished run are drawn from its finished
+cells first) under a heading that says whether it is a quick run or a
 full one, how many cells finished, the command, the commit, the machine and the date, copies its
 plots to ``benchmarks/results/suites/`` and keeps the hand-written judgement of the paper's
 claims (the part of the page from :data:`CLAIMS_MARK` on) as it was.
@@ -15,7 +16,7 @@ import shutil
 from pathlib import Path
 
 from reftraj._io import atomic_write_text
-from reftraj.bench.suite.reporting import _KIND
+from reftraj.bench.suite.reporting import _KIND, write_report
 from reftraj.bench.suite.runner import _done_ids, _is_run, read_rows
 
 __all__ = ["CLAIMS_MARK", "SUITE_ORDER", "newest_run", "write_results"]
@@ -88,6 +89,8 @@ def write_results(root: str | Path, dest: str | Path) -> Path:
         label = "**quick**" if cfg.get("quick") else "full"
         state = "finished" if n_done == n_all else f"{n_done} of {n_all} cells finished"
         m = head.get("machine", {})
+        if n_done and n_done < n_all:
+            write_report(folder)  # a stopped run wrote no plots: draw them from what finished
         body = _KIND[cfg["kind"]](read_rows(folder), folder) if n_done else "No cell finished."
         for png in sorted(folder.glob("*.png")):
             plots.mkdir(parents=True, exist_ok=True)
