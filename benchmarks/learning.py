@@ -25,11 +25,6 @@ import argparse
 import json
 import sys
 import time
-
-try:
-    import tomllib
-except ModuleNotFoundError:  # Python 3.10
-    import tomli as tomllib
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path as FsPath
 from typing import Any
@@ -174,17 +169,9 @@ def main(argv: list[str] | None = None) -> int:
         if not sep:
             ap.error(f"--reward expects W=VALUE, got {item!r}")
         reward[key] = float(value)
-    overrides: dict[str, dict[str, Any]] = {}
-    for item in args.set:
-        key, sep, value = item.partition("=")
-        section, dot, field = key.partition(".")
-        if not (sep and dot and section and field):
-            ap.error(f"--set expects SECTION.FIELD=VALUE, got {item!r}")
-        try:
-            parsed = tomllib.loads(f"v = {value}")["v"]
-        except tomllib.TOMLDecodeError:
-            parsed = value  # a bare word: a string
-        overrides.setdefault(section, {})[field] = parsed
+    from reftraj.tasks.taskfile_overrides import parse_override_items
+
+    overrides = parse_override_items(args.set)
     stem = f"{args.variant}_{args.plant}" + (f"_{args.tag}" if args.tag else "")
     if args.arrival_speed is not None:
         stem += f"_arrival{args.arrival_speed:g}"

@@ -364,20 +364,6 @@ def rl_markdown(rows: list[dict[str, Any]], stamp: dict[str, str]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _overrides(items: list[str]) -> dict[str, dict[str, Any]]:
-    """``--set SECTION.FIELD=VALUE`` (a TOML value) items as task-file training overrides."""
-    import tomllib
-
-    out: dict[str, dict[str, Any]] = {}
-    for item in items:
-        key, sep, value = item.partition("=")
-        section, dot, name = key.strip().partition(".")
-        if not (sep and dot):
-            raise SystemExit(f"--set takes SECTION.FIELD=VALUE (a TOML value), got {item!r}")
-        out.setdefault(section, {})[name] = tomllib.loads(f"v = {value}")["v"]
-    return out
-
-
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--part", choices=["planning", "rl", "all"], default="all")
@@ -401,6 +387,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=FsPath, default=FsPath(__file__).resolve().parent / "results")
     args = ap.parse_args(argv)
     from reftraj.run_report import provenance
+    from reftraj.tasks.taskfile_overrides import parse_override_items
 
     load = os.getloadavg()[0]
     stamp = {
@@ -435,7 +422,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.part in ("rl", "all"):
         seeds = args.seeds or (1 if args.quick else 3)
         budget = args.budget or (20_000 if args.quick else 1_000_000)
-        rows = rl_part(tasks, seeds, budget, _overrides(args.set))
+        rows = rl_part(tasks, seeds, budget, parse_override_items(args.set))
         _write(args.out / f"own_tasks_rl{suffix}", rows, stamp, rl_markdown)
     return 0
 

@@ -100,9 +100,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
     label = Path(args.task).stem if args.task.endswith(".toml") else args.task
     out = args.out or f"runs/{label}-seed{0 if args.seed is None else args.seed}"
     try:
+        from reftraj.tasks.taskfile_overrides import parse_override_items
+
         rep = run_task(
             args.task,
             out,
+            overrides=parse_override_items(args.set) if args.set else None,
             budget=args.budget,
             seed=args.seed,
             resume=args.resume,
@@ -310,6 +313,15 @@ def build_parser() -> argparse.ArgumentParser:
         type=float,
         default=None,
         help="stop training after this many seconds, then evaluate",
+    )
+    r.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="SECTION.FIELD=VALUE",
+        help="a training setting, as a task file's [training.SECTION] sets it (sections env, "
+        "reward, curriculum, td3, train; VALUE a TOML value), applied over the task file's; "
+        "repeatable, e.g. --set td3.gamma=0.9 --set env.action_repeat=2",
     )
     r.add_argument(
         "--plant",

@@ -333,6 +333,9 @@ def test_bad_out_exits_2_with_one_line(
         (["--checkpoint-every", "-5"], "checkpoint_every"),
         (["--checkpoint-seconds", "-1"], "checkpoint_seconds"),
         (["--variant", "best"], "variant"),
+        (["--set", "td3.gamma=2"], "training.td3.gamma"),
+        (["--set", "td3.no_such_field=1"], "training.td3.no_such_field"),
+        (["--set", "gamma=0.9"], "SECTION.FIELD=VALUE"),
     ],
 )
 def test_bad_settings_exit_2_before_anything_is_written(

@@ -735,3 +735,23 @@ def test_the_template_names_every_key() -> None:
     }
     missing = sorted(k for k in keys if not re.search(rf"\b{k}\b", TEMPLATE))
     assert not missing, missing
+
+
+def test_command_line_override_items_parse_as_toml_values() -> None:
+    from reftraj.learners.train import TrainConfig
+    from reftraj.tasks.taskfile_overrides import parse_override_items
+
+    got = parse_override_items(
+        ["td3.gamma=0.98", "env.action_repeat=4", "curriculum.kind=reference", 'x.y = "a b"']
+    )
+    assert got == {
+        "td3": {"gamma": 0.98},
+        "env": {"action_repeat": 4},
+        "curriculum": {"kind": "reference"},
+        "x": {"y": "a b"},
+    }
+    cfg = apply_overrides(TrainConfig(), parse_override_items(["td3.gamma=0.98"]))
+    assert cfg.learner_options["gamma"] == 0.98
+    for bad in ("gamma=0.9", "td3.=1", ".gamma=1", "td3.gamma"):
+        with pytest.raises(ConfigError, match=r"SECTION\.FIELD=VALUE"):
+            parse_override_items([bad])

@@ -11,13 +11,14 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import fields, replace
 from typing import TYPE_CHECKING, Any, get_type_hints
 
+from reftraj._io import tomllib
 from reftraj.errors import ConfigError
 from reftraj.limits import shown
 
 if TYPE_CHECKING:
     from reftraj.learners.train import TrainConfig
 
-__all__ = ["OVERRIDE_SECTIONS", "apply_overrides"]
+__all__ = ["OVERRIDE_SECTIONS", "apply_overrides", "parse_override_items"]
 
 
 def _override_sections() -> dict[str, tuple[type, tuple[str, ...], Callable[..., Any]]]:
@@ -188,3 +189,36 @@ def apply_overrides(
             ) from None
         cfg = put(cfg, new)
     return cfg
+
+
+def parse_override_items(
+    items: Sequence[str], *, source: str = "--set"
+) -> dict[str, dict[str, Any]]:
+    """Command-line ``SECTION.FIELD=VALUE`` items as overrides for :func:`apply_overrides`.
+
+    ``VALUE`` is a TOML value (``0.98``, ``4``, ``true``, ``"reference"``, ``[1, 2]``); a bare
+    word that is not one (``reference``) is taken as a string. The items are only parsed here:
+    :func:`apply_overrides` checks the sections, fields and values.
+
+    Example: ``["td3.gamma=0.98", "env.action_repeat=4"]`` gives
+    ``{"td3": {"gamma": 0.98}, "env": {"action_repeat": 4}}``.
+
+    Raises:
+        ConfigError: an item is not ``SECTION.FIELD=VALUE`` (named, with ``source``).
+    """
+    out: dict[str, dict[str, Any]] = {}
+    for item in items:
+        key, sep, text = str(item).partition("=")
+        section, dot, name = key.strip().partition(".")
+        if not (sep and dot and section and name.strip()):
+            raise ConfigError(
+                f"{source}: expected SECTION.FIELD=VALUE (e.g. td3.gamma=0.98), got {item!r}",
+                input=source,
+                value=item,
+            )
+        try:
+            value: Any = tomllib.loads(f"v = {text.strip()}")["v"]
+        except tomllib.TOMLDecodeError:
+            value = text.strip()
+        out.setdefault(section, {})[name.strip()] = value
+    return out
