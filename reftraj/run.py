@@ -294,7 +294,9 @@ def run_task(
     if policy_state is None and hasattr(result.learner, "policy_state"):
         policy_state = result.learner.policy_state()
     if policy_state is not None:
-        save_policy(out / "policy.pt", cfg.learner, policy_state)
+        save_policy(
+            out / "policy.pt", cfg.learner, policy_state, action_repeat=cfg.env.action_repeat
+        )
     results: list[MethodResult] = []
     notes: list[str] = []
     for m in methods:

@@ -18,7 +18,7 @@ if TYPE_CHECKING:
     from reftraj.control.controller import Controller
     from reftraj.tasks.task import Task
 
-__all__ = ["HeldController", "held"]
+__all__ = ["HeldController", "check_repeat", "held"]
 
 
 class HeldController:
@@ -33,14 +33,8 @@ class HeldController:
     """
 
     def __init__(self, inner: Controller, repeat: int) -> None:
-        if isinstance(repeat, bool) or not isinstance(repeat, int) or repeat < 1:
-            raise ConfigError(
-                f"repeat must be an integer >= 1 [control periods], got {repeat!r}",
-                input="repeat",
-                value=repeat,
-            )
         self.inner = inner
-        self.repeat = repeat
+        self.repeat = check_repeat(repeat)
         self._k = 0
         self._cmd: NDArray[np.float64] | None = None
 
@@ -61,6 +55,17 @@ class HeldController:
         if name in ("inner", "repeat", "_k", "_cmd"):  # not yet set (copy, pickle)
             raise AttributeError(name)
         return getattr(self.inner, name)
+
+
+def check_repeat(repeat: Any, name: str = "repeat") -> int:
+    """``repeat`` as an int >= 1 [control periods]; ConfigError naming ``name`` otherwise."""
+    if isinstance(repeat, bool) or not isinstance(repeat, int | np.integer) or repeat < 1:
+        raise ConfigError(
+            f"{name} must be an integer >= 1 [control periods], got {repeat!r}",
+            input=name,
+            value=repeat,
+        )
+    return int(repeat)
 
 
 def held(controller: Any, repeat: int) -> Any:

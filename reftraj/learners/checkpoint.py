@@ -187,26 +187,39 @@ def load_checkpoint(path: str | Path, kind: str) -> dict[str, Any]:
     return restored
 
 
-def save_policy(path: str | Path, learner: str, state: dict[str, Any]) -> None:
+def save_policy(
+    path: str | Path, learner: str, state: dict[str, Any], action_repeat: int = 1
+) -> None:
     """Write a trained policy file.
 
-    The learner's name and its ``policy_state()`` (the same verified format as
-    :func:`save_checkpoint`).
+    The learner's name, its ``policy_state()`` and the ``action_repeat`` of its training env
+    (``EnvConfig.action_repeat``: control periods each command is held for, >= 1), in the same
+    verified format as :func:`save_checkpoint`.
+
+    Raises:
+        ConfigError: ``action_repeat`` is not an integer >= 1.
     """
-    save_checkpoint(path, "policy", {"learner": learner, "policy": state})
+    from reftraj.env.action_repeat import check_repeat
+
+    k = check_repeat(action_repeat, "action_repeat")
+    save_checkpoint(path, "policy", {"learner": learner, "policy": state, "action_repeat": k})
 
 
 def load_policy(path: str | Path) -> Any:
     """Read a policy file written by :func:`save_policy` and rebuild the policy.
 
     The result is the learner's :class:`~reftraj.learners.protocol.Policy`, a Controller,
-    rebuilt by the policy loader registered for the learner named in the file.
+    rebuilt by the policy loader registered for the learner named in the file; a policy trained
+    with ``action_repeat`` k > 1 comes wrapped in a :class:`~reftraj.env.HeldController` of k
+    (files without the field, written before it was recorded, load as k = 1).
 
     Raises:
         CheckpointError: missing or corrupted file (see :func:`load_checkpoint`), not a policy
             file, or its state does not fit the learner.
         UnknownNameError: no policy loader is registered for its learner.
     """
+    from reftraj.env.action_repeat import check_repeat, held
+    from reftraj.errors import ConfigError
     from reftraj.learners.protocol import policy_loader
 
     state = load_checkpoint(path, "policy")
@@ -214,4 +227,8 @@ def load_policy(path: str | Path) -> Any:
         name, policy_state = str(state["learner"]), state["policy"]
     except KeyError as exc:
         raise CheckpointError(f"policy file {path} lacks {exc}", input=str(path)) from exc
-    return policy_loader(name)(policy_state)
+    try:
+        repeat = check_repeat(state.get("action_repeat", 1), "action_repeat")
+    except ConfigError as exc:
+        raise CheckpointError(f"policy file {path}: {exc}", input=str(path)) from exc
+    return held(policy_loader(name)(policy_state), repeat)

@@ -184,10 +184,17 @@ class Policy:
         Encoded by the env's :class:`~reftraj.env.codec.ObservationCodec` and clipped to [-1, 1],
         float32; with ``observe_acceleration`` each call also advances the previous-velocity
         record.
+
+        Raises:
+            ConfigError: :meth:`reset` was not called first.
         """
         codec, obs = self._codec, self._obs
         if codec is None or obs is None:
-            raise RuntimeError("Policy.reset(task) must be called before act()")
+            raise ConfigError(
+                f"Policy {self.name!r} has no task: call reset(task) before observation() or "
+                "act() (the observation is encoded with the task's limits and goal)",
+                input="reset",
+            )
         qdd = None
         if self.observe_acceleration:
             assert self._qd_prev is not None and self._qdd is not None
