@@ -43,9 +43,11 @@ def free_task(robot: Robot, start: list[float], goal: list[float]) -> tuple[Task
 
 def test_default_grid_scales_with_the_limits(ur5: Robot, slow_ur5: Robot, melfa: Robot) -> None:
     assert auto_kp_grid(ur5.limits, DEFAULT_DT) == pytest.approx(
-        [min(5.0 * f, 1 / DEFAULT_DT) for f in KP_FACTORS]
-    )  # the defaults: a = v / 0.2 s
-    assert auto_kp_grid(slow_ur5.limits, DEFAULT_DT) == pytest.approx(KP_FACTORS)
+        sorted({min(5.0 * f, 1 / DEFAULT_DT) for f in KP_FACTORS} | {140.0, 200.0})
+    )  # the defaults: a = v / 0.2 s (session 4's fixed gains are among them)
+    assert auto_kp_grid(slow_ur5.limits, DEFAULT_DT) == pytest.approx(
+        sorted({*KP_FACTORS, 5.0, 10.0, 20.0})
+    )  # and join the scaled ones within their range
     melfa_grid = auto_kp_grid(melfa.limits, DEFAULT_DT)
     assert (
         melfa_grid[0] == pytest.approx(0.25 * 22.5, rel=2e-3) and melfa_grid[-1] == 1 / DEFAULT_DT

@@ -174,7 +174,9 @@ def baseline_controller(
 
     if method in ("rrt-pid", "rrt-pid-unlimited"):
         ratio = 1.0 if method == "rrt-pid" else None
-        tuned = tune_pid(task, path, PIDTuneConfig(max_acceleration_ratio=ratio), plant=plant)
+        objective = "goal" if paper else "rest"  # what the method is judged by
+        tune = PIDTuneConfig(max_acceleration_ratio=ratio, objective=objective)
+        tuned = tune_pid(task, path, tune, plant=plant)
         pid = PIDTracker(path, tuned.config)
         details: dict[str, Any] = {"pid": tuned.config.to_dict(), "trials": len(tuned.trials)}
         if paper:

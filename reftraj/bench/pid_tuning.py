@@ -2,7 +2,8 @@
 
 :func:`tune_pid` searches the gains and the reference speed of a
 :class:`~reftraj.control.pid.PIDTracker` for the fastest run that reaches the goal without
-collision: a coarse grid, then a pattern search around the best point. Every trial is a
+collision, to rest (by default: the finisher's motion from the goal-ball entry counted) or to
+the goal radius: a coarse grid, then a pattern search around the best point. Every trial is a
 :func:`reftraj.rollout.rollout` in the task's simulator, so this lives beside the benchmark
 methods, not among the controllers.
 
@@ -30,11 +31,14 @@ if TYPE_CHECKING:
     from reftraj.limits import Limits
     from reftraj.metrics import Metrics
     from reftraj.planning.path import Path
+    from reftraj.rollout import Rollout
     from reftraj.sim import KinematicSim
     from reftraj.tasks.task import Task
 
 __all__ = [
+    "FIXED_KP_GRID",
     "KP_FACTORS",
+    "OBJECTIVES",
     "PIDTuneConfig",
     "TuneResult",
     "auto_kp_grid",
@@ -42,21 +46,37 @@ __all__ = [
     "tune_pid",
 ]
 
+#: What :func:`tune_pid` minimizes: ``"rest"``, the time to rest at the goal when the finisher
+#: takes over at the goal-ball entry (the executable baselines); ``"goal"``, the time to the
+#: goal radius (the paper's yardstick).
+OBJECTIVES = ("rest", "goal")
+
 #: The default kp grid in units of the robot's smallest acceleration-to-velocity ratio
 #: ``min_i a_i / v_i`` [1/s]: factors <= 1 keep a tracker without feed-forward within the
 #: acceleration limits at any speed; the larger ones reach deadbeat (``1 / dt``) for the stiff
 #: arms (the MELFA: 22.5 / s; the example-robot-data arms' defaults: 5 / s).
 KP_FACTORS = (0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0, 28.0, 40.0, 57.0)
 
+#: The fixed kp grid [1/s] of session 4 (before the grid scaled with the limits), kept in the
+#: default grid where it falls within the scaled grid's range: on the MELFA it adds gains
+#: between the scaled ones (BookShelf 2: 0.343 s to rest instead of 0.350).
+FIXED_KP_GRID = (5.0, 10.0, 20.0, 40.0, 80.0, 140.0, 200.0, 285.0)
+
+#: A trial's score: (steps, RMS acceleration [rad/s^2]); fewer steps first.
+_Score = tuple[int, float]
+
 
 def auto_kp_grid(limits: Limits, dt: float) -> tuple[float, ...]:
     """The default kp grid [1/s] of :class:`PIDTuneConfig` for a robot's ``limits``.
 
     :data:`KP_FACTORS` times ``min_i a_i / v_i``, capped at ``1 / dt`` (deadbeat; ``kp * dt >=
-    2`` is unstable), without repeats, ascending.
+    2`` is unstable), and the gains of :data:`FIXED_KP_GRID` between the smallest and the largest
+    of those; without repeats, ascending.
     """
     scale = float(np.min(limits.acceleration / limits.velocity))
-    return tuple(sorted({min(f * scale, 1.0 / dt) for f in KP_FACTORS}))
+    scaled = {min(f * scale, 1.0 / dt) for f in KP_FACTORS}
+    lo, hi = min(scaled), max(scaled)
+    return tuple(sorted(scaled | {k for k in FIXED_KP_GRID if lo <= k <= hi}))
 
 
 def auto_max_steps(
@@ -92,8 +112,17 @@ class PIDTuneConfig:
 
     A trial is successful when it reaches the goal radius without any collision (and, with
     ``max_acceleration_ratio``, without any joint exceeding that multiple of its acceleration
-    limit); the fastest (fewest steps) successful trial wins, ties going to the lower RMS
-    acceleration. Trials are cut when they collide or run past the incumbent's step count.
+    limit). The search above minimizes the steps to the goal-ball entry (ties going to the lower
+    RMS acceleration). With ``objective="rest"`` (default) the successful trials are also scored
+    by the steps to the entry plus the steps Ruckig needs from the entry state to rest at the
+    goal (the finisher's motion, :class:`~reftraj.control.rest.RestPlanner`, one call per
+    trial; the collision check is left to the finisher), and a second pattern search, from the
+    best trial by that score, minimizes it: the winner is the fastest to rest, what the rrt-pid
+    baseline on an executable plant is judged by. The two disagree: on BookShelf 1 the fastest
+    gains to the goal radius (0.2625 s) arrive faster and take longer to stop (0.3325 s to rest
+    against 0.315 s). With ``objective="goal"`` the winner is the fastest to the goal radius
+    (the paper's yardstick). Trials are cut when they collide or run past the running stage's
+    incumbent.
 
     Args:
         base: untuned starting config; its integral_limit and dt are kept. Default PIDConfig().
@@ -116,6 +145,8 @@ class PIDTuneConfig:
             keeps every trial within them); None accepts any.
         time_budget: wall-clock limit [s] of the search (makes the result depend on the
             machine); None: only the trial limits apply.
+        objective: what is minimized, one of :data:`OBJECTIVES`: ``"rest"`` (default) or
+            ``"goal"`` (see above).
     """
 
     base: PIDConfig | None = None
@@ -128,6 +159,7 @@ class PIDTuneConfig:
     max_steps: int | None = None
     max_acceleration_ratio: float | None = None
     time_budget: float | None = None
+    objective: str = "rest"
 
     def __post_init__(self) -> None:
         if self.base is not None and not isinstance(self.base, PIDConfig):
@@ -179,6 +211,12 @@ class PIDTuneConfig:
             raise ConfigError(
                 f"time_budget must be > 0 [s] or None, got {b!r}", input="time_budget"
             )
+        if self.objective not in OBJECTIVES:
+            raise ConfigError(
+                f"objective must be one of {OBJECTIVES}, got {self.objective!r}",
+                input="objective",
+                value=self.objective,
+            )
 
 
 @dataclass(frozen=True)
@@ -193,6 +231,10 @@ class TuneResult:
         trials: every evaluated (config, metrics) in order; trial metrics skip the clearance
             (None), and those of cut trials describe the cut rollout.
         wall_time: seconds the search took.
+        rest_estimate: with ``objective="rest"``, the winner's time to rest [s] by the search's
+            score (goal-ball entry + Ruckig from there, no collision check: the finisher,
+            which may also switch elsewhere, is never slower when that motion is free); None
+            with ``"goal"``.
     """
 
     config: PIDConfig
@@ -201,6 +243,7 @@ class TuneResult:
     baseline_time: float | None
     trials: list[tuple[PIDConfig, Metrics]] = field(repr=False)
     wall_time: float = 0.0
+    rest_estimate: float | None = None
 
 
 def tune_pid(
@@ -252,24 +295,29 @@ def tune_pid(
         max_steps = auto_max_steps(path, limits, cfg.speed_grid, base.dt, task.goal_radius)
     t0 = time.perf_counter()
     trials: list[tuple[PIDConfig, Metrics]] = []
-    seen: dict[tuple[Any, ...], tuple[int, float] | None] = {}
-    best: list[Any] = [None, None]  # [score (steps, rms_acc), config]
+    # key -> (score to the goal, score to rest, the step limit it ran with: None if not cut)
+    seen: dict[tuple[Any, ...], tuple[_Score | None, _Score | None, int | None]] = {}
+    best_goal: list[Any] = [None, None]  # [score (steps, rms_acc), config]
+    best_rest: list[Any] = [None, None]
+    phase = [best_goal]  # the incumbent of the running stage: its score cuts the trials
     acc_lim = np.asarray(limits.acceleration)
     failures = _Failures(limits.names, max_steps)
+    rest = _RestSteps(task, sim) if cfg.objective == "rest" else None
 
     def out_of_budget() -> bool:
         if len(trials) >= cfg.max_trials:
             return True
         return cfg.time_budget is not None and time.perf_counter() - t0 > cfg.time_budget
 
-    def evaluate(c: PIDConfig) -> tuple[int, float] | None:
+    def evaluate(c: PIDConfig) -> _Score | None:
         key = (c.kp, c.ki, c.kd, round(c.speed, 9), c.feedforward)
-        if key in seen:
-            return seen[key]
+        inc = phase[0][0]
+        limit = max(1, max_steps if inc is None else min(max_steps, inc[0]))
+        prev = seen.get(key)
+        if prev is not None and (prev[2] is None or prev[2] >= limit):
+            return prev[0] if phase[0] is best_goal else prev[1]
         if out_of_budget():
             return None
-        limit = max_steps if best[0] is None else min(max_steps, best[0][0])
-        limit = max(limit, 1)
         ro = rollout(PIDTracker(path, c), task, sim=sim, max_steps=limit, stop_on_collision=True)
         m = metrics(ro, task, clearance_stride=None, verify=False)
         trials.append((c, m))
@@ -277,13 +325,20 @@ def tune_pid(
         ratio = m.max_acceleration_joint / acc_lim
         if ok and cfg.max_acceleration_ratio is not None:
             ok = bool(np.all(ratio <= cfg.max_acceleration_ratio))
-        if not ok and limit == max_steps:  # a cut trial is slower, not a failure
+        cut = not ok and limit < max_steps  # a cut trial is slower, not a failure
+        if not ok and not cut:
             failures.add(c, m, ratio)
-        score = (int(ro.reached_step), m.rms_acceleration) if ok else None  # type: ignore[arg-type]
-        seen[key] = score
-        if score is not None and (best[0] is None or _better(score, best[0])):
-            best[0], best[1] = score, c
-        return score
+        to_goal = to_rest = None
+        if ok:
+            assert ro.reached_step is not None
+            to_goal = (int(ro.reached_step), m.rms_acceleration)
+            n_rest = None if rest is None else rest.total(ro)
+            to_rest = None if n_rest is None else (n_rest, m.rms_acceleration)
+        seen[key] = (to_goal, to_rest, limit if cut else None)
+        for score, inc_ in ((to_goal, best_goal), (to_rest, best_rest)):
+            if score is not None and (inc_[0] is None or _better(score, inc_[0])):
+                inc_[0], inc_[1] = score, c
+        return to_goal if phase[0] is best_goal else to_rest
 
     base_score = evaluate(base)
     baseline_time = None if base_score is None else base_score[0] * base.dt
@@ -291,18 +346,18 @@ def tune_pid(
         for ff in cfg.feedforward:
             for kp in sorted(kp_grid, reverse=True):
                 evaluate(replace(base, kp=kp, speed=speed, feedforward=ff))
-    if best[0] is None:
+    if best_goal[0] is None:
         raise PlanningError(
             f"tune_pid: none of {len(trials)} PID trials of task {task.name!r} succeeded: "
             + failures.describe(cfg.max_acceleration_ratio, path, limits, cfg.speed_grid),
             input="path",
         )
-    _pattern_search(best, evaluate, cfg, out_of_budget)
+    _pattern_search(best_goal, evaluate, cfg, out_of_budget)
     if rng is not None:
         for _ in range(cfg.random_trials):
             if out_of_budget():
                 break
-            c = best[1]
+            c = best_goal[1]
             kp0 = _scalar(c.kp)
             cand = replace(
                 c,
@@ -310,6 +365,10 @@ def tune_pid(
                 speed=float(np.clip(c.speed + rng.normal(0.0, 0.03), 0.01, 1.0)),
             )
             evaluate(cand)
+    best = best_goal
+    if rest is not None and best_rest[0] is not None:
+        phase[0] = best = best_rest
+        _pattern_search(best_rest, evaluate, cfg, out_of_budget)
     win: PIDConfig = best[1]
     final = rollout(PIDTracker(path, win), task, sim=sim, max_steps=max_steps)
     m_final = metrics(final, task, reference=path)
@@ -321,7 +380,37 @@ def tune_pid(
         baseline_time=baseline_time,
         trials=trials,
         wall_time=time.perf_counter() - t0,
+        rest_estimate=None if best is best_goal else best[0][0] * win.dt,
     )
+
+
+class _RestSteps:
+    """The ``"rest"`` objective: steps to the goal-ball entry plus Ruckig's steps to rest there.
+
+    The finisher's planner (:class:`~reftraj.control.rest.RestPlanner`, jerk-limited on the
+    jerk plant as :func:`~reftraj.control.finisher.finish` plans it) from the entry state of a
+    rollout stopped at the goal-ball entry.
+    """
+
+    def __init__(self, task: Task, sim: KinematicSim) -> None:
+        from reftraj.control.rest import RestPlanner
+
+        self.planner = RestPlanner(task.robot.limits, sim.dt, jerk_limited=sim.plant == "jerk")
+        self.goal = np.asarray(task.goal, dtype=np.float64)
+        self.dt = sim.dt
+
+    def total(self, ro: Rollout) -> int | None:
+        """Entry step + steps to rest; None when Ruckig finds no motion from the entry."""
+        from reftraj.timing.trajectory import Trajectory
+
+        k = ro.reached_step
+        assert k is not None
+        h = Trajectory.from_positions(ro.trajectory.q[: k + 1], self.dt)
+        try:
+            dur = self.planner.duration(h.q[k], h.qd[k], h.qdd[k], self.goal, h.jerk[k])
+        except ConfigError:
+            return None
+        return None if dur is None else k + round(dur / self.dt)
 
 
 class _Failures:
@@ -381,7 +470,7 @@ class _Failures:
         return "; ".join(parts) if parts else "the trial budget ran out before any trial ran"
 
 
-def _better(a: tuple[int, float], b: tuple[int, float]) -> bool:
+def _better(a: _Score, b: _Score) -> bool:
     """Fewer steps wins; at equal steps a lower RMS acceleration, by more than rounding."""
     return a[0] < b[0] or (a[0] == b[0] and a[1] < b[1] * (1.0 - 1e-9))
 
