@@ -356,17 +356,14 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             # finite, but a * v_max overflows: clip first (the same command)
             self.codec.command(np.clip(a, -1.0, 1.0), out=cmd)
             info_sim = self.sim.step(cmd)
-        out = run_action(self, info_sim, self._repeat)
-        reward = out.reward
+        reward, terminated, info = run_action(self, info_sim, self._repeat)
         self._steps += 1
         self._episode_return += reward
-        terminated = out.reached
         truncated = not terminated and self._steps >= self.max_steps
         if terminated:
             self._ended = f"the episode terminated (goal reached) at step {self._steps}"
         elif truncated:
             self._ended = f"the episode was truncated after max_steps = {self._steps} steps"
-        info = out.info()
         info["is_success"] = terminated and not self._episode_collision
         info["episode_collision"] = self._episode_collision
         if terminated:  # what a reference update needs (a clean success is a termination)

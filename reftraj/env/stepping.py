@@ -14,71 +14,83 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from reftraj.env.reward import INFO_KEYS, RewardTerms, reward_terms, step_measures
+from reftraj.env.reward import RewardTerms, reward_terms, step_measures
 
 if TYPE_CHECKING:
     from reftraj.env.reach import ReachEnv
     from reftraj.sim import StepInfo
 
-__all__ = ["ActionOutcome", "run_action"]
+__all__ = ["run_action"]
 
 
-class ActionOutcome:
-    """What the plant steps of one action gave: the summed reward terms and the flags."""
-
-    __slots__ = (
-        "collision",
-        "d_goal",
-        "d_path",
-        "limit_hit",
-        "plant_steps",
-        "progress",
-        "reached",
-        "reward",
-        "terms",
-    )
-
-    def __init__(self) -> None:
-        self.terms: RewardTerms | list[float] | None = None
-        self.reward = 0.0
-        self.reached = self.collision = self.limit_hit = False
-        self.d_goal = self.d_path = 0.0
-        self.progress = 0
-        self.plant_steps = 0
-
-    def info(self) -> dict[str, Any]:
-        """The reward terms (``r_*``, summed over the plant steps) and the step's measures."""
-        assert self.terms is not None
-        return {
-            **dict(zip(INFO_KEYS, self.terms, strict=True)),
-            "collision": self.collision,
-            "limit_hit": self.limit_hit,
-            "goal_distance": self.d_goal,
-            "path_distance": self.d_path,
-            "progress": self.progress,
-            "reached": self.reached,
-        }
-
-
-def run_action(env: ReachEnv, first: StepInfo, repeat: int) -> ActionOutcome:
+def run_action(env: ReachEnv, first: StepInfo, repeat: int) -> tuple[float, bool, dict[str, Any]]:
     """Measure the plant step ``first`` already made, and make and measure up to ``repeat - 1``.
 
     Each plant step holds ``env``'s current command; the episode record (``env._traj``), the
     nearest reference index and the collision flag of the episode are kept up to date. Stops
     after the first plant step that reaches the goal.
+
+    Returns:
+        The reward (the sum over the plant steps), whether the last plant step reached the goal,
+        and the info: the reward terms (``r_*``, summed), ``collision`` and ``limit_hit`` (at
+        any plant step), ``goal_distance`` [rad] (the last), ``path_distance`` (the largest),
+        ``progress`` (summed) and ``reached``.
     """
-    out = ActionOutcome()
-    info_sim = first
-    for i in range(repeat):
-        if i:
-            info_sim = env.sim.step(env._cmd)
-        _plant_step(env, info_sim, out)
-        if out.reached:
+    terms, d_goal, d_path, progress, reached, collision, limit_hit = _plant_step(env, first)
+    if repeat == 1 or reached:  # one plant step (the paper's env): its terms as they are
+        return (
+            terms.total,
+            reached,
+            _info(terms, collision, limit_hit, d_goal, d_path, progress, reached),
+        )
+    sums = list(terms)
+    reward = terms.total
+    for _ in range(repeat - 1):
+        t, d_goal, dp, pr, reached, c, hit = _plant_step(env, env.sim.step(env._cmd))
+        sums = [a + b for a, b in zip(sums, t, strict=True)]
+        reward += t.total
+        d_path = max(d_path, dp)
+        progress += pr
+        collision |= c
+        limit_hit |= hit
+        if reached:
             break
-    return out
+    return reward, reached, _info(sums, collision, limit_hit, d_goal, d_path, progress, reached)
 
 
-def _plant_step(env: ReachEnv, info_sim: StepInfo, out: ActionOutcome) -> None:
+def _info(
+    terms: RewardTerms | list[float],
+    collision: bool,
+    limit_hit: bool,
+    d_goal: float,
+    d_path: float,
+    progress: int,
+    reached: bool,
+) -> dict[str, Any]:
+    """The step's info; the reward keys in :data:`~reftraj.env.reward.INFO_KEYS` order."""
+    return {
+        "r_goal_distance": terms[0],
+        "r_goal": terms[1],
+        "r_collision": terms[2],
+        "r_angle_limit": terms[3],
+        "r_acceleration": terms[4],
+        "r_step": terms[5],
+        "r_path_distance": terms[6],
+        "r_progress": terms[7],
+        "r_acceleration_squared": terms[8],
+        "collision": collision,
+        "limit_hit": limit_hit,
+        "goal_distance": d_goal,
+        "path_distance": d_path,
+        "progress": progress,
+        "reached": reached,
+    }
+
+
+def _plant_step(
+    env: ReachEnv, info_sim: StepInfo
+) -> tuple[RewardTerms, float, float, int, bool, bool, bool]:
+    """Measure one plant step: (terms, d_goal, d_path, progress, reached, collision, limit_hit)."""
     q = env.sim.q
     # the previous configuration is the last row of the episode record
     d_goal, acc_norm, acc_sq, d_path, nni = step_measures(
@@ -113,15 +125,4 @@ def _plant_step(env: ReachEnv, info_sim: StepInfo, out: ActionOutcome) -> None:
     )
     env._plant_steps += 1
     env._traj[env._plant_steps] = q
-    if out.terms is None:  # the first plant step: its terms as they are (the paper's env)
-        out.terms, out.reward, out.d_path = terms, terms.total, d_path
-    else:
-        out.terms = [a + b for a, b in zip(out.terms, terms, strict=True)]
-        out.reward += terms.total
-        out.d_path = max(out.d_path, d_path)
-    out.reached = reached
-    out.collision |= collision
-    out.limit_hit |= info_sim.limit_hit
-    out.d_goal = d_goal
-    out.progress += progress
-    out.plant_steps += 1
+    return terms, d_goal, d_path, progress, reached, collision, info_sim.limit_hit
