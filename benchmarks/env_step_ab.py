@@ -33,7 +33,8 @@ def child(task_name: str, steps: int, repeat: int) -> dict[str, float | str]:
 
     task = make_task(task_name)
     ref = plan_reference(task, np.random.default_rng(0))
-    env = ReachEnv(task, ref.path, EnvConfig(action_repeat=repeat))
+    cfg = EnvConfig() if repeat == 1 else EnvConfig(action_repeat=repeat)  # trees before k
+    env = ReachEnv(task, ref.path, cfg)
     acts = np.random.default_rng(4).uniform(-0.3, 0.3, (steps, task.robot.nq)).astype(np.float32)
     h = hashlib.sha256()
     env.reset(seed=0)
@@ -79,7 +80,9 @@ def main(argv: list[str] | None = None) -> int:
             env = {**os.environ, "PYTHONPATH": os.path.abspath(tree)}
             cmd = [sys.executable, __file__, "--child", "--task", args.task]
             cmd += ["--steps", str(args.steps), "--repeat", str(args.repeat)]
-            out = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True)
+            out = subprocess.run(cmd, env=env, capture_output=True, text=True)
+            if out.returncode:
+                raise SystemExit(f"{tree}: {out.stderr}")
             runs[tree].append(json.loads(out.stdout.strip().splitlines()[-1]))
     print(
         f"ReachEnv.step on {args.task}, action_repeat {args.repeat}: us/step, best of 3 per round"
