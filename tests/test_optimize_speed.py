@@ -1,13 +1,27 @@
-"""The optimizer's work per start: stacked distance expressions, rounds, parallel starts."""
+"""The optimizer's work per start: stacked distance expressions, rounds, parallel starts,
+the fastest verified time shared by the starts."""
 
 from __future__ import annotations
+
+import math
+import multiprocessing as mp
+from dataclasses import replace
 
 import casadi as ca
 import numpy as np
 import pytest
 
-from reftraj.optimize import MinTimeProblem, optimal_motion, optimize, ruckig_start
+from reftraj.errors import ConfigError
+from reftraj.optimize import (
+    MinTimeProblem,
+    OptimizeConfig,
+    StartResult,
+    optimal_motion,
+    optimize,
+    ruckig_start,
+)
 from reftraj.optimize.collision import BallPairs, pair_distances
+from reftraj.optimize.solve import _Best
 from reftraj.tasks.task import Task
 
 
@@ -55,3 +69,58 @@ def test_parallel_starts_give_the_same_motion(tasks: dict[str, Task]) -> None:
     assert one.trajectory is not None and two.trajectory is not None
     np.testing.assert_array_equal(one.trajectory.q, two.trajectory.q)
     assert two.cpu_time > 0.0 and all(s.cpu_time > 0.0 for s in two.starts)
+
+
+def test_share_best_must_be_a_bool() -> None:
+    with pytest.raises(ConfigError, match="share_best"):
+        OptimizeConfig(share_best=1)  # type: ignore[arg-type]
+    assert OptimizeConfig().rounds == 2 and OptimizeConfig().share_best
+
+
+def test_a_round_no_faster_than_a_verified_time_ends_the_start(tasks: dict[str, Task]) -> None:
+    """BookShelf 3, RRT seed 1: round 1 is not verified, round 2 is (at the obstacle-free bound).
+
+    Another start that verified the bound already leaves nothing to gain: round 1 ends the
+    start; without sharing (or with nothing verified elsewhere) it goes on to round 2.
+    """
+    task = tasks["bookshelf-3"]
+    init = ruckig_start(task, 1)
+    bound = task.rest_time_bound(0.0035)
+    ended = optimize(task, init, known_best=lambda: bound)
+    assert ended.rounds == 1 and not ended.verified
+    assert ended.time is not None and ended.time >= bound - 1e-9
+    assert "start ended: round 1 not verified" in ended.status
+    on = optimize(task, init, known_best=lambda: math.inf)
+    off = optimize(task, init, OptimizeConfig(share_best=False), known_best=lambda: bound)
+    for res in (on, off):
+        assert res.rounds == 2 and res.verified
+        assert res.time == pytest.approx(bound)
+
+
+def test_shared_best_keeps_the_fastest_time(tasks: dict[str, Task]) -> None:
+    """BookShelf 2, seeds 0 and 1: seed 1 ends after its first round (seed 0 verified the
+    bound before), with the same optimum as when every start runs its rounds."""
+    task = tasks["bookshelf-2"]
+    shared = optimal_motion(task, seeds=(0, 1))
+    alone = optimal_motion(task, seeds=(0, 1), config=OptimizeConfig(share_best=False))
+    assert shared.time is not None and shared.time == alone.time
+    assert shared.time == pytest.approx(task.rest_time_bound(0.0035))
+    assert sum(s.rounds for s in shared.starts) < sum(s.rounds for s in alone.starts)
+    assert shared.starts[0].verified
+
+
+def test_the_best_time_is_shared_across_processes() -> None:
+    """A time a forked worker verifies is seen by the parent and by later workers."""
+    ctx = mp.get_context("fork")
+    best = _Best(ctx)
+    assert best.get() == math.inf
+    res = StartResult("s", 0.5, True, 0.3, True, "Solve_Succeeded", 1, 10, 100, 1.0)
+    proc = ctx.Process(target=best.offer, args=(res,))
+    proc.start()
+    proc.join()
+    assert proc.exitcode == 0
+    assert best.get() == pytest.approx(0.3)
+    best.offer(replace(res, time=0.4, initial_time=0.35))  # slower: no change
+    assert best.get() == pytest.approx(0.3)
+    best.offer(replace(res, verified=False, time=0.1, initial_time=0.2))  # initial verified
+    assert best.get() == pytest.approx(0.2)

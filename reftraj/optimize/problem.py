@@ -88,7 +88,14 @@ class OptimizeConfig:
         inflation: largest excess [m] of a covering ball over its capsule, > 0. Default 3 mm.
         activation: a ball pair enters the NLP at an evaluation point where its clearance
             (minus margins) is below this [m], > 0. Default 0.1 m.
-        rounds: active-set rounds per start (solve, add the pairs that came close, re-solve).
+        rounds: active-set rounds per start (solve, add the pairs that came close, re-solve),
+            default 2 (on the 7 paper tasks a third round never gave a task's best motion; the
+            version before used 3).
+        share_best: end a start after a round whose motion is not verified and not faster
+            than the fastest motion already verified (by any start of :func:`optimal_motion`,
+            in any of its processes, or an initial motion): its later rounds only add
+            constraints to the same problem from the same warm start. Default True (False:
+            every start runs its rounds, as before).
         max_iter: IPOPT iterations per solve.
         max_cpu_time: IPOPT CPU seconds per solve.
         tol: IPOPT tolerance.
@@ -104,7 +111,8 @@ class OptimizeConfig:
     margin: float = 0.005
     inflation: float = DEFAULT_INFLATION
     activation: float = 0.1
-    rounds: int = 3
+    rounds: int = 2
+    share_best: bool = True
     max_iter: int = 500
     max_cpu_time: float = 20.0
     tol: float = 1e-7
@@ -142,6 +150,10 @@ class OptimizeConfig:
         for name, y in (("margin", self.margin), ("regularization", self.regularization)):
             if not (math.isfinite(y) and y >= 0):
                 raise ConfigError(f"{name} must be >= 0, got {y!r}", input=name, value=y)
+        if not isinstance(self.share_best, bool):
+            raise ConfigError(
+                f"share_best must be True or False, got {self.share_best!r}", input="share_best"
+            )
 
     def n_segments(self, duration: float, jerk: bool = False) -> int:
         """``N`` for a warm start of ``duration`` [s] (``jerk``: the jerk-limited transcription)."""

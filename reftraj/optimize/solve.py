@@ -4,7 +4,7 @@ One start (:func:`optimize`): from an initial motion (a Ruckig trajectory along 
 a learnt rollout, any :class:`~reftraj.timing.trajectory.Trajectory` from the start to the goal),
 the knots are interpolated, the ball pairs closer than ``activation`` at the evaluation points
 become constraints there, IPOPT solves, and the pairs that came close in the solution are added
-for another round (at most ``rounds``), warm-started from the last solution. The solution is
+for another round (at most ``rounds``), from the same warm start. The solution is
 played on the control grid (:meth:`~reftraj.optimize.problem.Knots.to_trajectory`) and judged by
 :func:`~reftraj.verify.verify` (exact Coal geometry, certified continuous collision): whatever
 the NLP believes, only a verified motion counts.
@@ -12,14 +12,17 @@ the NLP believes, only a verified motion counts.
 Several starts (:func:`optimal_motion`): one per RRT seed (RRT + shortcut, then Ruckig blend,
 as the ``rrt-ruckig-blend`` baseline builds it) and any given initial motions; the result is the
 fastest verified motion among the optimized ones *and* the initial motions themselves, so it is
-never slower than a verified motion it started from.
+never slower than a verified motion it started from. With ``share_best`` (the default) the
+starts share the fastest time verified so far (across the processes with ``jobs``): a start
+whose round is not verified and no faster ends there instead of running more rounds.
 """
 
 from __future__ import annotations
 
+import math
 import multiprocessing as mp
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any
@@ -287,6 +290,7 @@ def optimize(
     plant: str = DEFAULT_PLANT,
     source: str = "initial",
     problem: MinTimeProblem | None = None,
+    known_best: Callable[[], float] | None = None,
 ) -> StartResult:
     """Optimize one initial motion into a minimum-time rest-to-rest motion (module notes).
 
@@ -298,6 +302,10 @@ def optimize(
             the jerk-limited transcription).
         source: a label for the start.
         problem: a :class:`MinTimeProblem` of this task to reuse (built otherwise).
+        known_best: the fastest time to rest [s] verified elsewhere so far (e.g. by other
+            starts; ``inf``: none), read after each round; with ``config.share_best`` a round
+            whose motion is not verified and not faster than it, or than the initial motion
+            if that is verified, ends the start (its status says so).
 
     Returns:
         The start's result; IPOPT not converging is a result (its status named), not an error.
@@ -323,7 +331,7 @@ def optimize(
     best: tuple[float, Trajectory] | None = None
     last: tuple[Trajectory, Verdict] | None = None
     points = prob.evaluation_points(n)
-    for rounds in range(1, cfg.rounds + 1):  # noqa: B007 - reported
+    for rounds in range(1, cfg.rounds + 1):
         new, status, _ok, it = prob.solve(guess, active, h_max)
         iters += it
         n_con = sum(a.size for a in active.values())
@@ -341,6 +349,20 @@ def optimize(
         p0, p1 = guess.positions(points), new.positions(points)
         if v.ok or float(np.min(prob.clearances(p1), initial=np.inf)) >= -_APART:
             break
+        # later rounds add constraints to the same problem from the same warm start: they are
+        # not expected to be faster than this one, so one no faster than a verified motion
+        # ends the start
+        if cfg.share_best and rounds < cfg.rounds:
+            floor = min(
+                t_init if v0.ok else math.inf, math.inf if known_best is None else known_best()
+            )
+            t_round = _time(v, traj)
+            if t_round >= floor - 1e-9:
+                status += (
+                    f" (start ended: round {rounds} not verified at {t_round:.4f} s, no faster "
+                    f"than {floor:.4f} s verified)"
+                )
+                break
         # else the pairs that come close anywhere between the start of the round and its
         # solution (not only at the solution: a solve that cut through an obstacle is redone
         # from the same start with those pairs, instead of being pushed out from inside)
@@ -386,8 +408,29 @@ def ruckig_start(task: Task, seed: int, mode: str = "blend", dt: float = 0.0035)
 
 
 #: What the worker processes of :func:`optimal_motion` inherit (set before they fork: a Task
-#: does not pickle): task, config, plant, mode, problem.
+#: does not pickle): task, config, plant, mode, problem, best (the shared :class:`_Best`).
 _FORKED: dict[str, Any] = {}
+
+
+class _Best:
+    """The fastest time to rest [s] verified so far by the starts, in shared memory.
+
+    Created before the worker processes fork, so that they all read and lower the same value.
+    """
+
+    def __init__(self, ctx: Any) -> None:
+        self._value = ctx.Value("d", math.inf)
+
+    def get(self) -> float:
+        """The fastest verified time so far (``inf``: none)."""
+        return float(self._value.value)
+
+    def offer(self, res: StartResult) -> None:
+        """Lower the value to ``res``'s verified times (optimized or initial)."""
+        for ok, t in ((res.verified, res.time), (res.initial_verified, res.initial_time)):
+            if ok and t is not None:
+                with self._value.get_lock():
+                    self._value.value = min(self._value.value, t)
 
 
 def _run_start(job: tuple[str, int | Trajectory, str]) -> StartResult:
@@ -396,10 +439,13 @@ def _run_start(job: tuple[str, int | Trajectory, str]) -> StartResult:
     ``job``: ``("seed", seed, source)`` (planned here) or ``("initial", motion, source)``.
     """
     task, cfg, plant, mode, prob = (_FORKED[k] for k in ("task", "cfg", "plant", "mode", "prob"))
+    best: _Best = _FORKED["best"]
     kind, what, src = job
     if kind == "initial":
         assert isinstance(what, Trajectory)
-        return optimize(task, what, cfg, plant=plant, source=src, problem=prob)
+        res = optimize(task, what, cfg, plant=plant, source=src, problem=prob, known_best=best.get)
+        best.offer(res)
+        return res
     t1, c1 = time.perf_counter(), time.process_time()
     try:
         init = ruckig_start(task, int(what), mode, cfg.dt)  # type: ignore[arg-type]
@@ -408,7 +454,8 @@ def _run_start(job: tuple[str, int | Trajectory, str]) -> StartResult:
             src, None, False, None, False, f"no start: {exc}", 0, 0, 0,
             time.perf_counter() - t1, cpu_time=time.process_time() - c1,
         )  # fmt: skip
-    res = optimize(task, init, cfg, plant=plant, source=src, problem=prob)
+    res = optimize(task, init, cfg, plant=plant, source=src, problem=prob, known_best=best.get)
+    best.offer(res)
     # planning included
     return replace(res, solve_time=time.perf_counter() - t1, cpu_time=time.process_time() - c1)
 
@@ -453,11 +500,12 @@ def optimal_motion(
         ("seed", int(seed), f"rrt-ruckig-{mode} seed {seed}") for seed in seeds
     ]
     work += [("initial", init, f"initial {i}") for i, init in enumerate(initial)]
-    _FORKED.update(task=task, cfg=cfg, plant=plant, mode=mode, prob=prob)
+    fork = "fork" in mp.get_all_start_methods()
+    ctx = mp.get_context("fork" if fork else None)
+    _FORKED.update(task=task, cfg=cfg, plant=plant, mode=mode, prob=prob, best=_Best(ctx))
     try:
-        jobs = min(jobs, len(work)) if "fork" in mp.get_all_start_methods() else 1
+        jobs = min(jobs, len(work)) if fork else 1
         if jobs > 1:
-            ctx = mp.get_context("fork")
             with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as ex:
                 starts = list(ex.map(_run_start, work))
         else:
