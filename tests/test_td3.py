@@ -544,8 +544,8 @@ def test_corrupted_state_dict_is_refused_and_changes_nothing() -> None:
     state["replay"]["pos"] = 7
     refused(state, "replay.pos")
     plain = TD3(OBS, ACT, small_config(self_imitation=False), seed=0)
-    with pytest.raises(CheckpointError, match="top_k"):
-        plain.load_state_dict(src.state_dict())
+    with pytest.raises(CheckpointError, match="self_imitation: True -> False"):
+        plain.load_state_dict(src.state_dict())  # another configuration, named
 
 
 @pytest.mark.parametrize(
@@ -611,3 +611,33 @@ def test_registry_factory_and_from_env() -> None:
         make_learner("td3", _fake_env(), seed=0, config=small_config(), gamma=0.5)
     with pytest.raises(ConfigError, match="bogus"):
         make_learner("td3", _fake_env(), seed=0, bogus=3)
+
+
+def test_gamma_defaults_to_the_plants_discount_and_an_explicit_one_is_kept() -> None:
+    from reftraj.learners.td3_config import GAMMAS, default_gamma
+
+    assert TD3Config().gamma is None
+    assert (default_gamma("velocity"), default_gamma("acceleration"), default_gamma("jerk")) == (
+        0.9,
+        0.98,
+        0.98,
+    )
+    with pytest.raises(ConfigError, match="plant"):
+        default_gamma("torque")
+    for plant, gamma in GAMMAS.items():
+        assert TD3(4, 2, small_config(), plant=plant).config.gamma == gamma
+        env = _fake_env()
+        env.config.plant = plant
+        assert make_learner("td3", env, seed=0, buffer_size=500).config.gamma == gamma
+        assert make_learner("td3", env, seed=0, gamma=0.5).config.gamma == 0.5
+
+
+def test_a_checkpoint_of_another_discount_is_refused_naming_it() -> None:
+    old = TD3(4, 2, small_config(gamma=0.9), plant="acceleration")
+    state = old.state_dict()
+    new = TD3(4, 2, small_config(), plant="acceleration")  # the plant's 0.98
+    with pytest.raises(CheckpointError, match=r"gamma: 0\.9 -> 0\.98"):
+        new.load_state_dict(state)
+    TD3(4, 2, small_config(gamma=0.9, num_threads=None), plant="acceleration").load_state_dict(
+        state
+    )  # where the update runs may differ

@@ -356,3 +356,16 @@ def test_best_policy_survives_resume(task, ref, tmp_path):
     assert _same(resumed.best_evaluation, full.best_evaluation)  # (NaN-aware)
     obs = np.linspace(-0.5, 0.5, 12).astype(np.float32)
     np.testing.assert_array_equal(resumed.policy().act_fn(obs), full.policy().act_fn(obs))
+
+
+def test_a_verified_evaluation_competes_before_the_curriculum_finishes() -> None:
+    from reftraj.learners.evaluation import competes
+
+    nan = float("nan")
+    # the velocity plant (nothing verified): only after the curriculum
+    assert not competes({"curriculum_finished": False, "eval_verified": nan, "eval_success": 1.0})
+    assert competes({"curriculum_finished": True, "eval_verified": nan})
+    # an executable plant: a verified motion is executable whatever the curriculum's state
+    assert competes({"curriculum_finished": False, "eval_verified": 0.5})
+    assert not competes({"curriculum_finished": False, "eval_verified": 0.0, "eval_success": 1.0})
+    assert competes({"curriculum_finished": True, "eval_verified": 0.0})

@@ -10,7 +10,7 @@ import numpy as np
 from reftraj.learners.protocol import Learner
 from reftraj.tasks.task import Task
 
-__all__ = ["evaluate_policy"]
+__all__ = ["competes", "evaluate_policy"]
 
 
 def evaluate_policy(
@@ -80,6 +80,18 @@ def evaluate_policy(
         "eval_verified": math.nan if plant == "velocity" else verified / len(tasks),
         "eval_time_to_rest": float(np.mean(rest)) if rest else math.nan,
     }
+
+
+def competes(ev: dict[str, Any]) -> bool:
+    """Whether evaluation ``ev`` may become the kept policy's.
+
+    On the velocity plant (``eval_verified`` NaN) only once the curriculum finished (the
+    collision penalty fully applied); on an executable plant also before, when it verified a
+    motion (rest to rest at the true goal within the limits, collision-free): such a motion is
+    executable whatever the curriculum's state.
+    """
+    verified = ev.get("eval_verified", math.nan)
+    return bool(ev.get("curriculum_finished")) or (math.isfinite(verified) and verified > 0)
 
 
 def _better(ev: dict[str, Any], best: dict[str, Any] | None) -> bool:

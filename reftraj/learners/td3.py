@@ -59,7 +59,7 @@ from reftraj.learners.protocol import (
 )
 from reftraj.learners.replay import UniformReplay
 from reftraj.learners.td3_buffers import bc_minibatches, minibatch_randomness, new_replay, new_top_k
-from reftraj.learners.td3_config import TD3Config
+from reftraj.learners.td3_config import TD3Config, default_gamma
 from reftraj.learners.td3_state import (
     learner_state,
     policy_from_state,
@@ -190,6 +190,8 @@ class ReferenceEngine:
         the TD errors (2, B), the critic loss and the minibatch's mean Q1.
         """
         c, n = self.config, self.nets
+        gamma = c.gamma
+        assert gamma is not None, "TD3.__init__ resolves gamma from the plant"
         batch = replay.gather(idx, w.astype(np.float32))
         obs, actions, next_obs = map(self._tensor, (batch.obs, batch.actions, batch.next_obs))
         rewards, dones, weights = (
@@ -202,7 +204,7 @@ class ReferenceEngine:
             rewards,
             dones,
             self._tensor(noise),
-            c.gamma,
+            gamma,
         )
         q = n.critic(obs, actions)
         loss, td = critic_loss(q, y, weights)
@@ -285,6 +287,8 @@ class TD3:
             raise ConfigError(
                 f"config must be a TD3Config, got {type(cfg).__name__}", input="config"
             )
+        if cfg.gamma is None:  # the plant's discount (GAMMAS)
+            cfg = replace(cfg, gamma=default_gamma(str(plant)))
         self.config = cfg
         self.obs_dim, self.act_dim = obs_dim, act_dim
         self.goal_conditioned = bool(goal_conditioned)

@@ -11,9 +11,29 @@ import torch
 
 from reftraj.errors import ConfigError
 
-__all__ = ["ENGINES", "TD3Config"]
+__all__ = ["ENGINES", "GAMMAS", "TD3Config", "default_gamma"]
 
 ENGINES = ("auto", "fast", "reference")
+
+
+#: The discount by plant when :attr:`TD3Config.gamma` is None: the paper's 0.9 on its velocity
+#: plant (a command is applied at once: ~10 steps of horizon suffice); 0.98 (~50 steps, 0.175 s)
+#: where the velocity follows the command within the acceleration limits and stopping from full
+#: speed takes 0.1-0.3 s (measured: ``docs/learning.md``).
+GAMMAS: dict[str, float] = {"velocity": 0.9, "acceleration": 0.98, "jerk": 0.98}
+
+
+def default_gamma(plant: str) -> float:
+    """The discount :class:`TD3` uses on ``plant`` when its config leaves ``gamma`` None.
+
+    Raises:
+        ConfigError: an unknown plant (the known ones are named).
+    """
+    if plant not in GAMMAS:
+        raise ConfigError(
+            f"plant must be one of {sorted(GAMMAS)}, got {plant!r}", input="plant", value=plant
+        )
+    return GAMMAS[plant]
 
 
 @dataclass(frozen=True)
@@ -26,7 +46,11 @@ class TD3Config:
         critic_lr: Adam learning rate of the critics (paper: 1e-3).
         adam_eps: Adam's denominator offset (TensorFlow's default 1e-8; the paper used TF's
             defaults besides the learning rate).
-        gamma: discount factor in [0, 1] (paper: 0.9).
+        gamma: discount factor in [0, 1]; None (the default): the plant's,
+            :func:`default_gamma`: the paper's 0.9 on its velocity plant, 0.98 on the
+            acceleration and jerk plants, where stopping from full speed takes tens of control
+            steps and 0.9's horizon of ~10 steps cannot see a collision or an overshoot coming
+            in time (``docs/learning.md``).
         tau: Polyak step of the target networks in (0, 1] (paper: decay 0.995, tau 0.005).
         batch_size: minibatch size of the critic and actor updates (paper: 100), also the
             size of the top-K batch of the behaviour-cloning loss.
@@ -47,8 +71,8 @@ class TD3Config:
         self_imitation: add the behaviour-cloning loss on the top-K episodes (paper).
         bc_weight: lambda_BC, the weight of L_BC against -Q1 in the actor loss. The paper does
             not give its value; 1.0 makes a unit squared action error (actions in [-1, 1])
-            weigh like a unit of Q, and with gamma = 0.9 the Q values stay of the order of ten
-            rewards, so neither term drowns the other.
+            weigh like a unit of Q, and with gamma = 0.9 (0.98) the Q values stay of the order
+            of ten (fifty) rewards, so neither term drowns the other.
         q_filter: apply L_BC only where Q1 rates the stored action above the actor's
             (Nair et al. 2018); False imitates every sample.
         top_k: episodes kept by the top-K buffer (paper: 5); self-imitation starts once it
@@ -78,7 +102,7 @@ class TD3Config:
     actor_lr: float = 1e-3
     critic_lr: float = 1e-3
     adam_eps: float = 1e-8
-    gamma: float = 0.9
+    gamma: float | None = None
     tau: float = 0.005
     batch_size: int = 100
     policy_noise: float = 0.2
@@ -127,7 +151,8 @@ class TD3Config:
         inf = math.inf
         for name in ("actor_lr", "critic_lr", "adam_eps"):
             num(name, 0.0, inf, True, True)
-        num("gamma", 0.0, 1.0, False)
+        if self.gamma is not None:
+            num("gamma", 0.0, 1.0, False)
         num("tau", 0.0, 1.0, True)
         for name in ("policy_noise", "noise_clip", "exploration_noise", "bc_weight"):
             num(name, 0.0, inf, False, True)

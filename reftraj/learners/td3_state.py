@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import torch
 
+from reftraj._diff import describe_differences, differences
 from reftraj.errors import CheckpointError
 from reftraj.learners._state import F32, check_state, torch_generator_state
 from reftraj.learners.networks import numpy_actor
@@ -122,6 +123,11 @@ def learner_state(learner: TD3) -> dict[str, Any]:
     }
 
 
+#: TD3Config fields that may differ on resume: where and how fast the update runs, not what
+#: it computes (the engines agree to float32 rounding only, so ``engine`` is compared).
+_CONFIG_FREE = ("device", "num_threads")
+
+
 def restore_learner(learner: TD3, state: dict[str, Any]) -> None:
     """Load ``state`` into ``learner`` (the body of :meth:`TD3.load_state_dict`).
 
@@ -139,6 +145,16 @@ def restore_learner(learner: TD3, state: dict[str, Any]) -> None:
         equal=("version", "obs_dim", "act_dim"),
         opaque=("config", "replay", "top_k"),
     )
+    saved = state["config"] if isinstance(state["config"], dict) else {}
+    diff = differences(saved, learner.config.to_dict(), ignore=_CONFIG_FREE)
+    if diff:
+        raise CheckpointError(
+            "TD3 checkpoint of another configuration: "
+            f"{describe_differences(saved, learner.config.to_dict(), diff)} (the checkpoint's "
+            "first; e.g. gamma, which defaults to the plant's since session 6: set it as the run "
+            "had it, --set td3.gamma=0.9)",
+            input="config." + diff[0],
+        )
     credit = state["counters"]["update_credit"]
     if not 0 <= credit < 1:
         raise CheckpointError(

@@ -43,7 +43,7 @@ from reftraj.env.reach import ReachEnv
 from reftraj.errors import CheckpointError, ReftrajError, TrainingDivergedError
 from reftraj.learners._train_controls import _Progress, _stop_flag
 from reftraj.learners.checkpoint import load_checkpoint, save_checkpoint
-from reftraj.learners.evaluation import _better, evaluate_policy
+from reftraj.learners.evaluation import _better, competes, evaluate_policy
 from reftraj.learners.protocol import Episode, Learner, Policy, make_learner
 from reftraj.learners.schedule import EpisodeSchedule, ReferenceRecord, should_update_reference
 from reftraj.learners.train_config import RESUME_FREE_KEYS, VARIANTS, TrainConfig, variant
@@ -416,8 +416,7 @@ def train(
                         **evaluate_policy(learner, eval_tasks, eval_steps, action_repeat=repeat),
                     }
                     evaluations.append(ev)
-                    # only policies trained with the collision penalty fully applied compete
-                    if ev["curriculum_finished"] and _better(ev, best_eval):
+                    if competes(ev) and _better(ev, best_eval):
                         best_eval = ev
                         best_policy = held(learner.policy(), repeat)
                         best_state = policy_state() if policy_state is not None else None

@@ -35,11 +35,13 @@ class TrainConfig:
         env: the environment settings (reward weights, curriculum, p_reset, ...).
         update_reference: replace the reference by better episodes (self-imitation of paths).
         eval_every: greedy evaluation every this many env steps (0: only at the end). An
-            evaluation is one rollout per goal (~10 ms each); the best evaluated policy among
-            those trained after the curriculum finished (collision penalty fully applied) is kept
+            evaluation is one rollout per goal (~10 ms each); the best evaluated policy is kept
             (:attr:`TrainResult.best_policy`), since TD3's greedy policy can fluctuate between
-            evaluations; on an executable plant "best" is the fastest verified motion (handed
-            over to the finisher, rest to rest within the limits, see :func:`evaluate_policy`).
+            evaluations. On an executable plant "best" is the fastest verified motion (handed
+            over to the finisher, rest to rest within the limits, collision-free, see
+            :func:`evaluate_policy`), from any evaluation that verified one; on the velocity
+            plant the best by the paper's criterion among the evaluations after the curriculum
+            finished (collision penalty fully applied).
         eval_max_steps: step budget of an evaluation rollout.
         checkpoint_every: checkpoint every this many env steps (0: only at the end).
         checkpoint_seconds: also checkpoint at the first episode boundary after this many

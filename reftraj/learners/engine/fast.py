@@ -102,6 +102,7 @@ class FastEngine:
         q1_bc = self._p_q1_bc.q.numpy()
         self._q1_spi_np, self._q1_sa_np = q1_bc[b : 2 * b], q1_bc[2 * b :]
         self._q_head_np = {False: self._p_q1.q_head.numpy(), True: self._p_q1_bc.q_head.numpy()}
+        assert config.gamma is not None, "TD3.__init__ resolves gamma from the plant"
         self._gamma, self._w_scale = np.float32(config.gamma), np.float32(2.0 / b)
         self._bc_scale = np.float32(2.0 * config.bc_weight / b)
         self._actor_p, self._critic_p = nets.actor.flat.detach(), nets.critic.flat.detach()
