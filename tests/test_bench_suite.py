@@ -332,6 +332,16 @@ def test_results_page_from_the_newest_runs(tmp_path: Path) -> None:
     text = dest.read_text()
     assert f"{len(cells) - 1} of {len(cells)} cells finished" in text
     assert (run.folder / "frontier_bookshelf-1.png").is_file()
+    # each cell names the commit that ran it; a run resumed on other code says so
+    from reftraj.bench.suite.reporting import cell_commits, write_report
+
+    head = json.loads((run.folder / "run.json").read_text())
+    assert cell_commits(run.folder) == {head["commit"]: len(cells) - 1}
+    first = cells[0]
+    record = json.loads(first.read_text())
+    first.write_text(json.dumps({**record, "commit": "0123456789abcdef"}))
+    summary = write_report(run.folder).read_text()
+    assert "0123456789 (1 cells)" in summary and "resumed on newer code" in summary
 
 
 def test_ctrl_c_during_training_records_no_cell_and_resumes_the_training(tmp_path: Path) -> None:

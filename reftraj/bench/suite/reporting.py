@@ -35,7 +35,7 @@ from reftraj._io import atomic_write_text
 from reftraj.bench.suite.config import KINDS
 from reftraj.bench.suite.runner import read_rows
 
-__all__ = ["PAPER_TABLE1", "PAPER_TABLE2", "stats", "write_report"]
+__all__ = ["PAPER_TABLE1", "PAPER_TABLE2", "cell_commits", "stats", "write_report"]
 
 #: The paper's Table I: time [s] to reach the goal (velocity plant, until the goal radius).
 PAPER_TABLE1: dict[str, dict[str, float]] = {
@@ -350,6 +350,15 @@ _KIND: dict[str, Callable[[list[dict[str, Any]], Path], str]] = {
 }
 
 
+def cell_commits(folder: str | Path) -> dict[str | None, int]:
+    """Commit -> number of the run's finished cells it ran (None: a cell file without one)."""
+    out: dict[str | None, int] = {}
+    for p in sorted(Path(folder, "cells").glob("*.json")):
+        c = json.loads(p.read_text()).get("commit")
+        out[c] = out.get(c, 0) + 1
+    return out
+
+
 def write_report(folder: str | Path) -> Path:
     """Write ``summary.md`` and the plots of a run folder; returns the summary's path."""
     folder = Path(folder)
@@ -376,8 +385,15 @@ def write_report(folder: str | Path) -> Path:
         f"{json.dumps(cfg.get('settings'))}",
         f"- cells finished: {done} of {len(head.get('cells', []))}"
         + (f"; {len(failed)} failed (see failed/)" if failed else ""),
-        "",
     ]
+    commits = cell_commits(folder)
+    if set(commits) - {head.get("commit")}:
+        lines.append(
+            "- the finished cells were run by commits "
+            + ", ".join(f"{str(c)[:10]} ({n} cells)" for c, n in commits.items())
+            + " (the run was resumed on newer code)"
+        )
+    lines.append("")
     if rows:
         lines.append(_KIND[cfg["kind"]](rows, folder))
     for p in failed:

@@ -5,8 +5,9 @@
 * ``run.json``: the header: format, the suite's resolved configuration (grid, seeds,
   settings, quick or not), the command, the commit (and whether the tree had local changes),
   the machine, the start date, the number of cells;
-* ``cells/<id>.json``: one file per finished cell (its key, parameters and rows), written
-  atomically when the cell ends: the marker that the cell is done;
+* ``cells/<id>.json``: one file per finished cell (its key, parameters, rows, date and the
+  commit that ran it: a resumed run may span commits), written atomically when the cell ends:
+  the marker that the cell is done;
 * ``artifacts/<id>-<name>``: files a cell produced (Figure 5's trajectories), written before its
   cell file;
 * ``failed/<id>.json``: a cell that raised (error and traceback); it is run again on resume;
@@ -268,6 +269,8 @@ def run_suite(
         }
         atomic_write_text(folder / "run.json", json_dumps(head, indent=2))
     done = _done_ids(folder)
+    # the code that runs this part (a resumed run may span commits: each cell names its own)
+    commit = _git("rev-parse", "HEAD")
     # a training cell checkpoints itself in work/<id>/ (where the executor shares this disk)
     shared = executor == "local" or address is None
     todo = run_order(
@@ -299,6 +302,7 @@ def run_suite(
                 "rows": output.rows,
                 "artifacts": names,
                 "date": _now().isoformat(timespec="seconds"),
+                "commit": commit,
             }
             atomic_write_text(folder / "cells" / f"{cell.id}.json", json_dumps(record, indent=1))
             failed = folder / "failed" / f"{cell.id}.json"
