@@ -140,12 +140,3 @@ def test_convex_links_are_covered_by_their_balls(panda) -> None:  # type: ignore
         d = np.linalg.norm(pts[:, None] - balls.centres[mine][None], axis=2) - balls.radii[mine]
         assert np.all(d.min(axis=1) <= 1e-9), obj.name
     assert n_convex >= 5
-
-
-def test_a_hull_cover_that_does_not_fit_is_a_model_error() -> None:
-    """The UR5's shoulder hull, in its enclosing capsule, cuts into its table at the start."""
-    from reftraj.tasks import make_task
-
-    task = make_task("ur5-bookshelf-1")
-    with pytest.raises(CollisionModelError, match="shoulder_link_0"):
-        optimal_motion(task, seeds=())

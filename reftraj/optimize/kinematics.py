@@ -7,9 +7,9 @@ segment point, and that point lies within ``s / 2`` of a centre along the axis, 
 ``sqrt(r^2 + s^2/4)`` of that centre (in the caps, within ``r`` of an end centre). The cover is
 conservative (it contains the capsule); ``n`` is the smallest count whose radius exceeds ``r`` by
 at most ``inflation``. A sphere is its own cover. A convex hull (the UR5's and Panda's links), a
-box or a cylinder is first enclosed in a capsule (on the principal axis of its vertices, the
-radius the farthest vertex from the segment: it contains the hull, conservatively, often with
-centimetres to spare), which is then covered so. Other robot shapes (triangle meshes) are not
+box or a cylinder is covered by several balls, each around an exact convex piece of it
+(:func:`reftraj.optimize.cover.hull_cover`: conservative, and chosen by a documented rule to
+reach little beyond the shape). Other robot shapes (triangle meshes) are not
 expressed: :func:`fit_spheres` raises a :class:`~reftraj.errors.CollisionModelError` that names
 them.
 
@@ -30,6 +30,7 @@ from numpy.typing import NDArray
 
 from reftraj.errors import CollisionModelError, ConfigError
 from reftraj.ik import frame_pose_function
+from reftraj.optimize.cover import DEFAULT_MAX_BALLS, DEFAULT_TOLERANCE, hull_cover
 
 __all__ = [
     "DEFAULT_INFLATION",
@@ -55,8 +56,9 @@ class RobotSpheres:
         joint: parent joint of each ball (0: the fixed base), shape (S,).
         centres: centres in the parent joint's frame [m], shape (S, 3).
         radii: radii [m], shape (S,).
-        enclosed: per robot geometry, whether it was enclosed in a capsule first (a convex
-            hull, box or cylinder: its cover is looser).
+        enclosed: per robot geometry, whether it is a convex hull, box or cylinder (covered by
+            balls around its pieces, :func:`~reftraj.optimize.cover.hull_cover`: looser than a
+            capsule's or sphere's cover).
     """
 
     geometry: IntArray
@@ -99,44 +101,14 @@ def _segment_balls(
     return a + t * (b - a), np.full(n, math.sqrt(radius**2 + spacing**2 / 4.0))
 
 
-def _hull_points(shape: coal.CollisionGeometry) -> FloatArray:
-    """Points whose convex hull is ``shape`` (a box's corners, a convex mesh's vertices).
-
-    A cylinder (radius ``r``, half length ``l``) gives the ends of its axis and two points
-    ``r`` from them, so that its enclosing capsule is the capsule ``(r, l)``, which contains it.
-    """
-    if isinstance(shape, coal.Box):
-        h = np.asarray(shape.halfSide, dtype=float)
-        return np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)]) * h
-    if isinstance(shape, coal.Cylinder):
-        r, half = float(shape.radius), float(shape.halfLength)
-        return np.array([[0, 0, -half], [0, 0, half], [r, 0, -half], [r, 0, half]])
-    return np.asarray(shape.points(), dtype=float)
-
-
-def _enclosing_capsule(points: FloatArray) -> tuple[FloatArray, FloatArray, float]:
-    """A capsule (segment ``a``-``b``, radius) that contains every point of ``points`` (m, 3).
-
-    On the points' principal axis, its ends moved in by the largest distance from the axis; the
-    radius is then the largest distance of a point from the segment. A capsule is convex, so
-    it contains the points' convex hull (a conservative cover of a convex geometry).
-    """
-    centre = points.mean(axis=0)
-    x = points - centre
-    axis = np.linalg.svd(x, full_matrices=False)[2][0]
-    s = x @ axis
-    radial = float(np.max(np.linalg.norm(x - s[:, None] * axis, axis=1)))
-    lo, hi = float(s.min()) + radial, float(s.max()) - radial
-    if lo > hi:
-        lo = hi = 0.5 * (float(s.min()) + float(s.max()))
-    a, b = centre + lo * axis, centre + hi * axis
-    d = b - a
-    t = np.clip((points - a) @ d / max(float(d @ d), 1e-300), 0.0, 1.0)
-    r = float(np.max(np.linalg.norm(points - (a + t[:, None] * d), axis=1)))
-    return a, b, r
-
-
-def fit_spheres(geom_model: pin.GeometryModel, n_robot: int, inflation: float) -> RobotSpheres:
+def fit_spheres(
+    geom_model: pin.GeometryModel,
+    n_robot: int,
+    inflation: float,
+    *,
+    tolerance: float = DEFAULT_TOLERANCE,
+    max_balls: int = DEFAULT_MAX_BALLS,
+) -> RobotSpheres:
     """Cover the first ``n_robot`` geometries of ``geom_model`` (the robot's) with balls.
 
     Args:
@@ -144,6 +116,9 @@ def fit_spheres(geom_model: pin.GeometryModel, n_robot: int, inflation: float) -
             :attr:`reftraj.collision.CollisionChecker.geom_model`).
         n_robot: number of robot geometries.
         inflation: largest excess [m] of a ball's radius over its capsule's radius, > 0.
+        tolerance: a convex hull's, box's or cylinder's cover stops refining once no ball
+            reaches farther than this [m] beyond it (:func:`~reftraj.optimize.cover.hull_cover`).
+        max_balls: most balls per convex hull, box or cylinder.
 
     Raises:
         ConfigError: ``inflation`` not > 0.
@@ -174,8 +149,8 @@ def fit_spheres(geom_model: pin.GeometryModel, n_robot: int, inflation: float) -
             rad = np.array([float(shape.radius) + swept])
         elif isinstance(shape, coal.ConvexBase | coal.Box | coal.Cylinder):
             enclosed[i] = True
-            a, b, r = _enclosing_capsule(_hull_points(shape))
-            local, rad = _segment_balls(a, b, r + swept, inflation)
+            local, rad = hull_cover(shape, tolerance, max_balls)
+            rad = rad + swept
         else:
             raise CollisionModelError(
                 f"robot collision geometry {obj.name!r} is a {type(shape).__name__}; the "
