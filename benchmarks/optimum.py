@@ -1,4 +1,4 @@
-"""The optimum as a yardstick: time-optimal rest-to-rest motions on the paper's 7 tasks.
+"""The optimum as a yardstick: time-optimal rest-to-rest motions on the paper's and own tasks.
 
 Run: ``python benchmarks/optimum.py [--tasks ...] [--seeds 0 1 2] [--jobs 2]
 [--plant acceleration|jerk] [--tag T]``.
@@ -40,22 +40,24 @@ def _quoted() -> dict[str, dict[str, str]]:
     return out
 
 
-def _one(name: str, seeds: list[int], jobs: int, plant: str) -> dict[str, Any]:
+def _one(name: str, seeds: list[int], jobs: int, plant: str, pid: bool = False) -> dict[str, Any]:
     import numpy as np
 
     from reftraj.bench.methods import run_baseline
     from reftraj.errors import ReftrajError
-    from reftraj.optimize import optimal_motion
+    from reftraj.optimize import MinTimeProblem, optimal_motion
     from reftraj.planning.reference import plan_reference
     from reftraj.tasks import make_task
 
     task = make_task(name)
     ref = plan_reference(task, np.random.default_rng(seeds[0]))
     ruckig = {}
-    for m in ("rrt-ruckig-stop", "rrt-ruckig-blend"):
+    methods = ["rrt-ruckig-stop", "rrt-ruckig-blend"] + (["rrt-pid"] if pid else [])
+    for m in methods:
         r = run_baseline(m, task, ref.path, plant=plant)
         ruckig[m] = r.metrics.time_to_rest if r.success and r.metrics else None
     try:
+        prob = MinTimeProblem(task, jerk=plant == "jerk")
         res = optimal_motion(task, seeds=seeds, plant=plant, jobs=jobs)
     except ReftrajError as exc:  # e.g. a start the optimizer's cover cannot keep apart
         return {"task": name, "rest_bound": task.rest_time_bound(0.0035), "error": str(exc)}
@@ -64,6 +66,8 @@ def _one(name: str, seeds: list[int], jobs: int, plant: str) -> dict[str, Any]:
         "rest_bound": task.rest_time_bound(0.0035),
         "ruckig_stop": ruckig["rrt-ruckig-stop"],
         "ruckig_blend": ruckig["rrt-ruckig-blend"],
+        "pid": ruckig.get("rrt-pid"),
+        "balls": len(prob.spheres),
         **res.summary(),
     }
 
@@ -86,13 +90,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--tag", default="7tasks")
     args = parser.parse_args(argv)
     stamp = provenance()
-    rows = [_one(name, args.seeds, args.jobs, args.plant) for name in args.tasks]
+    quoted = _quoted() if args.plant == "acceleration" else {}
+    # the PID is rerun here (seed-0 path) for the tasks the learning summary does not quote
+    rows = [
+        _one(name, args.seeds, args.jobs, args.plant, pid=name not in quoted) for name in args.tasks
+    ]
     RESULTS.mkdir(parents=True, exist_ok=True)
     jl = RESULTS / f"optimum_{args.tag}.jsonl"
     with jl.open("w") as fh:
         for r in rows:
             fh.write(json.dumps({**r, **stamp}) + "\n")
-    quoted = _quoted() if args.plant == "acceleration" else {}
     md = [
         "# The optimum: time to rest at the goal [s] (ratio to the obstacle-free bound), "
         f"{args.plant} plant",
@@ -106,11 +113,13 @@ def main(argv: list[str] | None = None) -> int:
         "processes; they do not). Ruckig: along the seed-"
         f"{args.seeds[0]} path, rerun here. PID and RL (seed 0): quoted from "
         "`benchmarks/results/summary_acceleration.md` (the previous session's runs; '-': not "
-        "verified). RL / optimal: how far the learnt policy is from the optimum.",
+        "verified), or where it has none (the UR5 / Panda tasks) the `rrt-pid` baseline rerun "
+        "here along the seed-0 path (no '(quoted)' mark). RL / optimal: how far the learnt "
+        "policy is from the optimum. Balls: the optimizer's covering balls of the robot.",
         "",
-        f"| task | bound{' (no jerk limit)' if args.plant == 'jerk' else ''} | optimal | Ruckig stop | Ruckig blend | PID (quoted) | RL (quoted) | "
-        "RL / optimal | verified starts | solve time [s] | CPU [s] | kept |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        f"| task | bound{' (no jerk limit)' if args.plant == 'jerk' else ''} | optimal | Ruckig stop | Ruckig blend | PID | RL (quoted) | "
+        "RL / optimal | verified starts | solve time [s] | CPU [s] | balls | kept |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         if "error" in r:
@@ -118,6 +127,8 @@ def main(argv: list[str] | None = None) -> int:
             continue
         b, t = r["rest_bound"], r["time"]
         q = quoted.get(r["task"], {})
+        if "pid" not in q and r.get("pid") is not None:
+            q = {**q, "pid": f"{r['pid']:.4f} (rerun)"}
         rl = q.get("rl", "-")
         gap = "-"
         if t and rl not in ("-", ""):
@@ -127,7 +138,7 @@ def main(argv: list[str] | None = None) -> int:
             f"| {r['task']} | {b:.4f} | {opt} | {_f(r['ruckig_stop'])} | "
             f"{_f(r['ruckig_blend'])} | {q.get('pid', '-')} | {rl} | {gap} | "
             f"{r['verified_starts']}/{r['starts']} | {r['solve_time']:.1f} | "
-            f"{r['cpu_time']:.1f} | {r['source']} |"
+            f"{r['cpu_time']:.1f} | {r.get('balls', '-')} | {r['source']} |"
         )
     missing = [t for t in ARM_TASKS if t not in registered]
     md += [""]
