@@ -3,9 +3,10 @@
 Run: ``python benchmarks/optimum_speed.py [--tasks ...] [--seeds 0 1 2] [--jobs 2] [--tag T]``.
 
 For every task, one after the other and in the same process: :func:`reftraj.optimize.
-optimal_motion` with the settings before (``OptimizeConfig(rounds=3, share_best=False)``) and
-with the defaults now (``rounds=2``, ``share_best=True``), each with the Ruckig (blend) starts of
-the RRT seeds in ``--jobs`` processes. Per task: both optimal times (the verified time to rest)
+optimal_motion` with the settings before (``OptimizeConfig(rounds=3, share_best=False,
+chain_rule=False)``) and with the defaults now (``rounds=2``, ``share_best=True``,
+``chain_rule=True``), each with the Ruckig (blend) starts of the RRT seeds in ``--jobs``
+processes. Per task: both optimal times (the verified time to rest)
 and their ratio, wall and CPU seconds (planning included, summed over the processes), rounds and
 IPOPT iterations over the starts, and the wall time the starts would take on ``--jobs`` free
 cores (each start's CPU seconds handed, in order, to the first free process: what
@@ -26,7 +27,7 @@ from typing import Any
 
 RESULTS = FsPath(__file__).resolve().parent / "results"
 PAPER_TASKS = [f"bookshelf-{i}" for i in range(1, 7)] + ["open-computer"]
-SETTINGS = {"before": {"rounds": 3, "share_best": False}, "now": {}}
+SETTINGS = {"before": {"rounds": 3, "share_best": False, "chain_rule": False}, "now": {}}
 
 
 def free_wall(cpu: list[float], jobs: int) -> float:
@@ -98,8 +99,9 @@ def main(argv: list[str] | None = None) -> int:
         f"Made by `{stamp['command']}` at commit {stamp['commit']} on {stamp['date']}; load "
         f"average (1 / 5 / 15 min) {load0} before, {load1} after, on the shared 2-core machine.",
         "",
-        f"Before: `OptimizeConfig(rounds=3, share_best=False)`; now: the defaults (`rounds=2`, "
-        f"`share_best=True`). Each: `optimal_motion(task, seeds={args.seeds}, jobs={args.jobs})`,"
+        "Before: `OptimizeConfig(rounds=3, share_best=False, chain_rule=False)`; now: the "
+        "defaults (`rounds=2`, `share_best=True`, `chain_rule=True`). Each: "
+        f"`optimal_motion(task, seeds={args.seeds}, jobs={args.jobs})`,"
         " Ruckig-blend warm starts, planning included. CPU: seconds summed over the processes "
         "(independent of the load); wall: as measured here (it depends on the load); free: the "
         f"wall seconds on {args.jobs} free cores estimated from each start's CPU seconds (the "

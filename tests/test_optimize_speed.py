@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 import multiprocessing as mp
 from dataclasses import replace
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -21,7 +22,8 @@ from reftraj.optimize import (
     ruckig_start,
 )
 from reftraj.optimize.collision import BallPairs, pair_distances
-from reftraj.optimize.solve import _Best
+from reftraj.optimize.problem import knots_from_trajectory
+from reftraj.optimize.solve import _active, _Best
 from reftraj.tasks.task import Task
 
 
@@ -124,3 +126,49 @@ def test_the_best_time_is_shared_across_processes() -> None:
     assert best.get() == pytest.approx(0.3)
     best.offer(replace(res, verified=False, time=0.1, initial_time=0.2))  # initial verified
     assert best.get() == pytest.approx(0.2)
+
+
+@pytest.mark.parametrize("jerk", [False, True])
+def test_chain_rule_derivatives_equal_casadis(
+    bookshelf2: Task, jerk: bool, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The chain-rule Jacobian and Hessian given to IPOPT are CasADi's own, entry for entry.
+
+    On the NLP of a BookShelf 2 round (its active pairs from the Ruckig start), at random
+    unknowns and multipliers; both transcriptions.
+    """
+    cfg = OptimizeConfig(segments=12)
+    prob = MinTimeProblem(bookshelf2, cfg, jerk=jerk)
+    init = ruckig_start(bookshelf2, 0)
+    guess = knots_from_trajectory(init, 12, jerk=jerk)
+    active = _active(prob, guess, cfg.activation)
+    assert sum(a.size for a in active.values()) > 50
+    built: list[tuple[dict[str, Any], dict[str, Any]]] = []
+    real = ca.nlpsol
+
+    def capture(name: str, plugin: str, nlp: dict[str, Any], opts: dict[str, Any]) -> Any:
+        built.append((nlp, opts))
+        return real(name, plugin, nlp, opts)
+
+    monkeypatch.setattr(ca, "nlpsol", capture)  # the real one, the NLP it is given kept
+    prob.solve(guess, active, 1.5 * init.duration / 12)
+    monkeypatch.undo()
+    nlp, opts = built[0]
+    plain = {k: v for k, v in opts.items() if k not in ("hess_lag", "jac_g")}
+    ref = real("ref", "ipopt", nlp, plain)
+    rng = np.random.default_rng(0)
+    nx, ng = nlp["x"].numel(), nlp["g"].numel()
+    for _ in range(2):
+        x, lam = rng.uniform(0.1, 1.0, nx), rng.normal(size=ng)
+        mine = opts["hess_lag"](x, [], 1.3, lam)
+        theirs = ref.get_function("nlp_hess_l")(x, [], 1.3, lam)
+        assert mine.sparsity() == theirs.sparsity()
+        np.testing.assert_allclose(mine.full(), theirs.full(), atol=1e-12, rtol=1e-12)
+        for a, b in zip(opts["jac_g"](x, []), ref.get_function("nlp_jac_g")(x, []), strict=True):
+            assert a.sparsity() == b.sparsity()
+            np.testing.assert_allclose(a.full(), b.full(), atol=1e-12, rtol=1e-12)
+
+
+def test_chain_rule_must_be_a_bool() -> None:
+    with pytest.raises(ConfigError, match="chain_rule"):
+        OptimizeConfig(chain_rule="yes")  # type: ignore[arg-type]

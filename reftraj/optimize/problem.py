@@ -38,6 +38,11 @@ Collision avoidance: at ``samples_per_segment`` points of every segment (fractio
 the positions are the segment's polynomial; there, each active ball pair
 (:mod:`reftraj.optimize.collision`) must be apart by its margin plus ``OptimizeConfig.margin``.
 Which (point, pair) constraints are active is decided outside (:mod:`reftraj.optimize.solve`).
+
+Derivatives: the distances are written in the evaluation points' configurations and their
+Jacobian and Hessian are taken there (one nq x nq block per point) and carried to the unknowns by
+the chain rule (``OptimizeConfig.chain_rule``): the same matrices as CasADi's differentiation
+of the whole NLP, which took as long as IPOPT's solve on the long tasks.
 """
 
 from __future__ import annotations
@@ -96,6 +101,10 @@ class OptimizeConfig:
             in any of its processes, or an initial motion): its later rounds only add
             constraints to the same problem from the same warm start. Default True (False:
             every start runs its rounds, as before).
+        chain_rule: give IPOPT the constraints' Jacobian and the Lagrangian's Hessian with
+            their distance parts by the chain rule through the evaluation points'
+            configurations (the same matrices, built in a fraction of the time). Default True
+            (False: CasADi differentiates the whole NLP in the unknowns, as before).
         max_iter: IPOPT iterations per solve.
         max_cpu_time: IPOPT CPU seconds per solve.
         tol: IPOPT tolerance.
@@ -113,6 +122,7 @@ class OptimizeConfig:
     activation: float = 0.1
     rounds: int = 2
     share_best: bool = True
+    chain_rule: bool = True
     max_iter: int = 500
     max_cpu_time: float = 20.0
     tol: float = 1e-7
@@ -150,10 +160,9 @@ class OptimizeConfig:
         for name, y in (("margin", self.margin), ("regularization", self.regularization)):
             if not (math.isfinite(y) and y >= 0):
                 raise ConfigError(f"{name} must be >= 0, got {y!r}", input=name, value=y)
-        if not isinstance(self.share_best, bool):
-            raise ConfigError(
-                f"share_best must be True or False, got {self.share_best!r}", input="share_best"
-            )
+        for name, flag in (("share_best", self.share_best), ("chain_rule", self.chain_rule)):
+            if not isinstance(flag, bool):
+                raise ConfigError(f"{name} must be True or False, got {flag!r}", input=name)
 
     def n_segments(self, duration: float, jerk: bool = False) -> int:
         """``N`` for a warm start of ``duration`` [s] (``jerk``: the jerk-limited transcription)."""
@@ -250,6 +259,68 @@ def knots_from_trajectory(traj: Trajectory, n: int, jerk: bool = False) -> Knots
     a[0] = 0.0
     a[-1] = 0.0
     return Knots(h, q, v, a, np.diff(a, axis=0) / h)
+
+
+def _chain_derivatives(
+    xs: ca.SX,
+    f: ca.SX,
+    g: ca.SX,
+    start: int,
+    n_dist: int,
+    z: ca.SX,
+    dist_z: ca.SX,
+    zq: ca.SX,
+) -> dict[str, ca.Function]:
+    """The NLP's constraint Jacobian and Lagrangian Hessian by the chain rule (exact).
+
+    ``g[start : start + n_dist]`` are the distances ``dist_z``, functions of the evaluation
+    points' configurations ``z`` (nq, K), at ``z = zq(xs)``. Their Jacobian is ``J_z J`` and
+    their part of the Hessian ``J^T H_z J + sum_j (grad_z)_j hess(zq_j)``, with ``J_z``,
+    ``H_z``, ``grad_z`` the Jacobian of the distances and the Hessian and gradient of
+    ``lambda . dist`` in ``z`` (block diagonal: one nq x nq block per point, cheap to
+    differentiate) and ``J`` the Jacobian of ``zq`` (a few entries per row); the rest (the
+    integration, the limits, the objective) is differentiated as CasADi does. The same matrices
+    as CasADi's own (tested), built in a fraction of the time: differentiating the distances in
+    all the unknowns took as long as solving on the long tasks. The SX parts are composed in MX
+    (inlining the distances' Hessian, hundreds of thousands of nodes, into one SX function cost
+    more than it saved).
+
+    Returns:
+        ``{"hess_lag": nlp_hess_l(x, p, lam_f, lam_g) -> triu(H), "jac_g": nlp_jac_g(x, p) ->
+        (g, J)}``, the forms ``nlpsol`` takes.
+    """
+    lam_f = ca.SX.sym("lam_f")
+    lam_g = ca.SX.sym("lam_g", g.shape[0])
+    top, bottom = g[:start], g[start + n_dist :]
+    lam_r = ca.vertcat(lam_g[:start], lam_g[start + n_dist :])
+    rest_h = ca.hessian(lam_f * f + ca.dot(lam_r, ca.vertcat(top, bottom)), xs)[0]
+    x_m = ca.MX.sym("x", xs.shape[0])
+    lf_m = ca.MX.sym("lam_f")
+    lg_m = ca.MX.sym("lam_g", g.shape[0])
+    p_m = ca.MX.sym("p", 0, 1)
+    hess = ca.Function("rest_h", [xs, lam_f, lam_g], [rest_h])(x_m, lf_m, lg_m)
+    rest_j = [top, ca.jacobian(top, xs), bottom, ca.jacobian(bottom, xs)]
+    g_top, j_top, g_bot, j_bot = ca.Function("rest_j", [xs], rest_j)(x_m)
+    g_m, j_m = [g_top], [j_top]
+    if n_dist:
+        lam_d = ca.SX.sym("lam_d", n_dist)
+        zv, zqv = ca.vec(z), ca.vec(zq)
+        hz, gz = ca.hessian(ca.dot(lam_d, dist_z), zv)
+        w = ca.SX.sym("w", zv.shape[0])
+        second = ca.hessian(ca.dot(w, zqv), xs)[0]
+        zq_m, jq_m = ca.Function("zq", [xs], [zqv, ca.jacobian(zqv, xs)])(x_m)
+        hz_m, gz_m = ca.Function("hz", [zv, lam_d], [hz, gz])(zq_m, lg_m[start : start + n_dist])
+        hess += ca.mtimes(jq_m.T, ca.mtimes(hz_m, jq_m))
+        hess += ca.Function("second", [xs, w], [second])(x_m, gz_m)
+        d_m, jd_m = ca.Function("dz", [zv], [dist_z, ca.jacobian(dist_z, zv)])(zq_m)
+        g_m.append(d_m)
+        j_m.append(ca.mtimes(jd_m, jq_m))
+    g_m.append(g_bot)
+    j_m.append(j_bot)
+    return {
+        "hess_lag": ca.Function("nlp_hess_l", [x_m, p_m, lf_m, lg_m], [ca.triu(hess)]),
+        "jac_g": ca.Function("nlp_jac_g", [x_m, p_m], [ca.vertcat(*g_m), ca.vertcat(*j_m)]),
+    }
 
 
 class MinTimeProblem:
@@ -405,19 +476,20 @@ class MinTimeProblem:
             qp = q[:, i] + v[:, i] * tau + 0.5 * a[:, i] * tau**2
             qps.append(qp + jk[:, i] * tau**3 / 6 if jerk else qp)
         # the active pairs of every point, the points' balls side by side: one expression per
-        # obstacle (building them pair by pair took seconds)
-        cols: list[ca.SX] = []
-        sub: list[BallPairs] = []
-        for p, idx in sorted(active.items()):
-            if idx.size == 0:
-                continue
-            sub.append(self._parts(idx)[2].offset(len(self.spheres) * len(cols)))
-            cols.append(self.centres(qps[p]))
+        # obstacle (building them pair by pair took seconds), written in the points'
+        # configurations z (for the chain rule's derivatives), then in the unknowns
+        pts = [p for p, idx in sorted(active.items()) if idx.size]
+        z = ca.SX.sym("z", nq, len(pts))
+        sub = [self._parts(active[p])[2].offset(len(self.spheres) * k) for k, p in enumerate(pts)]
+        zq = ca.horzcat(*[qps[p] for p in pts]) if pts else ca.SX(nq, 0)
+        dist_z = ca.SX(0, 1)
         if sub:
-            radii = np.tile(self.spheres.radii, len(cols))
-            dist = pair_distances(ca.horzcat(*cols), radii, self.primitives, BallPairs.join(sub))
-            g_parts.append(dist)
-            lbg.append(np.zeros(dist.shape[0]))
+            radii = np.tile(self.spheres.radii, len(pts))
+            cols = ca.horzcat(*[self.centres(z[:, k]) for k in range(len(pts))])
+            dist_z = pair_distances(cols, radii, self.primitives, BallPairs.join(sub))
+            g_parts.append(ca.Function("dist", [z], [dist_z])(zq))
+            lbg.append(np.zeros(dist_z.shape[0]))
+        n_dist = dist_z.shape[0]
         # positions inside the limits at every evaluation point, tightened by the most a
         # quadratic piece of length h / m can bulge past its ends (a_max (h / m)^2 / 8)
         m = cfg.samples_per_segment
@@ -449,6 +521,8 @@ class MinTimeProblem:
                 "mu_strategy": "adaptive",
             },
         }
+        if cfg.chain_rule:
+            opts.update(_chain_derivatives(xs, f, gg, n_eq, n_dist, z, dist_z, zq))
         solver = ca.nlpsol("mintime", "ipopt", {"x": xs, "f": f, "g": gg}, opts)
         lo_q = np.repeat(self.lower[:, None], n + 1, axis=1)
         hi_q = np.repeat(self.upper[:, None], n + 1, axis=1)

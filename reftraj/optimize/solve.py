@@ -481,7 +481,9 @@ def optimal_motion(
             the jerk-limited transcription).
         mode: Ruckig's timing mode of the seeded starts (``"blend"`` or ``"stop"``).
         jobs: run the starts (planning included) in this many forked processes, >= 1 (the
-            result is the same; 1, or no ``fork`` start method: in this process).
+            same motion is kept; with ``config.share_best``, which starts end after a round
+            that another start's verified time made pointless can depend on the order the
+            processes finish in; 1, or no ``fork`` start method: in this process, in order).
 
     Returns:
         The result: ``trajectory`` None when no motion, optimized or initial, was verified
