@@ -116,7 +116,9 @@ class PIDTuneConfig:
     RMS acceleration). With ``objective="rest"`` (default) the successful trials are also scored
     by the steps to the entry plus the steps Ruckig needs from the entry state to rest at the
     goal (the finisher's motion, :class:`~reftraj.control.rest.RestPlanner`, one call per
-    trial; the collision check is left to the finisher), and a second pattern search, from the
+    trial; a trial that would become the best by that score has its motion to rest planned
+    and checked as the finisher does, limits and collisions, and counts only if it passes),
+    and a second pattern search, from the
     best trial by that score, minimizes it: the winner is the fastest to rest, what the rrt-pid
     baseline on an executable plant is judged by. The two disagree: on BookShelf 1 the fastest
     gains to the goal radius (0.2625 s) arrive faster and take longer to stop (0.3325 s to rest
@@ -232,9 +234,8 @@ class TuneResult:
             (None), and those of cut trials describe the cut rollout.
         wall_time: seconds the search took.
         rest_estimate: with ``objective="rest"``, the winner's time to rest [s] by the search's
-            score (goal-ball entry + Ruckig from there, no collision check: the finisher,
-            which may also switch elsewhere, is never slower when that motion is free); None
-            with ``"goal"``.
+            score (goal-ball entry + the checked motion to rest from there: the finisher, which
+            may also switch elsewhere, is never slower); None with ``"goal"``.
     """
 
     config: PIDConfig
@@ -333,6 +334,12 @@ def tune_pid(
             assert ro.reached_step is not None
             to_goal = (int(ro.reached_step), m.rms_acceleration)
             n_rest = None if rest is None else rest.total(ro)
+            if (
+                rest is not None
+                and n_rest is not None
+                and (best_rest[0] is None or _better((n_rest, m.rms_acceleration), best_rest[0]))
+            ):  # a new incumbent: its motion to rest must be free (the finisher's check)
+                n_rest = rest.total(ro, checked=True)
             to_rest = None if n_rest is None else (n_rest, m.rms_acceleration)
         seen[key] = (to_goal, to_rest, limit if cut else None)
         for score, inc_ in ((to_goal, best_goal), (to_rest, best_rest)):
@@ -396,16 +403,27 @@ class _RestSteps:
         from reftraj.control.rest import RestPlanner
 
         self.planner = RestPlanner(task.robot.limits, sim.dt, jerk_limited=sim.plant == "jerk")
+        self.checker = task.checker
         self.goal = np.asarray(task.goal, dtype=np.float64)
         self.dt = sim.dt
 
-    def total(self, ro: Rollout) -> int | None:
-        """Entry step + steps to rest; None when Ruckig finds no motion from the entry."""
+    def total(self, ro: Rollout, checked: bool = False) -> int | None:
+        """Entry step + steps to rest; None when Ruckig finds no motion from the entry.
+
+        ``checked``: the motion is planned and checked as the finisher checks it (limits across
+        the hand-over, collisions along it) and its own duration counted; None if it fails.
+        """
+        from reftraj.control.finisher import check_finisher
         from reftraj.timing.trajectory import Trajectory
 
         k = ro.reached_step
         assert k is not None
         h = Trajectory.from_positions(ro.trajectory.q[: k + 1], self.dt)
+        if checked:
+            motion = check_finisher(self.planner, self.checker, k, h, self.goal)
+            if isinstance(motion, str):
+                return None
+            return k + round(motion.duration / self.dt) - 1  # its last sample holds the goal
         try:
             dur = self.planner.duration(h.q[k], h.qd[k], h.qdd[k], self.goal, h.jerk[k])
         except ConfigError:

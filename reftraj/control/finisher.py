@@ -42,6 +42,7 @@ __all__ = [
     "Handover",
     "RestPlanner",
     "SwitchRule",
+    "check_finisher",
     "finish",
     "ruckig_to_rest",
 ]
@@ -107,14 +108,19 @@ class FinishResult:
         }
 
 
-def _check_finisher(
+def check_finisher(
     planner: RestPlanner,
     checker: CollisionChecker,
     k: int,
     history: Trajectory,
     goal: FloatArray,
 ) -> Trajectory | str:
-    """The finisher from sample k of ``history`` or why there is none."""
+    """The finisher from sample k of ``history`` or why there is none.
+
+    The motion to rest at ``goal`` [rad] that ``planner`` plans from sample ``k``'s state
+    (within the limits across the hand-over), or the reason it fails: Ruckig finds none, a limit
+    breaks, or it collides (``checker.path_free`` along its samples).
+    """
     try:
         traj = planner.plan(history.q[k], history.qd[k], history.qdd[k], goal, history.jerk[k])
     except (PlanningError, ConfigError) as exc:
@@ -250,7 +256,7 @@ def finish(
     for estimate, k in totals[:limit]:
         if estimate >= best - 1e-12:  # estimates never exceed the actual times
             break
-        res = checked[k] = _check_finisher(planner, task.checker, k, history, goal)
+        res = checked[k] = check_finisher(planner, task.checker, k, history, goal)
         if isinstance(res, Trajectory) and k * dt + res.duration - dt < best - 1e-12:
             chosen, best = (k, res), k * dt + res.duration - dt
     tried = len(checked)
@@ -265,7 +271,7 @@ def finish(
             if entry > last:
                 res = f"the inner rollout collides at sample {int(inner.collisions[0])}"
             else:
-                res = _check_finisher(planner, task.checker, entry, history, goal)
+                res = check_finisher(planner, task.checker, entry, history, goal)
         if isinstance(res, Trajectory):
             entry_time = (entry + len(res) - 2) * dt
         else:
