@@ -98,6 +98,7 @@ def run_one(args: argparse.Namespace, seed: int) -> dict[str, Any]:
         "curriculum_config": asdict(cfg.env.curriculum),
         "interrupted": res.interrupted,
         "action_repeat": args.action_repeat,
+        "gamma": getattr(getattr(res.learner, "config", None), "gamma", None),
         "episode_factor": args.factor,
         "max_steps": env.max_steps,
         "reference_length": float(
@@ -145,14 +146,15 @@ def render(rows: list[dict[str, Any]], out: FsPath) -> None:
         "`long_tasks.jsonl`). Acceleration plant, full variant. Time to rest [s] of verified "
         "motions (rest to rest within the limits, collision-free); '-': not verified.",
         "",
-        "| curriculum (retreat rate) | repeat | episode [steps] | seed | steps | wall [s] | goals reached | "
+        "| curriculum (retreat rate) | repeat | gamma | episode [steps] | seed | steps | wall [s] | goals reached | "
         "clean successes (from start) | curriculum finished | evals verified | RL | PID | "
         "Ruckig stop | Ruckig blend | bound | reference [rad] / Ruckig [s] |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         lines.append(
-            f"| {r['curriculum']} ({_retreat(r)}) | {r['action_repeat']} | {r['max_steps']} | {r['seed']} | "
+            f"| {r['curriculum']} ({_retreat(r)}) | {r['action_repeat']} | {r.get('gamma', 0.9):g} "
+            f"| {r['max_steps']} | {r['seed']} | "
             f"{r['steps']} | {r['wall_time']:.0f} | {r['goals_reached']} | "
             f"{r['clean_successes']} ({r['clean_from_start']}) | {r['curriculum_finished']} | "
             f"{r['evals_verified']}/{len(r['evaluations'])} | {_f(r['rl_time_to_rest'])} | "
