@@ -56,7 +56,7 @@ from torch import Tensor, nn
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from reftraj.learners.replay import Batch, PrioritizedReplay, UniformReplay
-from reftraj.learners.td3_config import TD3Config
+from reftraj.learners.td3_config import TD3Config, default_gamma
 from reftraj.learners.topk import TopKEpisodes
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -84,6 +84,8 @@ class NaiveTD3:
 
     def __init__(self, cfg: TD3Config, seed: int = 0) -> None:
         self.cfg = cfg
+        # the discount TD3 takes on the acceleration plant when the config leaves it None
+        self.gamma = cfg.gamma if cfg.gamma is not None else default_gamma("acceleration")
         sizes = (OBS, *cfg.hidden)
         layers: list[nn.Module] = []
         for i, j in itertools.pairwise(sizes):
@@ -111,7 +113,7 @@ class NaiveTD3:
             noise = torch.randn(a.shape, generator=self.gen) * c.policy_noise
             noise = noise.clamp(-c.noise_clip, c.noise_clip)
             a2 = (self.actor_t(s2) + noise).clamp(-1.0, 1.0)
-            y = r + c.gamma * (1.0 - d) * torch.min(self.q1_t(s2, a2), self.q2_t(s2, a2))
+            y = r + self.gamma * (1.0 - d) * torch.min(self.q1_t(s2, a2), self.q2_t(s2, a2))
         td1, td2 = self.q1(s, a) - y, self.q2(s, a) - y
         loss = (w * td1.pow(2)).mean() + (w * td2.pow(2)).mean()
         self.c_opt.zero_grad()
