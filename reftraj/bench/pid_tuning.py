@@ -115,16 +115,15 @@ class PIDTuneConfig:
     limit). The search above minimizes the steps to the goal-ball entry (ties going to the lower
     RMS acceleration). With ``objective="rest"`` (default) the successful trials are also scored
     by the steps to the entry plus the steps Ruckig needs from the entry state to rest at the
-    goal (the finisher's motion, :class:`~reftraj.control.rest.RestPlanner`, one call per
-    trial; a trial that would become the best by that score has its motion to rest planned
-    and checked as the finisher does, limits and collisions, and counts only if it passes),
-    and a second pattern search, from the
-    best trial by that score, minimizes it: the winner is the fastest to rest, what the rrt-pid
-    baseline on an executable plant is judged by. The two disagree: on BookShelf 1 the fastest
-    gains to the goal radius (0.2625 s) arrive faster and take longer to stop (0.3325 s to rest
-    against 0.315 s). With ``objective="goal"`` the winner is the fastest to the goal radius
-    (the paper's yardstick). Trials are cut when they collide or run past the running stage's
-    incumbent.
+    goal (the finisher's motion, :class:`~reftraj.control.rest.RestPlanner`, one call per trial;
+    a trial that would become the best by that score has its motion to rest planned and checked
+    as the finisher does, limits and collisions, and counts only if it passes), and a second
+    pattern search, from the best trial by that score, minimizes it: the winner is the fastest
+    to rest, what the rrt-pid baseline on an executable plant is judged by. The two disagree: on
+    BookShelf 1 the fastest gains to the goal radius (0.2625 s) arrive faster and take longer to
+    stop (0.3325 s to rest against 0.315 s). With ``objective="goal"`` the winner is the fastest
+    to the goal radius (the paper's yardstick). Trials are cut when they collide or run past the
+    running stage's incumbent.
 
     Args:
         base: untuned starting config; its integral_limit and dt are kept. Default PIDConfig().
