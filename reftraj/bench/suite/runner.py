@@ -169,12 +169,12 @@ def trains(cell: Cell) -> bool:
 
 
 def run_order(cells: list[Cell]) -> list[Cell]:
-    """The order in which a run starts its cells: cheap first, then training by seed.
+    """The order in which a run starts its cells: cheap first, then training, both by seed.
 
-    The cells that compute motions come first, then the training cells seed by seed (seed 0
-    of every task and method, then seed 1, ...), each group in the suite's order. A run stopped
-    part way so holds whole seeds of every row rather than every seed of the first rows; the
-    cell files, ``cells.csv`` and the tables keep the suite's order.
+    The cells that compute motions come first, then the training cells; each group seed by
+    seed (seed 0 of every task and method, then seed 1, ...), in the suite's order within a
+    seed. A run stopped part way so holds whole seeds of every row rather than every seed of
+    the first rows; the cell files, ``cells.csv`` and the tables keep the suite's order.
     """
     index = {c.id: i for i, c in enumerate(cells)}
     return sorted(cells, key=lambda c: (trains(c), int(c.params.get("seed", 0)), index[c.id]))
