@@ -169,3 +169,15 @@ def test_a_placement_keeps_the_cover_in_the_link_frame(ur5) -> None:  # type: ig
     corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float)
     world = (corners * shape.halfSide) @ place.rotation.T + place.translation
     assert _outside(world, balls.centres, balls.radii) <= 1e-12
+
+
+def test_bad_cover_settings_are_config_errors() -> None:
+    from reftraj.errors import ConfigError
+
+    box = coal.Box(0.1, 0.1, 0.1)
+    with pytest.raises(ConfigError, match="tolerance must be > 0"):
+        hull_cover(box, tolerance=0.0)
+    with pytest.raises(ConfigError, match="max_balls must be >= 1"):
+        hull_cover(box, max_balls=0)
+    with pytest.raises(ConfigError, match="max_balls must be an integer"):
+        hull_cover(box, max_balls=2.5)  # type: ignore[arg-type]

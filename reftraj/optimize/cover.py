@@ -34,6 +34,9 @@ import coal
 import numpy as np
 from numpy.typing import NDArray
 
+from reftraj.errors import ConfigError
+from reftraj.learners._state import check_float, check_int
+
 __all__ = [
     "CYLINDER_SIDES",
     "DEFAULT_MAX_BALLS",
@@ -329,7 +332,16 @@ def hull_cover(
 
     Returns:
         Centres (n, 3) in the shape's frame [m] and radii (n,) [m]; cached.
+
+    Raises:
+        ConfigError: ``tolerance`` not > 0 or ``max_balls`` not an integer >= 1.
     """
+    tolerance = check_float(tolerance, "tolerance")
+    if tolerance <= 0.0:
+        raise ConfigError(
+            f"tolerance must be > 0 [m], got {tolerance!r}", input="tolerance", value=tolerance
+        )
+    max_balls = check_int(max_balls, "max_balls", 1)
     pts = hull_points(shape)
     key = (type(shape).__name__, pts.tobytes(), float(tolerance), int(max_balls))
     hit = _CACHE.get(key)
