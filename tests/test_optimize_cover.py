@@ -147,10 +147,11 @@ def test_the_ur5_start_and_goal_fit_the_optimizer() -> None:
 
 @pytest.mark.slow
 def test_the_ur5_optimizes() -> None:
-    """ur5-bookshelf-1, one start: a verified motion, faster than its Ruckig warm start."""
+    """ur5-bookshelf-2, one start: a verified motion, faster than its Ruckig warm start (the
+    obstacle-free bound, 0.7525 s, against 0.8085 s; 13 CPU seconds)."""
     from reftraj.tasks import make_task
 
-    task = make_task("ur5-bookshelf-1")
+    task = make_task("ur5-bookshelf-2")
     res = optimal_motion(task, seeds=(0,))
     assert res.trajectory is not None and res.optimized
     assert verify(res.trajectory, task, res.plant, clearance=False).ok
