@@ -305,7 +305,7 @@ def run_task(
         except CollisionModelError as exc:
             if m != OPTIMAL:
                 raise
-            # the default yardstick needs a capsule or sphere model: the run goes on without it
+            # a robot the optimizer cannot express here (names the geometry): the run goes on
             notes.append(f"No time-optimal yardstick (`optimal`) for this robot: {exc}.")
     rl = evaluate_policy_method(
         result.policy(),

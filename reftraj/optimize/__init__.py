@@ -2,14 +2,16 @@
 
 The yardstick every method is measured against (CasADi + IPOPT on the simulator's own model).
 
-* :mod:`~reftraj.optimize.kinematics`: covering balls of the robot's capsules, their centres
+* :mod:`~reftraj.optimize.cover`: conservative covers of convex links (hulls, boxes,
+  cylinders) by balls around exact convex pieces;
+* :mod:`~reftraj.optimize.kinematics`: covering balls of the robot's shapes, their centres
   as CasADi expressions;
 * :mod:`~reftraj.optimize.collision`: smooth distances of ball pairs and of balls to the
   scene's primitives;
 * :mod:`~reftraj.optimize.problem`: the NLP (:class:`MinTimeProblem`) and how its solution is
   played on the control grid;
-* :mod:`~reftraj.optimize.solve`: starts, active constraints, verification
-  (:func:`optimize`, :func:`optimal_motion`).
+* :mod:`~reftraj.optimize.solve`: starts (sharing the fastest verified time across
+  processes), active constraints, verification (:func:`optimize`, :func:`optimal_motion`).
 
 See ``docs/optimum.md``.
 """

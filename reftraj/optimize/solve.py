@@ -186,8 +186,9 @@ def _check_endpoints(problem: MinTimeProblem) -> None:
     """Check that start and goal satisfy the NLP's own collision constraints.
 
     Else no motion can. A TaskError names the closest pair; a CollisionModelError when that
-    pair has a robot geometry enclosed in a capsule (a convex hull, box or cylinder: the cover,
-    not the margins, is what does not fit there, so the optimizer cannot express this robot).
+    pair has a robot geometry covered by the balls around its convex pieces (a convex hull, box
+    or cylinder, :mod:`~reftraj.optimize.cover`: the cover, which reaches up to ~3 cm beyond a
+    flat face, not the margins, is what does not fit there).
     """
     task = problem.task
     for what, q in (("start", task.start), ("goal", task.goal)):
@@ -199,11 +200,11 @@ def _check_endpoints(problem: MinTimeProblem) -> None:
         if enclosed:
             name = problem.spheres.geometry_names[enclosed[0]]
             raise CollisionModelError(
-                f"task {task.name!r}: at the {what}, the capsule the optimizer encloses robot "
-                f"geometry {name!r} in (a convex hull, box or cylinder) is "
+                f"task {task.name!r}: at the {what}, the balls the optimizer covers robot "
+                f"geometry {name!r} with (a convex hull, box or cylinder) are "
                 f"{-1000 * c[k]:.1f} mm inside its margin ({problem.pair_name(k)}): the "
                 "optimizer cannot express this robot closely enough here (model the link with "
-                "capsules)",
+                "capsules, or give it more room)",
                 input=name,
                 value=float(c[k]),
             )
