@@ -56,6 +56,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from reftraj.errors import ConfigError
+from reftraj.learners._state import check_int
 from reftraj.optimize.collision import (
     BallPairs,
     Primitive,
@@ -96,6 +97,15 @@ class OptimizeConfig:
         rounds: active-set rounds per start (solve, add the pairs that came close, re-solve),
             default 2 (on the 7 paper tasks a third round never gave a task's best motion; the
             version before used 3).
+        extra_rounds: rounds a start may run beyond ``rounds``, one for each round whose
+            played motion (the control-grid configurations, not only the evaluation points)
+            puts a ball pair inside its margin that was not constrained there: the pairs found
+            are added and the round redone. Default 3 (0: at most ``rounds``).
+        restart_depth: after a round whose motion is not verified, the next round starts from
+            that round's solution when no ball pair is deeper than this [m] inside its margin
+            along it (or IPOPT stopped at its CPU or iteration limit: it goes on from its
+            iterate), else again from the start's warm start (a motion cut through an obstacle
+            is not pushed out from inside). Default 0.02 m.
         share_best: end a start after a round whose motion is not verified and not faster
             than the fastest motion already verified (by any start of :func:`optimal_motion`,
             in any of its processes, or an initial motion): its later rounds only add
@@ -121,6 +131,8 @@ class OptimizeConfig:
     inflation: float = DEFAULT_INFLATION
     activation: float = 0.1
     rounds: int = 2
+    extra_rounds: int = 3
+    restart_depth: float = 0.02
     share_best: bool = True
     chain_rule: bool = True
     max_iter: int = 500
@@ -139,6 +151,7 @@ class OptimizeConfig:
         }
         if self.segments is not None:
             ints["segments"] = self.segments
+        check_int(self.extra_rounds, "extra_rounds", 0)
         for name, val in ints.items():
             if not isinstance(val, int) or isinstance(val, bool) or val < 1:
                 raise ConfigError(f"{name} must be an integer >= 1, got {val!r}", input=name)
@@ -157,7 +170,11 @@ class OptimizeConfig:
         for name, x in pos.items():
             if not (math.isfinite(x) and x > 0):
                 raise ConfigError(f"{name} must be > 0, got {x!r}", input=name, value=x)
-        for name, y in (("margin", self.margin), ("regularization", self.regularization)):
+        for name, y in (
+            ("margin", self.margin),
+            ("regularization", self.regularization),
+            ("restart_depth", self.restart_depth),
+        ):
             if not (math.isfinite(y) and y >= 0):
                 raise ConfigError(f"{name} must be >= 0, got {y!r}", input=name, value=y)
         for name, flag in (("share_best", self.share_best), ("chain_rule", self.chain_rule)):

@@ -270,17 +270,48 @@ def _add_swept(
     """
     added = False
     for s in _BLENDS:
-        for p, idx in _near(problem, p0 + s * (p1 - p0), within).items():
-            extra = np.setdiff1d(idx, active[p])
-            if extra.size:
-                active[p] = np.union1d(active[p], extra)
-                added = True
+        added |= _merge(active, _near(problem, p0 + s * (p1 - p0), within))
     return added
 
 
 def _active(problem: MinTimeProblem, knots: Knots, within: float) -> dict[int, np.ndarray]:
     """Evaluation point -> ball pairs with clearance below ``within`` [m]."""
     return _near(problem, knots.positions(problem.evaluation_points(knots.n)), within)
+
+
+def _played_inside(
+    problem: MinTimeProblem, knots: Knots, traj: Trajectory
+) -> tuple[dict[int, np.ndarray], float]:
+    """The ball pairs inside their margin on the played motion, at the evaluation points.
+
+    ``traj``: ``knots`` as played (:meth:`Knots.to_trajectory`). Each control-grid sample lies
+    at a solution time ``k T / K``; the pairs inside their margin there are given to the
+    evaluation points on either side of it and one beyond each (the motion of the next round
+    moves a little in time). Returns ``{point: pairs}`` and the smallest clearance [m] on the
+    grid.
+    """
+    c = problem.clearances(traj.q)
+    m = problem.config.samples_per_segment
+    last = knots.n * m  # index of the last evaluation point
+    k_last = max(traj.q.shape[0] - 1, 1)
+    out: dict[int, np.ndarray] = {}
+    for k in np.flatnonzero((c < -_APART).any(axis=1)):
+        u = k / k_last * last  # the sample's place among the evaluation points
+        pairs = np.flatnonzero(c[k] < -_APART)
+        for p in range(max(math.floor(u) - 1, 0), min(math.ceil(u) + 1, last) + 1):
+            out[p] = np.union1d(out.get(p, pairs[:0]), pairs)
+    return out, float(np.min(c, initial=np.inf))
+
+
+def _merge(active: dict[int, np.ndarray], found: dict[int, np.ndarray]) -> bool:
+    """Add ``found``'s (point, pairs) to ``active``; whether any was new."""
+    added = False
+    for p, idx in found.items():
+        extra = np.setdiff1d(idx, active[p])
+        if extra.size:
+            active[p] = np.union1d(active[p], extra)
+            added = True
+    return added
 
 
 def optimize(
@@ -332,8 +363,10 @@ def optimize(
     best: tuple[float, Trajectory] | None = None
     last: tuple[Trajectory, Verdict] | None = None
     points = prob.evaluation_points(n)
-    for rounds in range(1, cfg.rounds + 1):
-        new, status, _ok, it = prob.solve(guess, active, h_max)
+    budget, start = cfg.rounds, guess
+    while rounds < budget:
+        rounds += 1
+        new, status, _ok, it = prob.solve(start, active, h_max)
         iters += it
         n_con = sum(a.size for a in active.values())
         if not np.all(np.isfinite(new.q)):
@@ -345,15 +378,17 @@ def optimize(
             best = (_time(v, traj), traj)
         # a verified motion ends the start: more rounds only add constraints (their optimum
         # is no faster near this one) and each costs a build and a solve; so does a solution
-        # that keeps every ball pair apart at every evaluation point (a KKT point of the NLP
-        # with all the pairs: the others are inactive there)
-        p0, p1 = guess.positions(points), new.positions(points)
-        if v.ok or float(np.min(prob.clearances(p1), initial=np.inf)) >= -_APART:
+        # that keeps every ball pair apart at every evaluation point and on the played grid
+        # (a KKT point of the NLP with all the pairs: the others are inactive there)
+        p0, p1 = start.positions(points), new.positions(points)
+        c1 = prob.clearances(p1)
+        played, c_grid = _played_inside(prob, new, traj)
+        depth = -min(float(np.min(c1, initial=np.inf)), c_grid)
+        if v.ok or depth <= _APART:
             break
-        # later rounds add constraints to the same problem from the same warm start: they are
-        # not expected to be faster than this one, so one no faster than a verified motion
-        # ends the start
-        if cfg.share_best and rounds < cfg.rounds:
+        # later rounds add constraints to the same problem: they are not expected to be
+        # faster than this one, so one no faster than a verified motion ends the start
+        if cfg.share_best and rounds < cfg.rounds + cfg.extra_rounds:
             floor = min(
                 t_init if v0.ok else math.inf, math.inf if known_best is None else known_best()
             )
@@ -366,10 +401,22 @@ def optimize(
                 break
         # else the pairs that come close anywhere between the start of the round and its
         # solution (not only at the solution: a solve that cut through an obstacle is redone
-        # from the same start with those pairs, instead of being pushed out from inside)
+        # from the same start with those pairs, instead of being pushed out from inside), and
+        # those inside their margin on the played motion; pairs found inside their margin
+        # that were not constrained there earn the start another round (up to extra_rounds)
+        inside = {p: np.flatnonzero(row < -_APART) for p, row in enumerate(c1)}
+        for p, idx in played.items():
+            inside[p] = np.union1d(inside[p], idx)
+        fresh = any(np.setdiff1d(idx, active[p]).size for p, idx in inside.items())
         added = _add_swept(prob, active, p0, p1, 0.5 * cfg.activation)
+        added |= _merge(active, played)
         if not added:
             break
+        if fresh and rounds == budget and budget < cfg.rounds + cfg.extra_rounds:
+            budget += 1
+        # a shallow miss (or a solve stopped at a limit) goes on from the solution
+        stopped = status in ("Maximum_CpuTime_Exceeded", "Maximum_Iterations_Exceeded")
+        start = new if stopped or depth <= cfg.restart_depth else guess
     elapsed, cpu = time.perf_counter() - t0, time.process_time() - c0
     if best is not None:
         return StartResult(

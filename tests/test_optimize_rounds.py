@@ -1,0 +1,68 @@
+"""The optimizer's rounds after a motion the verifier rejects: the pairs inside their margin on
+the played motion, a round budget that grows when they are new, the next round's start."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from reftraj.errors import ConfigError
+from reftraj.optimize import MinTimeProblem, OptimizeConfig, optimize, ruckig_start
+from reftraj.optimize.problem import knots_from_trajectory
+from reftraj.optimize.solve import _played_inside
+from reftraj.tasks.task import Task
+from reftraj.timing.trajectory import Trajectory
+
+
+def test_a_round_with_new_pairs_inside_earns_another(tasks: dict[str, Task]) -> None:
+    """BookShelf 3, RRT seed 1: round 1 cuts through the shelf (pairs it did not constrain).
+
+    With one round and no extra one the start ends unverified; one extra round, earned by the
+    new pairs, is verified at the obstacle-free bound.
+    """
+    task = tasks["bookshelf-3"]
+    init = ruckig_start(task, 1)
+    bound = task.rest_time_bound(0.0035)
+    one = optimize(
+        task, init, OptimizeConfig(rounds=1, extra_rounds=0), known_best=lambda: math.inf
+    )
+    assert one.rounds == 1 and not one.verified
+    more = optimize(
+        task, init, OptimizeConfig(rounds=1, extra_rounds=1), known_best=lambda: math.inf
+    )
+    assert more.rounds == 2 and more.verified
+    assert more.time == pytest.approx(bound)
+
+
+def test_played_pairs_inside_reach_the_evaluation_points_around_them(bookshelf2: Task) -> None:
+    """A straight line from start to goal through the shelf: every control-grid sample with a
+    ball pair inside its margin gives that pair to the evaluation points on either side."""
+    task = bookshelf2
+    prob = MinTimeProblem(task)
+    q = np.linspace(task.start, task.goal, 121)
+    knots = knots_from_trajectory(Trajectory.from_positions(q, 0.0035), 30)
+    traj = knots.to_trajectory(task.start, task.goal, 0.0035)
+    found, c_min = _played_inside(prob, knots, traj)
+    c = prob.clearances(traj.q)
+    assert c_min == pytest.approx(float(c.min())) and c_min < 0.0  # the line hits the shelf
+    last = knots.n * prob.config.samples_per_segment
+    k_last = traj.q.shape[0] - 1
+    for k in np.flatnonzero((c < -1e-7).any(axis=1)):
+        u = k / k_last * last
+        for p in (math.floor(u), math.ceil(u)):
+            assert set(np.flatnonzero(c[k] < -1e-7)) <= set(found[p])
+    # nothing where the motion is clear, far from the colliding samples
+    bad_u = np.flatnonzero((c < -1e-7).any(axis=1)) / k_last * last
+    for p in found:
+        assert np.min(np.abs(bad_u - p)) < 2.0
+
+
+def test_round_settings_are_checked() -> None:
+    with pytest.raises(ConfigError, match="extra_rounds"):
+        OptimizeConfig(extra_rounds=-1)
+    with pytest.raises(ConfigError, match="extra_rounds"):
+        OptimizeConfig(extra_rounds=True)
+    with pytest.raises(ConfigError, match="restart_depth"):
+        OptimizeConfig(restart_depth=-0.01)
