@@ -426,3 +426,24 @@ def test_run_order_puts_motions_first_then_training_seed_by_seed() -> None:
     # within a seed, the suite's order: every task's seed-0 training before any seed 1
     tasks0 = [c.params["task"] for c in order[first_training:] if c.params["seed"] == 0]
     assert len(set(tasks0)) == 13
+
+
+def test_the_optimal_rows_say_how_many_seeds_were_optimized(tmp_path: Path) -> None:
+    from reftraj.bench.suite.reporting import _methods
+
+    def row(method: str, seed: int, t: float, **kw: Any) -> dict[str, Any]:
+        base = {"task": "t", "plant": "acceleration", "method": method, "seed": seed}
+        return {**base, "success": True, "time_to_rest": t, "rest_bound": 0.2, **kw}
+
+    rows = [
+        row("rrt-ruckig-blend", 0, 0.5),
+        row("rrt-ruckig-blend", 1, 0.5),
+        row("rrt-ruckig-blend", 2, 0.6),
+        row("optimal", 0, 0.3, optimized=True),
+        row("optimal", 1, 0.5),  # no record: its time is its start's, so not optimized
+        row("optimal", 2, 0.4),  # no record, faster than its start: optimized
+    ]
+    text = _methods(rows, tmp_path)
+    assert "| t | acceleration | optimal | 3/3 (optimized 2/3) |" in text
+    rows[3]["optimized"] = False  # a record wins over the times
+    assert "optimal | 3/3 (optimized 1/3) |" in _methods(rows, tmp_path)

@@ -110,6 +110,15 @@ def _first(rows: Sequence[dict[str, Any]], key: str) -> Any:
     return next((r[key] for r in rows if r.get(key) not in (None, "")), None)
 
 
+def _optimized(row: dict[str, Any], blend: dict[tuple[Any, ...], Any]) -> bool:
+    """Whether an ``optimal`` row's kept motion is an optimized one, not its Ruckig start."""
+    if isinstance(row.get("optimized"), bool):
+        return bool(row["optimized"])
+    start = blend.get((row.get("task"), row.get("plant"), row.get("seed")))
+    t = _num(row.get("time_to_rest"))
+    return start is not None and t is not None and t < float(start) - 1e-9
+
+
 def _count(rows: Sequence[dict[str, Any]], key: str) -> str:
     ok = sum(1 for r in rows if r.get(key) is True)
     return f"{ok}/{len(rows)}"
@@ -126,15 +135,32 @@ def _methods(rows: list[dict[str, Any]], folder: Path) -> str:
             "(mean) | time to goal radius [s] | max acc / limit (max) | rest bound [s] |\n"
             "|---|---|---|---|---|---|---|---|---|"
         )
+        blend = {
+            (r.get("task"), r.get("plant"), r.get("seed")): r.get("time_to_rest")
+            for r in rest
+            if r.get("method") == "rrt-ruckig-blend" and r.get("success") is True
+        }
         for (task, plant, method), g in _groups(rest, ("task", "plant", "method")).items():
             ok = [r for r in g if r.get("success") is True]
             t = stats(r.get("time_to_rest") for r in ok)
             bound = _num(_first(g, "rest_bound"))
             ratio = None if t["mean"] is None or not bound else t["mean"] / bound
+            verified = _count(g, "success")
+            if method == "optimal":
+                n = sum(_optimized(r, blend) for r in ok)
+                verified += f" (optimized {n}/{len(g)})"
             out.append(
-                f"| {task} | {plant} | {method} | {_count(g, 'success')} | {_ms(t)} | "
+                f"| {task} | {plant} | {method} | {verified} | {_ms(t)} | "
                 f"{_f(ratio, 2)} | {_ms(stats(r.get('time_to_goal') for r in g))} | "
                 f"{_f(stats(r.get('acceleration_ratio') for r in g)['max'], 2)} | {_f(bound)} |"
+            )
+        if any(r.get("method") == "optimal" for r in rest):
+            out.append(
+                "\n`optimal`: optimized k/n counts the seeds whose kept motion is an optimized "
+                "one; on the others the optimizer verified no motion faster than its start, the "
+                "Ruckig (blend) trajectory along the same path, and returned that (rows made "
+                "before cells recorded it: judged by the time against that seed's "
+                "`rrt-ruckig-blend`)."
             )
         out.append("")
     vel = [r for r in rows if r.get("plant") == "velocity"]

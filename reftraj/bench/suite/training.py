@@ -109,7 +109,15 @@ def run_method(
     paper = plant == "velocity"
     steps = int(s.get("max_steps", 1000))  # the rollout's step budget
     if method != "rl":
-        return run_baseline(method, task, path, steps, plant=plant, paper=paper), {}
+        res = run_baseline(method, task, path, steps, plant=plant, paper=paper)
+        if method != "optimal":
+            return res, {}
+        source = str(res.details.get("source") or "")
+        return res, {  # whether the kept motion is optimized or the Ruckig start returned
+            "optimized": source.endswith("optimized") if source else None,
+            "optimum_source": source or None,
+            "optimum_cpu_time": res.details.get("cpu_time"),
+        }
     res, resumed = train_on(task, path, s, seed, plant, "full")
     facts = {
         "train_steps": res.steps,
