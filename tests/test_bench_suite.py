@@ -447,3 +447,27 @@ def test_the_optimal_rows_say_how_many_seeds_were_optimized(tmp_path: Path) -> N
     assert "| t | acceleration | optimal | 3/3 (optimized 2/3) |" in text
     rows[3]["optimized"] = False  # a record wins over the times
     assert "optimal | 3/3 (optimized 1/3) |" in _methods(rows, tmp_path)
+
+
+def test_the_page_shows_a_full_run_before_a_quick_one(tmp_path: Path) -> None:
+    from reftraj.bench.suite.results import newest_run
+
+    def fake(name: str, quick: bool, done: int, cells: int = 2) -> Path:
+        folder = tmp_path / "table1" / name
+        (folder / "cells").mkdir(parents=True)
+        head = {"format": "reftraj-bench", "config": {"quick": quick},
+                "cells": [f"c{i}" for i in range(cells)]}  # fmt: skip
+        (folder / "run.json").write_text(json.dumps(head))
+        for i in range(done):
+            (folder / "cells" / f"c{i}.json").write_text("{}")
+        return folder
+
+    assert newest_run(tmp_path, "table1") is None
+    quick = fake("20260101T000000Z", True, 2)
+    assert newest_run(tmp_path, "table1") == quick
+    partial = fake("20250101T000000Z", False, 1)  # older, unfinished, but a full run
+    assert newest_run(tmp_path, "table1") == partial
+    finished = fake("20240101T000000Z", False, 2)  # a finished full run wins over it
+    assert newest_run(tmp_path, "table1") == finished
+    newer = fake("20240601T000000Z", False, 2)
+    assert newest_run(tmp_path, "table1") == newer

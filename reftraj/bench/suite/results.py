@@ -1,7 +1,8 @@
 """``benchmarks/RESULTS.md``: the newest run of every suite, assembled into one page.
 
 ``reftraj bench results --out bench`` (or :func:`write_results`) takes, for each shipped suite,
-the newest run folder under ``bench/<suite>/`` (a finished one before an unfinished one),
+a run folder under ``bench/<suite>/`` (:func:`newest_run`: a full run before a quick one, a
+finished one before an unfinished one, then the newest),
 writes its tables (:mod:`.reporting`; the plots of an unfinished run are drawn from its finished
 cells first) under a heading that says whether it is a quick run or a
 full one, how many cells finished, the command, the commit, the machine and the date, copies its
@@ -51,16 +52,23 @@ _CLAIMS = (
 
 
 def newest_run(root: Path, suite: str) -> Path | None:
-    """The newest finished run folder of ``suite`` under ``root``, else the newest one."""
+    """The run of ``suite`` under ``root`` the page shows.
+
+    A full run before a ``--quick`` one (a stopped full run holds results, a quick one checks
+    the machinery), then a finished run before an unfinished one, then the newest.
+    """
     base = root / suite
     if not base.is_dir():
         return None
-    runs = sorted((p for p in base.iterdir() if _is_run(p) is not None), reverse=True)
-    for p in runs:
+
+    def rank(p: Path) -> tuple[bool, bool, str]:
         head = _is_run(p) or {}
-        if len(_done_ids(p)) == len(head.get("cells", [])):
-            return p
-    return runs[0] if runs else None
+        full = not (head.get("config") or {}).get("quick")
+        finished = len(_done_ids(p)) == len(head.get("cells", []))
+        return full, finished, p.name
+
+    runs = [p for p in base.iterdir() if _is_run(p) is not None]
+    return max(runs, key=rank) if runs else None
 
 
 def write_results(root: str | Path, dest: str | Path) -> Path:
