@@ -426,3 +426,48 @@ def test_run_order_puts_motions_first_then_training_seed_by_seed() -> None:
     # within a seed, the suite's order: every task's seed-0 training before any seed 1
     tasks0 = [c.params["task"] for c in order[first_training:] if c.params["seed"] == 0]
     assert len(set(tasks0)) == 13
+
+
+def test_the_optimal_rows_say_how_many_seeds_were_optimized(tmp_path: Path) -> None:
+    from reftraj.bench.suite.reporting import _methods
+
+    def row(method: str, seed: int, t: float, **kw: Any) -> dict[str, Any]:
+        base = {"task": "t", "plant": "acceleration", "method": method, "seed": seed}
+        return {**base, "success": True, "time_to_rest": t, "rest_bound": 0.2, **kw}
+
+    rows = [
+        row("rrt-ruckig-blend", 0, 0.5),
+        row("rrt-ruckig-blend", 1, 0.5),
+        row("rrt-ruckig-blend", 2, 0.6),
+        row("optimal", 0, 0.3, optimized=True),
+        row("optimal", 1, 0.5),  # no record: its time is its start's, so not optimized
+        row("optimal", 2, 0.4),  # no record, faster than its start: optimized
+    ]
+    text = _methods(rows, tmp_path)
+    assert "| t | acceleration | optimal | 3/3 (optimized 2/3) |" in text
+    rows[3]["optimized"] = False  # a record wins over the times
+    assert "optimal | 3/3 (optimized 1/3) |" in _methods(rows, tmp_path)
+
+
+def test_the_page_shows_a_full_run_before_a_quick_one(tmp_path: Path) -> None:
+    from reftraj.bench.suite.results import newest_run
+
+    def fake(name: str, quick: bool, done: int, cells: int = 2) -> Path:
+        folder = tmp_path / "table1" / name
+        (folder / "cells").mkdir(parents=True)
+        head = {"format": "reftraj-bench", "config": {"quick": quick},
+                "cells": [f"c{i}" for i in range(cells)]}  # fmt: skip
+        (folder / "run.json").write_text(json.dumps(head))
+        for i in range(done):
+            (folder / "cells" / f"c{i}.json").write_text("{}")
+        return folder
+
+    assert newest_run(tmp_path, "table1") is None
+    quick = fake("20260101T000000Z", True, 2)
+    assert newest_run(tmp_path, "table1") == quick
+    partial = fake("20250101T000000Z", False, 1)  # older, unfinished, but a full run
+    assert newest_run(tmp_path, "table1") == partial
+    finished = fake("20240101T000000Z", False, 2)  # a finished full run wins over it
+    assert newest_run(tmp_path, "table1") == finished
+    newer = fake("20240601T000000Z", False, 2)
+    assert newest_run(tmp_path, "table1") == newer
