@@ -102,10 +102,10 @@ class OptimizeConfig:
             puts a ball pair inside its margin that was not constrained there: the pairs found
             are added and the round redone. Default 3 (0: at most ``rounds``).
         restart_depth: after a round whose motion is not verified, the next round starts from
-            that round's solution when no ball pair is deeper than this [m] inside its margin
-            along it (or IPOPT stopped at its CPU or iteration limit: it goes on from its
-            iterate), else again from the start's warm start (a motion cut through an obstacle
-            is not pushed out from inside). Default 0.02 m.
+            that round's solution (IPOPT's iterate if it stopped at a limit) when no ball pair
+            is deeper than this [m] inside its margin along it, else again from the start's
+            warm start (a motion cut through an obstacle is not pushed out from inside), >= 0.
+            Default 0.02 m.
         share_best: end a start after a round whose motion is not verified and not faster
             than the fastest motion already verified (by any start of :func:`optimal_motion`,
             in any of its processes, or an initial motion): its later rounds only add

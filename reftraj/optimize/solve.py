@@ -414,9 +414,11 @@ def optimize(
             break
         if fresh and rounds == budget and budget < cfg.rounds + cfg.extra_rounds:
             budget += 1
-        # a shallow miss (or a solve stopped at a limit) goes on from the solution
-        stopped = status in ("Maximum_CpuTime_Exceeded", "Maximum_Iterations_Exceeded")
-        start = new if stopped or depth <= cfg.restart_depth else guess
+        # a shallow miss goes on from the solution (or from IPOPT's iterate, when it stopped
+        # at its CPU or iteration limit); a deeper one starts again from the warm start with
+        # the pairs found (going on from a deep iterate after a limit stop was measured on
+        # ur5-bookshelf-1: 1.2 s at the stop, 2.1 s and unverified after one more round)
+        start = new if depth <= cfg.restart_depth else guess
     elapsed, cpu = time.perf_counter() - t0, time.process_time() - c0
     if best is not None:
         return StartResult(
