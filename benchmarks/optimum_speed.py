@@ -3,8 +3,9 @@
 Run: ``python benchmarks/optimum_speed.py [--tasks ...] [--seeds 0 1 2] [--jobs 2] [--tag T]``.
 
 For every task, one after the other and in the same process: :func:`reftraj.optimize.
-optimal_motion` with the settings before (``OptimizeConfig(rounds=3, share_best=False,
-chain_rule=False)``) and with the defaults now (``rounds=2``, ``share_best=True``,
+optimal_motion` with the settings before (``OptimizeConfig(rounds=3, extra_rounds=0,
+restart_depth=0.0, share_best=False, chain_rule=False)``) and with the defaults now
+(``rounds=2``, ``extra_rounds=3``, ``share_best=True``,
 ``chain_rule=True``), each with the Ruckig (blend) starts of the RRT seeds in ``--jobs``
 processes. Per task: both optimal times (the verified time to rest)
 and their ratio, wall and CPU seconds (planning included, summed over the processes), rounds and
@@ -27,7 +28,16 @@ from typing import Any
 
 RESULTS = FsPath(__file__).resolve().parent / "results"
 PAPER_TASKS = [f"bookshelf-{i}" for i in range(1, 7)] + ["open-computer"]
-SETTINGS = {"before": {"rounds": 3, "share_best": False, "chain_rule": False}, "now": {}}
+SETTINGS = {
+    "before": {
+        "rounds": 3,
+        "extra_rounds": 0,
+        "restart_depth": 0.0,
+        "share_best": False,
+        "chain_rule": False,
+    },
+    "now": {},
+}
 
 
 def free_wall(cpu: list[float], jobs: int) -> float:
@@ -99,8 +109,10 @@ def main(argv: list[str] | None = None) -> int:
         f"Made by `{stamp['command']}` at commit {stamp['commit']} on {stamp['date']}; load "
         f"average (1 / 5 / 15 min) {load0} before, {load1} after, on the shared 2-core machine.",
         "",
-        "Before: `OptimizeConfig(rounds=3, share_best=False, chain_rule=False)`; now: the "
-        "defaults (`rounds=2`, `share_best=True`, `chain_rule=True`). Each: "
+        "Before: `OptimizeConfig(rounds=3, extra_rounds=0, restart_depth=0.0, share_best=False, "
+        "chain_rule=False)`; now: the "
+        "defaults (`rounds=2`, `extra_rounds=3`, `restart_depth=0.02`, `share_best=True`, "
+        "`chain_rule=True`). Each: "
         f"`optimal_motion(task, seeds={args.seeds}, jobs={args.jobs})`,"
         " Ruckig-blend warm starts, planning included. CPU: seconds summed over the processes "
         "(independent of the load); wall: as measured here (it depends on the load); free: the "

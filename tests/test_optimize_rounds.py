@@ -66,3 +66,18 @@ def test_round_settings_are_checked() -> None:
         OptimizeConfig(extra_rounds=True)
     with pytest.raises(ConfigError, match="restart_depth"):
         OptimizeConfig(restart_depth=-0.01)
+
+
+@pytest.mark.slow
+def test_panda_bookshelf_2_verifies() -> None:
+    """panda-bookshelf-2, RRT seed 0 (about 70 CPU seconds): round 2 misses by 11 mm where its
+    pairs were not constrained (the left finger against a shelf side); the third round, earned
+    by them, is verified at the obstacle-free bound. Before, the Ruckig motion was kept."""
+    from reftraj.tasks import make_task
+    from reftraj.verify import verify
+
+    task = make_task("panda-bookshelf-2")
+    res = optimize(task, ruckig_start(task, 0), known_best=lambda: math.inf)
+    assert res.verified and res.rounds == 3 and res.trajectory is not None
+    assert verify(res.trajectory, task, "acceleration", clearance=False).ok
+    assert res.time == pytest.approx(task.rest_time_bound(0.0035))
