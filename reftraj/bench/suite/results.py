@@ -31,7 +31,12 @@ _JUDGE = "to be judged on the full {} run"
 _CLAIM_ROWS = (
     ("RL beats RRT + shortcut + PID on every task (Table I)", _JUDGE.format("table1"), ""),
     ("the reference (and its updates) speed learning up (Fig. 3)", _JUDGE.format("fig3"), ""),
-    ("the policy's accelerations stay smooth (Fig. 5)", _JUDGE.format("fig5"), ""),
+    (
+        "the policy's accelerations are much lower than the RRT + PID baseline's in all joints "
+        "(Fig. 5)",
+        _JUDGE.format("fig5"),
+        "",
+    ),
     ("curriculum and self-imitation are needed (Fig. 6)", _JUDGE.format("fig6"), ""),
     (
         "the policy generalizes to nearby goals (Table II)",
