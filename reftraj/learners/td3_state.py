@@ -151,8 +151,8 @@ def restore_learner(learner: TD3, state: dict[str, Any]) -> None:
         raise CheckpointError(
             "TD3 checkpoint of another configuration: "
             f"{describe_differences(saved, learner.config.to_dict(), diff)} (the checkpoint's "
-            "first; e.g. gamma, which defaults to the plant's since session 6: set it as the run "
-            "had it, --set td3.gamma=0.9)",
+            "first; a run made when gamma defaulted to 0.9 on every plant resumes with "
+            "--set td3.gamma=0.9, or [training.td3] gamma = 0.9)",
             input="config." + diff[0],
         )
     credit = state["counters"]["update_credit"]

@@ -151,12 +151,13 @@ class OptimumResult:
         return self.source.endswith("optimized")
 
     def summary(self) -> dict[str, Any]:
-        """JSON-ready facts: time, source, solve time, verified starts and every start's row."""
+        """JSON-ready facts: time, source, optimized, solve time, verified starts, each start."""
         return {
             "task": self.task,
             "plant": self.plant,
             "time": self.time,
             "source": self.source,
+            "optimized": self.optimized,
             "solve_time": self.solve_time,
             "cpu_time": self.cpu_time,
             "jobs": self.jobs,

@@ -112,10 +112,9 @@ def run_method(
         res = run_baseline(method, task, path, steps, plant=plant, paper=paper)
         if method != "optimal":
             return res, {}
-        source = str(res.details.get("source") or "")
-        return res, {  # whether the kept motion is optimized or the Ruckig start returned
-            "optimized": source.endswith("optimized") if source else None,
-            "optimum_source": source or None,
+        return res, {  # OptimumResult.summary(): optimized, or the Ruckig start returned
+            "optimized": res.details.get("optimized"),
+            "optimum_source": res.details.get("source"),
             "optimum_cpu_time": res.details.get("cpu_time"),
         }
     res, resumed = train_on(task, path, s, seed, plant, "full")
