@@ -52,8 +52,9 @@ def test_goes_around_the_shelf_within_every_limit(bookshelf2: Task) -> None:
     task = bookshelf2
     assert not task.checker.segment_free(task.start, task.goal)  # the shelf is in the way
     init = ruckig_start(task, seed=0)
-    res = optimal_motion(task, seeds=(), initial=[init])
-    assert res.trajectory is not None and res.optimized
+    # the NLP (a bound motion verifies here: the tests of direct.py)
+    res = optimal_motion(task, seeds=(), initial=[init], config=OptimizeConfig(direct=False))
+    assert res.trajectory is not None and res.optimized and res.bound_motions == 0
     v = verify(res.trajectory, task)
     assert v.ok, v.first_violation
     for kind in ("position", "velocity", "acceleration"):
@@ -73,7 +74,9 @@ def test_optimal_is_a_method_through_the_same_rollout(free_task: Task) -> None:
     assert opt.success and blend.success
     assert opt.metrics is not None and blend.metrics is not None
     assert opt.metrics.time_to_rest <= blend.metrics.time_to_rest
-    assert opt.details["verified_starts"] == 1
+    # in free space a motion at the obstacle-free bound verifies: the optimum, no NLP start
+    assert opt.details["at_bound"] and opt.details["starts"] == 0
+    assert opt.metrics.time_to_rest == pytest.approx(free_task.rest_time_bound(DT), abs=1e-9)
 
 
 def test_errors_name_their_input(bookshelf2: Task, free_task: Task) -> None:

@@ -27,6 +27,11 @@ from reftraj.optimize.solve import _active, _Best
 from reftraj.tasks.task import Task
 
 
+#: The NLP starts alone: without the bound motions, which verify on BookShelf 1 and 2, and
+#: without skipping the starts once the bound is verified (tests/test_optimize_direct.py).
+NLP = OptimizeConfig(direct=False)
+
+
 def test_stacked_distances_equal_each_configurations(bookshelf2: Task) -> None:
     """The NLP's one expression for the pairs of several points equals the per-point values."""
     prob = MinTimeProblem(bookshelf2)
@@ -63,8 +68,8 @@ def test_a_verified_round_ends_the_start(tasks: dict[str, Task]) -> None:
 
 def test_parallel_starts_give_the_same_motion(tasks: dict[str, Task]) -> None:
     task = tasks["bookshelf-1"]
-    one = optimal_motion(task, seeds=(0, 1))
-    two = optimal_motion(task, seeds=(0, 1), jobs=2)
+    one = optimal_motion(task, seeds=(0, 1), config=NLP)
+    two = optimal_motion(task, seeds=(0, 1), jobs=2, config=NLP)
     assert two.jobs == 2 and one.jobs == 1
     assert one.time == two.time and one.source == two.source
     assert [s.row()["time"] for s in one.starts] == [s.row()["time"] for s in two.starts]
@@ -83,17 +88,22 @@ def test_a_round_no_faster_than_a_verified_time_ends_the_start(tasks: dict[str, 
     """BookShelf 3, RRT seed 1: round 1 is not verified, round 2 is (at the obstacle-free bound).
 
     Another start that verified the bound already leaves nothing to gain: round 1 ends the
-    start; without sharing (or with nothing verified elsewhere) it goes on to round 2.
+    start (no round at all with ``direct``); without sharing (or with nothing verified
+    elsewhere) it goes on to round 2.
     """
     task = tasks["bookshelf-3"]
     init = ruckig_start(task, 1)
     bound = task.rest_time_bound(0.0035)
-    ended = optimize(task, init, known_best=lambda: bound)
+    skipped = optimize(task, init, known_best=lambda: bound)
+    assert skipped.rounds == 0 and skipped.status.startswith("skipped")
+    ended = optimize(task, init, NLP, known_best=lambda: bound)
     assert ended.rounds == 1 and not ended.verified
     assert ended.time is not None and ended.time >= bound - 1e-9
     assert "start ended: round 1 not verified" in ended.status
     on = optimize(task, init, known_best=lambda: math.inf)
-    off = optimize(task, init, OptimizeConfig(share_best=False), known_best=lambda: bound)
+    off = optimize(
+        task, init, OptimizeConfig(share_best=False, direct=False), known_best=lambda: bound
+    )
     for res in (on, off):
         assert res.rounds == 2 and res.verified
         assert res.time == pytest.approx(bound)
@@ -103,8 +113,10 @@ def test_shared_best_keeps_the_fastest_time(tasks: dict[str, Task]) -> None:
     """BookShelf 2, seeds 0 and 1: seed 1 ends after its first round (seed 0 verified the
     bound before), with the same optimum as when every start runs its rounds."""
     task = tasks["bookshelf-2"]
-    shared = optimal_motion(task, seeds=(0, 1))
-    alone = optimal_motion(task, seeds=(0, 1), config=OptimizeConfig(share_best=False))
+    shared = optimal_motion(task, seeds=(0, 1), config=NLP)
+    alone = optimal_motion(
+        task, seeds=(0, 1), config=OptimizeConfig(share_best=False, direct=False)
+    )
     assert shared.time is not None and shared.time == alone.time
     assert shared.time == pytest.approx(task.rest_time_bound(0.0035))
     assert sum(s.rounds for s in shared.starts) < sum(s.rounds for s in alone.starts)

@@ -115,6 +115,16 @@ class OptimizeConfig:
             their distance parts by the chain rule through the evaluation points'
             configurations (the same matrices, built in a fraction of the time). Default True
             (False: CasADi differentiates the whole NLP in the unknowns, as before).
+        direct: on the plants with an obstacle-free lower bound on the time to rest (the
+            acceleration plant, :data:`~reftraj.optimize.direct.BOUND_PLANTS`), try the
+            motions that attain it (:func:`~reftraj.optimize.direct.bound_motions`) before any
+            start: one that verifies is the optimum, and no NLP is built; and end every start
+            (before its planning) once a motion at the bound is verified. Default True.
+        direct_start: with ``direct``, when no bound motion verifies, optimize the ``"sync"``
+            one too, as the first start (it passes through the obstacles; the NLP pushes it
+            out). Default False: measured on 8 tasks it gave a faster optimum than every RRT
+            start on BookShelf 4 and ur5-bookshelf-3, a slower one on BookShelf 5 and 6, and
+            cost 7-80 CPU s (``docs/optimum.md``).
         max_iter: IPOPT iterations per solve.
         max_cpu_time: IPOPT CPU seconds per solve.
         tol: IPOPT tolerance.
@@ -135,6 +145,8 @@ class OptimizeConfig:
     restart_depth: float = 0.02
     share_best: bool = True
     chain_rule: bool = True
+    direct: bool = True
+    direct_start: bool = False
     max_iter: int = 500
     max_cpu_time: float = 20.0
     tol: float = 1e-7
@@ -177,7 +189,12 @@ class OptimizeConfig:
         ):
             if not (math.isfinite(y) and y >= 0):
                 raise ConfigError(f"{name} must be >= 0, got {y!r}", input=name, value=y)
-        for name, flag in (("share_best", self.share_best), ("chain_rule", self.chain_rule)):
+        for name, flag in (
+            ("share_best", self.share_best),
+            ("chain_rule", self.chain_rule),
+            ("direct", self.direct),
+            ("direct_start", self.direct_start),
+        ):
             if not isinstance(flag, bool):
                 raise ConfigError(f"{name} must be True or False, got {flag!r}", input=name)
 

@@ -9,12 +9,16 @@ played on the control grid (:meth:`~reftraj.optimize.problem.Knots.to_trajectory
 :func:`~reftraj.verify.verify` (exact Coal geometry, certified continuous collision): whatever
 the NLP believes, only a verified motion counts.
 
-Several starts (:func:`optimal_motion`): one per RRT seed (RRT + shortcut, then Ruckig blend,
-as the ``rrt-ruckig-blend`` baseline builds it) and any given initial motions; the result is the
-fastest verified motion among the optimized ones *and* the initial motions themselves, so it is
-never slower than a verified motion it started from. With ``share_best`` (the default) the
-starts share the fastest time verified so far (across the processes with ``jobs``): a start
-whose round is not verified and no faster ends there instead of running more rounds.
+Several starts (:func:`optimal_motion`): on the acceleration plant, first the motions that attain
+the obstacle-free lower bound on the time to rest (:mod:`~reftraj.optimize.direct`; one that
+verifies is the optimum and ends the search before any NLP is built); then one per RRT seed (RRT +
+shortcut, then Ruckig blend, as the ``rrt-ruckig-blend`` baseline builds it) and any given initial
+motions; the result is the fastest verified motion among the optimized ones *and* the initial
+motions themselves, so it is never slower than a verified motion it started from. With
+``share_best`` (the default) the starts share the fastest time verified so far (across the
+processes with ``jobs``): a start whose round is not verified and no faster ends there instead of
+running more rounds, and once a motion at the lower bound is verified the remaining starts are
+skipped (``config.direct``).
 """
 
 from __future__ import annotations
@@ -31,6 +35,7 @@ import numpy as np
 
 from reftraj.errors import CollisionModelError, ConfigError, PlanningError, TaskError
 from reftraj.learners._state import check_int
+from reftraj.optimize.direct import bound_motions, rest_bound
 from reftraj.optimize.problem import (
     Knots,
     MinTimeProblem,
@@ -128,6 +133,10 @@ class OptimumResult:
         cpu_time: CPU seconds of all starts (planning included; summed over the processes
             when the starts ran in parallel).
         jobs: processes the starts ran in.
+        bound: the obstacle-free lower bound on the time to rest [s] on this plant
+            (:func:`~reftraj.optimize.direct.rest_bound`; None: the plant has none).
+        bound_motions: how many motions at that bound were tried before the starts
+            (:func:`~reftraj.optimize.direct.bound_motions`; 0 with ``config.direct`` False).
     """
 
     task: str
@@ -139,6 +148,8 @@ class OptimumResult:
     solve_time: float
     cpu_time: float = 0.0
     jobs: int = 1
+    bound: float | None = None
+    bound_motions: int = 0
 
     @property
     def n_verified(self) -> int:
@@ -147,8 +158,13 @@ class OptimumResult:
 
     @property
     def optimized(self) -> bool:
-        """Whether the kept motion is an optimized one (not an initial motion)."""
-        return self.source.endswith("optimized")
+        """Whether the kept motion is not an initial motion (IPOPT's solution, a bound motion)."""
+        return self.trajectory is not None and not self.source.endswith(", initial")
+
+    @property
+    def at_bound(self) -> bool:
+        """Whether the kept motion attains the lower bound: it is provably the optimum."""
+        return self.time is not None and self.bound is not None and self.time <= self.bound + _AT
 
     def summary(self) -> dict[str, Any]:
         """JSON-ready facts: time, source, optimized, solve time, verified starts, each start."""
@@ -158,6 +174,9 @@ class OptimumResult:
             "time": self.time,
             "source": self.source,
             "optimized": self.optimized,
+            "bound": self.bound,
+            "at_bound": self.at_bound,
+            "bound_motions": self.bound_motions,
             "solve_time": self.solve_time,
             "cpu_time": self.cpu_time,
             "jobs": self.jobs,
@@ -248,6 +267,7 @@ def _time(v: Verdict, traj: Trajectory) -> float:
 
 
 _BLENDS = (0.25, 0.5, 0.75, 1.0)
+_AT = 1e-9  # [s] a time to rest this close to the lower bound attains it
 _APART = 1e-7  # [m] a pair this far inside its margin at a solution counts as violated
 
 
@@ -366,6 +386,10 @@ def optimize(
     points = prob.evaluation_points(n)
     budget, start = cfg.rounds, guess
     while rounds < budget:
+        shared = math.inf if known_best is None else known_best()
+        if _bound_reached(task, plant, cfg, min(t_init if v0.ok else math.inf, shared)):
+            status = "skipped: a motion at the lower bound is verified"
+            break
         rounds += 1
         new, status, _ok, it = prob.solve(start, active, h_max)
         iters += it
@@ -439,6 +463,14 @@ def optimize(
     )  # fmt: skip
 
 
+def _bound_reached(task: Task, plant: str, cfg: OptimizeConfig, verified: float) -> bool:
+    """Whether a ``verified`` time to rest [s] attains the lower bound (with ``cfg.direct``)."""
+    if not cfg.direct:
+        return False
+    bound = rest_bound(task, plant, cfg.dt)
+    return bound is not None and verified <= bound + _AT
+
+
 def ruckig_start(task: Task, seed: int, mode: str = "blend", dt: float = 0.0035) -> Trajectory:
     """The initial motion of RRT seed ``seed``.
 
@@ -476,12 +508,16 @@ class _Best:
         """The fastest verified time so far (``inf``: none)."""
         return float(self._value.value)
 
+    def lower(self, t: float) -> None:
+        """Lower the value to ``t`` [s], a verified time, if it is faster."""
+        with self._value.get_lock():
+            self._value.value = min(self._value.value, t)
+
     def offer(self, res: StartResult) -> None:
         """Lower the value to ``res``'s verified times (optimized or initial)."""
         for ok, t in ((res.verified, res.time), (res.initial_verified, res.initial_time)):
             if ok and t is not None:
-                with self._value.get_lock():
-                    self._value.value = min(self._value.value, t)
+                self.lower(t)
 
 
 def _run_start(job: tuple[str, int | Trajectory, str]) -> StartResult:
@@ -498,6 +534,9 @@ def _run_start(job: tuple[str, int | Trajectory, str]) -> StartResult:
         best.offer(res)
         return res
     t1, c1 = time.perf_counter(), time.process_time()
+    if _bound_reached(task, plant, cfg, best.get()):
+        skipped = "skipped: a motion at the lower bound is verified"
+        return StartResult(src, None, False, None, False, skipped, 0, 0, 0, 0.0)
     try:
         init = ruckig_start(task, int(what), mode, cfg.dt)  # type: ignore[arg-type]
     except PlanningError as exc:
@@ -547,15 +586,35 @@ def optimal_motion(
     _check_plant(plant)
     jobs = check_int(jobs, "jobs", 1)
     t0, c0 = time.perf_counter(), time.process_time()
+    bound = rest_bound(task, plant, cfg.dt)
+    # the bound motions: one that verifies at the bound is the optimum (no NLP built); one
+    # that verifies slower (the straight line, when two joints limit) competes as a motion
+    found: list[tuple[float, str, Trajectory]] = []
+    motions = bound_motions(task, cfg.dt) if cfg.direct and bound is not None else ()
+    for name, motion in motions:
+        v = verify(motion, task, plant, clearance=False)
+        if not v.ok:
+            continue
+        found.append((_time(v, motion), f"bound motion {name}", motion))
+        if bound is not None and found[-1][0] <= bound + _AT:
+            return OptimumResult(
+                task.name, plant, motion, found[-1][0], found[-1][1], (),
+                time.perf_counter() - t0, time.process_time() - c0, 1, bound, len(motions),
+            )  # fmt: skip
     prob = MinTimeProblem(task, cfg, jerk=plant == "jerk")
     _check_endpoints(prob)
     work: list[tuple[str, int | Trajectory, str]] = [
         ("seed", int(seed), f"rrt-ruckig-{mode} seed {seed}") for seed in seeds
     ]
     work += [("initial", init, f"initial {i}") for i, init in enumerate(initial)]
+    if cfg.direct_start and motions:
+        work.insert(0, ("initial", dict(motions)["sync"], "bound motion sync"))
     fork = "fork" in mp.get_all_start_methods()
     ctx = mp.get_context("fork" if fork else None)
-    _FORKED.update(task=task, cfg=cfg, plant=plant, mode=mode, prob=prob, best=_Best(ctx))
+    shared = _Best(ctx)
+    for t_found, _, _ in found:
+        shared.lower(t_found)
+    _FORKED.update(task=task, cfg=cfg, plant=plant, mode=mode, prob=prob, best=shared)
     try:
         jobs = min(jobs, len(work)) if fork else 1
         if jobs > 1:
@@ -565,7 +624,7 @@ def optimal_motion(
             starts = [_run_start(job) for job in work]
     finally:
         _FORKED.clear()
-    best: tuple[float, str, Trajectory] | None = None
+    best: tuple[float, str, Trajectory] | None = min(found, key=lambda f: f[0], default=None)
     for s in starts:
         for ok, t, traj, what in (
             (s.verified, s.time, s.trajectory, "optimized"),
@@ -583,4 +642,6 @@ def optimal_motion(
         time.perf_counter() - t0,
         (time.process_time() - c0) + (sum(s.cpu_time for s in starts) if jobs > 1 else 0.0),
         max(jobs, 1),
+        bound,
+        len(motions),
     )

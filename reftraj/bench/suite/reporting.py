@@ -148,7 +148,9 @@ def _methods(rows: list[dict[str, Any]], folder: Path) -> str:
             verified = _count(g, "success")
             if method == "optimal":
                 n = sum(_optimized(r, blend) for r in ok)
-                verified += f" (optimized {n}/{len(g)})"
+                verified += f" (optimized {n}/{len(g)}"
+                at = sum(r.get("optimum_at_bound") is True for r in ok)
+                verified += f", at the bound {at}/{len(g)})" if at else ")"
             out.append(
                 f"| {task} | {plant} | {method} | {verified} | {_ms(t)} | "
                 f"{_f(ratio, 2)} | {_ms(stats(r.get('time_to_goal') for r in g))} | "
@@ -157,7 +159,8 @@ def _methods(rows: list[dict[str, Any]], folder: Path) -> str:
         if any(r.get("method") == "optimal" for r in rest):
             out.append(
                 "\n`optimal`: optimized k/n counts the seeds whose kept motion is an optimized "
-                "one; on the others the optimizer verified no motion faster than its start, the "
+                "one (at the bound m/n: those whose time to rest equals the obstacle-free bound, "
+                "provably the optimum); on the others the optimizer verified no motion faster than its start, the "
                 "Ruckig (blend) trajectory along the same path, and returned that (rows made "
                 "before cells recorded it: judged by the time against that seed's "
                 "`rrt-ruckig-blend`)."

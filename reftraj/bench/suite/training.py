@@ -114,6 +114,7 @@ def run_method(
             return res, {}
         return res, {  # OptimumResult.summary(): optimized, or the Ruckig start returned
             "optimized": res.details.get("optimized"),
+            "optimum_at_bound": res.details.get("at_bound"),
             "optimum_source": res.details.get("source"),
             "optimum_cpu_time": res.details.get("cpu_time"),
         }
