@@ -38,7 +38,13 @@ from reftraj.errors import (
 from reftraj.ik import IKConfig, IKResult, IKSolver
 from reftraj.limits import Limits
 from reftraj.metrics import Metrics, metrics
-from reftraj.optimize import OptimizeConfig, OptimumResult, optimal_motion, optimize
+from reftraj.optimize import (
+    OptimizeConfig,
+    OptimumResult,
+    bound_motions,
+    optimal_motion,
+    optimize,
+)
 from reftraj.planning import Path
 from reftraj.robot import Robot, Tool, available_robots
 from reftraj.rollout import Rollout, rollout
@@ -123,6 +129,7 @@ __all__ = [
     "Violation",
     "available_robots",
     "available_tasks",
+    "bound_motions",
     "env",
     "finish",
     "load_task",

@@ -26,7 +26,6 @@ from reftraj.optimize.problem import knots_from_trajectory
 from reftraj.optimize.solve import _active, _Best
 from reftraj.tasks.task import Task
 
-
 #: The NLP starts alone: without the bound motions, which verify on BookShelf 1 and 2, and
 #: without skipping the starts once the bound is verified (tests/test_optimize_direct.py).
 NLP = OptimizeConfig(direct=False)

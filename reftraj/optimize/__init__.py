@@ -2,6 +2,8 @@
 
 The yardstick every method is measured against (CasADi + IPOPT on the simulator's own model).
 
+* :mod:`~reftraj.optimize.direct`: the motions that attain the obstacle-free lower bound on the
+  time to rest, tried first (one that verifies is the optimum);
 * :mod:`~reftraj.optimize.cover`: conservative covers of convex links (hulls, boxes,
   cylinders) by balls around exact convex pieces;
 * :mod:`~reftraj.optimize.kinematics`: covering balls of the robot's shapes, their centres
@@ -16,6 +18,7 @@ The yardstick every method is measured against (CasADi + IPOPT on the simulator'
 See ``docs/optimum.md``.
 """
 
+from reftraj.optimize.direct import bound_motions, rest_bound
 from reftraj.optimize.problem import Knots, MinTimeProblem, OptimizeConfig
 from reftraj.optimize.solve import (
     SUPPORTED_PLANTS,
@@ -33,7 +36,9 @@ __all__ = [
     "OptimizeConfig",
     "OptimumResult",
     "StartResult",
+    "bound_motions",
     "optimal_motion",
     "optimize",
+    "rest_bound",
     "ruckig_start",
 ]

@@ -159,8 +159,9 @@ def _methods(rows: list[dict[str, Any]], folder: Path) -> str:
         if any(r.get("method") == "optimal" for r in rest):
             out.append(
                 "\n`optimal`: optimized k/n counts the seeds whose kept motion is an optimized "
-                "one (at the bound m/n: those whose time to rest equals the obstacle-free bound, "
-                "provably the optimum); on the others the optimizer verified no motion faster than its start, the "
+                "one (at the bound m/n: those whose time to rest equals the obstacle-free "
+                "bound, provably the optimum); on the others the optimizer verified no motion "
+                "faster than its start, the "
                 "Ruckig (blend) trajectory along the same path, and returned that (rows made "
                 "before cells recorded it: judged by the time against that seed's "
                 "`rrt-ruckig-blend`)."
