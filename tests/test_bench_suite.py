@@ -449,6 +449,8 @@ def test_the_optimal_rows_say_how_many_seeds_were_optimized(tmp_path: Path) -> N
     assert "optimal | 3/3 (optimized 1/3) |" in _methods(rows, tmp_path)
     rows[3].update(optimized=True, time_to_rest=0.2, optimum_at_bound=True)
     assert "optimal | 3/3 (optimized 2/3, at the bound 1/3) |" in _methods(rows, tmp_path)
+    rows[4].update(time_to_rest=0.2)  # no record: at its rest bound by the times
+    assert "(optimized 3/3, at the bound 2/3) |" in _methods(rows, tmp_path)
 
 
 def test_the_page_shows_a_full_run_before_a_quick_one(tmp_path: Path) -> None:

@@ -119,6 +119,17 @@ def _optimized(row: dict[str, Any], blend: dict[tuple[Any, ...], Any]) -> bool:
     return start is not None and t is not None and t < float(start) - 1e-9
 
 
+def _at_bound(row: dict[str, Any]) -> bool:
+    """Whether an ``optimal`` row's time to rest attains the obstacle-free bound.
+
+    Its record, else its time against its ``rest_bound`` (the same bound).
+    """
+    if isinstance(row.get("optimum_at_bound"), bool):
+        return bool(row["optimum_at_bound"])
+    t, bound = _num(row.get("time_to_rest")), _num(row.get("rest_bound"))
+    return t is not None and bound is not None and t <= bound + 1e-9
+
+
 def _count(rows: Sequence[dict[str, Any]], key: str) -> str:
     ok = sum(1 for r in rows if r.get(key) is True)
     return f"{ok}/{len(rows)}"
@@ -149,7 +160,7 @@ def _methods(rows: list[dict[str, Any]], folder: Path) -> str:
             if method == "optimal":
                 n = sum(_optimized(r, blend) for r in ok)
                 verified += f" (optimized {n}/{len(g)}"
-                at = sum(r.get("optimum_at_bound") is True for r in ok)
+                at = sum(_at_bound(r) for r in ok)
                 verified += f", at the bound {at}/{len(g)})" if at else ")"
             out.append(
                 f"| {task} | {plant} | {method} | {verified} | {_ms(t)} | "
