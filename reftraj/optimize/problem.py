@@ -122,9 +122,9 @@ class OptimizeConfig:
             (before its planning) once a motion at the bound is verified. Default True.
         direct_start: with ``direct``, when no bound motion verifies, optimize the ``"sync"``
             one too, as the first start (it passes through the obstacles; the NLP pushes it
-            out). Default False: measured on 8 tasks it gave a faster optimum than every RRT
-            start on BookShelf 4 and ur5-bookshelf-3, a slower one on BookShelf 5 and 6, and
-            cost 7-80 CPU s (``docs/optimum.md``).
+            out). Default False: on BookShelf 3-6 (``benchmarks/results/optimum_direct_nlp.md``)
+            it beat RRT seed 0's start on BookShelf 4 only (0.4130 s against 0.4200 s), was
+            slower on 5 and not verified on 6, at up to 8x the CPU seconds.
         max_iter: IPOPT iterations per solve.
         max_cpu_time: IPOPT CPU seconds per solve.
         tol: IPOPT tolerance.
