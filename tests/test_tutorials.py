@@ -55,7 +55,8 @@ EXPECTED: dict[str, list[str]] = {
         r"^test goals: reached \d/\d, verified \d/\d$",
     ],
     "06_optimum": [
-        r"^optimal: 0\.3\d{3} s to rest \(rrt-ruckig-blend seed 0, optimized\); verified starts 1$",
+        r"^optimal: 0\.3045 s to rest \(bound motion line\); at the bound: True$",
+        r"^NLP: 0\.3\d{3} s to rest \(rrt-ruckig-blend seed \d, optimized\); verified starts \d$",
         r"^obstacle-free rest-to-rest bound: 0\.3045 s; optimum / bound = 1\.0\d\d$",
         r"^\| bookshelf-1 \| optimal \| acceleration \| yes \|",
         r"^rrt-ruckig-blend: 1\.\d\d x the optimum$",
