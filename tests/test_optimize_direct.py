@@ -7,7 +7,12 @@ import pytest
 
 from reftraj.errors import ConfigError
 from reftraj.optimize import OptimizeConfig, optimal_motion
-from reftraj.optimize.direct import BOUND_MOTIONS, bound_motions, rest_bound
+from reftraj.optimize.direct import (
+    BOUND_MOTIONS,
+    bound_motions,
+    rest_bound,
+    sampled_bound_motions,
+)
 from reftraj.scene import Scene
 from reftraj.tasks.task import Task
 from reftraj.verify import verify
@@ -54,7 +59,8 @@ def test_no_bound_where_the_plant_has_none(free_task: Task) -> None:
 def test_a_bound_motion_that_verifies_is_the_optimum_without_an_nlp(bookshelf2: Task) -> None:
     res = optimal_motion(bookshelf2, seeds=(0,))
     assert res.at_bound and res.optimized and res.starts == ()
-    assert res.source.startswith("bound motion ") and res.bound_motions == len(BOUND_MOTIONS)
+    # the "late" motion, the fourth tried: the shelf is in the way of the other three
+    assert res.source == "bound motion late" and res.bound_motions == len(BOUND_MOTIONS)
     assert res.trajectory is not None and verify(res.trajectory, bookshelf2).ok
     assert res.time == pytest.approx(bookshelf2.rest_time_bound(DT), abs=1e-9)
     assert res.summary()["at_bound"] is True
@@ -65,7 +71,8 @@ def test_a_bound_motion_that_verifies_is_the_optimum_without_an_nlp(bookshelf2: 
 def test_starts_after_one_at_the_bound_are_skipped(tasks: dict[str, Task]) -> None:
     task = tasks["bookshelf-3"]  # no bound motion is collision-free; the NLP reaches the bound
     res = optimal_motion(task, seeds=(0, 1))
-    assert res.bound_motions == len(BOUND_MOTIONS) and res.at_bound
+    assert res.bound_motions == len(BOUND_MOTIONS) + OptimizeConfig().direct_samples
+    assert res.at_bound
     first, second = res.starts
     assert first.verified and first.rounds >= 1
     assert second.status.startswith("skipped") and second.rounds == 0 and second.time is None
@@ -74,9 +81,37 @@ def test_starts_after_one_at_the_bound_are_skipped(tasks: dict[str, Task]) -> No
     assert off.time is not None and res.time is not None and res.time <= off.time + 1e-9
 
 
-def test_direct_must_be_a_bool() -> None:
+def test_sampled_bound_motions_attain_the_bound_within_the_limits(free_task: Task) -> None:
+    bound = free_task.rest_time_bound(DT)
+    drawn = list(sampled_bound_motions(free_task, 8, DT, seed=3))
+    assert [name for name, _ in drawn] == [f"sampled {k}" for k in range(8)]
+    for name, traj in drawn:
+        v = verify(traj, free_task, "acceleration")
+        assert v.ok, (name, v.first_violation)
+        assert v.time_to_rest == pytest.approx(bound, abs=1e-9), name
+    again = list(sampled_bound_motions(free_task, 8, DT, seed=3))
+    assert all(np.array_equal(a.q, b.q) for (_, a), (_, b) in zip(drawn, again, strict=True))
+    other = next(iter(sampled_bound_motions(free_task, 1, DT, seed=4)))[1]
+    assert not np.array_equal(other.q, drawn[0][1].q)  # the seed draws them
+    assert list(sampled_bound_motions(free_task, 0, DT)) == []
+
+
+def test_a_sampled_bound_motion_is_the_optimum_on_panda_bookshelf_3(
+    tasks: dict[str, Task],
+) -> None:
+    task = tasks["panda-bookshelf-3"]  # the four built motions collide; a sampled one does not
+    res = optimal_motion(task, seeds=(0,))
+    assert res.source.startswith("bound motion sampled ") and res.at_bound and res.starts == ()
+    assert res.trajectory is not None and verify(res.trajectory, task).ok
+    none = optimal_motion(task, seeds=(), config=OptimizeConfig(direct_samples=0))
+    assert none.trajectory is None and none.bound_motions == len(BOUND_MOTIONS)
+
+
+def test_direct_settings_are_checked() -> None:
     with pytest.raises(ConfigError, match="direct"):
         OptimizeConfig(direct=1)  # type: ignore[arg-type]
+    with pytest.raises(ConfigError, match="direct_samples"):
+        OptimizeConfig(direct_samples=-1)
 
 
 def test_the_sync_bound_motion_can_be_a_start(tasks: dict[str, Task]) -> None:

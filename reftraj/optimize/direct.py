@@ -20,13 +20,19 @@ are built here, each in closed form (milliseconds):
 * ``"early"``: every joint on its own fastest profile from the first step, then still;
 * ``"late"``: every joint still, then on its own fastest profile, arriving at the bound.
 
-Measured on the 13 built-in tasks (``docs/optimum.md``): one of them verifies on BookShelf 1
+Beyond these, :func:`sampled_bound_motions` draws more (seeded): every joint but the slowest on
+its own fastest profile stretched to a random length between its own shortest and the bound's,
+at a random offset; the slowest joint is on its fastest profile. All attain the bound.
+
+Measured on the 13 built-in tasks (``docs/optimum.md``): one of the four verifies on BookShelf 1
 and 2, OpenComputer and ur5-bookshelf-2, which the NLP solved in 1-50 s before, and on
-OpenComputer it is faster than the NLP's optimum was (0.3745 s against 0.378 s).
+OpenComputer it is faster than the NLP's optimum was (0.3745 s against 0.378 s); a sampled one
+on panda-bookshelf-3 within the first 64 samples.
 """
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -37,7 +43,13 @@ from reftraj.timing.trajectory import Trajectory
 if TYPE_CHECKING:
     from reftraj.tasks.task import Task
 
-__all__ = ["BOUND_MOTIONS", "BOUND_PLANTS", "bound_motions", "rest_bound"]
+__all__ = [
+    "BOUND_MOTIONS",
+    "BOUND_PLANTS",
+    "bound_motions",
+    "rest_bound",
+    "sampled_bound_motions",
+]
 
 #: Plants on which :func:`rest_bound` is a lower bound of every motion the verifier accepts.
 BOUND_PLANTS = ("acceleration",)
@@ -126,3 +138,37 @@ def bound_motions(task: Task, dt: float = 0.0035) -> tuple[tuple[str, Trajectory
         (name, Trajectory.from_velocities(s, qd, dt))
         for name, qd in (("line", line), ("sync", sync), ("early", early), ("late", late))
     )
+
+
+def sampled_bound_motions(
+    task: Task, n: int, dt: float = 0.0035, seed: int = 0
+) -> Iterator[tuple[str, Trajectory]]:
+    """``n`` more motions at the bound, drawn with ``numpy.random.default_rng(seed)``.
+
+    Yields ``("sampled k", trajectory)`` for k = 0..n-1 (module notes): every moving joint but
+    the slowest (which keeps its fastest profile of the bound's length) on its own fastest
+    profile of a random length between its shortest and the bound's, starting at a random
+    step, scaled to its distance. Each takes the bound to rest, within the velocity and
+    acceleration limits; obstacles are ignored. None for a task whose start is its goal.
+    """
+    lim = task.robot.limits
+    v = np.asarray(lim.velocity, dtype=float) * _KEEP
+    a = np.asarray(lim.acceleration, dtype=float) * _KEEP
+    s, g = np.asarray(task.start, dtype=float), np.asarray(task.goal, dtype=float)
+    d = g - s
+    if n <= 0 or not np.any(d):
+        return
+    k_bound = round(rest_time_bound(s, g, v, a, dt) / dt) + 1
+    own = [_steps(abs(x), vi, ai, dt, k_bound) for x, vi, ai in zip(d, v, a, strict=True)]
+    slowest = int(np.argmax(own))
+    rng = np.random.default_rng(seed)
+    for k in range(n):
+        qd = np.zeros((k_bound, d.size))
+        for i, k_own in enumerate(own):
+            if d[i] == 0.0:
+                continue
+            steps = k_bound if i == slowest else int(rng.integers(k_own, k_bound + 1))
+            first = int(rng.integers(0, k_bound - steps + 1))
+            p = _fastest(v[i : i + 1], a[i : i + 1], dt, steps)[:, 0]
+            qd[first : first + steps, i] = p * (d[i] / (p.sum() * dt))
+        yield f"sampled {k}", Trajectory.from_velocities(s, qd, dt)

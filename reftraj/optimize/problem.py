@@ -120,6 +120,10 @@ class OptimizeConfig:
             motions that attain it (:func:`~reftraj.optimize.direct.bound_motions`) before any
             start: one that verifies is the optimum, and no NLP is built; and end every start
             (before its planning) once a motion at the bound is verified. Default True.
+        direct_samples: with ``direct``, how many more motions at the bound to draw and try
+            after the four built ones (:func:`~reftraj.optimize.direct.sampled_bound_motions`,
+            seed 0; each screened by the checker at every fourth sample before the verifier),
+            >= 0. Default 64 (a few ms each).
         direct_start: with ``direct``, when no bound motion verifies, optimize the ``"sync"``
             one too, as the first start (it passes through the obstacles; the NLP pushes it
             out). Default False: on BookShelf 3-6 (``benchmarks/results/optimum_direct_nlp.md``)
@@ -146,6 +150,7 @@ class OptimizeConfig:
     share_best: bool = True
     chain_rule: bool = True
     direct: bool = True
+    direct_samples: int = 64
     direct_start: bool = False
     max_iter: int = 500
     max_cpu_time: float = 20.0
@@ -164,6 +169,7 @@ class OptimizeConfig:
         if self.segments is not None:
             ints["segments"] = self.segments
         check_int(self.extra_rounds, "extra_rounds", 0)
+        check_int(self.direct_samples, "direct_samples", 0)
         for name, val in ints.items():
             if not isinstance(val, int) or isinstance(val, bool) or val < 1:
                 raise ConfigError(f"{name} must be an integer >= 1, got {val!r}", input=name)

@@ -23,6 +23,7 @@ skipped (``config.direct``).
 
 from __future__ import annotations
 
+import itertools
 import math
 import multiprocessing as mp
 import time
@@ -35,7 +36,7 @@ import numpy as np
 
 from reftraj.errors import CollisionModelError, ConfigError, PlanningError, TaskError
 from reftraj.learners._state import check_int
-from reftraj.optimize.direct import bound_motions, rest_bound
+from reftraj.optimize.direct import bound_motions, rest_bound, sampled_bound_motions
 from reftraj.optimize.problem import (
     Knots,
     MinTimeProblem,
@@ -135,8 +136,9 @@ class OptimumResult:
         jobs: processes the starts ran in.
         bound: the obstacle-free lower bound on the time to rest [s] on this plant
             (:func:`~reftraj.optimize.direct.rest_bound`; None: the plant has none).
-        bound_motions: how many motions at that bound were tried before the starts
-            (:func:`~reftraj.optimize.direct.bound_motions`; 0 with ``config.direct`` False).
+        bound_motions: how many motions at that bound were tried before the starts (the
+            four of :func:`~reftraj.optimize.direct.bound_motions`, then up to
+            ``config.direct_samples`` sampled ones; 0 with ``config.direct`` False).
     """
 
     task: str
@@ -591,7 +593,12 @@ def optimal_motion(
     # that verifies slower (the straight line, when two joints limit) competes as a motion
     found: list[tuple[float, str, Trajectory]] = []
     motions = bound_motions(task, cfg.dt) if cfg.direct and bound is not None else ()
-    for name, motion in motions:
+    tried = 0
+    samples = cfg.direct_samples if motions else 0
+    for name, motion in itertools.chain(motions, sampled_bound_motions(task, samples, cfg.dt)):
+        tried += 1
+        if task.checker.any_in_collision(motion.q[::4]):  # a cheap screen before the judge
+            continue
         v = verify(motion, task, plant, clearance=False)
         if not v.ok:
             continue
@@ -599,7 +606,7 @@ def optimal_motion(
         if bound is not None and found[-1][0] <= bound + _AT:
             return OptimumResult(
                 task.name, plant, motion, found[-1][0], found[-1][1], (),
-                time.perf_counter() - t0, time.process_time() - c0, 1, bound, len(motions),
+                time.perf_counter() - t0, time.process_time() - c0, 1, bound, tried,
             )  # fmt: skip
     prob = MinTimeProblem(task, cfg, jerk=plant == "jerk")
     _check_endpoints(prob)
@@ -643,5 +650,5 @@ def optimal_motion(
         (time.process_time() - c0) + (sum(s.cpu_time for s in starts) if jobs > 1 else 0.0),
         max(jobs, 1),
         bound,
-        len(motions),
+        tried,
     )
