@@ -3,6 +3,7 @@ capsule, and let the optimizer express the UR5 (issue 14)."""
 
 from __future__ import annotations
 
+import importlib
 import math
 
 import coal
@@ -182,3 +183,37 @@ def test_bad_cover_settings_are_config_errors() -> None:
         hull_cover(box, max_balls=0)
     with pytest.raises(ConfigError, match="max_balls must be an integer"):
         hull_cover(box, max_balls=2.5)  # type: ignore[arg-type]
+
+
+def test_covers_are_cached_on_disk(tmp_path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    """A cover is written once and read back the same in a fresh process (here: with the
+    in-process cache emptied and the rule made to fail); a damaged file is computed again;
+    ``REFTRAJ_CACHE_DIR=off`` writes nothing."""
+    cover = importlib.import_module("reftraj.optimize.cover")
+
+    box = coal.Box(0.31, 0.12, 0.07)
+    monkeypatch.setenv("REFTRAJ_CACHE_DIR", str(tmp_path))
+    monkeypatch.setattr(cover, "_CACHE", {})
+    c0, r0 = hull_cover(box)
+    (path,) = (tmp_path / "covers").glob("*.npz")
+    monkeypatch.setattr(cover, "_CACHE", {})
+
+    def fail(*_: object) -> None:
+        raise AssertionError("the cover was computed, not read")
+
+    with monkeypatch.context() as m:
+        m.setattr(cover, "_split", fail)
+        c1, r1 = hull_cover(box)
+    np.testing.assert_array_equal(c0, c1)
+    np.testing.assert_array_equal(r0, r1)
+    path.write_bytes(b"not an npz")  # damaged: computed again, the file replaced
+    monkeypatch.setattr(cover, "_CACHE", {})
+    c2, _ = hull_cover(box)
+    np.testing.assert_array_equal(c0, c2)
+    assert cover._load(path) is not None
+    other = tmp_path / "off"
+    monkeypatch.setenv("REFTRAJ_CACHE_DIR", "off")
+    assert cover.cache_dir() is None
+    monkeypatch.setattr(cover, "_CACHE", {})
+    hull_cover(box)
+    assert not other.exists() and len(list((tmp_path / "covers").glob("*.npz"))) == 1

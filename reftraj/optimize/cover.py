@@ -21,27 +21,38 @@ each piece is enclosed in a ball. The cover contains ``H`` exactly (never optimi
 ``tolerance`` and fewer than ``max_balls`` balls cover ``H``, cut the worst ball's piece in two
 across its longest principal extent (at the middle) and enclose each half. The cover's excess
 (the worst ball's) is what the optimizer's constraints give away beyond the shape; it is
-reported by :func:`cover_excess`. Covers are cached per shape and settings (a robot's are
-computed once per process).
+reported by :func:`cover_excess`. Covers are cached per shape and settings: in the process,
+and on disk (:func:`cache_dir`: ``$REFTRAJ_CACHE_DIR``, else ``$XDG_CACHE_HOME/reftraj``, else
+``~/.cache/reftraj``; ``REFTRAJ_CACHE_DIR=off`` turns it off), since the rule is deterministic
+and a robot's covers take seconds (6-8 CPU s for the UR5's or the Panda's); a file that cannot be
+read or does not fit is computed again and replaced, one that cannot be written is skipped.
 """
 
 from __future__ import annotations
 
+import contextlib
+import hashlib
+import io
 import math
+import os
+from pathlib import Path
 from typing import NamedTuple
 
 import coal
 import numpy as np
 from numpy.typing import NDArray
 
+from reftraj._io import atomic_write_bytes
 from reftraj.errors import ConfigError
 from reftraj.learners._state import check_float, check_int
 
 __all__ = [
+    "COVER_VERSION",
     "CYLINDER_SIDES",
     "DEFAULT_MAX_BALLS",
     "DEFAULT_TOLERANCE",
     "SPHERE_SAMPLES",
+    "cache_dir",
     "clip_slab",
     "cover_excess",
     "hull_cover",
@@ -63,6 +74,50 @@ SPHERE_SAMPLES = 200
 _GAIN = 0.0002
 
 _CACHE: dict[tuple[object, ...], tuple[FloatArray, FloatArray]] = {}
+#: Part of the disk cache's key: raise it whenever the rule's result can change.
+COVER_VERSION = 1
+
+
+def cache_dir() -> Path | None:
+    """The folder of the covers' disk cache (module notes), None when turned off."""
+    env = os.environ.get("REFTRAJ_CACHE_DIR")
+    if env is not None:
+        return None if env.strip().lower() in ("", "off", "none", "0") else Path(env) / "covers"
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "reftraj" / "covers"
+
+
+def _cache_file(key: tuple[object, ...]) -> Path | None:
+    folder = cache_dir()
+    if folder is None:
+        return None
+    digest = hashlib.sha256(repr((COVER_VERSION, key)).encode()).hexdigest()
+    return folder / f"{digest}.npz"
+
+
+def _load(path: Path | None) -> tuple[FloatArray, FloatArray] | None:
+    """A cached cover, or None if absent, unreadable or not a cover."""
+    if path is None or not path.is_file():
+        return None
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            centres = np.asarray(data["centres"], dtype=float)
+            radii = np.asarray(data["radii"], dtype=float)
+    except (OSError, ValueError, KeyError, EOFError):
+        return None
+    ok = centres.ndim == 2 and centres.shape[1:] == (3,) and radii.shape == centres.shape[:1]
+    if not ok or radii.size == 0 or not (np.all(np.isfinite(centres)) and np.all(radii > 0)):
+        return None
+    return centres, radii
+
+
+def _store(path: Path | None, centres: FloatArray, radii: FloatArray) -> None:
+    if path is None:
+        return
+    buf = io.BytesIO()
+    np.savez(buf, centres=centres, radii=radii)
+    with contextlib.suppress(OSError):  # a read-only or full folder: computed next time
+        atomic_write_bytes(path, buf.getvalue())
 
 
 def hull_points(shape: coal.CollisionGeometry) -> FloatArray:
@@ -331,7 +386,8 @@ def hull_cover(
         max_balls: most balls, >= 1.
 
     Returns:
-        Centres (n, 3) in the shape's frame [m] and radii (n,) [m]; cached.
+        Centres (n, 3) in the shape's frame [m] and radii (n,) [m]; cached in the process and
+        on disk (module notes).
 
     Raises:
         ConfigError: ``tolerance`` not > 0 or ``max_balls`` not an integer >= 1.
@@ -345,6 +401,10 @@ def hull_cover(
     pts = hull_points(shape)
     key = (type(shape).__name__, pts.tobytes(), float(tolerance), int(max_balls))
     hit = _CACHE.get(key)
+    if hit is None:
+        hit = _load(_cache_file(key))
+        if hit is not None:
+            _CACHE[key] = hit
     if hit is not None:
         return hit[0].copy(), hit[1].copy()
     sup = _Support(shape, pts)
@@ -374,4 +434,5 @@ def hull_cover(
     centres = np.array([b.centre for b in balls], dtype=float).reshape(-1, 3)
     radii = np.array([b.radius for b in balls], dtype=float)
     _CACHE[key] = (centres, radii)
+    _store(_cache_file(key), centres, radii)
     return centres.copy(), radii.copy()
