@@ -11,7 +11,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from reftraj.optimize import MinTimeProblem, optimal_motion
+from reftraj.optimize import MinTimeProblem, OptimizeConfig, optimal_motion
 from reftraj.optimize.cover import clip_slab, hull_cover
 from reftraj.optimize.kinematics import fit_spheres
 from reftraj.robot import Robot
@@ -153,7 +153,8 @@ def test_the_ur5_optimizes() -> None:
     from reftraj.tasks import make_task
 
     task = make_task("ur5-bookshelf-2")
-    res = optimal_motion(task, seeds=(0,))
+    # the NLP (a bound motion verifies here: tests/test_optimize_direct.py)
+    res = optimal_motion(task, seeds=(0,), config=OptimizeConfig(direct=False))
     assert res.trajectory is not None and res.optimized
     assert verify(res.trajectory, task, res.plant, clearance=False).ok
     start = res.starts[0]

@@ -81,3 +81,13 @@ def test_panda_bookshelf_2_verifies() -> None:
     assert res.verified and res.rounds == 3 and res.trajectory is not None
     assert verify(res.trajectory, task, "acceleration", clearance=False).ok
     assert res.time == pytest.approx(task.rest_time_bound(0.0035))
+
+
+def test_large_solves_get_an_iteration_budget_not_a_time_limit() -> None:
+    cfg = OptimizeConfig()
+    assert cfg.iteration_cap(3000) == cfg.max_iter  # the paper tasks' sizes: unchanged
+    assert cfg.iteration_cap(19563) == 102  # the UR5 tasks': ~100 iterations, on any machine
+    assert cfg.iteration_cap(10**9) == 50  # never fewer than 50
+    assert OptimizeConfig(work_limit=1e9, max_iter=80).iteration_cap(19563) == 80
+    with pytest.raises(ConfigError, match="work_limit"):
+        OptimizeConfig(work_limit=0.0)

@@ -1,11 +1,11 @@
 """Tutorial 6: the optimum as a yardstick - how far is each method from the fastest motion?
 
-``reftraj.optimize.optimal_motion`` first tries the motions that attain the obstacle-free
-lower bound on the time to rest (one that the verifier passes is the optimum), then solves a
-minimum-time rest-to-rest problem (CasADi + IPOPT, on the simulator's own discrete model,
-around the obstacles), warm-started from Ruckig along an RRT path. Every other method can then be measured against the best motion we can
-find, not only against the obstacle-free bound. Here on BookShelf task 1, beside Ruckig along
-the RRT path (see ``docs/optimum.md`` for the problem).
+``reftraj.optimize.optimal_motion`` first tries the motions that attain the obstacle-free lower
+bound on the time to rest (one that the verifier passes is the optimum), then solves a minimum-
+time rest-to-rest problem (CasADi + IPOPT, on the simulator's own discrete model, around the
+obstacles), warm-started from Ruckig along an RRT path. Every other method can then be measured
+against the best motion we can find, not only against the obstacle-free bound. Here on
+BookShelf task 1, beside Ruckig along the RRT path (see ``docs/optimum.md`` for the problem).
 
 Run: ``python docs/tutorials/06_optimum.py`` (three RRT seeds, about 15 s; one seed in quick
 mode).

@@ -76,6 +76,8 @@ __all__ = ["Knots", "MinTimeProblem", "OptimizeConfig", "knots_from_trajectory"]
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
+#: The fewest IPOPT iterations a solve gets, however large (``OptimizeConfig.work_limit``).
+_MIN_ITER = 50
 
 
 @dataclass(frozen=True)
@@ -129,8 +131,15 @@ class OptimizeConfig:
             out). Default False: on BookShelf 3-6 (``benchmarks/results/optimum_direct_nlp.md``)
             it beat RRT seed 0's start on BookShelf 4 only (0.4130 s against 0.4200 s), was
             slower on 5 and not verified on 6, at up to 8x the CPU seconds.
-        max_iter: IPOPT iterations per solve.
-        max_cpu_time: IPOPT CPU seconds per solve.
+        max_iter: IPOPT iterations per solve, at most.
+        work_limit: IPOPT iterations per solve times the solve's collision constraints, at
+            most (> 0): the iteration cap of a large NLP, ``min(max_iter, max(50, work_limit /
+            constraints))``. A budget in iterations keeps a solve the same on any machine and
+            under any load, which a CPU-time limit does not (the UR5 tasks' solves, 19,000
+            constraints, stopped at 20 CPU s at a load-dependent iteration before). Default
+            2e6: about 100 iterations on the UR5 tasks, 150 on the Panda's; above ``max_iter``
+            on the 7 paper tasks (at most about 3,000 constraints).
+        max_cpu_time: IPOPT CPU seconds per solve: a safety net, meant not to bind (default 120).
         tol: IPOPT tolerance.
         regularization: weight of the acceleration effort ``mean((a / a_max)^2) T`` beside the
             time (keeps the non-critical joints well-posed), >= 0. Default 1e-4.
@@ -153,7 +162,8 @@ class OptimizeConfig:
     direct_samples: int = 64
     direct_start: bool = False
     max_iter: int = 500
-    max_cpu_time: float = 20.0
+    work_limit: float = 2e6
+    max_cpu_time: float = 120.0
     tol: float = 1e-7
     regularization: float = 1e-4
     dt: float = 0.0035
@@ -182,6 +192,7 @@ class OptimizeConfig:
             "inflation": self.inflation,
             "activation": self.activation,
             "max_cpu_time": self.max_cpu_time,
+            "work_limit": self.work_limit,
             "tol": self.tol,
             "dt": self.dt,
         }
@@ -203,6 +214,11 @@ class OptimizeConfig:
         ):
             if not isinstance(flag, bool):
                 raise ConfigError(f"{name} must be True or False, got {flag!r}", input=name)
+
+    def iteration_cap(self, constraints: int) -> int:
+        """IPOPT's iterations for a solve with ``constraints`` collision constraints."""
+        by_work = int(self.work_limit // max(constraints, 1))
+        return int(min(self.max_iter, max(_MIN_ITER, by_work)))
 
     def n_segments(self, duration: float, jerk: bool = False) -> int:
         """``N`` for a warm start of ``duration`` [s] (``jerk``: the jerk-limited transcription)."""
@@ -554,7 +570,7 @@ class MinTimeProblem:
             "ipopt": {
                 "print_level": 0,
                 "sb": "yes",
-                "max_iter": cfg.max_iter,
+                "max_iter": cfg.iteration_cap(n_dist),
                 "max_cpu_time": cfg.max_cpu_time,
                 "tol": cfg.tol,
                 "constr_viol_tol": 1e-9,
