@@ -78,7 +78,9 @@ def test_arm_by_name_plans_and_runs_the_baselines_to_rest(name: str) -> None:
     ruckig = run_baseline("rrt-ruckig-stop", task, path, max_steps=budget)
     assert ruckig.success, ruckig.row()
 
-    tuned = tune_pid(task, path, TUNE)
+    # the default grid for the slow arm: so101's published limits (10 rad/s) leave its PID at
+    # half speed too close to the box on this path; the library's default grid finds slower gains
+    tuned = tune_pid(task, path, PIDTuneConfig() if name in SLOW else TUNE)
     assert tuned.metrics.reached_clean
     steps = math.ceil(tuned.time_to_goal / DEFAULT_DT) + 1000
     fin = finish(PIDTracker(path, tuned.config), task, max_steps=steps)
