@@ -30,8 +30,19 @@ __all__ = [
 ]
 
 
+def _rebuild(cls: type[ReftrajError], args: tuple[Any, ...], state: dict[str, Any]) -> Any:
+    """An error of ``cls`` with ``args`` and attributes ``state`` (what unpickling calls)."""
+    err = cls.__new__(cls)
+    Exception.__init__(err, *args)
+    err.__dict__.update(state)
+    return err
+
+
 class ReftrajError(Exception):
     """Root of every error reftraj raises on purpose.
+
+    Every one pickles with its message and attributes (``input``, ``value`` and a subclass's
+    own), so it crosses process boundaries intact (a process pool's or Ray's worker).
 
     Args:
         message: human-readable explanation: what was given, what was expected.
@@ -43,6 +54,12 @@ class ReftrajError(Exception):
         super().__init__(message)
         self.input = input
         self.value = value
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        # the default rebuilds an exception by calling its class with its args, which fails for
+        # the subclasses whose __init__ takes other arguments (UnknownNameError's kind, name,
+        # valid): the message and the attributes are restored as they are instead
+        return (_rebuild, (type(self), self.args, dict(self.__dict__)))
 
 
 class ConfigError(ReftrajError, ValueError):
