@@ -4,6 +4,8 @@ Run: ``python benchmarks/learning.py [--tasks bookshelf-1] [--seeds 0 1 2 3 4]
 [--budget 300000] [--max-time 600] [--variant full] [--plant acceleration] [--jobs 2]
 [--reward w9=-1e-3] [--tag NAME] [--out benchmarks/results]``.
 
+``--tasks`` takes registered names or task files (a file's ``[episode]`` length is used, as
+``reftraj run`` uses it; the registered paper tasks have the paper's 300 steps, the default).
 For every task and seed: plan the reference with that seed, train (``reftraj.learners.train``)
 on the plant (default ``acceleration``: the arm's published acceleration limits enforced), then
 evaluate the kept policy (the fastest verified one) handed over to the finisher (Ruckig to rest
@@ -53,12 +55,15 @@ def run_one(
     from reftraj.bench.methods import evaluate_policy_method, run_baseline
     from reftraj.learners.train import TrainConfig, make_env_for_task, train, variant
     from reftraj.planning.reference import plan_reference
-    from reftraj.tasks import make_task
+    from reftraj.tasks import resolve_task
 
-    task = make_task(task_name)
+    tf = resolve_task(task_name)  # a registered name or a task file; its episode length
+    task = tf.task
     ref = plan_reference(task, np.random.default_rng(seed))
     base = TrainConfig(total_steps=budget, seed=seed, max_wall_time=max_time, eval_every=eval_every)
-    env_cfg = replace(base.env, plant=plant, arrival_speed=arrival_speed)
+    env_cfg = replace(
+        base.env, plant=plant, arrival_speed=arrival_speed, **tf.episode.env_settings()
+    )
     if reward:
         env_cfg = replace(env_cfg, reward=replace(env_cfg.reward, **reward))
     cfg = variant(variant_name, replace(base, env=env_cfg))
