@@ -82,7 +82,7 @@ def run_one(
         None,
     )
     row: dict[str, Any] = {
-        "task": task_name,
+        "task": task.name,
         "seed": seed,
         "variant": variant_name,
         "plant": plant,
@@ -115,6 +115,13 @@ def run_one(
         t_b = row[f"{name}_time_to_rest"]
         row[f"rl_le_{name}"] = bool(t_rl is not None and (t_b is None or t_rl <= t_b + 1e-9))
     return {**row, "evaluations": res.evaluations}
+
+
+def _names(tasks: list[str]) -> list[str]:
+    """The task names of ``--tasks`` (a task file's own name; the rows and files use it)."""
+    from reftraj.tasks import resolve_task
+
+    return [resolve_task(t).task.name for t in tasks]
 
 
 def _f(x: Any, digits: int = 3) -> str:
@@ -222,7 +229,7 @@ def main(argv: list[str] | None = None) -> int:
                 f"{row['curriculum_goals']} goals",
                 flush=True,
             )
-    for task in args.tasks:
+    for task in _names(args.tasks):
         # every row of the result file (runs of other seeds appended earlier included), so
         # seeds run as separate invocations still give one table
         path = out / f"learning_{task}_{stem}.jsonl"
