@@ -18,10 +18,10 @@ import os
 import subprocess
 import sys
 import tempfile
-from pathlib import Path as FsPath
 from typing import Any
 
-RESULTS = FsPath(__file__).resolve().parent / "results"
+from _results import write_results
+
 _CHILD = """
 import hashlib, json, sys, time
 from reftraj.optimize import MinTimeProblem
@@ -58,11 +58,6 @@ def main(argv: list[str] | None = None) -> int:
             cold, warm = _build(name, cache), _build(name, cache)
         rows.append({"task": name, "cold": cold, "warm": warm})
         print(json.dumps(rows[-1]), flush=True)
-    RESULTS.mkdir(parents=True, exist_ok=True)
-    base = RESULTS / f"cover_cache{'_' + args.tag if args.tag else ''}"
-    with base.with_suffix(".jsonl").open("w") as fh:
-        for r in rows:
-            fh.write(json.dumps({**r, **stamp}) + "\n")
     md = [
         "# The optimizer's collision model: covers computed (cold) or read from the disk cache",
         "",
@@ -80,9 +75,7 @@ def main(argv: list[str] | None = None) -> int:
             f"| {r['task']} | {c['balls']} | {c['cpu_time']:.2f} | {w['cpu_time']:.2f} | "
             f"{'yes' if c['digest'] == w['digest'] else 'NO'} |"
         )
-    md.append("")
-    base.with_suffix(".md").write_text("\n".join(md))
-    print("\n".join(md))
+    write_results("cover_cache", args.tag, rows, stamp, md)
     return 0
 
 

@@ -18,10 +18,10 @@ import argparse
 import json
 import sys
 import time
-from pathlib import Path as FsPath
 from typing import Any
 
-RESULTS = FsPath(__file__).resolve().parent / "results"
+from _results import write_results
+
 PLANT = "acceleration"
 
 
@@ -84,11 +84,6 @@ def main(argv: list[str] | None = None) -> int:
     for name in args.tasks or list(available_tasks()):
         rows.append(_one(name, args.nlp))
         print(json.dumps(rows[-1]), flush=True)
-    RESULTS.mkdir(parents=True, exist_ok=True)
-    base = RESULTS / f"optimum_direct{'_' + args.tag if args.tag else ''}"
-    with base.with_suffix(".jsonl").open("w") as fh:
-        for r in rows:
-            fh.write(json.dumps({**r, **stamp}) + "\n")
     motions = list(rows[0]["motions"]) if rows else []
     md = [
         "# The motions at the obstacle-free bound (acceleration plant)",
@@ -114,9 +109,7 @@ def main(argv: list[str] | None = None) -> int:
             + " | ".join(cells)
             + f" | {_t(r.get('from_sync'))} | {_t(r.get('from_rrt0'))} |"
         )
-    md.append("")
-    base.with_suffix(".md").write_text("\n".join(md))
-    print("\n".join(md))
+    write_results("optimum_direct", args.tag, rows, stamp, md)
     return 0
 
 

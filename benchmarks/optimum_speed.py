@@ -21,13 +21,12 @@ not depend on the load (``uptime``'s load is recorded before and after). Writes
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
-from pathlib import Path as FsPath
 from typing import Any
 
-RESULTS = FsPath(__file__).resolve().parent / "results"
+from _results import write_results
+
 PAPER_TASKS = [f"bookshelf-{i}" for i in range(1, 7)] + ["open-computer"]
 BEFORE: dict[str, dict[str, Any]] = {
     "session5": {
@@ -101,11 +100,6 @@ def main(argv: list[str] | None = None) -> int:
                 flush=True,
             )
     load1 = _load()
-    RESULTS.mkdir(parents=True, exist_ok=True)
-    base = RESULTS / f"optimum_speed{'_' + args.tag if args.tag else ''}"
-    with base.with_suffix(".jsonl").open("w") as fh:
-        for r in rows:
-            fh.write(json.dumps({**r, **stamp, "load": [load0, load1]}) + "\n")
     md = [
         "# The optimizer's solve time: settings before and now (same process)",
         "",
@@ -140,9 +134,8 @@ def main(argv: list[str] | None = None) -> int:
             f"{b['iterations']} -> {n['iterations']} | {b['verified_starts']}/{b['starts']} -> "
             f"{n['verified_starts']}/{n['starts']} | {n['source']} |"
         )
-    md.append("")
-    base.with_suffix(".md").write_text("\n".join(md))
-    print("\n".join(md))
+    stamped = [{**r, "load": [load0, load1]} for r in rows]
+    write_results("optimum_speed", args.tag, stamped, stamp, md)
     return 0
 
 
