@@ -376,6 +376,71 @@ def test_ctrl_c_during_training_records_no_cell_and_resumes_the_training(tmp_pat
     assert not work.exists()  # removed once the cell is done
 
 
+def _alive(proc: Any) -> bool:
+    import psutil
+
+    try:
+        return bool(proc.is_running() and proc.status() != psutil.STATUS_ZOMBIE)
+    except psutil.NoSuchProcess:
+        return False
+
+
+def test_an_interrupted_pool_leaves_no_worker_running(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Ctrl-C sent to the suite's process alone (the workers do not see it): no queued cell
+    starts afterwards, and the workers still training are killed after the grace period
+    (before, a worker went on with the next queued cell in the background, for hours)."""
+    import threading
+
+    import psutil
+
+    import reftraj.bench.suite.executors as executors
+
+    monkeypatch.setattr(executors, "STOP_GRACE", 1.0)
+    suite = _write(
+        tmp_path,
+        'kind = "learning"\nseeds = 4\n[grid]\ntasks = ["bookshelf-1"]\nvariants = ["full"]\n'
+        "[settings]\ntrain_steps = 200000\neval_every = 100000\n",
+    )
+
+    def workers() -> list[psutil.Process]:
+        """The pool's live workers: the fork server's children (not its zombies)."""
+        out = []
+        for child in psutil.Process().children():
+            try:
+                if "forkserver" in " ".join(child.cmdline()):
+                    out += [w for w in child.children() if _alive(w)]
+            except psutil.NoSuchProcess:
+                continue
+        return out
+
+    seen: list[int] = []
+
+    def interrupt() -> None:
+        for _ in range(600):  # until both workers train
+            time.sleep(0.1)
+            if len(workers()) >= 2:
+                break
+        seen.append(len(workers()))
+        os.kill(os.getpid(), signal.SIGINT)
+
+    timer = threading.Thread(target=interrupt, daemon=True)
+    timer.start()
+    with pytest.raises(KeyboardInterrupt):
+        run_suite(suite, out=tmp_path / "out", workers=2, report=False)
+    timer.join()
+    assert seen == [2]
+    deadline = time.monotonic() + 10.0
+    while workers() and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert workers() == []
+    (folder,) = (tmp_path / "out" / "tiny").iterdir()
+    assert not list(folder.glob("cells/*.json"))  # none finished
+    work = folder / "work"  # the two queued cells never started
+    assert not work.exists() or len(list(work.iterdir())) <= 2
+
+
 def test_paper_table1_is_beside_its_counterparts_only(tmp_path: Path) -> None:
     """The paper's PID (not held to the acceleration limits) is beside the unlimited PID, not
     beside our limited one; its RL beside ours; nothing beside the methods it did not run."""

@@ -23,6 +23,10 @@ __all__ = ["EXECUTORS", "CellFailure", "run_cells"]
 EXECUTORS = ("local", "ray")
 
 
+#: Seconds an interrupted local pool waits for its running cells to stop (a training stops at
+#: its next episode boundary, with a checkpoint) before it kills the workers still alive.
+STOP_GRACE = 60.0
+
 #: Modules the local pool's fork server imports before forking the workers.
 _PRELOAD = (
     "reftraj.bench.suite.cells",
@@ -100,14 +104,42 @@ def run_cells(
     ctx.set_forkserver_preload(list(_PRELOAD))
     pool = ProcessPoolExecutor(max_workers=n, mp_context=ctx)
     pending: dict[Future[Any], Cell] = {}
+    todo = iter(cells)
+
+    def top_up() -> None:
+        # at most one cell per worker handed to the pool: the pool queues what it is given, and
+        # a worker that stopped its cell on Ctrl-C would start the next queued one
+        while len(pending) < n and (cell := next(todo, None)) is not None:
+            pending[pool.submit(_safe, cell)] = cell
+
     try:
-        pending.update({pool.submit(_safe, c): c for c in cells})
+        top_up()
         while pending:
             done, _ = wait(pending, return_when=FIRST_COMPLETED)
             for f in done:
                 yield pending.pop(f), f.result()
-    finally:  # stopped early (Ctrl-C reaches the workers too): do not wait for running cells
-        pool.shutdown(wait=not pending, cancel_futures=True)
+            top_up()
+    finally:
+        if pending:  # stopped early (Ctrl-C reaches the workers too)
+            _stop(pool, pending)
+        else:
+            pool.shutdown(wait=True)
+
+
+def _stop(pool: ProcessPoolExecutor, running: dict[Future[Any], Cell]) -> None:
+    """Stop an interrupted pool, leaving no worker behind.
+
+    No new cell starts; the running ones get :data:`STOP_GRACE` seconds to stop (a Ctrl-C in
+    the terminal reaches them too), then the workers left are killed. Cells write their files
+    atomically, so a killed cell leaves its last checkpoint intact.
+    """
+    workers = list(getattr(pool, "_processes", {}).values())  # CPython's own record
+    pool.shutdown(wait=False, cancel_futures=True)
+    wait(running, timeout=STOP_GRACE)
+    for proc in workers:
+        if proc.is_alive():
+            proc.kill()
+            proc.join(timeout=5.0)
 
 
 def _ray(
