@@ -142,7 +142,8 @@ def test_the_ur5_start_and_goal_fit_the_optimizer() -> None:
     task = make_task("ur5-bookshelf-1")
     prob = MinTimeProblem(task)
     assert prob.clearances(np.stack([task.start, task.goal])).min() >= 0.0
-    res = optimal_motion(task, seeds=())  # checks the endpoints, runs no start
+    # checks the endpoints, runs no start (a bound motion verifies here with direct=True)
+    res = optimal_motion(task, seeds=(), config=OptimizeConfig(direct=False))
     assert res.trajectory is None and res.starts == ()
 
 

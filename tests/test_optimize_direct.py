@@ -69,16 +69,28 @@ def test_a_bound_motion_that_verifies_is_the_optimum_without_an_nlp(bookshelf2: 
 
 
 def test_starts_after_one_at_the_bound_are_skipped(tasks: dict[str, Task]) -> None:
-    task = tasks["bookshelf-3"]  # no bound motion is collision-free; the NLP reaches the bound
-    res = optimal_motion(task, seeds=(0, 1))
-    assert res.bound_motions == len(BOUND_MOTIONS) + OptimizeConfig().direct_samples
-    assert res.at_bound
+    task = tasks["bookshelf-3"]  # the four built motions collide; the NLP reaches the bound
+    res = optimal_motion(task, seeds=(0, 1), config=OptimizeConfig(direct_samples=0))
+    assert res.bound_motions == len(BOUND_MOTIONS) and res.at_bound
     first, second = res.starts
     assert first.verified and first.rounds >= 1
     assert second.status.startswith("skipped") and second.rounds == 0 and second.time is None
     off = optimal_motion(task, seeds=(0, 1), config=OptimizeConfig(direct=False))
     assert off.bound_motions == 0 and off.starts[1].rounds >= 1  # the second start ran
     assert off.time is not None and res.time is not None and res.time <= off.time + 1e-9
+
+
+def test_by_default_a_sampled_bound_motion_is_bookshelf_3s_optimum(tasks: dict[str, Task]) -> None:
+    task = tasks["bookshelf-3"]
+    res = optimal_motion(task, seeds=(0,))
+    assert res.source.startswith("bound motion sampled ") and res.at_bound and res.starts == ()
+    assert (
+        len(BOUND_MOTIONS)
+        < res.bound_motions
+        <= len(BOUND_MOTIONS) + OptimizeConfig().bound_samples(res.bound or 0.0)
+    )
+    assert OptimizeConfig().bound_samples(0.2485) == 32 * 72  # 32 per step of the bound
+    assert OptimizeConfig(direct_samples=5).bound_samples(0.2485) == 5
 
 
 def test_sampled_bound_motions_attain_the_bound_within_the_limits(free_task: Task) -> None:
@@ -116,7 +128,9 @@ def test_direct_settings_are_checked() -> None:
 
 def test_the_sync_bound_motion_can_be_a_start(tasks: dict[str, Task]) -> None:
     task = tasks["bookshelf-3"]
-    res = optimal_motion(task, seeds=(0,), config=OptimizeConfig(direct_start=True))
+    res = optimal_motion(
+        task, seeds=(0,), config=OptimizeConfig(direct_start=True, direct_samples=0)
+    )
     first, seeded = res.starts
     assert first.source == "bound motion sync" and not first.initial_verified  # collides
     assert first.verified and res.source == "bound motion sync, optimized" and res.at_bound

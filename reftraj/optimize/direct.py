@@ -20,9 +20,10 @@ are built here, each in closed form (milliseconds):
 * ``"early"``: every joint on its own fastest profile from the first step, then still;
 * ``"late"``: every joint still, then on its own fastest profile, arriving at the bound.
 
-Beyond these, :func:`sampled_bound_motions` draws more (seeded): every joint but the slowest on
-its own fastest profile stretched to a random length between its own shortest and the bound's,
-at a random offset; the slowest joint is on its fastest profile. All attain the bound.
+Beyond these, :func:`sampled_bound_motions` draws more (seeded): the slowest joint on its
+fastest profile, every other joint straight or through a random waypoint (it may overshoot its
+goal or first move away from it, as the NLP's motions at the bound do on the Panda tasks), each
+leg its own fastest profile stretched to a random length at a random step. All attain the bound.
 
 Measured on the 13 built-in tasks (``docs/optimum.md``): one of the four verifies on BookShelf 1
 and 2, OpenComputer and ur5-bookshelf-2, which the NLP solved in 1-50 s before, and on
@@ -36,6 +37,7 @@ from collections.abc import Iterator
 from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import NDArray
 
 from reftraj.tasks.task import rest_time_bound
 from reftraj.timing.trajectory import Trajectory
@@ -50,6 +52,8 @@ __all__ = [
     "rest_bound",
     "sampled_bound_motions",
 ]
+
+FloatArray = NDArray[np.float64]
 
 #: Plants on which :func:`rest_bound` is a lower bound of every motion the verifier accepts.
 BOUND_PLANTS = ("acceleration",)
@@ -140,35 +144,98 @@ def bound_motions(task: Task, dt: float = 0.0035) -> tuple[tuple[str, Trajectory
     )
 
 
+class _Joint:
+    """One joint's fastest profiles within ``k_max`` steps, tabulated once for the sampler.
+
+    ``reach[k]``: the distance [rad] the fastest rest-to-rest profile of k steps covers
+    (``reach[0] = 0``); profiles are built on demand and kept.
+    """
+
+    def __init__(self, v: float, a: float, dt: float, k_max: int, lower: float, upper: float):
+        self.v, self.a, self.dt, self.lower, self.upper = v, a, dt, lower, upper
+        k = np.arange(1, k_max + 1, dtype=float)[:, None]
+        j = np.arange(1, k_max + 1, dtype=float)[None, :]
+        table = np.minimum(np.minimum(v, j * a * dt), np.maximum(k - j, 0.0) * a * dt)
+        self.reach = np.concatenate([[0.0], table.sum(axis=1) * dt])
+        self._profiles: dict[int, FloatArray] = {}
+
+    def steps(self, distance: float) -> int:
+        """The fewest steps whose fastest profile covers ``distance`` [rad] (0 for none)."""
+        if distance <= 1e-12:
+            return 0
+        return int(np.searchsorted(self.reach, distance - 1e-12))
+
+    def leg(self, distance: float, k: int) -> FloatArray:
+        """The fastest ``k``-step profile (velocities [rad/s], (k,)) scaled to ``distance``."""
+        p = self._profiles.get(k)
+        if p is None:
+            p = self._profiles[k] = (
+                _fastest(np.array([self.v]), np.array([self.a]), self.dt, k)[:, 0] / (self.reach[k])
+            )
+        return p * distance
+
+    def profile(self, rng: np.random.Generator, start: float, goal: float, k: int) -> FloatArray:
+        """Velocities (k,) from ``start`` to ``goal`` [rad] within ``k`` steps.
+
+        Half the draws go straight (the fastest profile stretched to a random length, at a
+        random step); the others through a random waypoint (two legs, at rest in between),
+        within the position limits and within half the distance the joint covers in ``k``
+        steps of its start; a waypoint that does not fit gives a straight draw.
+        """
+        out = np.zeros(k)
+        dist = [goal - start]
+        if rng.random() < 0.5:
+            w = start + rng.uniform(-1, 1) * rng.uniform(0, 0.5 * self.reach[k])
+            w = min(max(w, self.lower), self.upper)
+            two = [w - start, goal - w]
+            if sum(self.steps(abs(x)) for x in two) <= k:
+                dist = two
+        need = [self.steps(abs(x)) for x in dist]
+        slack = k - sum(need)
+        steps = []
+        for n in need:
+            extra = int(rng.integers(0, slack + 1)) if n else 0
+            steps.append(n + extra)
+            slack -= extra
+        t = int(rng.integers(0, slack + 1))
+        for x, n in zip(dist, steps, strict=True):
+            if n:
+                out[t : t + n] = self.leg(x, n)
+                t += n
+        return out
+
+
 def sampled_bound_motions(
     task: Task, n: int, dt: float = 0.0035, seed: int = 0
 ) -> Iterator[tuple[str, Trajectory]]:
     """``n`` more motions at the bound, drawn with ``numpy.random.default_rng(seed)``.
 
-    Yields ``("sampled k", trajectory)`` for k = 0..n-1 (module notes): every moving joint but
-    the slowest (which keeps its fastest profile of the bound's length) on its own fastest
-    profile of a random length between its shortest and the bound's, starting at a random
-    step, scaled to its distance. Each takes the bound to rest, within the velocity and
-    acceleration limits; obstacles are ignored. None for a task whose start is its goal.
+    Yields ``("sampled k", trajectory)`` for k = 0..n-1 (module notes): the slowest joint on its
+    fastest profile of the bound's length, every other moving joint straight or through a
+    random waypoint, each leg its own fastest profile stretched to a random length, at a random
+    step, scaled to its distance. Each takes the bound to rest, within the position, velocity
+    and acceleration limits; obstacles are ignored. None for a task whose start is its goal.
     """
     lim = task.robot.limits
     v = np.asarray(lim.velocity, dtype=float) * _KEEP
     a = np.asarray(lim.acceleration, dtype=float) * _KEEP
+    lower, upper = np.asarray(lim.lower, dtype=float), np.asarray(lim.upper, dtype=float)
     s, g = np.asarray(task.start, dtype=float), np.asarray(task.goal, dtype=float)
     d = g - s
     if n <= 0 or not np.any(d):
         return
     k_bound = round(rest_time_bound(s, g, v, a, dt) / dt) + 1
-    own = [_steps(abs(x), vi, ai, dt, k_bound) for x, vi, ai in zip(d, v, a, strict=True)]
-    slowest = int(np.argmax(own))
+    joints = [
+        _Joint(float(v[i]), float(a[i]), dt, k_bound, float(lower[i]), float(upper[i]))
+        for i in range(d.size)
+    ]
+    slowest = int(np.argmax([j.steps(abs(float(x))) for j, x in zip(joints, d, strict=True)]))
     rng = np.random.default_rng(seed)
     for k in range(n):
         qd = np.zeros((k_bound, d.size))
-        for i, k_own in enumerate(own):
-            if d[i] == 0.0:
-                continue
-            steps = k_bound if i == slowest else int(rng.integers(k_own, k_bound + 1))
-            first = int(rng.integers(0, k_bound - steps + 1))
-            p = _fastest(v[i : i + 1], a[i : i + 1], dt, steps)[:, 0]
-            qd[first : first + steps, i] = p * (d[i] / (p.sum() * dt))
+        for i, joint in enumerate(joints):
+            if i == slowest:
+                qd[:, i] = joint.leg(float(d[i]), k_bound)
+            elif d[i] != 0.0:
+                qd[:, i] = joint.profile(rng, float(s[i]), float(g[i]), k_bound)
         yield f"sampled {k}", Trajectory.from_velocities(s, qd, dt)

@@ -76,6 +76,8 @@ __all__ = ["Knots", "MinTimeProblem", "OptimizeConfig", "knots_from_trajectory"]
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
+#: Sampled bound motions per control step of the bound (``OptimizeConfig.direct_samples=None``).
+_SAMPLES_PER_STEP = 32
 #: The fewest IPOPT iterations a solve gets, however large (``OptimizeConfig.work_limit``).
 _MIN_ITER = 50
 
@@ -125,7 +127,8 @@ class OptimizeConfig:
         direct_samples: with ``direct``, how many more motions at the bound to draw and try
             after the four built ones (:func:`~reftraj.optimize.direct.sampled_bound_motions`,
             seed 0; each screened by the checker at every fourth sample before the verifier),
-            >= 0. Default 64 (a few ms each).
+            >= 0; None (default): 32 per control step of the bound (3,200 on the paper's tasks,
+            about 0.6 s; 7,000-11,000 on the UR5 / Panda tasks, whose NLP starts take a minute).
         direct_start: with ``direct``, when no bound motion verifies, optimize the ``"sync"``
             one too, as the first start (it passes through the obstacles; the NLP pushes it
             out). Default False: on BookShelf 3-6 (``benchmarks/results/optimum_direct_nlp.md``)
@@ -159,7 +162,7 @@ class OptimizeConfig:
     share_best: bool = True
     chain_rule: bool = True
     direct: bool = True
-    direct_samples: int = 64
+    direct_samples: int | None = None
     direct_start: bool = False
     max_iter: int = 500
     work_limit: float = 2e6
@@ -179,7 +182,8 @@ class OptimizeConfig:
         if self.segments is not None:
             ints["segments"] = self.segments
         check_int(self.extra_rounds, "extra_rounds", 0)
-        check_int(self.direct_samples, "direct_samples", 0)
+        if self.direct_samples is not None:
+            check_int(self.direct_samples, "direct_samples", 0)
         for name, val in ints.items():
             if not isinstance(val, int) or isinstance(val, bool) or val < 1:
                 raise ConfigError(f"{name} must be an integer >= 1, got {val!r}", input=name)
@@ -214,6 +218,12 @@ class OptimizeConfig:
         ):
             if not isinstance(flag, bool):
                 raise ConfigError(f"{name} must be True or False, got {flag!r}", input=name)
+
+    def bound_samples(self, bound: float) -> int:
+        """How many sampled bound motions to try for a bound of ``bound`` [s] to rest."""
+        if self.direct_samples is not None:
+            return self.direct_samples
+        return _SAMPLES_PER_STEP * (round(bound / self.dt) + 1)
 
     def iteration_cap(self, constraints: int) -> int:
         """IPOPT's iterations for a solve with ``constraints`` collision constraints."""

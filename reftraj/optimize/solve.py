@@ -138,7 +138,7 @@ class OptimumResult:
             (:func:`~reftraj.optimize.direct.rest_bound`; None: the plant has none).
         bound_motions: how many motions at that bound were tried before the starts (the
             four of :func:`~reftraj.optimize.direct.bound_motions`, then up to
-            ``config.direct_samples`` sampled ones; 0 with ``config.direct`` False).
+            ``config.bound_samples(bound)`` sampled ones; 0 with ``config.direct`` False).
     """
 
     task: str
@@ -594,7 +594,7 @@ def optimal_motion(
     found: list[tuple[float, str, Trajectory]] = []
     motions = bound_motions(task, cfg.dt) if cfg.direct and bound is not None else ()
     tried = 0
-    samples = cfg.direct_samples if motions else 0
+    samples = cfg.bound_samples(bound) if motions and bound is not None else 0
     for name, motion in itertools.chain(motions, sampled_bound_motions(task, samples, cfg.dt)):
         tried += 1
         if task.checker.any_in_collision(motion.q[::4]):  # a cheap screen before the judge
