@@ -39,6 +39,26 @@ def _start(task: Any, init: Any, source: str) -> dict[str, Any]:
     }
 
 
+def _sampled(task: Any, bound: float, dt: float) -> dict[str, Any]:
+    """The first of the default budget of sampled bound motions that verifies (as the optimizer
+    tries them: screened by the checker at every fourth sample, then judged)."""
+    from reftraj.optimize import OptimizeConfig
+    from reftraj.optimize.direct import sampled_bound_motions
+    from reftraj.verify import verify
+
+    budget = OptimizeConfig().bound_samples(bound)
+    c0 = time.process_time()
+    for k, (_, traj) in enumerate(sampled_bound_motions(task, budget, dt)):
+        if task.checker.any_in_collision(traj.q[::4]):
+            continue
+        v = verify(traj, task, PLANT, clearance=False)
+        if v.ok:
+            return {"budget": budget, "index": k, "time_to_rest": v.time_to_rest,
+                    "cpu_time": time.process_time() - c0}  # fmt: skip
+    return {"budget": budget, "index": None, "time_to_rest": None,
+            "cpu_time": time.process_time() - c0}  # fmt: skip
+
+
 def _one(name: str, nlp: bool) -> dict[str, Any]:
     from reftraj.optimize import ruckig_start
     from reftraj.optimize.direct import bound_motions, rest_bound
@@ -57,10 +77,22 @@ def _one(name: str, nlp: bool) -> dict[str, Any]:
             "first_violation": None if v.first_violation is None else v.first_violation.message,
             "cpu_time": time.process_time() - c0,
         }
+    if not any(m["verified"] for m in row["motions"].values()):
+        row["sampled"] = _sampled(task, row["bound"], dt)
     if nlp and not any(m["verified"] for m in row["motions"].values()):
         row["from_sync"] = _start(task, dict(bound_motions(task, dt))["sync"], "sync")
         row["from_rrt0"] = _start(task, ruckig_start(task, 0, "blend", dt), "rrt seed 0")
     return row
+
+
+def _s(r: dict[str, Any] | None) -> str:
+    if r is None:
+        return "-"
+    if r["index"] is None:
+        return f"none of {r['budget']} ({r['cpu_time']:.2f} CPU s)"
+    return (
+        f"sample {r['index']} of {r['budget']}: {r['time_to_rest']:.4f} ({r['cpu_time']:.2f} CPU s)"
+    )
 
 
 def _t(r: dict[str, Any] | None) -> str:
@@ -92,13 +124,17 @@ def main(argv: list[str] | None = None) -> int:
         "shared 2-core machine (CPU seconds do not depend on its load).",
         "",
         "Each motion of `reftraj.optimize.direct.bound_motions` judged by `verify()`: its time "
-        "to rest [s] if verified, else '-' (the first violation is in the .jsonl). 'from sync' "
+        "to rest [s] if verified, else '-' (the first violation is in the .jsonl). 'sampled': "
+        "where none of those verifies, the first of `sampled_bound_motions` (seed 0, the "
+        "optimizer's default budget) that does, as the optimizer tries them. 'from sync' "
         "/ 'from RRT seed 0': one `optimize()` start from the sync motion / from the Ruckig "
         "(blend) motion of RRT seed 0, on the tasks where no bound motion verifies (with "
         "`--nlp`).",
         "",
-        "| task | bound [s] | " + " | ".join(motions) + " | from sync | from RRT seed 0 |",
-        "|---|---|" + "---|" * len(motions) + "---|---|",
+        "| task | bound [s] | "
+        + " | ".join(motions)
+        + " | sampled (first verified of the budget) | from sync | from RRT seed 0 |",
+        "|---|---|" + "---|" * len(motions) + "---|---|---|",
     ]
     for r in rows:
         cells = [
@@ -107,7 +143,7 @@ def main(argv: list[str] | None = None) -> int:
         md.append(
             f"| {r['task']} | {r['bound']:.4f} | "
             + " | ".join(cells)
-            + f" | {_t(r.get('from_sync'))} | {_t(r.get('from_rrt0'))} |"
+            + f" | {_s(r.get('sampled'))} | {_t(r.get('from_sync'))} | {_t(r.get('from_rrt0'))} |"
         )
     write_results("optimum_direct", args.tag, rows, stamp, md)
     return 0
