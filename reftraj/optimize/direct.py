@@ -28,7 +28,9 @@ leg its own fastest profile stretched to a random length at a random step. All a
 Measured on the 13 built-in tasks (``docs/optimum.md``): one of the four verifies on BookShelf 1
 and 2, OpenComputer and ur5-bookshelf-2, which the NLP solved in 1-50 s before, and on
 OpenComputer it is faster than the NLP's optimum was (0.3745 s against 0.378 s); a sampled one
-on panda-bookshelf-3 within the first 64 samples.
+on BookShelf 3, the three Panda tasks and ur5-bookshelf-1 and -3 (within 0.01-1.3 CPU s; on the
+two UR5 tasks the NLP's motions were 27 % and 15 % slower: 1.1235 s against 0.882 s, 0.889 s
+against 0.770 s). BookShelf 4-6 have none within the budget.
 """
 
 from __future__ import annotations
