@@ -352,18 +352,29 @@ def test_ctrl_c_during_training_records_no_cell_and_resumes_the_training(tmp_pat
     suite = _write(
         tmp_path,
         'kind = "learning"\n[grid]\ntasks = ["bookshelf-1"]\nvariants = ["full"]\n'
-        "[settings]\ntrain_steps = 3000\neval_every = 3000\n",
+        "[settings]\ntrain_steps = 6000\neval_every = 6000\n",
     )
     import reftraj.learners.train  # noqa: F401  (imported: the signal lands in the training)
 
     expand(load_suite(suite))
-    timer = threading.Timer(2.0, lambda: os.kill(os.getpid(), signal.SIGINT))
+    stop = threading.Event()
+
+    def interrupt() -> None:
+        # once the cell's work folder exists its training is being set up; a second later it
+        # trains (6000 steps take several seconds on a free core), whatever the machine's load
+        while not stop.is_set() and not list((tmp_path / "out").glob("tiny/*/work/*")):
+            time.sleep(0.05)
+        if not stop.wait(1.0):
+            os.kill(os.getpid(), signal.SIGINT)
+
+    timer = threading.Thread(target=interrupt, daemon=True)
     timer.start()
     try:
         with pytest.raises(KeyboardInterrupt):
             run_suite(suite, out=tmp_path / "out", workers=1)
     finally:
-        timer.cancel()
+        stop.set()
+        timer.join()
     (folder,) = (tmp_path / "out" / "tiny").iterdir()
     assert not list(folder.glob("cells/*.json"))
     # the training left its checkpoint in the cell's work folder: the cell continues from it
@@ -372,7 +383,7 @@ def test_ctrl_c_during_training_records_no_cell_and_resumes_the_training(tmp_pat
     again = run_suite(suite, out=tmp_path / "out", workers=1, report=False)
     assert again.resumed and again.complete and again.folder == folder
     final = [r for r in read_rows(folder) if r["row"] == "final"]
-    assert final[0]["resumed_training"] is True and final[0]["step"] >= 3000
+    assert final[0]["resumed_training"] is True and final[0]["step"] >= 6000
     assert not work.exists()  # removed once the cell is done
 
 
@@ -398,6 +409,8 @@ def test_an_interrupted_pool_leaves_no_worker_running(
     import reftraj.bench.suite.executors as executors
 
     monkeypatch.setattr(executors, "STOP_GRACE", 1.0)
+    # Ctrl-C as Python delivers it by default, whatever handler an earlier test left behind
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
     suite = _write(
         tmp_path,
         'kind = "learning"\nseeds = 4\n[grid]\ntasks = ["bookshelf-1"]\nvariants = ["full"]\n'
@@ -418,18 +431,23 @@ def test_an_interrupted_pool_leaves_no_worker_running(
     seen: list[int] = []
 
     def interrupt() -> None:
-        for _ in range(600):  # until both workers train
-            time.sleep(0.1)
-            if len(workers()) >= 2:
-                break
-        seen.append(len(workers()))
-        os.kill(os.getpid(), signal.SIGINT)
+        try:
+            for _ in range(600):  # until both workers train
+                time.sleep(0.1)
+                if len(workers()) >= 2:
+                    break
+            seen.append(len(workers()))
+        finally:  # whatever happened here, the run is interrupted
+            os.kill(os.getpid(), signal.SIGINT)
 
     timer = threading.Thread(target=interrupt, daemon=True)
     timer.start()
-    with pytest.raises(KeyboardInterrupt):
-        run_suite(suite, out=tmp_path / "out", workers=2, report=False)
-    timer.join()
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            run_suite(suite, out=tmp_path / "out", workers=2, report=False)
+    finally:
+        timer.join()
+        signal.signal(signal.SIGINT, previous)
     assert seen == [2]
     deadline = time.monotonic() + 10.0
     while workers() and time.monotonic() < deadline:
