@@ -24,8 +24,9 @@ across its longest principal extent (at the middle) and enclose each half. The c
 reported by :func:`cover_excess`. Covers are cached per shape and settings: in the process,
 and on disk (:func:`cache_dir`: ``$REFTRAJ_CACHE_DIR``, else ``$XDG_CACHE_HOME/reftraj``, else
 ``~/.cache/reftraj``; ``REFTRAJ_CACHE_DIR=off`` turns it off), since the rule is deterministic
-and a robot's covers take seconds (6-8 CPU s for the UR5's or the Panda's); a file that cannot be
-read or does not fit is computed again and replaced, one that cannot be written is skipped.
+and a robot's covers take seconds (5-6 CPU s for the UR5's or the Panda's, ``cover_cache.md``);
+a file that cannot be read or does not fit is computed again and replaced, one that cannot be
+written is skipped.
 """
 
 from __future__ import annotations
