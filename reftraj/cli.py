@@ -205,6 +205,9 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     command = "reftraj " + " ".join(shlex.quote(a) for a in args.argv)
     try:
         from reftraj.bench.suite import run_suite
+        from reftraj.bench.suite.runner import parse_only
+
+        only = parse_only(args.only) if args.only else None
 
         def report(cell: object, output: object, done: int, total: int) -> None:
             from reftraj.bench.suite.executors import CellFailure
@@ -223,6 +226,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
             resume=args.resume,
             new=args.new,
             command=command,
+            only=only,
             on_cell=None if args.no_progress else report,
         )
     except ReftrajError as exc:
@@ -236,7 +240,9 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         return 130
     print(
         f"{run.folder}: {run.ran} cells run, {run.skipped} already finished"
-        f"{f', {len(run.failed)} failed' if run.failed else ''}, {run.total} in the suite; "
+        f"{f', {len(run.failed)} failed' if run.failed else ''}"
+        f"{f', {run.left_out} left to do outside --only' if run.left_out else ''}"
+        f", {run.total} in the suite; "
         f"summary in {run.folder / 'summary.md'}"
     )
     return 0 if not run.failed else 1
@@ -393,6 +399,15 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--resume", metavar="RUN_DIR", default=None, help="continue this run folder")
     b.add_argument(
         "--new", action="store_true", help="start a new run folder even if one can be continued"
+    )
+    b.add_argument(
+        "--only",
+        action="append",
+        metavar="KEY=PATTERN[,PATTERN...]",
+        default=[],
+        help="run just the cells whose parameter KEY (task, method, plant, seed, variant, ...) "
+        "matches one of the shell-style patterns; repeat for several keys. Same run folder: "
+        "a later call without --only does the rest",
     )
     b.add_argument("--no-progress", action="store_true", help="no line per finished cell")
     b.add_argument(

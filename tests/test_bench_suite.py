@@ -279,6 +279,49 @@ def test_killed_run_resumes_to_the_uninterrupted_numbers(
         run_suite(suite, out=out, seeds=2, resume=folder)
 
 
+def test_only_runs_a_slice_in_the_same_folder_and_the_rest_later(
+    tmp_path: Path, tiny_pool_numbers: list[dict[str, Any]], capsys: pytest.CaptureFixture[str]
+) -> None:
+    suite = _write(tmp_path, TINY)
+    out = tmp_path / "out"
+    # the CLI: one key, two patterns; the slice is the 2 Ruckig cells of caps 0.5 and 2
+    rc = main(["bench", str(suite), "--out", str(out), "--workers", "1", "--no-progress",
+               "--only", "method=ruckig-*", "--only", "cap=0.5,2*"])  # fmt: skip
+    assert rc == 0
+    assert "4 left to do outside --only" in capsys.readouterr().out
+    (folder,) = (out / "tiny").iterdir()
+    rows = read_rows(folder)
+    assert sorted((r["method"], r["cap"]) for r in rows) == [("ruckig-blend", 0.5),
+                                                             ("ruckig-blend", 2.0)]  # fmt: skip
+    # without --only the same folder is continued with the other 4 cells
+    rest = run_suite(suite, out=out, workers=1, report=False)
+    assert rest.folder == folder and rest.skipped == 2 and rest.ran == 4 and rest.complete
+    assert _numbers(read_rows(folder)) == tiny_pool_numbers
+
+
+@pytest.mark.parametrize(
+    ("only", "named"),
+    [
+        ({"metod": ["bound"]}, "no cell of this suite has the parameter 'metod'"),
+        ({"method": ["rrt-*"]}, "method=rrt-\\*: matches none"),
+    ],
+)
+def test_only_with_a_typo_is_refused_before_anything_runs(
+    tmp_path: Path, only: dict[str, list[str]], named: str
+) -> None:
+    with pytest.raises(ConfigError, match=named):
+        run_suite(_write(tmp_path, TINY), out=tmp_path / "out", only=only)
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("item", ["task", "task=", "=ur5", "task=,"])
+def test_only_items_need_a_key_and_a_pattern(item: str) -> None:
+    from reftraj.bench.suite.runner import parse_only
+
+    with pytest.raises(ConfigError, match="KEY=PATTERN"):
+        parse_only([item])
+
+
 # ---------------------------------------------------------------------------- executors
 @pytest.mark.skipif(importlib.util.find_spec("ray") is None, reason="ray is not installed")
 def test_ray_gives_the_local_numbers(

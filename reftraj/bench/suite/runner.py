@@ -24,12 +24,18 @@ finished and has the same configuration; otherwise it starts a new folder. ``res
 continues that folder (refused, naming the differing keys, when its configuration differs);
 ``new`` always starts a new folder. The executor and the number of workers may differ on
 resume: they do not change the numbers.
+
+A slice of the grid. ``only={"task": ["ur5-*"], "seed": ["1", "2"]}`` (``--only
+task=ur5-* --only seed=1,2``) runs just the cells whose parameters match (shell-style patterns
+on each value's text; a cell must match every key given), in the same folder as the whole run:
+the configuration is unchanged, so a later call without ``only`` continues with the rest.
 """
 
 from __future__ import annotations
 
 import csv
 import datetime as _dt
+import fnmatch
 import io
 import json
 import os
@@ -38,19 +44,28 @@ import shlex
 import shutil
 import subprocess
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 from reftraj._diff import describe_differences, differences
 from reftraj._io import atomic_write_bytes, atomic_write_text, json_dumps, remove_orphan_temporaries
-from reftraj.bench.suite.cells import Cell, CellOutput, expand
+from reftraj.bench.suite.cells import Cell, CellOutput, _text, expand
 from reftraj.bench.suite.config import SuiteConfig, load_suite
 from reftraj.bench.suite.executors import CellFailure, run_cells
 from reftraj.errors import ConfigError
 
-__all__ = ["BENCH_FORMAT", "SuiteRun", "read_rows", "run_order", "run_suite", "trains"]
+__all__ = [
+    "BENCH_FORMAT",
+    "SuiteRun",
+    "parse_only",
+    "read_rows",
+    "run_order",
+    "run_suite",
+    "select_cells",
+    "trains",
+]
 
 #: ``run.json``'s ``format``: what marks a folder as a suite run.
 BENCH_FORMAT = "reftraj-bench"
@@ -68,6 +83,7 @@ class SuiteRun:
         ran: cells run by this call that finished.
         failed: keys of the cells that raised (with their error).
         resumed: whether an existing folder was continued.
+        left_out: unfinished cells outside ``only``'s slice (not run by this call).
     """
 
     folder: Path
@@ -77,6 +93,7 @@ class SuiteRun:
     ran: int = 0
     failed: dict[str, str] = field(default_factory=dict)
     resumed: bool = False
+    left_out: int = 0
 
     @property
     def complete(self) -> bool:
@@ -163,6 +180,60 @@ def _pick_folder(
     return folder, False
 
 
+def parse_only(items: Sequence[str]) -> dict[str, list[str]]:
+    """``["task=ur5-*,panda-*", "seed=1"]`` -> ``{"task": ["ur5-*", "panda-*"], "seed": ["1"]}``.
+
+    Raises:
+        ConfigError: an item that is not ``KEY=PATTERN[,PATTERN...]``.
+    """
+    only: dict[str, list[str]] = {}
+    for item in items:
+        key, sep, values = item.partition("=")
+        patterns = [v.strip() for v in values.split(",") if v.strip()]
+        if not sep or not key.strip() or not patterns:
+            raise ConfigError(
+                f"--only {item!r}: expected KEY=PATTERN[,PATTERN...], e.g. task=ur5-*,panda-*",
+                input="only",
+                value=item,
+            )
+        only.setdefault(key.strip(), []).extend(patterns)
+    return only
+
+
+def select_cells(cells: Sequence[Cell], only: Mapping[str, Sequence[str]]) -> list[Cell]:
+    """The cells whose parameters match every key of ``only`` (see the module docstring).
+
+    Raises:
+        ConfigError: a key no cell has, or a pattern that matches none of the key's values
+            (naming the values there are), so a typo never runs an empty or wrong slice.
+    """
+    for key, patterns in only.items():
+        values = sorted({_text(c.params[key]) for c in cells if key in c.params})
+        if not values:
+            keys = sorted({k for c in cells for k in c.params})
+            raise ConfigError(
+                f"--only {key}=...: no cell of this suite has the parameter {key!r}; "
+                f"expected one of {keys}",
+                input="only",
+                value=key,
+            )
+        for pat in patterns:
+            if not fnmatch.filter(values, pat):
+                raise ConfigError(
+                    f"--only {key}={pat}: matches none of the suite's values {values}",
+                    input="only",
+                    value=pat,
+                )
+    return [
+        c
+        for c in cells
+        if all(
+            key in c.params and any(fnmatch.fnmatchcase(_text(c.params[key]), p) for p in pats)
+            for key, pats in only.items()
+        )
+    ]
+
+
 def trains(cell: Cell) -> bool:
     """Whether ``cell`` trains a policy (minutes to hours), not only computes motions (seconds)."""
     return cell.kind in ("learning", "generalization") or cell.params.get("method") == "rl"
@@ -221,6 +292,7 @@ def run_suite(
     resume: str | Path | None = None,
     new: bool = False,
     command: str | None = None,
+    only: Mapping[str, Sequence[str]] | None = None,
     report: bool = True,
     on_cell: Callable[[Cell, CellOutput | CellFailure, int, int], None] | None = None,
 ) -> SuiteRun:
@@ -237,14 +309,17 @@ def run_suite(
         resume: continue this run folder.
         new: start a new folder even if an unfinished run of the same configuration exists.
         command: the command line to record (default: this process's).
+        only: run just this slice of the grid (:func:`select_cells`); the rest stays to do.
         report: write ``summary.md`` and the plots at the end.
         on_cell: called after each cell with (cell, output, cells done, total).
 
     Raises:
-        ConfigError: a bad suite file, executor or resume folder (nothing is written).
+        ConfigError: a bad suite file, executor, ``only`` or resume folder (nothing is
+            written).
     """
     suite = load_suite(name, quick=quick, seeds=seeds)
     cells = expand(suite)
+    chosen = {c.id for c in select_cells(cells, only)} if only else None
     folder, resumed = _pick_folder(suite, Path(out), resume, new, len(cells))
     if resumed:
         remove_orphan_temporaries(folder)
@@ -277,10 +352,18 @@ def run_suite(
         [
             replace(c, work_dir=str(folder / "work" / c.id) if shared else None)
             for c in cells
-            if c.id not in done
+            if c.id not in done and (chosen is None or c.id in chosen)
         ]
     )
-    result = SuiteRun(folder, suite, len(cells), skipped=len(cells) - len(todo), resumed=resumed)
+    left_out = 0 if chosen is None else sum(c.id not in done | chosen for c in cells)
+    result = SuiteRun(
+        folder,
+        suite,
+        len(cells),
+        skipped=len(cells) - len(todo) - left_out,
+        resumed=resumed,
+        left_out=left_out,
+    )
     for cell, output in run_cells(todo, executor, workers, address):
         if isinstance(output, CellFailure):
             result.failed[cell.key] = output.error
