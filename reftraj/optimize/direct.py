@@ -121,17 +121,16 @@ def bound_motions(task: Task, dt: float = 0.0035) -> tuple[tuple[str, Trajectory
     if not np.any(d):
         return ()
     # K steps: moving in steps 1..K-1, at rest from sample K - 1 on (time to rest (K - 1) dt)
-    k_bound = round(rest_time_bound(s, g, v, a, dt) / dt) + 1
+    k_bound, joints = _bound_joints(task, v, a, dt)
     full = _fastest(v, a, dt, k_bound)
     sync = full * (d / (full.sum(axis=0) * dt))
-    own = [_steps(abs(x), vi, ai, dt, k_bound) for x, vi, ai in zip(d, v, a, strict=True)]
     early = np.zeros_like(full)
     late = np.zeros_like(full)
-    for i, k in enumerate(own):
-        if d[i] == 0.0:
+    for i, joint in enumerate(joints):
+        k = joint.steps(abs(float(d[i])))
+        if k == 0:
             continue
-        p = _fastest(v[i : i + 1], a[i : i + 1], dt, k)[:, 0]
-        p *= d[i] / (p.sum() * dt)
+        p = joint.leg(float(d[i]), k)
         early[:k, i] = p
         late[k_bound - k :, i] = p  # its last step (velocity 0) is the motion's last
     moving = np.abs(d) > 0
@@ -207,6 +206,22 @@ class _Joint:
         return out
 
 
+def _bound_joints(task: Task, v: FloatArray, a: FloatArray, dt: float) -> tuple[int, list[_Joint]]:
+    """The bound's steps K and each joint's :class:`_Joint` tabulated up to K steps.
+
+    Within the velocities ``v`` and accelerations ``a``; the time to rest at the bound is
+    (K - 1) ``dt``.
+    """
+    lim = task.robot.limits
+    k_bound = round(rest_time_bound(task.start, task.goal, v, a, dt) / dt) + 1
+    lower, upper = np.asarray(lim.lower, dtype=float), np.asarray(lim.upper, dtype=float)
+    joints = [
+        _Joint(float(v[i]), float(a[i]), dt, k_bound, float(lower[i]), float(upper[i]))
+        for i in range(v.size)
+    ]
+    return k_bound, joints
+
+
 def sampled_bound_motions(
     task: Task, n: int, dt: float = 0.0035, seed: int = 0
 ) -> Iterator[tuple[str, Trajectory]]:
@@ -221,16 +236,11 @@ def sampled_bound_motions(
     lim = task.robot.limits
     v = np.asarray(lim.velocity, dtype=float) * _KEEP
     a = np.asarray(lim.acceleration, dtype=float) * _KEEP
-    lower, upper = np.asarray(lim.lower, dtype=float), np.asarray(lim.upper, dtype=float)
     s, g = np.asarray(task.start, dtype=float), np.asarray(task.goal, dtype=float)
     d = g - s
     if n <= 0 or not np.any(d):
         return
-    k_bound = round(rest_time_bound(s, g, v, a, dt) / dt) + 1
-    joints = [
-        _Joint(float(v[i]), float(a[i]), dt, k_bound, float(lower[i]), float(upper[i]))
-        for i in range(d.size)
-    ]
+    k_bound, joints = _bound_joints(task, v, a, dt)
     slowest = int(np.argmax([j.steps(abs(float(x))) for j, x in zip(joints, d, strict=True)]))
     rng = np.random.default_rng(seed)
     for k in range(n):

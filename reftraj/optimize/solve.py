@@ -387,9 +387,10 @@ def optimize(
     last: tuple[Trajectory, Verdict] | None = None
     points = prob.evaluation_points(n)
     budget, start = cfg.rounds, guess
+    bound = rest_bound(task, plant, cfg.dt)
     while rounds < budget:
         shared = math.inf if known_best is None else known_best()
-        if _bound_reached(task, plant, cfg, min(t_init if v0.ok else math.inf, shared)):
+        if _bound_reached(bound, cfg, min(t_init if v0.ok else math.inf, shared)):
             status = "skipped: a motion at the lower bound is verified"
             break
         rounds += 1
@@ -465,12 +466,12 @@ def optimize(
     )  # fmt: skip
 
 
-def _bound_reached(task: Task, plant: str, cfg: OptimizeConfig, verified: float) -> bool:
-    """Whether a ``verified`` time to rest [s] attains the lower bound (with ``cfg.direct``)."""
-    if not cfg.direct:
-        return False
-    bound = rest_bound(task, plant, cfg.dt)
-    return bound is not None and verified <= bound + _AT
+def _bound_reached(bound: float | None, cfg: OptimizeConfig, verified: float) -> bool:
+    """Whether a ``verified`` time to rest [s] attains the lower ``bound`` (with ``cfg.direct``).
+
+    ``bound`` None: the plant has no bound.
+    """
+    return cfg.direct and bound is not None and verified <= bound + _AT
 
 
 def ruckig_start(task: Task, seed: int, mode: str = "blend", dt: float = 0.0035) -> Trajectory:
@@ -527,7 +528,9 @@ def _run_start(job: tuple[str, int | Trajectory, str]) -> StartResult:
 
     ``job``: ``("seed", seed, source)`` (planned here) or ``("initial", motion, source)``.
     """
-    task, cfg, plant, mode, prob = (_FORKED[k] for k in ("task", "cfg", "plant", "mode", "prob"))
+    task, cfg, plant, mode, prob, bound = (
+        _FORKED[k] for k in ("task", "cfg", "plant", "mode", "prob", "bound")
+    )
     best: _Best = _FORKED["best"]
     kind, what, src = job
     if kind == "initial":
@@ -536,7 +539,7 @@ def _run_start(job: tuple[str, int | Trajectory, str]) -> StartResult:
         best.offer(res)
         return res
     t1, c1 = time.perf_counter(), time.process_time()
-    if _bound_reached(task, plant, cfg, best.get()):
+    if _bound_reached(bound, cfg, best.get()):
         skipped = "skipped: a motion at the lower bound is verified"
         return StartResult(src, None, False, None, False, skipped, 0, 0, 0, 0.0)
     try:
@@ -621,7 +624,7 @@ def optimal_motion(
     shared = _Best(ctx)
     for t_found, _, _ in found:
         shared.lower(t_found)
-    _FORKED.update(task=task, cfg=cfg, plant=plant, mode=mode, prob=prob, best=shared)
+    _FORKED.update(task=task, cfg=cfg, plant=plant, mode=mode, prob=prob, bound=bound, best=shared)
     try:
         jobs = min(jobs, len(work)) if fork else 1
         if jobs > 1:
