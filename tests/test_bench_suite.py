@@ -322,6 +322,42 @@ def test_only_items_need_a_key_and_a_pattern(item: str) -> None:
         parse_only([item])
 
 
+def test_a_resumed_run_takes_the_codes_expansion_of_its_grid(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import reftraj.bench.suite.cells as cells_mod
+
+    suite = _write(tmp_path, TINY)
+    out = tmp_path / "out"
+    applies = cells_mod._applies
+
+    def without_cap_2(kind: str, p: dict[str, Any]) -> bool:
+        return applies(kind, p) and p.get("cap") != 2.0
+
+    # an older code's expansion: no cap-2 cells; the run is whole for it
+    monkeypatch.setattr(cells_mod, "_applies", without_cap_2)
+    first = run_suite(suite, out=out, workers=1, report=False)
+    assert first.complete and first.total == 4
+    monkeypatch.setattr(cells_mod, "_applies", applies)
+    # this code's expansion has 2 more cells: the same command continues the run with them
+    again = run_suite(suite, out=out, workers=1, report=False)
+    assert again.folder == first.folder and again.ran == 2 and again.complete
+    head = json.loads((first.folder / "run.json").read_text())
+    assert len(head["cells"]) == len(head["keys"]) == 6
+    assert [(e["added"], e["removed"]) for e in head["expansions"]] == [(2, 0)]
+    # and back: a cell no longer in the grid leaves the tables, its file kept aside
+    monkeypatch.setattr(cells_mod, "_applies", without_cap_2)
+    third = run_suite(suite, out=out, workers=1, report=False, resume=first.folder)
+    assert third.ran == 0 and third.complete and third.total == 4
+    assert len(read_rows(first.folder)) == 4
+    assert len(list((first.folder / "superseded").glob("*.json"))) == 2
+    assert (
+        "no longer in the suite's grid" in (first.folder / "superseded" / "README.txt").read_text()
+    )
+    head = json.loads((first.folder / "run.json").read_text())
+    assert [(e["added"], e["removed"]) for e in head["expansions"]] == [(2, 0), (0, 2)]
+
+
 # ---------------------------------------------------------------------------- executors
 @pytest.mark.skipif(importlib.util.find_spec("ray") is None, reason="ray is not installed")
 def test_ray_gives_the_local_numbers(

@@ -234,6 +234,43 @@ def select_cells(cells: Sequence[Cell], only: Mapping[str, Sequence[str]]) -> li
     ]
 
 
+def _update_expansion(folder: Path, cells: list[Cell]) -> None:
+    """Bring a resumed run's cell list up to this code's expansion of the same configuration.
+
+    The code that expands a grid can change between the parts of a run (a method that now
+    applies to another plant, a grid point dropped): ``run.json``'s ``cells`` and ``keys``
+    then become this expansion's, with an entry in its ``expansions`` (date, commit, cells
+    added and removed); the file of a finished cell that is no longer in the grid moves to
+    ``superseded/`` (its line in ``superseded/README.txt`` says why), so that the counts and
+    tables hold the suite's cells only.
+    """
+    head = _is_run(folder)
+    ids = [c.id for c in cells]
+    if head is None or head.get("cells") == ids:
+        return
+    old, new = set(head.get("cells", [])), set(ids)
+    removed = sorted(old - new)
+    date = _now().isoformat(timespec="seconds")
+    commit = _git("rev-parse", "HEAD")
+    moved = []
+    for cid in removed:
+        src = folder / "cells" / f"{cid}.json"
+        if src.exists():
+            (folder / "superseded").mkdir(exist_ok=True)
+            os.replace(src, folder / "superseded" / f"{cid}.json")
+            moved.append(cid)
+    if moved:
+        with open(folder / "superseded" / "README.txt", "a") as f:
+            for cid in moved:
+                f.write(f"{cid}.json: no longer in the suite's grid as expanded at {commit} "
+                        f"({date}); moved here by reftraj bench on resume\n")  # fmt: skip
+    head.setdefault("expansions", []).append(
+        {"date": date, "commit": commit, "added": len(new - old), "removed": len(removed)}
+    )
+    head["cells"], head["keys"] = ids, [c.key for c in cells]
+    atomic_write_text(folder / "run.json", json_dumps(head, indent=2))
+
+
 def trains(cell: Cell) -> bool:
     """Whether ``cell`` trains a policy (minutes to hours), not only computes motions (seconds)."""
     return cell.kind in ("learning", "generalization") or cell.params.get("method") == "rl"
@@ -326,6 +363,7 @@ def run_suite(
         for sub in ("cells", "artifacts", "failed"):
             if (folder / sub).is_dir():
                 remove_orphan_temporaries(folder / sub)
+        _update_expansion(folder, cells)
     else:
         head = {
             "format": BENCH_FORMAT,
