@@ -82,6 +82,8 @@ def run_one(args: argparse.Namespace, seed: int) -> dict[str, Any]:
         from reftraj.env.curriculum import CurriculumConfig
 
         env_cfg = replace(env_cfg, curriculum=CurriculumConfig(kind=args.curriculum))
+    if args.goal_distance != "joint":
+        env_cfg = replace(env_cfg, reward=replace(env_cfg.reward, goal_distance=args.goal_distance))
     cfg = variant("full", replace(base, env=env_cfg))
     env = make_env_for_task(task, ref.path, cfg)
     t0 = time.perf_counter()
@@ -96,6 +98,7 @@ def run_one(args: argparse.Namespace, seed: int) -> dict[str, Any]:
         "seed": seed,
         "curriculum": args.curriculum,
         "curriculum_config": asdict(cfg.env.curriculum),
+        "goal_distance": cfg.env.reward.goal_distance,
         "interrupted": res.interrupted,
         "action_repeat": args.action_repeat,
         "gamma": getattr(getattr(res.learner, "config", None), "gamma", None),
@@ -112,6 +115,14 @@ def run_one(args: argparse.Namespace, seed: int) -> dict[str, Any]:
         "clean_successes": sum(1 for h in hist if h["success"]),
         "clean_from_start": sum(1 for h in hist if h["success"] and h["from_start"]),
         "curriculum_finished": res.curriculum.finished,
+        "furthest_goal": max((h.get("goal_fraction", 1.0) for h in hist), default=None),
+        # where the goal lay along the reference, at the first episode past every 25k steps
+        "goal_fraction_trace": [
+            (h["step"], h["goal_fraction"])
+            for i, h in enumerate(hist)
+            if "goal_fraction" in h
+            and (i == 0 or h["step"] // 25_000 > hist[i - 1]["step"] // 25_000)
+        ],
         "evals_success": sum(1 for e in res.evaluations if e["eval_success"] > 0),
         "evals_verified": sum(1 for e in res.evaluations if e.get("eval_verified") == 1.0),
         "first_verified_step": next(
@@ -146,17 +157,20 @@ def render(rows: list[dict[str, Any]], out: FsPath) -> None:
         "`long_tasks.jsonl`). Acceleration plant, full variant. Time to rest [s] of verified "
         "motions (rest to rest within the limits, collision-free); '-': not verified.",
         "",
-        "| curriculum (retreat rate) | repeat | gamma | episode [steps] | seed | steps | wall [s] | goals reached | "
-        "clean successes (from start) | curriculum finished | evals verified | RL | PID | "
-        "Ruckig stop | Ruckig blend | bound | reference [rad] / Ruckig [s] |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| curriculum (retreat rate) | goal distance | repeat | gamma | episode [steps] | seed | "
+        "steps | wall [s] | goals reached | clean successes (from start) | furthest goal | "
+        "curriculum finished | evals verified | RL | PID | Ruckig stop | Ruckig blend | bound | "
+        "reference [rad] / Ruckig [s] |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         lines.append(
-            f"| {r['curriculum']} ({_retreat(r)}) | {r['action_repeat']} | {r.get('gamma', 0.9):g} "
+            f"| {r['curriculum']} ({_retreat(r)}) | {r.get('goal_distance', 'joint')} "
+            f"| {r['action_repeat']} | {r.get('gamma', 0.9):g} "
             f"| {r['max_steps']} | {r['seed']} | "
             f"{r['steps']} | {r['wall_time']:.0f} | {r['goals_reached']} | "
-            f"{r['clean_successes']} ({r['clean_from_start']}) | {r['curriculum_finished']} | "
+            f"{r['clean_successes']} ({r['clean_from_start']}) | "
+            f"{_f(r.get('furthest_goal'), 2)} | {r['curriculum_finished']} | "
             f"{r['evals_verified']}/{len(r['evaluations'])} | {_f(r['rl_time_to_rest'])} | "
             f"{_f(r['rrt-pid_time_to_rest'])} | {_f(r['rrt-ruckig-stop_time_to_rest'])} | "
             f"{_f(r['rrt-ruckig-blend_time_to_rest'])} | {r['rest_bound']:.3f} | "
@@ -172,6 +186,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--budget", type=int, default=300_000)
     ap.add_argument("--max-time", type=float, default=None)
     ap.add_argument("--action-repeat", type=int, default=1)
+    ap.add_argument("--goal-distance", default="joint", choices=["joint", "reference"])
     ap.add_argument("--factor", type=float, default=2.0)
     ap.add_argument("--max-steps", type=int, default=None, help="default: from the reference")
     ap.add_argument("--eval-every", type=int, default=10_000)

@@ -7,6 +7,7 @@ from reftraj.env.goal_dict import GoalDictWrapper
 from reftraj.env.reach import EnvConfig, ReachEnv
 from reftraj.env.registration import ENV_IDS, make_env, make_goal_env, make_reach_env, register_envs
 from reftraj.env.reward import (
+    GOAL_DISTANCES,
     PathProgress,
     RewardTerms,
     RewardWeights,
@@ -19,6 +20,7 @@ register_envs()
 __all__ = [
     "CURRICULUM_KINDS",
     "ENV_IDS",
+    "GOAL_DISTANCES",
     "Curriculum",
     "CurriculumConfig",
     "EnvConfig",

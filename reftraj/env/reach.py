@@ -165,7 +165,8 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self._start_from_reference = False
         self._weights = cfg.reward
         self._arrival = cfg.arrival_speed
-        self._uses_reference = cfg.reward.uses_reference
+        self._uses_reference = cfg.reward.needs_reference
+        self._along = cfg.reward.goal_distance == "reference"
         # an episode's goal radius [rad], collision weight w3 and acceleration weight w9
         # without options: the curriculum's final values (the reward's w3 without curriculum)
         self._final = Curriculum(cfg.curriculum).options(cfg.reward, training=False)

@@ -5,7 +5,10 @@ h = w7 d_path + w8 n_progress
 
 and one term of ours, w9 ||qdd / qdd_max||^2 (see below).
 
-* d_goal = ||q_t - q_goal||_2 [rad];
+* d_goal = ||q_t - q_goal||_2 [rad] (the paper's; ``goal_distance="joint"``), or, with
+  ``goal_distance="reference"`` (ours), the distance to go along the reference:
+  ||q_t - p'_NNI(q_t)|| plus the reference's arc length from p'_NNI(q_t) to its end [rad]
+  (the goal is reached by the joint distance either way);
 * I_goal, I_collision, I_anglelimit: the step reached the goal radius, collided, hit a joint
   position limit;
 * ||qdd||: norm of the joint acceleration the step implied [rad/s^2];
@@ -60,7 +63,17 @@ from reftraj.errors import ConfigError
 if TYPE_CHECKING:
     from reftraj.planning.path import Path
 
-__all__ = ["PathProgress", "RewardTerms", "RewardWeights", "reward_terms", "step_measures"]
+__all__ = [
+    "GOAL_DISTANCES",
+    "PathProgress",
+    "RewardTerms",
+    "RewardWeights",
+    "reward_terms",
+    "step_measures",
+]
+
+#: What w1 multiplies (:attr:`RewardWeights.goal_distance`).
+GOAL_DISTANCES = ("joint", "reference")
 
 FloatArray = NDArray[np.float64]
 
@@ -81,6 +94,13 @@ class RewardWeights:
         w9: per unit of sum_i (qdd_i / qdd_max_i)^2, the squared acceleration relative to the
             joint acceleration limits (<= 0; ours, not the paper's: 0 = the paper's reward).
         path_step: subdivision interval of the reference and of the agent's step [rad].
+        goal_distance: what w1 multiplies: ``"joint"`` (the paper's): the joint-space
+            distance to the goal [rad]; ``"reference"`` (ours): the distance to go along the
+            reference [rad], from the configuration to its nearest subdivision point, then the
+            reference's arc length from there to its end (the goal). Where the reference bends
+            around obstacles, the joint distance rewards leaving it toward the goal, through
+            them; the distance along it does not. The goal radius is always measured in joint
+            space.
     """
 
     w1: float = -0.5
@@ -93,6 +113,7 @@ class RewardWeights:
     w8: float = 0.05
     w9: float = 0.0
     path_step: float = 0.02
+    goal_distance: str = "joint"
 
     def __post_init__(self) -> None:
         signs = {
@@ -117,11 +138,23 @@ class RewardWeights:
             raise ConfigError(
                 f"path_step must be > 0 [rad], got {self.path_step}", input="path_step"
             )
+        if self.goal_distance not in GOAL_DISTANCES:
+            from reftraj.errors import UnknownNameError
+
+            raise UnknownNameError(
+                "goal_distance", str(self.goal_distance), list(GOAL_DISTANCES),
+                input="goal_distance",
+            )  # fmt: skip
 
     @property
     def uses_reference(self) -> bool:
         """Whether the reference-path terms are on (w7 or w8 non-zero)."""
         return self.w7 != 0.0 or self.w8 != 0.0
+
+    @property
+    def needs_reference(self) -> bool:
+        """Whether a step's reward reads the reference (its terms, or the goal distance)."""
+        return self.uses_reference or self.goal_distance == "reference"
 
 
 class RewardTerms(NamedTuple):
@@ -168,6 +201,9 @@ class PathProgress:
     def __init__(self, reference: Path, step: float, max_step_length: float) -> None:
         self.reference = reference
         self.points = np.ascontiguousarray(reference.resample(step).waypoints)  # p'_j, (N', nq)
+        seg = np.linalg.norm(np.diff(self.points, axis=0), axis=1)
+        #: arc length [rad] from p'_j to the reference's end, shape (N',)
+        self.remaining = np.concatenate([np.cumsum(seg[::-1])[::-1], [0.0]])
         self._sq = np.einsum("ij,ij->i", self.points, self.points)
         k = max(1, math.ceil(max_step_length / step))
         self.fractions = np.arange(k + 1) / k  # fractions 0..1 along a step, shape (k+1,)
@@ -186,6 +222,13 @@ class PathProgress:
     def n_points(self) -> int:
         """Number of subdivision points of the reference path."""
         return int(self.points.shape[0])
+
+    def to_go(self, q: FloatArray, nni: int) -> float:
+        """The distance [rad] to go along the reference from ``q``, its nearest point ``nni``.
+
+        ||q - p'_nni|| plus the arc length from p'_nni to the reference's end.
+        """
+        return float(np.linalg.norm(q - self.points[nni])) + float(self.remaining[nni])
 
     def nearest(self, q: FloatArray) -> int:
         """NNI(q): index of the nearest subdivision point."""

@@ -112,7 +112,7 @@ def _plant_step(
     env._episode_collision |= collision
     terms = reward_terms(
         env._weights,
-        d_goal,
+        env._prog.to_go(q, nni) if env._along else d_goal,
         reached,
         collision,
         info_sim.limit_hit,
