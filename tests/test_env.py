@@ -162,6 +162,60 @@ def test_env_reward_matches_terms(task, line, kernels):
     assert r == pytest.approx(sum(v for k, v in info.items() if k.startswith("r_")))
 
 
+def test_path_progress_distance_to_go_by_hand():
+    """An L-shaped reference (0,0) -> (1,0) -> (1,1): 2 rad long, divided every 0.25 rad."""
+    ref = Path(np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]]))
+    pp = PathProgress(ref, step=0.25, max_step_length=0.2)
+    assert pp.remaining[0] == pytest.approx(2.0) and pp.remaining[-1] == 0.0
+    np.testing.assert_allclose(np.diff(pp.remaining), -0.25)
+    q = np.array([0.5, 0.3])  # nearest point (0.5, 0): 0.3 off the path, 1.5 along it to go
+    nni = pp.nearest(q)
+    assert pp.to_go(q, nni) == pytest.approx(0.3 + 1.5)
+    # the joint distance to the goal (1, 1) is shorter: it cuts the corner
+    assert float(np.linalg.norm(q - [1.0, 1.0])) < pp.to_go(q, nni)
+
+
+def test_goal_distance_along_the_reference_in_the_env(task, kernels):
+    # a reference that leaves the straight line: start -> a detour point -> goal
+    detour = 0.5 * (task.start + task.goal) + np.array([0.4, 0.0, 0.0, 0.0, 0.0, 0.0])
+    ref = Path(np.array([task.start, detour, task.goal]))
+    a = np.full(6, 0.3, dtype=np.float32)
+    out = {}
+    for gd in ("joint", "reference"):
+        env = ReachEnv(task, ref, EnvConfig(p_reset=0.0, reward=RewardWeights(goal_distance=gd)))
+        env.reset(seed=0)
+        info = env.step(a)[4]
+        out[gd] = (info, env.sim.q.copy(), env)
+    (ij, q, _), (ir, q2, env) = out["joint"], out["reference"]
+    np.testing.assert_array_equal(q, q2)  # the same motion; only w1's distance differs
+    w1 = env.config.reward.w1
+    assert ij["r_goal_distance"] == pytest.approx(w1 * np.linalg.norm(q - task.goal))
+    pp = PathProgress(env.reference(), env.config.reward.path_step, 1.0)
+    assert ir["r_goal_distance"] == pytest.approx(w1 * pp.to_go(q, pp.nearest(q)), rel=1e-9)
+    assert ir["r_goal_distance"] < ij["r_goal_distance"]  # the detour is longer than the line
+    # what is reported and what reaches the goal stay joint distances
+    assert ir["goal_distance"] == ij["goal_distance"]
+    for key in ("r_path_distance", "r_progress", "r_step", "r_acceleration"):
+        assert ir[key] == ij[key]
+
+
+def test_goal_distance_along_the_reference_needs_no_reference_terms(task, line):
+    # the no-reference ablation's weights (w7 = w8 = 0) with the distance along the reference
+    w = RewardWeights(w7=0.0, w8=0.0, goal_distance="reference")
+    assert not w.uses_reference and w.needs_reference
+    env = ReachEnv(task, line, EnvConfig(p_reset=0.0, reward=w))
+    env.reset(seed=0)
+    _, _, _, _, info = env.step(np.zeros(6, dtype=np.float32))
+    # on a straight reference the distance to go is the joint distance (to the subdivision)
+    assert info["r_goal_distance"] == pytest.approx(w.w1 * info["goal_distance"], abs=1e-9)
+    assert info["r_path_distance"] == 0.0 and info["r_progress"] == 0.0
+
+
+def test_goal_distance_name_is_checked():
+    with pytest.raises(UnknownNameError, match=r"goal_distance 'euclid'.*joint, reference"):
+        RewardWeights(goal_distance="euclid")
+
+
 def test_kernels_match_numpy(task, monkeypatch):
     """The compiled step measures give the numpy values on random steps near a real reference."""
     if not _jit.available():
