@@ -68,7 +68,11 @@ def run_one(args: argparse.Namespace, seed: int) -> dict[str, Any]:
     task = ur5_long_task()
     ref = plan_reference(task, np.random.default_rng(seed))
     base = TrainConfig(
-        total_steps=args.budget, seed=seed, eval_every=args.eval_every, max_wall_time=args.max_time
+        total_steps=args.budget,
+        seed=seed,
+        eval_every=args.eval_every,
+        max_wall_time=args.max_time,
+        demonstrations=args.demonstrations,
     )
     env_kw: dict[str, Any] = {
         "plant": "acceleration",
@@ -99,6 +103,7 @@ def run_one(args: argparse.Namespace, seed: int) -> dict[str, Any]:
         "curriculum": args.curriculum,
         "curriculum_config": asdict(cfg.env.curriculum),
         "goal_distance": cfg.env.reward.goal_distance,
+        "demonstrations": cfg.demonstrations,
         "interrupted": res.interrupted,
         "action_repeat": args.action_repeat,
         "gamma": getattr(getattr(res.learner, "config", None), "gamma", None),
@@ -157,15 +162,16 @@ def render(rows: list[dict[str, Any]], out: FsPath) -> None:
         "`long_tasks.jsonl`). Acceleration plant, full variant. Time to rest [s] of verified "
         "motions (rest to rest within the limits, collision-free); '-': not verified.",
         "",
-        "| curriculum (retreat rate) | goal distance | repeat | gamma | episode [steps] | seed | "
+        "| curriculum (retreat rate) | goal distance | demos | repeat | gamma | episode [steps] | seed | "
         "steps | wall [s] | goals reached | clean successes (from start) | furthest goal | "
         "curriculum finished | evals verified | RL | PID | Ruckig stop | Ruckig blend | bound | "
         "reference [rad] / Ruckig [s] |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         lines.append(
             f"| {r['curriculum']} ({_retreat(r)}) | {r.get('goal_distance', 'joint')} "
+            f"| {r.get('demonstrations', 0)} "
             f"| {r['action_repeat']} | {r.get('gamma', 0.9):g} "
             f"| {r['max_steps']} | {r['seed']} | "
             f"{r['steps']} | {r['wall_time']:.0f} | {r['goals_reached']} | "
@@ -187,6 +193,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--max-time", type=float, default=None)
     ap.add_argument("--action-repeat", type=int, default=1)
     ap.add_argument("--goal-distance", default="joint", choices=["joint", "reference"])
+    ap.add_argument("--demonstrations", type=int, default=0, help="TrainConfig.demonstrations")
     ap.add_argument("--factor", type=float, default=2.0)
     ap.add_argument("--max-steps", type=int, default=None, help="default: from the reference")
     ap.add_argument("--eval-every", type=int, default=10_000)

@@ -183,6 +183,15 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         """
         return self._progress[check_goal_index(self, goal_index, "goal_index")].reference
 
+    @property
+    def episode_progress(self) -> PathProgress:
+        """The reference of the current episode (the last reset's), subdivided for the reward.
+
+        The one passed as ``reset(options={"reference": ...})``, else the goal's reference
+        given at construction; its ``points`` are ``config.reward.path_step`` apart.
+        """
+        return self._prog
+
     def prepare_reference(self, path: Path, goal_index: int = 0) -> Path:
         """``path`` as this env uses it as the reference of goal ``goal_index``.
 

@@ -144,7 +144,7 @@ class EpisodeSchedule:
         self._partials[k] = (ref, fraction, path)
         return path
 
-    def end_episode(self, episode: Episode, info: dict[str, Any]) -> bool:
+    def end_episode(self, episode: Episode, info: dict[str, Any], count: bool = True) -> bool:
         """Count a goal reached and replace the reference when the episode is better.
 
         Count a goal reached, and replace the episode's reference by its path when it is
@@ -154,9 +154,10 @@ class EpisodeSchedule:
         Args:
             episode: the finished episode.
             info: the ``info`` of its last step (``episode_path`` when it terminated).
+            count: False: the curriculum does not count it (a demonstration's episode).
         """
         sub_goal, self._sub_goal = self._sub_goal, False
-        if self.training:
+        if self.training and count:
             self.curriculum.end_episode(episode.reached, episode.clean_success)
             self._values = self.curriculum.options(self.reward, self.training)
         k = episode.goal_index

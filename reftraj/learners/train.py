@@ -43,6 +43,7 @@ from reftraj.env.reach import ReachEnv
 from reftraj.errors import CheckpointError, ReftrajError, TrainingDivergedError
 from reftraj.learners._train_controls import _Progress, _stop_flag
 from reftraj.learners.checkpoint import load_checkpoint, save_checkpoint
+from reftraj.learners.demos import ReferenceFollower
 from reftraj.learners.evaluation import _better, competes, evaluate_policy
 from reftraj.learners.protocol import Episode, Learner, Policy, make_learner
 from reftraj.learners.schedule import EpisodeSchedule, ReferenceRecord, should_update_reference
@@ -347,8 +348,14 @@ def train(
                 terminated = truncated = False
                 info: dict[str, Any] = {}
                 free = 0.0  # the return without the reference terms (the paper's Fig. 3 metric)
+                demo = episodes < cfg.demonstrations  # driven along the reference (demos.py)
+                if demo:
+                    follower = ReferenceFollower(
+                        base, cfg.demo_speeds[episodes % len(cfg.demo_speeds)]
+                    )
+                    follower.reset()
                 while not (terminated or truncated):
-                    action = learner.act(obs, explore=True)
+                    action = follower.act() if demo else learner.act(obs, explore=True)
                     next_obs, r, terminated, truncated, info = env.step(action)
                     reward = float(r)
                     free += reward - info.get("r_path_distance", 0.0) - info.get("r_progress", 0.0)
@@ -382,7 +389,7 @@ def train(
                     ) from exc
                 losses = {k: float(v) for k, v in raw.items()}
                 check_losses(losses)
-                updated = schedule.end_episode(ep, info)
+                updated = schedule.end_episode(ep, info, count=not demo)
                 row = {
                     "episode": episodes,
                     "step": steps,
@@ -399,6 +406,7 @@ def train(
                     "goal_radius": schedule.goal_radius,
                     "collision_weight": schedule.collision_weight,
                     "reference_updated": updated,
+                    "demonstration": demo,
                     **losses,
                 }
                 if along:  # the curriculum along the reference: where the goal lies now

@@ -50,6 +50,12 @@ class TrainConfig:
             work since the last checkpoint.
         seed: the one seed of the run.
         progress: show a progress bar (tqdm when installed, else a line per evaluation).
+        demonstrations: the first this many training episodes are driven along their
+            reference by :class:`~reftraj.learners.demos.ReferenceFollower` instead of the
+            learner (into the replay buffer and, when clean successes, the top-K of
+            self-imitation; the curriculum does not count them), >= 0 (0: the paper's).
+        demo_speeds: the followers' speeds [fraction of the velocity limits], in (0, 1],
+            used in turn, episode by episode.
     """
 
     total_steps: int = 200_000
@@ -64,8 +70,30 @@ class TrainConfig:
     checkpoint_seconds: float | None = 60.0
     seed: int = 0
     progress: bool = False
+    demonstrations: int = 0
+    demo_speeds: tuple[float, ...] = (0.5, 0.7, 0.9)
 
     def __post_init__(self) -> None:
+        d = self.demonstrations
+        if isinstance(d, bool) or not isinstance(d, int) or d < 0:
+            raise ConfigError(
+                f"demonstrations must be an integer >= 0 [episodes], got {d!r}",
+                input="demonstrations",
+            )
+        speeds = self.demo_speeds
+        if (
+            not isinstance(speeds, tuple | list)
+            or not speeds
+            or not all(
+                isinstance(v, int | float) and not isinstance(v, bool) and 0.0 < v <= 1.0
+                for v in speeds
+            )
+        ):
+            raise ConfigError(
+                f"demo_speeds must be a non-empty list of numbers in (0, 1], got {speeds!r}",
+                input="demo_speeds",
+            )
+        object.__setattr__(self, "demo_speeds", tuple(float(v) for v in speeds))
         for name in ("total_steps", "eval_max_steps"):
             if int(getattr(self, name)) < 1:
                 raise ConfigError(f"{name} must be >= 1, got {getattr(self, name)}", input=name)
