@@ -2,6 +2,7 @@
 
 from reftraj.env.episode_length import EpisodeLengthWarning, episode_steps_for
 from reftraj.learners.checkpoint import load_policy, save_policy
+from reftraj.learners.demos import ReferenceFollower
 from reftraj.learners.protocol import (
     Episode,
     Learner,
@@ -41,6 +42,7 @@ __all__ = [
     "Learner",
     "Policy",
     "PrioritizedReplay",
+    "ReferenceFollower",
     "ReferenceRecord",
     "SumTree",
     "TD3Config",
