@@ -11,7 +11,7 @@ import math
 from collections.abc import Iterable, Mapping
 from typing import Any
 
-__all__ = ["describe_differences", "differences"]
+__all__ = ["added_at_default", "describe_differences", "differences"]
 
 
 def _same(a: Any, b: Any) -> bool:
@@ -71,3 +71,27 @@ def describe_differences(
     if len(keys) > limit:
         shown.append(f"... and {len(keys) - limit} more")
     return ", ".join(shown)
+
+
+def added_at_default(
+    old: Mapping[str, Any], new: Mapping[str, Any], dotted: str, default: Mapping[str, Any]
+) -> bool:
+    """Whether setting ``dotted`` is absent from ``old`` and at its ``default`` in ``new``.
+
+    A state stored by an older reftraj (a checkpoint, a run's ``config.json``) has no key for a
+    setting added since; it ran with what is now that setting's default (e.g.
+    ``env.action_repeat`` = 1), so it is the same run. ``default`` has the layout of ``new``
+    (only the keys it holds are ever tolerated).
+    """
+    a: Any = old
+    b: Any = new
+    d: Any = default
+    for part in dotted.split("."):
+        if not (isinstance(a, Mapping) and isinstance(b, Mapping) and isinstance(d, Mapping)):
+            return False
+        if part not in d or part not in b:
+            return False
+        if part not in a:
+            return _same(b[part], d[part])
+        a, b, d = a[part], b[part], d[part]
+    return False

@@ -15,7 +15,7 @@ import tempfile
 from pathlib import Path as FsPath
 from typing import TYPE_CHECKING, Any
 
-from reftraj._diff import describe_differences, differences
+from reftraj._diff import added_at_default, describe_differences, differences
 from reftraj._io import json_dumps
 from reftraj.errors import ConfigError
 
@@ -143,6 +143,11 @@ def _accept_out_dir(out: FsPath, config: dict[str, Any], *, resume: bool, force:
                 value=str(out),
             )
         keys = differences(stored, config, ignore=_resume_free_keys())
+        # a setting added since the run was made, at its default here, is the same run
+        from reftraj.learners.train import TrainConfig
+
+        default = {"train": json.loads(json_dumps(TrainConfig().to_dict()))}
+        keys = [k for k in keys if not added_at_default(stored, config, k, default)]
         if keys:
             raise ConfigError(
                 f"cannot resume the run in {out}: its config.json differs from these settings "

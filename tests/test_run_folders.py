@@ -120,6 +120,24 @@ def test_a_refused_resume_leaves_every_file_untouched(
     assert _snapshot(run) == before
 
 
+def test_a_run_of_an_older_reftraj_resumes_with_the_settings_added_since_at_default(
+    finished_run: Path, tmp_path: Path
+) -> None:
+    run = _copy(finished_run, tmp_path)
+    cfg = json.loads((run / "config.json").read_text())
+    # what a run made before these settings existed stored: no key for them
+    for key in ("demonstrations", "demo_speeds"):
+        del cfg["train"][key]
+    del cfg["train"]["env"]["reward"]["goal_distance"]
+    (run / "config.json").write_text(json.dumps(cfg))
+    run_task("bookshelf-1", run, resume=True, **TINY)  # the same run: accepted
+    # a key missing from the old run whose value now is not its default is still refused
+    del cfg["train"]["total_steps"]  # TINY's budget (300) is not the default
+    (run / "config.json").write_text(json.dumps(cfg))
+    with pytest.raises(ConfigError, match=r"train\.total_steps"):
+        run_task("bookshelf-1", run, resume=True, **TINY)
+
+
 def test_resume_ignores_exactly_the_free_keys() -> None:
     from reftraj.run import _resume_free_keys
 

@@ -18,7 +18,7 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from reftraj._diff import describe_differences, differences
+from reftraj._diff import added_at_default, describe_differences, differences
 from reftraj._io import atomic_write_text, json_dumps
 from reftraj.env.reach import ReachEnv
 from reftraj.errors import CheckpointError, ConfigError
@@ -164,7 +164,8 @@ def _check_same_run(
             )
         diff = differences(old, new, ignore)
         if key == "config":
-            diff = [d for d in diff if not _added_at_default(old, new, d)]
+            default = TrainConfig().to_dict()
+            diff = [d for d in diff if not added_at_default(old, new, d, default)]
         if diff:
             raise CheckpointError(
                 f"checkpoint {path} was written by a run with another {what}; it differs in "
@@ -172,26 +173,6 @@ def _check_same_run(
                 input=key,
                 value=diff,
             )
-
-
-def _added_at_default(old: dict[str, Any], new: dict[str, Any], dotted: str) -> bool:
-    """Whether setting ``dotted`` is absent from ``old`` and at its default in ``new``.
-
-    A checkpoint of an older reftraj has no key for a setting added since; it ran with what is
-    now that setting's default (e.g. ``env.action_repeat`` = 1), so it is the same run.
-    """
-    a: Any = old
-    b: Any = new
-    default: Any = TrainConfig().to_dict()
-    for part in dotted.split("."):
-        if not (isinstance(a, dict) and isinstance(b, dict) and isinstance(default, dict)):
-            return False
-        if part not in default or part not in b:
-            return False
-        if part not in a:
-            return bool(b[part] == default[part])
-        a, b, default = a[part], b[part], default[part]
-    return False
 
 
 def _first_non_finite(obj: Any, prefix: str) -> str | None:
