@@ -294,9 +294,17 @@ def test_only_runs_a_slice_in_the_same_folder_and_the_rest_later(
     assert sorted((r["method"], r["cap"]) for r in rows) == [("ruckig-blend", 0.5),
                                                              ("ruckig-blend", 2.0)]  # fmt: skip
     # without --only the same folder is continued with the other 4 cells
-    rest = run_suite(suite, out=out, workers=1, report=False)
+    rest = run_suite(suite, out=out, workers=1, report=False, command="reftraj bench the-rest")
     assert rest.folder == folder and rest.skipped == 2 and rest.ran == 4 and rest.complete
     assert _numbers(read_rows(folder)) == tiny_pool_numbers
+    # run.json names both parts, and the summary says the run was continued by the second
+    parts = json.loads((folder / "run.json").read_text())["parts"]
+    assert len(parts) == 2 and "--only" in parts[0]["command"]
+    assert parts[1]["command"] == "reftraj bench the-rest"
+    from reftraj.bench.suite import write_report
+
+    summary = write_report(folder).read_text()
+    assert "continued by `reftraj bench the-rest`" in summary
 
 
 @pytest.mark.parametrize(

@@ -400,6 +400,21 @@ def cell_commits(folder: str | Path) -> dict[str | None, int]:
     return out
 
 
+def continued_by(head: dict[str, Any]) -> str:
+    """``"; continued by `cmd` (commit abc, date), ..."``: the parts of a run after its first.
+
+    From ``run.json``'s ``parts``; "" for a run of one part or one written before parts existed.
+    """
+    later = (head.get("parts") or [])[1:]
+    if not later:
+        return ""
+    return "; continued by " + ", ".join(
+        f"`{p.get('command')}` (commit {str(p.get('commit'))[:10]}"
+        f"{', with local changes' if p.get('local_changes') else ''}, {p.get('date')})"
+        for p in later
+    )
+
+
 def write_report(folder: str | Path) -> Path:
     """Write ``summary.md`` and the plots of a run folder; returns the summary's path."""
     folder = Path(folder)
@@ -416,7 +431,7 @@ def write_report(folder: str | Path) -> Path:
         )
     m = head.get("machine", {})
     lines += [
-        f"- command: `{head.get('command')}`",
+        f"- command: `{head.get('command')}`{continued_by(head)}",
         f"- commit: {head.get('commit')}"
         + (" (with local changes)" if head.get("local_changes") else ""),
         f"- machine: {m.get('node')}, {m.get('processor')}, {m.get('cores')} cores, "

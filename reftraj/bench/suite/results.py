@@ -17,7 +17,7 @@ import shutil
 from pathlib import Path
 
 from reftraj._io import atomic_write_text
-from reftraj.bench.suite.reporting import _KIND, write_report
+from reftraj.bench.suite.reporting import _KIND, continued_by, write_report
 from reftraj.bench.suite.runner import _done_ids, _is_run, read_rows
 
 __all__ = ["CLAIMS_MARK", "SUITE_ORDER", "newest_run", "write_results"]
@@ -116,7 +116,8 @@ def write_results(root: str | Path, dest: str | Path) -> Path:
         parts.append(
             f"## {suite}: {head.get('description', '')} ({label}, {state})\n\n"
             f"`{head.get('command')}`, commit {str(head.get('commit'))[:10]}"
-            f"{' (with local changes)' if head.get('local_changes') else ''}, "
+            f"{' (with local changes)' if head.get('local_changes') else ''}"
+            f"{continued_by(head)}, "
             f"{m.get('cores')} cores ({m.get('processor')}), {head.get('date')}.\n\n{body}\n"
         )
     parts.append(claims)

@@ -234,6 +234,24 @@ def select_cells(cells: Sequence[Cell], only: Mapping[str, Sequence[str]]) -> li
     ]
 
 
+def _command(command: str | None) -> str:
+    return command or " ".join(shlex.quote(a) for a in sys.argv)
+
+
+def _part(command: str | None) -> dict[str, Any]:
+    """One part of a run: the call that started it or one that continued it.
+
+    ``run.json``'s ``parts`` lists them, so a run continued by another command (``--only``
+    slices, other workers) names every command that ran its cells.
+    """
+    return {
+        "command": _command(command),
+        "commit": _git("rev-parse", "HEAD"),
+        "local_changes": bool(_git("status", "--porcelain", "--untracked-files=no")),
+        "date": _now().isoformat(timespec="seconds"),
+    }
+
+
 def _update_expansion(folder: Path, cells: list[Cell]) -> None:
     """Bring a resumed run's cell list up to this code's expansion of the same configuration.
 
@@ -364,6 +382,10 @@ def run_suite(
             if (folder / sub).is_dir():
                 remove_orphan_temporaries(folder / sub)
         _update_expansion(folder, cells)
+        head = _is_run(folder)
+        if head is not None:  # this part of the run: its command, code and date
+            head.setdefault("parts", []).append(_part(command))
+            atomic_write_text(folder / "run.json", json_dumps(head, indent=2))
     else:
         head = {
             "format": BENCH_FORMAT,
@@ -371,7 +393,7 @@ def run_suite(
             "description": suite.description,
             "config": suite.to_dict(),
             "source": suite.source,
-            "command": command or " ".join(shlex.quote(a) for a in sys.argv),
+            "command": _command(command),
             "commit": _git("rev-parse", "HEAD"),
             "local_changes": bool(_git("status", "--porcelain", "--untracked-files=no")),
             "machine": _machine(),
@@ -379,6 +401,7 @@ def run_suite(
             "executor": executor,
             "cells": [c.id for c in cells],
             "keys": [c.key for c in cells],
+            "parts": [_part(command)],
         }
         atomic_write_text(folder / "run.json", json_dumps(head, indent=2))
     done = _done_ids(folder)
