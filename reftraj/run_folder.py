@@ -146,7 +146,7 @@ def _accept_out_dir(out: FsPath, config: dict[str, Any], *, resume: bool, force:
         # a setting added since the run was made, at its default here, is the same run
         from reftraj.learners.train import TrainConfig
 
-        default = {"train": json.loads(json_dumps(TrainConfig().to_dict()))}
+        default = {"train": TrainConfig().to_dict()}
         keys = [k for k in keys if not added_at_default(stored, config, k, default)]
         if keys:
             raise ConfigError(

@@ -25,12 +25,12 @@ not a clean success, so it never enters the top-K).
 
 from __future__ import annotations
 
-import math
 from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 
+from reftraj._validate import finite_float
 from reftraj.errors import ConfigError
 
 if TYPE_CHECKING:
@@ -54,10 +54,9 @@ class ReferenceFollower:
             ("speed", speed, lambda x: 0.0 < x <= 1.0, "in (0, 1]"),
             ("lookahead", lookahead, lambda x: x > 0.0, "> 0 [rad]"),
         ):
-            if isinstance(v, bool) or not (isinstance(v, int | float) and math.isfinite(v)):
-                raise ConfigError(f"{name} must be a number {want}, got {v!r}", input=name)
-            if not ok(float(v)):
-                raise ConfigError(f"{name} must be {want}, got {v!r}", input=name, value=v)
+            x = finite_float(v)
+            if x is None or not ok(x):
+                raise ConfigError(f"{name} must be a number {want}, got {v!r}", input=name, value=v)
         self.env = env
         self.speed = float(speed)
         self.lookahead = float(lookahead)

@@ -6,9 +6,11 @@ from collections.abc import Callable, Mapping
 from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
+from reftraj._validate import finite_float
 from reftraj.env.curriculum import CurriculumConfig
 from reftraj.env.reach import EnvConfig
 from reftraj.errors import ConfigError
+from reftraj.learners._state import check_int
 
 __all__ = ["RESUME_FREE_KEYS", "VARIANTS", "TrainConfig", "variant"]
 
@@ -74,21 +76,10 @@ class TrainConfig:
     demo_speeds: tuple[float, ...] = (0.5, 0.7, 0.9)
 
     def __post_init__(self) -> None:
-        d = self.demonstrations
-        if isinstance(d, bool) or not isinstance(d, int) or d < 0:
-            raise ConfigError(
-                f"demonstrations must be an integer >= 0 [episodes], got {d!r}",
-                input="demonstrations",
-            )
+        check_int(self.demonstrations, "demonstrations", 0)
         speeds = self.demo_speeds
-        if (
-            not isinstance(speeds, tuple | list)
-            or not speeds
-            or not all(
-                isinstance(v, int | float) and not isinstance(v, bool) and 0.0 < v <= 1.0
-                for v in speeds
-            )
-        ):
+        values = [finite_float(v) for v in speeds] if isinstance(speeds, tuple | list) else []
+        if not values or not all(v is not None and 0.0 < v <= 1.0 for v in values):
             raise ConfigError(
                 f"demo_speeds must be a non-empty list of numbers in (0, 1], got {speeds!r}",
                 input="demo_speeds",

@@ -252,24 +252,24 @@ def _part(command: str | None) -> dict[str, Any]:
     }
 
 
-def _update_expansion(folder: Path, cells: list[Cell]) -> None:
-    """Bring a resumed run's cell list up to this code's expansion of the same configuration.
+def _update_expansion(
+    folder: Path, head: dict[str, Any], cells: list[Cell], part: dict[str, Any]
+) -> None:
+    """Bring a resumed run's ``head`` (``run.json``) up to this code's expansion of its grid.
 
     The code that expands a grid can change between the parts of a run (a method that now
-    applies to another plant, a grid point dropped): ``run.json``'s ``cells`` and ``keys``
-    then become this expansion's, with an entry in its ``expansions`` (date, commit, cells
-    added and removed); the file of a finished cell that is no longer in the grid moves to
-    ``superseded/`` (its line in ``superseded/README.txt`` says why), so that the counts and
-    tables hold the suite's cells only.
+    applies to another plant, a grid point dropped): ``head``'s ``cells`` and ``keys`` then
+    become this expansion's, with an entry in its ``expansions`` (the date and commit of
+    ``part``, cells added and removed); the file of a finished cell that is no longer in the
+    grid moves to ``superseded/`` (its line in ``superseded/README.txt`` says why), so that the
+    counts and tables hold the suite's cells only. The caller writes ``head``.
     """
-    head = _is_run(folder)
     ids = [c.id for c in cells]
-    if head is None or head.get("cells") == ids:
+    if head.get("cells") == ids:
         return
     old, new = set(head.get("cells", [])), set(ids)
     removed = sorted(old - new)
-    date = _now().isoformat(timespec="seconds")
-    commit = _git("rev-parse", "HEAD")
+    date, commit = part["date"], part["commit"]
     moved = []
     for cid in removed:
         src = folder / "cells" / f"{cid}.json"
@@ -286,7 +286,6 @@ def _update_expansion(folder: Path, cells: list[Cell]) -> None:
         {"date": date, "commit": commit, "added": len(new - old), "removed": len(removed)}
     )
     head["cells"], head["keys"] = ids, [c.key for c in cells]
-    atomic_write_text(folder / "run.json", json_dumps(head, indent=2))
 
 
 def trains(cell: Cell) -> bool:
@@ -376,16 +375,15 @@ def run_suite(
     cells = expand(suite)
     chosen = {c.id for c in select_cells(cells, only)} if only else None
     folder, resumed = _pick_folder(suite, Path(out), resume, new, len(cells))
-    if resumed:
+    part = _part(command)  # this call: its command, code and date
+    head = _is_run(folder) if resumed else None
+    if head is not None:
         remove_orphan_temporaries(folder)
         for sub in ("cells", "artifacts", "failed"):
             if (folder / sub).is_dir():
                 remove_orphan_temporaries(folder / sub)
-        _update_expansion(folder, cells)
-        head = _is_run(folder)
-        if head is not None:  # this part of the run: its command, code and date
-            head.setdefault("parts", []).append(_part(command))
-            atomic_write_text(folder / "run.json", json_dumps(head, indent=2))
+        _update_expansion(folder, head, cells, part)
+        head.setdefault("parts", []).append(part)
     else:
         head = {
             "format": BENCH_FORMAT,
@@ -393,20 +391,20 @@ def run_suite(
             "description": suite.description,
             "config": suite.to_dict(),
             "source": suite.source,
-            "command": _command(command),
-            "commit": _git("rev-parse", "HEAD"),
-            "local_changes": bool(_git("status", "--porcelain", "--untracked-files=no")),
+            "command": part["command"],
+            "commit": part["commit"],
+            "local_changes": part["local_changes"],
             "machine": _machine(),
-            "date": _now().isoformat(timespec="seconds"),
+            "date": part["date"],
             "executor": executor,
             "cells": [c.id for c in cells],
             "keys": [c.key for c in cells],
-            "parts": [_part(command)],
+            "parts": [part],
         }
-        atomic_write_text(folder / "run.json", json_dumps(head, indent=2))
+    atomic_write_text(folder / "run.json", json_dumps(head, indent=2))
     done = _done_ids(folder)
     # the code that runs this part (a resumed run may span commits: each cell names its own)
-    commit = _git("rev-parse", "HEAD")
+    commit = part["commit"]
     # a training cell checkpoints itself in work/<id>/ (where the executor shares this disk)
     shared = executor == "local" or address is None
     todo = run_order(
@@ -416,7 +414,10 @@ def run_suite(
             if c.id not in done and (chosen is None or c.id in chosen)
         ]
     )
-    left_out = 0 if chosen is None else sum(c.id not in done | chosen for c in cells)
+    left_out = 0
+    if chosen is not None:
+        keep = done | chosen
+        left_out = sum(c.id not in keep for c in cells)
     result = SuiteRun(
         folder,
         suite,
