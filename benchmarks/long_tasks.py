@@ -1,7 +1,8 @@
 """Long tasks: does the learner solve a task whose reference is long (>= 7 rad, >= 2 s)?
 
 Run: ``python benchmarks/long_tasks.py --curriculum paper --seeds 0 [--budget 300000]
-[--action-repeat 1] [--factor 2] [--max-steps N] [--tag NAME] [--out benchmarks/results]``.
+[--action-repeat 1] [--factor 2] [--max-steps N] [--residual S [--residual-speed V]]
+[--demonstrations N] [--goal-distance joint|reference] [--out benchmarks/results]``.
 
 The task (built here, in code): the UR5 (``Robot.load("ur5")``) in front of the paper's
 bookcase (:func:`reftraj.tasks.bookshelf.bookshelf_scene`, which the UR5 reaches where it
@@ -53,6 +54,20 @@ def ur5_long_task() -> Any:
     )
 
 
+class _ZeroPolicy:
+    """A policy whose every action is zero: on a residual base, the follower alone."""
+
+    plant = "acceleration"
+
+    def reset(self, task: Any) -> None:
+        self._n = task.robot.nq
+
+    def action(self, q: Any, qd: Any) -> Any:
+        import numpy as np
+
+        return np.zeros(self._n)
+
+
 def run_one(args: argparse.Namespace, seed: int) -> dict[str, Any]:
     from dataclasses import asdict, replace
 
@@ -81,6 +96,12 @@ def run_one(args: argparse.Namespace, seed: int) -> dict[str, Any]:
     }
     if args.action_repeat != 1:
         env_kw["action_repeat"] = args.action_repeat
+    if args.residual > 0.0:
+        env_kw.update(
+            residual=args.residual,
+            residual_speed=args.residual_speed,
+            residual_lookahead=args.residual_lookahead,
+        )
     env_cfg = replace(base.env, **env_kw)
     if args.curriculum != "paper":
         from reftraj.env.curriculum import CurriculumConfig
@@ -96,6 +117,13 @@ def run_one(args: argparse.Namespace, seed: int) -> dict[str, Any]:
     wall = time.perf_counter() - t0
     rl = evaluate_policy_method(res.policy(), task, "rl", reference=ref.path, max_steps=3000)
     others = {n: run_baseline(n, task, ref.path, max_steps=3000) for n in BASELINES}
+    spec = env.unwrapped.residual_spec()
+    if spec is not None:  # the residual's follower alone (a zero correction), same finisher
+        from reftraj.env.residual import ResidualController
+
+        others["follower"] = evaluate_policy_method(
+            ResidualController(_ZeroPolicy(), spec), task, "follower", ref.path, max_steps=3000
+        )
     hist = res.history
     row: dict[str, Any] = {
         "task": task.name,
@@ -104,6 +132,9 @@ def run_one(args: argparse.Namespace, seed: int) -> dict[str, Any]:
         "curriculum_config": asdict(cfg.env.curriculum),
         "goal_distance": cfg.env.reward.goal_distance,
         "demonstrations": cfg.demonstrations,
+        "residual": cfg.env.residual,
+        "residual_speed": cfg.env.residual_speed,
+        "residual_lookahead": cfg.env.residual_lookahead,
         "interrupted": res.interrupted,
         "action_repeat": args.action_repeat,
         "gamma": getattr(getattr(res.learner, "config", None), "gamma", None),
@@ -154,6 +185,12 @@ def _retreat(row: dict[str, Any]) -> str:
     return f"{(row.get('curriculum_config') or {}).get('retreat_rate', 0.0):g}"
 
 
+def _residual(row: dict[str, Any]) -> str:
+    """The residual scale and its follower's speed (rows made before it existed: none)."""
+    s = row.get("residual") or 0.0
+    return "-" if s <= 0.0 else f"{s:g} ({row['residual_speed']:g})"
+
+
 def render(rows: list[dict[str, Any]], out: FsPath) -> None:
     lines = [
         "# Long tasks: the UR5 bookcase task, reference >= 7 rad and >= 2 s",
@@ -162,22 +199,24 @@ def render(rows: list[dict[str, Any]], out: FsPath) -> None:
         "`long_tasks.jsonl`). Acceleration plant, full variant. Time to rest [s] of verified "
         "motions (rest to rest within the limits, collision-free); '-': not verified.",
         "",
-        "| curriculum (retreat rate) | goal distance | demos | repeat | gamma | episode [steps] | seed | "
+        "| curriculum (retreat rate) | goal distance | demos | residual (follower speed) | repeat "
+        "| gamma | episode [steps] | seed | "
         "steps | wall [s] | goals reached | clean successes (from start) | furthest goal | "
-        "curriculum finished | evals verified | RL | PID | Ruckig stop | Ruckig blend | bound | "
-        "reference [rad] / Ruckig [s] |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "curriculum finished | evals verified | RL | follower alone | PID | Ruckig stop "
+        "| Ruckig blend | bound | reference [rad] / Ruckig [s] |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         lines.append(
             f"| {r['curriculum']} ({_retreat(r)}) | {r.get('goal_distance', 'joint')} "
-            f"| {r.get('demonstrations', 0)} "
+            f"| {r.get('demonstrations', 0)} | {_residual(r)} "
             f"| {r['action_repeat']} | {r.get('gamma', 0.9):g} "
             f"| {r['max_steps']} | {r['seed']} | "
             f"{r['steps']} | {r['wall_time']:.0f} | {r['goals_reached']} | "
             f"{r['clean_successes']} ({r['clean_from_start']}) | "
             f"{_f(r.get('furthest_goal'), 2)} | {r['curriculum_finished']} | "
             f"{r['evals_verified']}/{len(r['evaluations'])} | {_f(r['rl_time_to_rest'])} | "
+            f"{_f(r.get('follower_time_to_rest'))} | "
             f"{_f(r['rrt-pid_time_to_rest'])} | {_f(r['rrt-ruckig-stop_time_to_rest'])} | "
             f"{_f(r['rrt-ruckig-blend_time_to_rest'])} | {r['rest_bound']:.3f} | "
             f"{r['reference_length']:.2f} / {r['reference_ruckig_time']:.3f} |"
@@ -194,6 +233,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--action-repeat", type=int, default=1)
     ap.add_argument("--goal-distance", default="joint", choices=["joint", "reference"])
     ap.add_argument("--demonstrations", type=int, default=0, help="TrainConfig.demonstrations")
+    ap.add_argument("--residual", type=float, default=0.0, help="EnvConfig.residual (0: off)")
+    ap.add_argument("--residual-speed", type=float, default=0.7, help="EnvConfig.residual_speed")
+    ap.add_argument(
+        "--residual-lookahead", type=float, default=0.3, help="EnvConfig.residual_lookahead [rad]"
+    )
     ap.add_argument("--factor", type=float, default=2.0)
     ap.add_argument("--max-steps", type=int, default=None, help="default: from the reference")
     ap.add_argument("--eval-every", type=int, default=10_000)

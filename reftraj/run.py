@@ -295,7 +295,11 @@ def run_task(
         policy_state = result.learner.policy_state()
     if policy_state is not None:
         save_policy(
-            out / "policy.pt", cfg.learner, policy_state, action_repeat=cfg.env.action_repeat
+            out / "policy.pt",
+            cfg.learner,
+            policy_state,
+            action_repeat=cfg.env.action_repeat,
+            residual=result.env.unwrapped.residual_spec(),  # type: ignore[attr-defined]
         )
     results: list[MethodResult] = []
     notes: list[str] = []

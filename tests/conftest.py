@@ -7,10 +7,13 @@ that changes a scene, a robot or a task builds its own (tests that need a privat
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from reftraj import _jit
 from reftraj.collision import CollisionChecker
+from reftraj.planning.path import Path
+from reftraj.planning.reference import plan_reference
 from reftraj.robot import Robot
 from reftraj.tasks import Task, available_tasks, make_task
 
@@ -43,6 +46,24 @@ def tasks() -> dict[str, Task]:
 def bookshelf2(tasks: dict[str, Task]) -> Task:
     """BookShelf task 2 (middle left cube)."""
     return tasks["bookshelf-2"]
+
+
+@pytest.fixture(scope="session")
+def bookshelf2_reference(bookshelf2: Task) -> Path:
+    """A reference of BookShelf 2 (RRT + shortcut, seed 0); its start-goal line collides."""
+    return plan_reference(bookshelf2, np.random.default_rng(0)).path
+
+
+@pytest.fixture(scope="session")
+def bs2(bookshelf2: Task) -> Task:
+    """BookShelf task 2, by a short name."""
+    return bookshelf2
+
+
+@pytest.fixture(scope="session")
+def bs2_ref(bookshelf2_reference: Path) -> Path:
+    """:func:`bookshelf2_reference`, by a short name."""
+    return bookshelf2_reference
 
 
 @pytest.fixture(scope="session")

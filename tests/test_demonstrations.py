@@ -10,24 +10,23 @@ from typing import Any
 import numpy as np
 import pytest
 
-from reftraj import ConfigError, make_task
+from reftraj import ConfigError
 from reftraj.env import EnvConfig, ReachEnv
 from reftraj.learners import TrainConfig, make_env_for_task, train
 from reftraj.learners.demos import ReferenceFollower
 from reftraj.planning.path import Path
-from reftraj.planning.reference import plan_reference
 
 TINY = {"start_steps": 200, "batch_size": 32, "buffer_size": 5000, "top_k": 2}
 
 
 @pytest.fixture(scope="module")
-def task():
-    return make_task("bookshelf-2")  # its straight start-goal line collides: the path bends
+def task(bookshelf2):
+    return bookshelf2  # its straight start-goal line collides: the path bends
 
 
 @pytest.fixture(scope="module")
-def ref(task):
-    return plan_reference(task, np.random.default_rng(0)).path
+def ref(bookshelf2_reference):
+    return bookshelf2_reference
 
 
 def _drive(env: ReachEnv, follower: ReferenceFollower, **reset: Any) -> dict[str, Any]:

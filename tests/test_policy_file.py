@@ -2,13 +2,11 @@
 
 from __future__ import annotations
 
-import itertools
-
 import numpy as np
 import pytest
+from helpers import random_policy_state
 
 from reftraj.env import HeldController
-from reftraj.env.codec import ObservationCodec
 from reftraj.errors import CheckpointError, ConfigError, ReftrajError
 from reftraj.learners import load_policy, save_policy
 from reftraj.learners.checkpoint import save_checkpoint
@@ -18,17 +16,8 @@ from reftraj.rollout import rollout
 from reftraj.tasks.task import Task
 
 
-def _state(task: Task) -> dict[str, object]:
-    """A random TD3 actor's policy state for ``task`` (one hidden layer of 16)."""
-    obs = ObservationCodec(task.robot.limits).empty().shape[0]
-    sizes = [obs, 16, task.robot.nq]
-    n = sum(i * o + o for i, o in itertools.pairwise(sizes))
-    actor = np.random.default_rng(3).normal(0.0, 0.5, n).astype(np.float32)
-    return {"actor": actor, "sizes": sizes, "goal_conditioned": False, "plant": "acceleration"}
-
-
 def test_a_policy_file_applies_its_action_repeat(bookshelf2: Task, tmp_path) -> None:
-    state = _state(bookshelf2)
+    state = random_policy_state(bookshelf2)
     save_policy(tmp_path / "p3.pt", "td3", state, action_repeat=3)
     back = load_policy(tmp_path / "p3.pt")
     assert isinstance(back, HeldController) and back.repeat == 3
@@ -41,7 +30,7 @@ def test_a_policy_file_applies_its_action_repeat(bookshelf2: Task, tmp_path) -> 
 
 
 def test_old_policy_files_load_with_repeat_one(bookshelf2: Task, tmp_path) -> None:
-    state = _state(bookshelf2)
+    state = random_policy_state(bookshelf2)
     save_checkpoint(tmp_path / "old.pt", "policy", {"learner": "td3", "policy": state})
     assert isinstance(load_policy(tmp_path / "old.pt"), Policy)
     save_policy(tmp_path / "p1.pt", "td3", state)  # the default: 1
@@ -49,7 +38,7 @@ def test_old_policy_files_load_with_repeat_one(bookshelf2: Task, tmp_path) -> No
 
 
 def test_a_bad_action_repeat_is_refused(bookshelf2: Task, tmp_path) -> None:
-    state = _state(bookshelf2)
+    state = random_policy_state(bookshelf2)
     with pytest.raises(ConfigError, match="action_repeat must be an integer >= 1"):
         save_policy(tmp_path / "p.pt", "td3", state, action_repeat=0)
     bad = {"learner": "td3", "policy": state, "action_repeat": 2.5}
@@ -59,7 +48,7 @@ def test_a_bad_action_repeat_is_refused(bookshelf2: Task, tmp_path) -> None:
 
 
 def test_observation_before_reset_is_a_reftraj_error(bookshelf2: Task) -> None:
-    pol = policy_from_state(_state(bookshelf2))
+    pol = policy_from_state(random_policy_state(bookshelf2))
     q = np.asarray(bookshelf2.start)
     for call in (pol.observation, pol.act):
         with pytest.raises(ConfigError, match=r"call reset\(task\) before") as info:

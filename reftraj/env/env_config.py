@@ -48,6 +48,13 @@ class EnvConfig:
             the goal radius, whatever the speed. A value in (0, 1]: it counts only when also
             every joint's speed is at most this fraction of its velocity limit - the agent
             itself learns to arrive slowly (what the finisher then has to stop is small).
+        residual: 0 (the paper's): the action is the velocity command. A value s > 0: the
+            command is ``clip(base + s * action, -1, 1)`` over the limits, ``base`` the action of
+            a pure pursuit of the goal's reference (:mod:`reftraj.env.residual`): the learner
+            learns a correction of a follower that already reaches the goal. Needs a single
+            goal (not goal-conditioned training).
+        residual_speed: the follower's speed, in (0, 1] of the velocity limits.
+        residual_lookahead: the follower's lookahead along the reference [rad], > 0.
     """
 
     max_steps: int | None = 300
@@ -63,8 +70,16 @@ class EnvConfig:
     arrival_speed: float | None = None
     episode_factor: float = 2.0
     action_repeat: int = 1
+    residual: float = 0.0
+    residual_speed: float = 0.7
+    residual_lookahead: float = 0.3
 
     def __post_init__(self) -> None:
+        from reftraj.control.pursuit import check_pursuit
+        from reftraj.env.residual import check_scale
+
+        check_scale(self.residual)
+        check_pursuit(self.residual_speed, self.residual_lookahead, "residual_")
         a = self.arrival_speed
         if a is not None and not (math.isfinite(a) and 0.0 < a <= 1.0):
             raise ConfigError(

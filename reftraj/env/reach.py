@@ -13,8 +13,10 @@ An episode ends (terminated) when ||q - goal|| <= the goal radius, or is truncat
 ``EnvConfig.max_steps`` (300) steps (None: from the reference's Ruckig time,
 :mod:`reftraj.env.episode_length`; :attr:`ReachEnv.max_steps` is the length in force). With
 ``EnvConfig.action_repeat`` = k each action is held for k plant steps, each measured and
-rewarded (:mod:`reftraj.env.stepping`). The ids registered with Gymnasium also set
-``spec.max_episode_steps`` (300), so ``gymnasium.make`` wraps the env in a ``TimeLimit``.
+rewarded (:mod:`reftraj.env.stepping`). With ``EnvConfig.residual`` = s > 0 the action is a
+correction, s times it added to a follower of the reference (:mod:`reftraj.env.residual`).
+The ids registered with Gymnasium also set ``spec.max_episode_steps`` (300), so
+``gymnasium.make`` wraps the env in a ``TimeLimit``.
 Collisions do not end an episode: they are penalised (by the collision weight in force) and
 recorded.
 
@@ -49,12 +51,14 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from reftraj._validate import real_vector
+from reftraj.control.pursuit import PathPursuit
 from reftraj.env.codec import ObservationCodec
 from reftraj.env.curriculum import Curriculum
 from reftraj.env.env_config import EnvConfig
 from reftraj.env.references import check_goal_index, episode_steps, make_progress, reference_point
 from reftraj.env.rendering import RENDER_MODES, RENDER_SIZE, EnvView, _check_render_mode
 from reftraj.env.reset_options import RESET_OPTIONS, check_reset_options
+from reftraj.env.residual import ResidualSpec, as_trained, combine
 from reftraj.env.reward import PathProgress
 from reftraj.env.stepping import run_action
 from reftraj.errors import CommandError, ConfigError
@@ -173,6 +177,20 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self._radius = self._final["goal_radius"]
         self._w3 = self._final["collision_weight"]
         self._w9 = self._final["acceleration_weight"]
+        #: the scale of a residual action (``config.residual``; 0: none) and its base pursuit
+        self._residual = float(cfg.residual)
+        self._pursuit: PathPursuit | None = None
+        if self._residual > 0.0:
+            if len(self.goals) > 1:
+                raise ConfigError(
+                    f"EnvConfig.residual needs a single goal (its follower follows the goal's "
+                    f"reference), got {len(self.goals)} goals",
+                    input="residual",
+                    value=cfg.residual,
+                )
+            spec = self.residual_spec()
+            assert spec is not None
+            self._pursuit = spec.pursuit(self._vmax)
 
     # ------------------------------------------------------------------ references
     def reference(self, goal_index: int = 0) -> Path:
@@ -191,6 +209,33 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         given at construction; its ``points`` are ``config.reward.path_step`` apart.
         """
         return self._prog
+
+    def residual_spec(self) -> ResidualSpec | None:
+        """What a residual action is added to (``config.residual`` > 0), else None.
+
+        The follower of the reference given at construction, as :class:`~reftraj.env.residual.
+        ResidualController` replays a trained policy on it (:func:`~reftraj.env.residual.
+        as_trained`).
+        """
+        cfg = self.config
+        if cfg.residual <= 0.0:
+            return None
+        return ResidualSpec(
+            float(cfg.residual),
+            float(cfg.residual_speed),
+            float(cfg.residual_lookahead),
+            float(cfg.reward.path_step),
+            self._progress[0].points,
+        )
+
+    def as_trained(self, policy: Any) -> Any:
+        """``policy`` as a :class:`~reftraj.control.Controller` that acts as it acted here.
+
+        ``policy`` is a :class:`~reftraj.learners.Policy` of this env's learner; the result adds
+        its actions to the residual base (if any) and holds each command for
+        ``config.action_repeat`` periods (:func:`~reftraj.env.residual.as_trained`).
+        """
+        return as_trained(policy, self.config.action_repeat, self.residual_spec())
 
     def prepare_reference(self, path: Path, goal_index: int = 0) -> Path:
         """``path`` as this env uses it as the reference of goal ``goal_index``.
@@ -297,6 +342,8 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self.sim.reset(start)
         self._start_from_reference = from_ref
         q = self.sim.q
+        if self._pursuit is not None:
+            self._pursuit.reset(q)
         self._nni = prog.nearest(q)
         self._steps = self._plant_steps = 0
         self._traj[0] = q
@@ -326,7 +373,9 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         With ``EnvConfig.action_repeat`` = k the command is held for k plant steps of ``dt``,
         each measured and rewarded (the reward is the sum), the goal and collisions checked at
         every one; the action ends at the first plant step that reaches the goal
-        (:mod:`reftraj.env.stepping`).
+        (:mod:`reftraj.env.stepping`). With ``EnvConfig.residual`` = s > 0 the command is
+        ``clip(base + s * action, -1, 1)``, ``base`` the reference follower's action
+        (:mod:`reftraj.env.residual`).
 
         Args:
             action: shape (nq,), in [-1, 1] (values outside are clipped).
@@ -351,6 +400,14 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         a = action
         if not (type(a) is np.ndarray and a.dtype in _ACTION_DTYPES and a.shape == self._shape):
             a = real_vector(action, self._n, "action")
+        if self._pursuit is not None:  # residual: the follower's action plus the learner's
+            if not np.isfinite(a).all():  # before the follower moves on
+                raise CommandError(
+                    f"action must be finite, got {np.asarray(a).tolist()}",
+                    input="action",
+                    value=action,
+                )
+            a = combine(self._pursuit.action(self.sim.q), a, self._residual)
         cmd = self._cmd
         try:
             # the simulator clips |a * v_max| to v_max, which is clipping a to [-1, 1]

@@ -29,13 +29,16 @@ import io
 import re
 import zipfile
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import torch
 
 from reftraj._io import atomic_write_bytes
 from reftraj.errors import CheckpointError
+
+if TYPE_CHECKING:
+    from reftraj.env.residual import ResidualSpec
 
 __all__ = [
     "FORMAT",
@@ -188,37 +191,57 @@ def load_checkpoint(path: str | Path, kind: str) -> dict[str, Any]:
 
 
 def save_policy(
-    path: str | Path, learner: str, state: dict[str, Any], action_repeat: int = 1
+    path: str | Path,
+    learner: str,
+    state: dict[str, Any],
+    action_repeat: int = 1,
+    residual: ResidualSpec | None = None,
 ) -> None:
     """Write a trained policy file.
 
-    The learner's name, its ``policy_state()`` and the ``action_repeat`` of its training env
-    (``EnvConfig.action_repeat``: control periods each command is held for, >= 1), in the same
-    verified format as :func:`save_checkpoint`.
+    The learner's name, its ``policy_state()``, the ``action_repeat`` of its training env
+    (``EnvConfig.action_repeat``: control periods each command is held for, >= 1) and, for a
+    residual env (``EnvConfig.residual``), the follower its actions are added to
+    (:meth:`~reftraj.env.ReachEnv.residual_spec`), in the same verified format as
+    :func:`save_checkpoint`.
 
     Raises:
-        ConfigError: ``action_repeat`` is not an integer >= 1.
+        ConfigError: ``action_repeat`` is not an integer >= 1, or ``residual`` is not a
+            :class:`~reftraj.env.residual.ResidualSpec` or None.
     """
     from reftraj.env.action_repeat import check_repeat
+    from reftraj.env.residual import ResidualSpec
+    from reftraj.errors import ConfigError
 
     k = check_repeat(action_repeat, "action_repeat")
-    save_checkpoint(path, "policy", {"learner": learner, "policy": state, "action_repeat": k})
+    if residual is not None and not isinstance(residual, ResidualSpec):
+        raise ConfigError(
+            f"residual must be a ResidualSpec or None, got {type(residual).__name__}",
+            input="residual",
+        )
+    body: dict[str, Any] = {"learner": learner, "policy": state, "action_repeat": k}
+    if residual is not None:
+        body["residual"] = residual.to_dict()
+    save_checkpoint(path, "policy", body)
 
 
 def load_policy(path: str | Path) -> Any:
     """Read a policy file written by :func:`save_policy` and rebuild the policy.
 
     The result is the learner's :class:`~reftraj.learners.protocol.Policy`, a Controller,
-    rebuilt by the policy loader registered for the learner named in the file; a policy trained
-    with ``action_repeat`` k > 1 comes wrapped in a :class:`~reftraj.env.HeldController` of k
-    (files without the field, written before it was recorded, load as k = 1).
+    rebuilt by the policy loader registered for the learner named in the file, as its training
+    env ran it (:func:`~reftraj.env.residual.as_trained`): a residual policy wrapped in a
+    :class:`~reftraj.env.residual.ResidualController` on its follower, a policy trained with
+    ``action_repeat`` k > 1 in a :class:`~reftraj.env.HeldController` of k (files without the
+    fields, written before they were recorded, load as k = 1 and no residual).
 
     Raises:
         CheckpointError: missing or corrupted file (see :func:`load_checkpoint`), not a policy
             file, or its state does not fit the learner.
         UnknownNameError: no policy loader is registered for its learner.
     """
-    from reftraj.env.action_repeat import check_repeat, held
+    from reftraj.env.action_repeat import check_repeat
+    from reftraj.env.residual import ResidualSpec, as_trained
     from reftraj.errors import ConfigError
     from reftraj.learners.protocol import policy_loader
 
@@ -229,6 +252,8 @@ def load_policy(path: str | Path) -> Any:
         raise CheckpointError(f"policy file {path} lacks {exc}", input=str(path)) from exc
     try:
         repeat = check_repeat(state.get("action_repeat", 1), "action_repeat")
+        raw = state.get("residual")
+        residual = None if raw is None else ResidualSpec.from_dict(raw)
     except ConfigError as exc:
         raise CheckpointError(f"policy file {path}: {exc}", input=str(path)) from exc
-    return held(policy_loader(name)(policy_state), repeat)
+    return as_trained(policy_loader(name)(policy_state), repeat, residual)

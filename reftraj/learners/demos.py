@@ -14,13 +14,13 @@ about one episode in eight reached the first goal a quarter of the way along its
 300k steps), so neither the replay buffer nor the top-K holds the behaviour to learn; a
 scripted follower of the reference reaches it every time.
 
-The follower is a pure-pursuit controller in joint space: it aims at the point of the episode's
-reference ``lookahead`` [rad] of arc length ahead of its last nearest point (searched forward
-only, so a reference that comes back near itself is followed in order) and commands the
-velocity toward it, scaled so that the joint that needs the most of its limit moves at
-``speed`` times its velocity limit. The plant keeps the acceleration limits; collisions are
-the env's to count (a follower that cuts a corner into an obstacle makes an episode that is
-not a clean success, so it never enters the top-K).
+The follower is :class:`~reftraj.control.pursuit.PathPursuit` (pure pursuit in joint space) of
+the episode's reference as the reward subdivides it: it aims at the point ``lookahead`` [rad]
+of arc length ahead of its last nearest point and commands the velocity toward it, scaled so
+that the joint that needs the most of its limit moves at ``speed`` times its velocity limit.
+The plant keeps the acceleration limits; collisions are the env's to count (a follower that
+cuts a corner into an obstacle makes an episode that is not a clean success, so it never enters
+the top-K).
 """
 
 from __future__ import annotations
@@ -30,7 +30,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
-from reftraj._validate import finite_float
+from reftraj.control.pursuit import PathPursuit, check_pursuit
 from reftraj.errors import ConfigError
 
 if TYPE_CHECKING:
@@ -50,42 +50,24 @@ class ReferenceFollower:
     """
 
     def __init__(self, env: ReachEnv, speed: float = 0.7, lookahead: float = 0.3) -> None:
-        for name, v, ok, want in (
-            ("speed", speed, lambda x: 0.0 < x <= 1.0, "in (0, 1]"),
-            ("lookahead", lookahead, lambda x: x > 0.0, "> 0 [rad]"),
-        ):
-            x = finite_float(v)
-            if x is None or not ok(x):
-                raise ConfigError(f"{name} must be a number {want}, got {v!r}", input=name, value=v)
+        self.speed, self.lookahead = check_pursuit(speed, lookahead)
         self.env = env
-        self.speed = float(speed)
-        self.lookahead = float(lookahead)
-        self._inv_vmax = 1.0 / np.asarray(env.robot.limits.velocity, dtype=float)
-        self._points: NDArray[np.float64] = np.zeros((0, env.robot.nq))
-        self._ahead = 1
-        self._j = 0
+        self._pursuit: PathPursuit | None = None
 
     def reset(self) -> None:
         """Start following the env's current episode reference from its point nearest the arm."""
-        prog = self.env.episode_progress
-        self._points = prog.points
-        step = float(self.env.config.reward.path_step)
-        self._ahead = max(1, round(self.lookahead / step))
-        self._j = prog.nearest(self.env.sim.q)
+        env = self.env
+        self._pursuit = PathPursuit(
+            env.episode_progress.points,
+            env.robot.limits.velocity,
+            self.speed,
+            self.lookahead,
+            env.config.reward.path_step,
+        )
+        self._pursuit.reset(env.sim.q)
 
     def act(self) -> NDArray[np.float32]:
         """The action (nq,) in [-1, 1] for the env's current configuration."""
-        pts = self._points
-        if pts.shape[0] == 0:
+        if self._pursuit is None:
             raise ConfigError("ReferenceFollower.act before reset()", input="act")
-        q = self.env.sim.q
-        # the nearest point, searched forward from the last one over a window of a few lookaheads
-        hi = min(pts.shape[0], self._j + 4 * self._ahead + 1)
-        window = pts[self._j : hi]
-        self._j += int(np.argmin(np.einsum("ij,ij->i", window - q, window - q)))
-        target = pts[min(self._j + self._ahead, pts.shape[0] - 1)]
-        need = (target - q) * self._inv_vmax  # [s]: the time each joint needs at full speed
-        peak = float(np.max(np.abs(need)))
-        if peak < 1e-12:
-            return np.zeros(q.shape[0], dtype=np.float32)
-        return np.clip(need * (self.speed / peak), -1.0, 1.0).astype(np.float32)
+        return self._pursuit.action(self.env.sim.q).astype(np.float32)

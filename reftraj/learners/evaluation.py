@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 
+from reftraj.env.residual import ResidualSpec
 from reftraj.learners.protocol import Learner
 from reftraj.tasks.task import Task
 
@@ -19,6 +20,7 @@ def evaluate_policy(
     max_steps: int,
     plant: str | None = None,
     action_repeat: int = 1,
+    residual: ResidualSpec | None = None,
 ) -> dict[str, float]:
     """Greedy rollouts of the learner's policy on each task.
 
@@ -32,15 +34,17 @@ def evaluate_policy(
     tasks whose motion passed) and ``eval_time_to_rest`` [s] (mean over the verified ones).
     On the velocity plant (the paper's, which does not limit acceleration) only the paper's
     yardstick is computed (``eval_verified`` is NaN). ``action_repeat``: the control periods
-    the policy holds each command for (the training env's ``EnvConfig.action_repeat``).
+    the policy holds each command for (the training env's ``EnvConfig.action_repeat``);
+    ``residual``: the follower its actions are added to (the training env's
+    :meth:`~reftraj.env.ReachEnv.residual_spec`), None for none.
     """
     from reftraj.control.finisher import finish
-    from reftraj.env.action_repeat import held
+    from reftraj.env.residual import as_trained
     from reftraj.errors import PlanningError
     from reftraj.metrics import metrics
     from reftraj.rollout import rollout
 
-    pol = held(learner.policy(), action_repeat)
+    pol = as_trained(learner.policy(), action_repeat, residual)
     plant = plant or str(getattr(pol, "plant", "acceleration"))
     ok, reached, verified = 0, 0, 0
     times: list[float] = []

@@ -204,11 +204,16 @@ class Policy:
         codec.state(np.asarray(q, dtype=np.float64), np.asarray(qd, dtype=np.float64), qdd, obs)
         return np.clip(obs, -1.0, 1.0).astype(np.float32)
 
-    def act(self, q: FloatArray, qd: FloatArray) -> FloatArray:
-        """Joint-velocity command [rad/s], shape (nq,)."""
+    def action(self, q: FloatArray, qd: FloatArray) -> FloatArray:
+        """The env's action (nq,) for state (q [rad], qd [rad/s]), clipped to [-1, 1]."""
         a = np.asarray(self.act_fn(self.observation(q, qd)), dtype=np.float64)
+        return np.clip(a, -1.0, 1.0)
+
+    def act(self, q: FloatArray, qd: FloatArray) -> FloatArray:
+        """Joint-velocity command [rad/s], shape (nq,): :meth:`action` times the limits."""
+        a = self.action(q, qd)
         assert self._codec is not None
-        return self._codec.command(np.clip(a, -1.0, 1.0))
+        return self._codec.command(a)
 
 
 _LEARNERS: dict[str, Callable[..., Learner]] = {}

@@ -36,11 +36,10 @@ import gymnasium as gym
 import numpy as np
 
 from reftraj._io import remove_orphan_temporaries
-from reftraj.env.action_repeat import held
 from reftraj.env.curriculum import Curriculum
 from reftraj.env.episode_length import check_episode_steps
 from reftraj.env.reach import ReachEnv
-from reftraj.errors import CheckpointError, ReftrajError, TrainingDivergedError
+from reftraj.errors import CheckpointError, ConfigError, ReftrajError, TrainingDivergedError
 from reftraj.learners._train_controls import _Progress, _stop_flag
 from reftraj.learners.checkpoint import load_checkpoint, save_checkpoint
 from reftraj.learners.demos import ReferenceFollower
@@ -129,7 +128,7 @@ class TrainResult:
         """
         if self.best_policy is not None:
             return self.best_policy
-        return held(self.learner.policy(), _reach_env(self.env).config.action_repeat)
+        return _reach_env(self.env).as_trained(self.learner.policy())
 
     @property
     def curriculum(self) -> Curriculum:
@@ -205,8 +204,17 @@ def train(
     cfg = config or TrainConfig()
     out = FsPath(out_dir) if out_dir is not None else None
     base = _reach_env(env)
+    if cfg.demonstrations and base.config.residual > 0.0:
+        raise ConfigError(
+            f"demonstrations = {cfg.demonstrations} with a residual env (EnvConfig.residual = "
+            f"{base.config.residual}): its zero action already follows the reference; set one "
+            "of them to 0",
+            input="demonstrations",
+            value=cfg.demonstrations,
+        )
     identity = task_identity(base)  # the references given at construction
     repeat = base.config.action_repeat  # a policy holds its commands as the env did
+    residual = base.residual_spec()  # and adds its actions to the env's follower (if any)
     learner = make_learner(cfg.learner, env, cfg.seed, **dict(cfg.learner_options))
     history: list[dict[str, Any]] = []
     evaluations: list[dict[str, Any]] = []
@@ -256,7 +264,7 @@ def train(
                 ) from exc
             if best_state is not None and policy_from_state is not None:
                 try:
-                    best_policy = held(policy_from_state(best_state), repeat)
+                    best_policy = base.as_trained(policy_from_state(best_state))
                 except (ReftrajError, KeyError, TypeError, ValueError, RuntimeError) as exc:
                     raise CheckpointError(
                         f"train checkpoint key 'best_policy' is malformed: {exc}",
@@ -333,7 +341,8 @@ def train(
     n_obs = env.observation_space.shape[0]  # type: ignore[index]
     n_act = env.action_space.shape[0]  # type: ignore[index]
     longest = base.max_steps  # the env's own limit (a TimeLimit may end episodes sooner)
-    eval_steps = max(cfg.eval_max_steps, longest)  # a long task's evaluation fits its episodes
+    # a long task's evaluation fits its episodes (in plant steps: an action holds `repeat`)
+    eval_steps = max(cfg.eval_max_steps, longest * repeat)
     along = cfg.env.curriculum.enabled and cfg.env.curriculum.kind == "reference"
     obs_buf = np.zeros((longest + 1, n_obs), dtype=np.float32)
     act_buf = np.zeros((longest, n_act), dtype=np.float32)
@@ -421,12 +430,14 @@ def train(
                         "step": steps,
                         "episode": episodes,
                         "curriculum_finished": schedule.curriculum.finished,
-                        **evaluate_policy(learner, eval_tasks, eval_steps, action_repeat=repeat),
+                        **evaluate_policy(
+                            learner, eval_tasks, eval_steps, action_repeat=repeat, residual=residual
+                        ),
                     }
                     evaluations.append(ev)
                     if competes(ev) and _better(ev, best_eval):
                         best_eval = ev
-                        best_policy = held(learner.policy(), repeat)
+                        best_policy = base.as_trained(learner.policy())
                         best_state = policy_state() if policy_state is not None else None
                     next_eval = (
                         (steps // cfg.eval_every + 1) * cfg.eval_every

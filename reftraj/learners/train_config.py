@@ -44,7 +44,8 @@ class TrainConfig:
             :func:`evaluate_policy`), from any evaluation that verified one; on the velocity
             plant the best by the paper's criterion among the evaluations after the curriculum
             finished (collision penalty fully applied).
-        eval_max_steps: step budget of an evaluation rollout.
+        eval_max_steps: step budget of an evaluation rollout [plant steps of ``dt``]; never
+            less than the env's episode (``max_steps`` times ``action_repeat`` plant steps).
         checkpoint_every: checkpoint every this many env steps (0: only at the end).
         checkpoint_seconds: also checkpoint at the first episode boundary after this many
             seconds of wall time since the last checkpoint (or the start) (None: by steps
