@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from helpers import random_policy_state
 
-from reftraj import ConfigError
+from reftraj import ConfigError, make_task
 from reftraj.control.pursuit import PathPursuit
 from reftraj.env import EnvConfig, HeldController, ReachEnv
 from reftraj.env.residual import ResidualController, ResidualSpec, as_trained
@@ -213,3 +213,29 @@ def test_a_spec_round_trips(bs2, bs2_ref):
     back = ResidualSpec.from_dict(spec.to_dict())
     assert (back.scale, back.speed, back.lookahead, back.spacing) == (0.3, 0.7, 0.3, 0.02)
     np.testing.assert_array_equal(back.points, spec.points)
+
+
+def test_the_main_job_writes_a_residual_policy_that_replays(tmp_path):
+    """`reftraj run` with env.residual: policy.pt carries the follower, and replays the run's RL."""
+    from reftraj.run import run_task
+
+    out = tmp_path / "run"
+    rep = run_task(
+        "bookshelf-1",
+        out,
+        budget=400,
+        seed=0,
+        progress=False,
+        baselines=("rrt-pid",),
+        optimum=False,
+        paper_table=False,
+        overrides={"env": {"residual": 0.5}, "td3": TINY},
+    )
+    pol = load_policy(out / "policy.pt")
+    assert isinstance(pol, ResidualController) and pol.spec.scale == 0.5
+    ref = np.load(out / "reference.npy")
+    np.testing.assert_array_equal(pol.spec.points[0], ref[0])  # the run's reference, subdivided
+    task = make_task("bookshelf-1")
+    a = rollout(pol, task, max_steps=100).trajectory.q
+    b = rollout(rep.train.policy(), task, max_steps=100).trajectory.q
+    np.testing.assert_array_equal(a, b)

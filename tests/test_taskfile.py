@@ -383,6 +383,8 @@ def test_training_overrides_reach_every_settings_section(tmp_path: Path) -> None
 [training.env]
 p_reset = 0.5
 arrival_speed = 0.25
+residual = 0.5
+residual_speed = 0.9
 [training.reward]
 w6 = -0.2
 [training.curriculum]
@@ -398,6 +400,7 @@ update_reference = false
     tf = load_task_file(write(tmp_path, text))
     cfg = tf.train_config(TrainConfig())
     assert cfg.env.p_reset == 0.5 and cfg.env.arrival_speed == 0.25
+    assert cfg.env.residual == 0.5 and cfg.env.residual_speed == 0.9
     assert cfg.env.reward.w6 == -0.2 and cfg.env.curriculum.radius_goals == 50
     assert cfg.learner_options == {"batch_size": 64, "hidden": (32, 16)}
     assert cfg.eval_every == 500 and cfg.update_reference is False
@@ -413,6 +416,8 @@ update_reference = false
         ("[training.env]\nplant = 'jerk'", ["training.env.plant", "top-level plant"]),
         ("[training.env]\np_reset = 'x'", ["training.env.p_reset", "a number"]),
         ("[training.env]\np_reset = 2.0", ["training.env.p_reset", "[0, 1]"]),
+        ("[training.env]\nresidual = -1", ["training.env.residual", ">= 0"]),
+        ("[training.env]\nresidual_speed = 0", ["training.env.residual_speed", "(0, 1]"]),
         ("[training.reward]\nw2 = -1", ["training.reward.w2", ">= 0"]),
         ("[training.curriculum]\nenabled = 1", ["training.curriculum.enabled", "true or false"]),
         ("[training.td3]\nbatch_size = 0", ["training.td3.batch_size", ">= 1"]),

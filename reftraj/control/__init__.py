@@ -4,6 +4,7 @@ from reftraj.control.controller import Controller
 from reftraj.control.finisher import FinishResult, Handover, RestPlanner, finish, ruckig_to_rest
 from reftraj.control.pid import PIDConfig, PIDTracker
 from reftraj.control.player import TrajectoryPlayer
+from reftraj.control.pursuit import PathPursuit
 
 __all__ = [
     "Controller",
@@ -11,6 +12,7 @@ __all__ = [
     "Handover",
     "PIDConfig",
     "PIDTracker",
+    "PathPursuit",
     "RestPlanner",
     "TrajectoryPlayer",
     "finish",

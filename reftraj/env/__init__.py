@@ -6,6 +6,7 @@ from reftraj.env.episode_length import EpisodeLengthWarning, episode_steps_for
 from reftraj.env.goal_dict import GoalDictWrapper
 from reftraj.env.reach import EnvConfig, ReachEnv
 from reftraj.env.registration import ENV_IDS, make_env, make_goal_env, make_reach_env, register_envs
+from reftraj.env.residual import ResidualController, ResidualSpec, as_trained
 from reftraj.env.reward import (
     GOAL_DISTANCES,
     PathProgress,
@@ -29,8 +30,11 @@ __all__ = [
     "HeldController",
     "PathProgress",
     "ReachEnv",
+    "ResidualController",
+    "ResidualSpec",
     "RewardTerms",
     "RewardWeights",
+    "as_trained",
     "episode_steps_for",
     "make_env",
     "make_goal_env",
