@@ -15,7 +15,8 @@ For every seed: train the full variant on the acceleration plant with the chosen
 (``paper``: the paper's; ``reference``: goals along the reference, collisions never free), the
 chosen action repeat and episode length (default: from the reference, ``factor`` x its Ruckig
 time), then evaluate the kept policy handed over to the finisher beside the PID and Ruckig on the
-same reference, all judged by the verifier. Appends a row per run to ``long_tasks.jsonl`` and
+same reference, the CasADi optimum (``optimal``, not tied to the reference) and, with
+``--residual``, the residual's follower alone, all judged by the verifier. Appends a row per run to ``long_tasks.jsonl`` and
 writes ``long_tasks.md`` from all rows (command, commit and date in each row).
 """
 
@@ -30,7 +31,7 @@ from typing import Any
 
 sys.path.insert(0, str(FsPath(__file__).resolve().parents[1]))
 
-BASELINES = ("rrt-pid", "rrt-ruckig-stop", "rrt-ruckig-blend")
+BASELINES = ("rrt-pid", "rrt-ruckig-stop", "rrt-ruckig-blend", "optimal")
 #: the top-left and the middle-right cube of the bookcase, the UR5's tool0 ~5-8 cm inside [rad]
 UR5_TOP_LEFT = (-2.339, -1.722, 1.646, -2.465, -1.026, -0.496)
 UR5_MIDDLE_RIGHT = (-1.193, -1.441, 1.674, -1.55, 3.119, 0.429)
@@ -203,8 +204,8 @@ def render(rows: list[dict[str, Any]], out: FsPath) -> None:
         "| gamma | episode [steps] | seed | "
         "steps | wall [s] | goals reached | clean successes (from start) | furthest goal | "
         "curriculum finished | evals verified | RL | follower alone | PID | Ruckig stop "
-        "| Ruckig blend | bound | reference [rad] / Ruckig [s] |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| Ruckig blend | optimum | bound | reference [rad] / Ruckig [s] |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         lines.append(
@@ -218,7 +219,8 @@ def render(rows: list[dict[str, Any]], out: FsPath) -> None:
             f"{r['evals_verified']}/{len(r['evaluations'])} | {_f(r['rl_time_to_rest'])} | "
             f"{_f(r.get('follower_time_to_rest'))} | "
             f"{_f(r['rrt-pid_time_to_rest'])} | {_f(r['rrt-ruckig-stop_time_to_rest'])} | "
-            f"{_f(r['rrt-ruckig-blend_time_to_rest'])} | {r['rest_bound']:.3f} | "
+            f"{_f(r['rrt-ruckig-blend_time_to_rest'])} | {_f(r.get('optimal_time_to_rest'))} "
+            f"| {r['rest_bound']:.3f} | "
             f"{r['reference_length']:.2f} / {r['reference_ruckig_time']:.3f} |"
         )
     (out / "long_tasks.md").write_text("\n".join(lines) + "\n")
