@@ -55,20 +55,6 @@ def ur5_long_task() -> Any:
     )
 
 
-class _ZeroPolicy:
-    """A policy whose every action is zero: on a residual base, the follower alone."""
-
-    plant = "acceleration"
-
-    def reset(self, task: Any) -> None:
-        self._n = task.robot.nq
-
-    def action(self, q: Any, qd: Any) -> Any:
-        import numpy as np
-
-        return np.zeros(self._n)
-
-
 def run_one(args: argparse.Namespace, seed: int) -> dict[str, Any]:
     from dataclasses import asdict, replace
 
@@ -120,10 +106,8 @@ def run_one(args: argparse.Namespace, seed: int) -> dict[str, Any]:
     others = {n: run_baseline(n, task, ref.path, max_steps=3000) for n in BASELINES}
     spec = env.unwrapped.residual_spec()
     if spec is not None:  # the residual's follower alone (a zero correction), same finisher
-        from reftraj.env.residual import ResidualController
-
         others["follower"] = evaluate_policy_method(
-            ResidualController(_ZeroPolicy(), spec), task, "follower", ref.path, max_steps=3000
+            spec.follower(), task, "follower", ref.path, max_steps=3000
         )
     hist = res.history
     row: dict[str, Any] = {

@@ -229,6 +229,11 @@ def rl_one(
     results = {"rl": evaluate_policy_method(res.policy(), task, "rl", ref.path, max_steps)}
     for method in BASELINES:
         results[method] = run_baseline(method, task, ref.path, max_steps=max_steps, plant=PLANT)
+    spec = res.env.unwrapped.residual_spec()
+    if spec is not None:  # the residual's follower alone (a zero correction), same finisher
+        results["follower"] = evaluate_policy_method(
+            spec.follower(PLANT), task, "follower", ref.path, max_steps
+        )
     row: dict[str, Any] = {
         "task": name,
         "seed": seed,
@@ -301,11 +306,13 @@ _RL = (
     (
         "Full variant; time to rest at the goal [s] of verified motions (rest to rest within the "
         "plant's limits, collision-free along the whole motion); '-': not verified (the reason "
-        "is in the .jsonl). Bound: the obstacle-free rest-to-rest bound."
+        "is in the .jsonl). Follower alone: with residual actions (`--set env.residual=S`), the "
+        "residual's follower of the reference with a zero correction, same finisher. Bound: the "
+        "obstacle-free rest-to-rest bound."
     ),
     (
-        "task | seed | steps | episode | RL | PID | Ruckig stop | Ruckig blend | bound | "
-        "reference [rad] | curriculum goals | wall [s]"
+        "task | seed | steps | episode | RL | PID | Ruckig stop | Ruckig blend | follower alone "
+        "| bound | reference [rad] | curriculum goals | wall [s]"
     ),
 )
 
@@ -355,7 +362,7 @@ def planning_markdown(rows: list[dict[str, Any]], stamp: dict[str, str]) -> str:
 def rl_markdown(rows: list[dict[str, Any]], stamp: dict[str, str]) -> str:
     lines = _header("RL on the acceleration plant beside the PID and Ruckig", stamp, *_RL)
     for r in rows:
-        times = [_f(r[f"{k}_time_to_rest"]) for k in ("rl", *BASELINES)]
+        times = [_f(r.get(f"{k}_time_to_rest")) for k in ("rl", *BASELINES, "follower")]
         sizes = [_f(r["rest_bound"]), _f(r["reference_length"], 2), r["curriculum_goals"]]
         cells = [r["task"], r["seed"], r["steps"], r["episode_steps"], *times, *sizes]
         lines.append(_row([*cells, _f(r["wall_time"], 0)]))

@@ -239,3 +239,12 @@ def test_the_main_job_writes_a_residual_policy_that_replays(tmp_path):
     a = rollout(pol, task, max_steps=100).trajectory.q
     b = rollout(rep.train.policy(), task, max_steps=100).trajectory.q
     np.testing.assert_array_equal(a, b)
+
+
+def test_the_follower_alone_is_the_residual_base_with_zero_corrections(bs2, bs2_ref):
+    env = ReachEnv(bs2, bs2_ref, EnvConfig(p_reset=0.0, residual=0.5))
+    inside = _run_env(env, lambda obs: np.zeros(6, dtype=np.float32), env.max_steps)
+    follower = env.residual_spec().follower()
+    assert follower.plant == "acceleration"
+    outside = rollout(follower, bs2, max_steps=len(inside) - 1, stop_on_goal=False)
+    np.testing.assert_array_equal(outside.trajectory.q, inside)

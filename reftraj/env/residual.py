@@ -67,6 +67,14 @@ class ResidualSpec:
         """A new :class:`PathPursuit` of these settings."""
         return PathPursuit(self.points, velocity_limits, self.speed, self.lookahead, self.spacing)
 
+    def follower(self, plant: str = "acceleration") -> ResidualController:
+        """The follower alone: a :class:`ResidualController` of a policy whose actions are 0.
+
+        A :class:`~reftraj.control.Controller` of joint velocities, to compare a residual
+        policy with its own base; ``plant`` is the plant evaluations run it on.
+        """
+        return ResidualController(_ZeroPolicy(plant), self)
+
     def to_dict(self) -> dict[str, Any]:
         """Plain values and the points array (what a policy file stores)."""
         return {
@@ -112,6 +120,22 @@ def check_scale(scale: Any, name: str = "residual") -> float:
             value=scale,
         )
     return x
+
+
+class _ZeroPolicy:
+    """A policy whose every action is zero (:meth:`ResidualSpec.follower`)."""
+
+    name = "follower"
+
+    def __init__(self, plant: str) -> None:
+        self.plant = plant
+        self._n = 0
+
+    def reset(self, task: Task) -> None:
+        self._n = task.robot.nq
+
+    def action(self, q: FloatArray, qd: FloatArray) -> FloatArray:
+        return np.zeros(self._n)
 
 
 class ResidualController:
