@@ -1,7 +1,7 @@
 """Our own task family (UR5 and Panda in front of our bookshelf): planning and RL, measured.
 
-Run: ``python benchmarks/own_tasks.py [--part planning|rl|all] [--seeds N] [--quick]
-[--time-limit 10] [--budget 1000000] [--tasks ur5-bookshelf-1,...] [--out benchmarks/results]``.
+Run: ``python benchmarks/own_tasks.py [--part planning|rl|all] [--seeds N] [--first-seed K]
+[--quick] [--time-limit 10] [--budget 1000000] [--tasks ur5-bookshelf-1,...] [--out benchmarks/results]``.
 
 Planning (``--part planning``): for every task and seed ``0 .. N-1`` (default 20), our RRT-Connect
 + shortcutting (:func:`reftraj.planning.plan_reference`) beside pyroboplan's RRT-Connect
@@ -258,12 +258,16 @@ def rl_one(
 
 
 def rl_part(
-    tasks: list[str], seeds: int, budget: int, overrides: dict[str, dict[str, Any]]
+    tasks: list[str],
+    seeds: int,
+    budget: int,
+    overrides: dict[str, dict[str, Any]],
+    first_seed: int = 0,
 ) -> list[dict[str, Any]]:
     rows = []
     eval_every = max(1000, min(10_000, budget // 10))
     for name in tasks:
-        for seed in range(seeds):
+        for seed in range(first_seed, first_seed + seeds):
             row = rl_one(name, seed, budget, overrides, eval_every)
             rows.append(row)
             print(
@@ -376,6 +380,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--part", choices=["planning", "rl", "all"], default="all")
     ap.add_argument("--quick", action="store_true", help="a smoke run (few seeds, 20k RL steps)")
     ap.add_argument("--seeds", type=int, default=None, help="planning 20, RL 3 (quick: 3, 1)")
+    ap.add_argument("--first-seed", type=int, default=0, help="RL seeds first .. first + N - 1")
     ap.add_argument("--time-limit", type=float, default=10.0, help="per planning attempt [s]")
     ap.add_argument("--budget", type=int, default=None, help="RL env steps (quick: 20000)")
     ap.add_argument(
@@ -429,7 +434,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.part in ("rl", "all"):
         seeds = args.seeds or (1 if args.quick else 3)
         budget = args.budget or (20_000 if args.quick else 1_000_000)
-        rows = rl_part(tasks, seeds, budget, parse_override_items(args.set))
+        rows = rl_part(tasks, seeds, budget, parse_override_items(args.set), args.first_seed)
         _write(args.out / f"own_tasks_rl{suffix}", rows, stamp, rl_markdown)
     return 0
 
