@@ -282,4 +282,10 @@ def _episode_length(env: Any, cfg: TrainConfig) -> str:
     least = f"at least {MIN_EPISODE_STEPS} steps"
     auto = f"{c.episode_factor:g} x the reference's Ruckig time, {least}"
     how = "set" if c.max_steps is not None else auto
-    return f"of up to {n} {unit} ({n * k * c.dt:.2f} s; {how})"
+    residual = (
+        ""
+        if c.residual <= 0.0
+        else f", residual actions: {c.residual:g} x the learner's action added to a follower of "
+        f"the reference at {c.residual_speed:g} of the velocity limits"
+    )
+    return f"of up to {n} {unit} ({n * k * c.dt:.2f} s; {how}{residual})"

@@ -239,6 +239,7 @@ def test_the_main_job_writes_a_residual_policy_that_replays(tmp_path):
     a = rollout(pol, task, max_steps=100).trajectory.q
     b = rollout(rep.train.policy(), task, max_steps=100).trajectory.q
     np.testing.assert_array_equal(a, b)
+    assert "residual actions: 0.5 x the learner's action" in (out / "report.md").read_text()
 
 
 def test_the_follower_alone_is_the_residual_base_with_zero_corrections(bs2, bs2_ref):
