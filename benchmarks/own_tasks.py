@@ -217,11 +217,12 @@ def rl_one(
     ref = plan_reference(task, np.random.default_rng(seed))
     base = TrainConfig(total_steps=budget, seed=seed, eval_every=eval_every)
     cfg = tf.train_config(replace(base, env=replace(base.env, plant=PLANT)))
-    steps = tf.episode.steps
-    if steps == "auto":
-        steps = episode_steps_for(task, ref.path, PLANT, tf.episode.factor)
-    cfg = variant("full", replace(cfg, env=replace(cfg.env, max_steps=int(steps))))
     cfg = apply_overrides(cfg, overrides, source="--set")
+    steps = tf.episode.steps
+    if steps == "auto":  # in plant steps; an action holds action_repeat of them (rounded up)
+        plant_steps = episode_steps_for(task, ref.path, PLANT, tf.episode.factor)
+        steps = -(-plant_steps // cfg.env.action_repeat)
+    cfg = variant("full", replace(cfg, env=replace(cfg.env, max_steps=int(steps))))
     max_steps = max(1000, 3 * int(cfg.env.max_steps))
     t0 = time.perf_counter()
     res = train(make_env_for_task(task, ref.path, cfg), cfg)
