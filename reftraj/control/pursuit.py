@@ -90,6 +90,8 @@ class PathPursuit:
             )
         self.points = pts
         self._sq = np.einsum("ij,ij->i", pts, pts)
+        #: [rad/s], shape (nq,)
+        self.velocity_limits = vmax
         self._inv_vmax = 1.0 / vmax
         #: the lookahead in points
         self.ahead = max(1, round(self.lookahead / h))

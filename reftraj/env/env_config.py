@@ -5,7 +5,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from reftraj.control.pursuit import check_pursuit
 from reftraj.env.curriculum import CurriculumConfig
+from reftraj.env.residual import check_residual_scale
 from reftraj.env.reward import RewardWeights
 from reftraj.errors import ConfigError
 from reftraj.sim import DEFAULT_DT, DEFAULT_PLANT, PLANTS
@@ -75,10 +77,7 @@ class EnvConfig:
     residual_lookahead: float = 0.3
 
     def __post_init__(self) -> None:
-        from reftraj.control.pursuit import check_pursuit
-        from reftraj.env.residual import check_scale
-
-        check_scale(self.residual)
+        check_residual_scale(self.residual)
         check_pursuit(self.residual_speed, self.residual_lookahead, "residual_")
         a = self.arrival_speed
         if a is not None and not (math.isfinite(a) and 0.0 < a <= 1.0):

@@ -75,6 +75,13 @@ _ACTION_DTYPES = (np.dtype(np.float32), np.dtype(np.float64))
 _NOT_STARTED = "no episode has started"
 
 
+def _not_finite(a: ArrayLike, action: Any) -> CommandError:
+    """The error of a step whose action ``a`` (as given: ``action``) is not finite."""
+    return CommandError(
+        f"action must be finite, got {np.asarray(a).tolist()}", input="action", value=action
+    )
+
+
 class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     """Reach a goal configuration of a :class:`Task` quickly, smoothly and without collision.
 
@@ -402,11 +409,7 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             a = real_vector(action, self._n, "action")
         if self._pursuit is not None:  # residual: the follower's action plus the learner's
             if not np.isfinite(a).all():  # before the follower moves on
-                raise CommandError(
-                    f"action must be finite, got {np.asarray(a).tolist()}",
-                    input="action",
-                    value=action,
-                )
+                raise _not_finite(a, action)
             a = combine(self._pursuit.action(self.sim.q), a, self._residual)
         cmd = self._cmd
         try:
@@ -415,11 +418,7 @@ class ReachEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             info_sim = self.sim.step(cmd)
         except (CommandError, RuntimeWarning):  # the warning: overflow, under -W error
             if not np.isfinite(a).all():
-                raise CommandError(
-                    f"action must be finite, got {np.asarray(a).tolist()}",
-                    input="action",
-                    value=action,
-                ) from None
+                raise _not_finite(a, action) from None
             # finite, but a * v_max overflows: clip first (the same command)
             self.codec.command(np.clip(a, -1.0, 1.0), out=cmd)
             info_sim = self.sim.step(cmd)

@@ -33,6 +33,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
+from reftraj._validate import finite_float
 from reftraj.control.pursuit import PathPursuit, check_pursuit
 from reftraj.errors import ConfigError
 
@@ -102,15 +103,13 @@ class ResidualSpec:
             raise ConfigError(f"residual lacks {exc}", input=f"residual.{exc.args[0]}") from exc
         except (TypeError, ValueError) as exc:
             raise ConfigError(f"residual is malformed: {exc}", input="residual") from exc
-        check_scale(spec.scale, "residual.scale")
+        check_residual_scale(spec.scale, "residual.scale")
         check_pursuit(spec.speed, spec.lookahead, "residual.")
         return spec
 
 
-def check_scale(scale: Any, name: str = "residual") -> float:
+def check_residual_scale(scale: Any, name: str = "residual") -> float:
     """``scale`` as a float >= 0 (0: no residual); ConfigError naming ``name`` otherwise."""
-    from reftraj._validate import finite_float
-
     x = finite_float(scale)
     if x is None or x < 0.0:
         raise ConfigError(
@@ -161,22 +160,19 @@ class ResidualController:
         self.inner = inner
         self.spec = spec
         self._pursuit: PathPursuit | None = None
-        self._vmax: FloatArray | None = None
         self._fresh = True
 
     def reset(self, task: Task) -> None:
         """Reset the wrapped policy; the pursuit restarts at the next :meth:`act`."""
         self.inner.reset(task)
-        vmax = np.asarray(task.robot.limits.velocity, dtype=np.float64)
-        if self._pursuit is None or self._vmax is None or not np.array_equal(vmax, self._vmax):
-            if self.spec.points.shape[1] != vmax.shape[0]:
-                raise ConfigError(
-                    f"the residual's reference has {self.spec.points.shape[1]} joints, the "
-                    f"task's robot {vmax.shape[0]}",
-                    input="task",
-                )
-            self._pursuit = self.spec.pursuit(vmax)
-            self._vmax = vmax
+        vmax = task.robot.limits.velocity
+        if self.spec.points.shape[1] != vmax.shape[0]:
+            raise ConfigError(
+                f"the residual's reference has {self.spec.points.shape[1]} joints, the task's "
+                f"robot {vmax.shape[0]}",
+                input="task",
+            )
+        self._pursuit = self.spec.pursuit(vmax)
         self._fresh = True
 
     def action(self, q: FloatArray, qd: FloatArray) -> FloatArray:
@@ -192,11 +188,11 @@ class ResidualController:
     def act(self, q: FloatArray, qd: FloatArray) -> FloatArray:
         """The joint-velocity command [rad/s], shape (nq,)."""
         a = self.action(q, qd)
-        assert self._vmax is not None
-        return a * self._vmax
+        assert self._pursuit is not None
+        return a * self._pursuit.velocity_limits
 
     def __getattr__(self, name: str) -> Any:
-        if name in ("inner", "spec", "_pursuit", "_vmax", "_fresh"):  # not yet set
+        if name in ("inner", "spec", "_pursuit", "_fresh"):  # not yet set
             raise AttributeError(name)
         return getattr(self.inner, name)
 

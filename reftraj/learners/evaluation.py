@@ -3,13 +3,15 @@
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from reftraj.env.residual import ResidualSpec
 from reftraj.learners.protocol import Learner
 from reftraj.tasks.task import Task
+
+if TYPE_CHECKING:
+    from reftraj.env.residual import ResidualSpec
 
 __all__ = ["competes", "evaluate_policy"]
 
