@@ -581,6 +581,28 @@ def test_bounds_in_the_table_survive_a_failed_first_seed(tmp_path: Path) -> None
     assert lines[1].endswith("| 0.125 / 0.375 |")  # the reach bounds (velocity plant)
 
 
+def test_learning_speed_is_the_mean_return_and_the_first_verified_step(tmp_path: Path) -> None:
+    """Per seed: the mean over its evaluations of the return without the reference terms, and
+    the step of its first verified greedy evaluation; a seed that never verified is counted
+    apart, not given a step."""
+    from reftraj.bench.suite.reporting import _KIND
+
+    def curve(seed: int, step: int, ret: float, verified: float) -> dict[str, Any]:
+        return {"row": "curve", "task": "bookshelf-2", "variant": "full", "seed": seed,
+                "step": step, "return_no_reference": ret, "eval_verified": verified}  # fmt: skip
+
+    rows = [curve(0, 200, -300.0, 0.0), curve(0, 100, -500.0, 0.0), curve(0, 300, -100.0, 1.0),
+            curve(1, 100, -600.0, 1.0), curve(1, 200, -200.0, 0.0),
+            curve(2, 100, -700.0, 0.0), curve(2, 200, -500.0, 0.0)]  # fmt: skip
+    text = _KIND["learning"](rows, tmp_path)
+    (line,) = [ln for ln in text.splitlines() if ln.startswith("| bookshelf-2 | full |")]
+    cols = line.split(" | ")
+    # seed means -300, -400, -600: mean -433.3, median -400; firsts 300 and 100 (seed 2 none)
+    assert cols[2] == "-433.3 ± 152.8 (median -400.0)"
+    assert cols[3] == "2/3"
+    assert cols[4] == "200 ± 141 (median 200) |"
+
+
 def test_run_order_puts_motions_first_then_training_seed_by_seed() -> None:
     from reftraj.bench.suite.runner import run_order, trains
 

@@ -8,9 +8,11 @@ run says so at the top) and the kind's tables; and the kind's plots:
   deviation and median over seeds of the time to rest (acceleration plant) or of the time to
   the goal radius (the paper's yardstick, velocity plant), the limit ratios, the obstacle-free
   bounds, and the paper's Table I beside ours;
-* ``learning`` (Figures 3 and 6): the final results per variant and ``curves_<task>.png``: the
-  return without the reference terms and the greedy success against env steps, the mean over
-  seeds with a one-standard-deviation band;
+* ``learning`` (Figures 3 and 6): the final results per variant, how fast each learns (per
+  seed the mean return without the reference terms over the run and the step of the first
+  verified greedy evaluation) and ``curves_<task>.png``: the return without the reference terms
+  and the greedy success against env steps, the mean over seeds with a one-standard-deviation
+  band;
 * ``profiles`` (Figure 5): ``accelerations_<task>.png``: every method's per-joint accelerations
   against the limits (:func:`reftraj.viz.plot_joint_profiles`);
 * ``generalization`` (Table II): train / test / overall successes, the test goals outside the
@@ -222,10 +224,39 @@ def _learning(rows: list[dict[str, Any]], folder: Path) -> str:
             f"{_ms(stats(r.get('time_to_rest') for r in ok))} | "
             f"{_ms(stats(last.get((task, var), [])), 1)} |"
         )
+    out.append(_learning_speed(curve))
     for task in dict.fromkeys(r.get("task") for r in curve):
         name = f"curves_{task}.png"
         if _plot_curves([r for r in curve if r.get("task") == task], folder / name, str(task)):
             out.append(f"\n![learning curves, {task}]({name})")
+    return "\n".join(out)
+
+
+def _learning_speed(curve: list[dict[str, Any]]) -> str:
+    """How fast each variant learns: per seed, the mean over all its evaluations of the return
+    without the reference terms (the area under its learning curve over the run's length; the
+    evaluations are equally spaced) and the env step of its first verified greedy evaluation.
+    """
+    out = [
+        "\n## Learning speed (per seed, then mean ± std and median over seeds)\n\n"
+        "| task | variant | mean return over the run w/o reference terms | "
+        "seeds with a verified evaluation | first verified evaluation [env steps] |\n"
+        "|---|---|---|---|---|"
+    ]
+    for (task, var), g in _groups(curve, ("task", "variant")).items():
+        areas, firsts, seeds = [], [], _groups(g, ("seed",))
+        for sg in seeds.values():
+            sg = sorted(sg, key=lambda r: float(r["step"]))
+            vals = [v for v in (_num(r.get("return_no_reference")) for r in sg) if v is not None]
+            if vals:
+                areas.append(statistics.fmean(vals))
+            hit = [float(r["step"]) for r in sg if (_num(r.get("eval_verified")) or 0.0) > 0]
+            if hit:
+                firsts.append(hit[0])
+        out.append(
+            f"| {task} | {var} | {_ms(stats(areas), 1)} | {len(firsts)}/{len(seeds)} | "
+            f"{_ms(stats(firsts), 0)} |"
+        )
     return "\n".join(out)
 
 
