@@ -287,8 +287,11 @@ def _plot_curves(rows: list[dict[str, Any]], path: Path, task: str) -> bool:
             grid = np.linspace(start, end, 50) if end > start else np.array([start])
             ys = np.array([np.interp(grid, c[:, 0], c[:, 1]) for c in curves])
             mean, std = ys.mean(axis=0), ys.std(axis=0)
+            lo, hi = mean - std, mean + std
+            if m == "eval_success":  # a rate: its band stays in [0, 1]
+                lo, hi = np.clip(lo, 0.0, 1.0), np.clip(hi, 0.0, 1.0)
             (line,) = ax.plot(grid, mean, label=f"{var[0]} ({len(curves)} seeds)")
-            ax.fill_between(grid, mean - std, mean + std, color=line.get_color(), alpha=0.2)
+            ax.fill_between(grid, lo, hi, color=line.get_color(), alpha=0.2)
             ax.set_xlabel("env steps")
             ax.set_ylabel(label)
     axes[0].legend(fontsize=8)

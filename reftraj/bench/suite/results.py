@@ -115,10 +115,10 @@ def write_results(root: str | Path, dest: str | Path) -> Path:
             body = "#" + body
         parts.append(
             f"## {suite}: {head.get('description', '')} ({label}, {state})\n\n"
-            f"`{head.get('command')}`, commit {str(head.get('commit'))[:10]}"
-            f"{' (with local changes)' if head.get('local_changes') else ''}"
-            f"{continued_by(head)}, "
-            f"{m.get('cores')} cores ({m.get('processor')}), {head.get('date')}.\n\n{body}\n"
+            f"`{head.get('command')}` (commit {str(head.get('commit'))[:10]}"
+            f"{', with local changes' if head.get('local_changes') else ''}, {head.get('date')})"
+            f"{continued_by(head)}; "
+            f"{m.get('cores')} cores ({m.get('processor')}).\n\n{body}\n"
         )
     parts.append(claims)
     atomic_write_text(dest, "\n".join(parts))
