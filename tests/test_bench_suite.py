@@ -558,6 +558,7 @@ def test_paper_table1_is_beside_its_counterparts_only(tmp_path: Path) -> None:
 
     methods = ("rrt-pid", "rrt-pid-unlimited", "rl", "rrt-ruckig-blend")
     text = _KIND["methods"]([row(m, 0.5) for m in methods], tmp_path)
+    text = text[: text.index("## RL against the PID")]  # the velocity table alone
     paper = {line.split(" | ")[1]: line.split(" | ")[4] for line in text.splitlines()
              if line.startswith("| bookshelf-1 |")}  # fmt: skip
     assert paper == {"rrt-pid": "-", "rrt-pid-unlimited": "0.56", "rl": "0.34",
@@ -579,6 +580,33 @@ def test_bounds_in_the_table_survive_a_failed_first_seed(tmp_path: Path) -> None
     assert len(lines) == 2
     assert lines[0].endswith("| 0.250 |")  # the rest bound (acceleration plant)
     assert lines[1].endswith("| 0.125 / 0.375 |")  # the reach bounds (velocity plant)
+
+
+def test_rl_is_paired_with_the_pid_of_its_own_seed(tmp_path: Path) -> None:
+    """Table I seed by seed: RL against the limited PID on the acceleration plant (time to
+    rest, verified) and against the unlimited PID on the velocity plant (time to the goal
+    radius, reached clean); a seed where only one of them counts is not a time comparison."""
+    from reftraj.bench.suite.reporting import _KIND
+
+    def row(method: str, plant: str, seed: int, t: float | None) -> dict[str, Any]:
+        key, ok = ("time_to_rest", "success") if plant == "acceleration" else \
+            ("time_to_goal", "reached_clean")  # fmt: skip
+        return {"task": "bookshelf-1", "plant": plant, "method": method, "seed": seed,
+                ok: t is not None, key: t}  # fmt: skip
+
+    rows = [row("rl", "acceleration", 0, 0.3), row("rrt-pid", "acceleration", 0, 0.4),
+            row("rl", "acceleration", 1, 0.5), row("rrt-pid", "acceleration", 1, 0.4),
+            row("rl", "acceleration", 2, None), row("rrt-pid", "acceleration", 2, 0.4),
+            row("rl", "acceleration", 3, 0.2),  # its PID cell has not finished: no pair
+            row("rl", "velocity", 0, 0.2), row("rrt-pid", "velocity", 0, 0.1),
+            row("rrt-pid-unlimited", "velocity", 0, 0.25)]  # fmt: skip
+    text = _KIND["methods"](rows, tmp_path)
+    paired = text[text.index("seed by seed"):]
+    acc = [ln for ln in paired.splitlines() if ln.startswith("| bookshelf-1 | acceleration")]
+    vel = [ln for ln in paired.splitlines() if ln.startswith("| bookshelf-1 | velocity")]
+    # 3 pairs: faster on 0, slower on 1, only the PID on 2; median of 0.75 and 1.25
+    assert acc == ["| bookshelf-1 | acceleration | rrt-pid | 3 | 1 | 1 | 0 / 1 | 1.00 |"]
+    assert vel == ["| bookshelf-1 | velocity | rrt-pid-unlimited | 1 | 1 | 0 | 0 / 0 | 0.80 |"]
 
 
 def test_learning_speed_is_the_mean_return_and_the_first_verified_step(tmp_path: Path) -> None:

@@ -7,7 +7,8 @@ run says so at the top) and the kind's tables; and the kind's plots:
 * ``methods`` (Table I): per task, plant and method the success count, the mean, standard
   deviation and median over seeds of the time to rest (acceleration plant) or of the time to
   the goal radius (the paper's yardstick, velocity plant), the limit ratios, the obstacle-free
-  bounds, and the paper's Table I beside ours;
+  bounds, the paper's Table I beside ours, and RL against the PID seed by seed along the same
+  reference (the Table I claim: faster / slower, the median ratio);
 * ``learning`` (Figures 3 and 6): the final results per variant, how fast each learns (per
   seed the mean return without the reference terms over the run and the step of the first
   verified greedy evaluation) and ``curves_<task>.png``: the return without the reference terms
@@ -202,7 +203,63 @@ def _methods(rows: list[dict[str, Any]], folder: Path) -> str:
             "\nThe paper's PID row is beside `rrt-pid-unlimited` (the paper's PID was not held to "
             "the acceleration limits) and its RL row beside `rl`."
         )
+    paired = _rl_against_pid(rows)
+    if paired:
+        out.append(paired)
     return "\n".join(out)
+
+
+#: plant -> (the PID row RL is paired with, the time compared, the column that says it counts).
+_PAIRS = {
+    "acceleration": ("rrt-pid", "time_to_rest", "success"),
+    "velocity": ("rrt-pid-unlimited", "time_to_goal", "reached_clean"),
+}
+
+
+def _rl_against_pid(rows: list[dict[str, Any]]) -> str:
+    """The paper's Table I comparison seed by seed: RL against the PID along the same reference.
+
+    A seed's ``rl`` and PID cells plan the same reference (the cell's seed is the planner's), so
+    they pair up. Per task and plant: the seeds where both finished, where RL is faster / slower
+    (both counted), where only one of them counts (verified on the acceleration plant, reached
+    without collision on the velocity plant), and the median ratio of their times.
+    """
+    lines = []
+    groups = _groups(rows, ("task", "plant"))
+    for (task, plant), g in sorted(groups.items(), key=lambda kv: str(kv[0][1]) != "acceleration"):
+        if plant not in _PAIRS:
+            continue
+        pid_method, key, ok_key = _PAIRS[str(plant)]
+        by = {(r.get("method"), r.get("seed")): r for r in g}
+        seeds = [sd for (m, sd) in by if m == "rl" and (pid_method, sd) in by]
+        if not seeds:
+            continue
+        faster = slower = only_rl = only_pid = 0
+        ratios = []
+        for sd in seeds:
+            rl, pid = by[("rl", sd)], by[(pid_method, sd)]
+            a = _num(rl.get(key)) if rl.get(ok_key) is True else None
+            b = _num(pid.get(key)) if pid.get(ok_key) is True else None
+            if a is not None and b is not None:
+                faster += a < b
+                slower += a > b
+                ratios.append(a / b)
+            else:
+                only_rl += a is not None
+                only_pid += b is not None
+        lines.append(
+            f"| {task} | {plant} | {pid_method} | {len(seeds)} | {faster} | {slower} | "
+            f"{only_rl} / {only_pid} | {_f(statistics.median(ratios) if ratios else None, 2)} |"
+        )
+    if not lines:
+        return ""
+    return (
+        "\n## RL against the PID along the same reference, seed by seed (the paper's Table I "
+        "comparison)\n\nTime to rest, verified (acceleration plant); time to the goal radius, "
+        "reached without collision (velocity plant).\n\n| task | plant | against | seeds | RL "
+        "faster | RL slower | only RL / only the PID counts | median RL / PID |\n"
+        "|---|---|---|---|---|---|---|---|\n" + "\n".join(lines)
+    )
 
 
 def _learning(rows: list[dict[str, Any]], folder: Path) -> str:
