@@ -609,6 +609,25 @@ def test_rl_is_paired_with_the_pid_of_its_own_seed(tmp_path: Path) -> None:
     assert vel == ["| bookshelf-1 | velocity | rrt-pid-unlimited | 1 | 1 | 0 | 0 / 0 | 0.80 |"]
 
 
+def test_left_to_do_names_the_unfinished_cells_by_group_task_and_seed() -> None:
+    from reftraj.bench.suite.reporting import left_to_do
+
+    keys = [f"method={m},plant=acceleration,seed={sd},task={t}"
+            for m in ("pid", "rl") for t in ("bookshelf-1", "bookshelf-2") for sd in range(3)]
+    cells = [f"c{i}" for i in range(len(keys))]  # fmt: skip
+    head = {"cells": cells, "keys": keys}
+    done = {c for c, k in zip(cells, keys, strict=True) if "pid" in k or "seed=0" in k}
+    done.add("c11")  # rl, bookshelf-2, seed 2
+    assert left_to_do(head, done) == (
+        "not finished yet (3 cells): method=rl, plant=acceleration: bookshelf-1 (seeds 1, 2), "
+        "bookshelf-2 (seed 1)"
+    )
+    assert left_to_do(head, set(cells)) == ""
+    # a grid without a task key (fig6's variants on one task would have one; perf has none)
+    head = {"cells": ["a", "b"], "keys": ["measure=collision,seed=0", "measure=ruckig,seed=0"]}
+    assert left_to_do(head, {"a"}) == "not finished yet (1 cell): measure=ruckig: seed 0"
+
+
 def test_learning_speed_is_the_mean_return_and_the_first_verified_step(tmp_path: Path) -> None:
     """Per seed: the mean over its evaluations of the return without the reference terms, and
     the step of its first verified greedy evaluation; a seed that never verified is counted

@@ -38,7 +38,7 @@ from reftraj._io import atomic_write_text
 from reftraj.bench.suite.config import KINDS
 from reftraj.bench.suite.runner import read_rows
 
-__all__ = ["PAPER_TABLE1", "PAPER_TABLE2", "cell_commits", "stats", "write_report"]
+__all__ = ["PAPER_TABLE1", "PAPER_TABLE2", "cell_commits", "left_to_do", "stats", "write_report"]
 
 #: The paper's Table I: time [s] to reach the goal (velocity plant, until the goal radius).
 PAPER_TABLE1: dict[str, dict[str, float]] = {
@@ -506,6 +506,36 @@ def continued_by(head: dict[str, Any]) -> str:
     )
 
 
+def left_to_do(head: dict[str, Any], done: set[str]) -> str:
+    """What a run has not finished, in a line: ``""`` when all is done.
+
+    The unfinished cells of ``run.json``'s ``cells`` / ``keys`` grouped by their parameters
+    other than the task and the seed, each group as its tasks with their seeds, e.g.
+    ``method=rl, plant=velocity: bookshelf-1 (seeds 1, 2), bookshelf-2 (seed 4)``.
+    """
+    groups: dict[str, dict[str, list[str]]] = {}
+    for cell, key in zip(head.get("cells", []), head.get("keys", []), strict=False):
+        if cell in done:
+            continue
+        params = dict(item.split("=", 1) for item in str(key).split(",") if "=" in item)
+        task, seed = params.pop("task", ""), params.pop("seed", "")
+        rest = ", ".join(f"{k}={v}" for k, v in params.items()) or "cells"
+        groups.setdefault(rest, {}).setdefault(task, []).append(seed)
+    if not groups:
+        return ""
+
+    def seeds(xs: list[str]) -> str:
+        xs = sorted(xs, key=lambda x: (len(x), x))
+        return f"seed{'s' if len(xs) > 1 else ''} {', '.join(xs)}" if any(xs) else ""
+
+    parts = []
+    for rest, tasks in groups.items():
+        items = [f"{t} ({seeds(sd)})" if t else seeds(sd) for t, sd in tasks.items()]
+        parts.append(f"{rest}: {', '.join(items)}")
+    n = len(head.get("cells", [])) - len(done & set(head.get("cells", [])))
+    return f"not finished yet ({n} cell{'s' if n != 1 else ''}): " + "; ".join(parts)
+
+
 def write_report(folder: str | Path) -> Path:
     """Write ``summary.md`` and the plots of a run folder; returns the summary's path."""
     folder = Path(folder)
@@ -533,6 +563,9 @@ def write_report(folder: str | Path) -> Path:
         f"- cells finished: {done} of {len(head.get('cells', []))}"
         + (f"; {len(failed)} failed (see failed/)" if failed else ""),
     ]
+    left = left_to_do(head, {p.stem for p in (folder / "cells").glob("*.json")})
+    if left:
+        lines.append(f"- {left}")
     commits = cell_commits(folder)
     if set(commits) - {head.get("commit")}:
         lines.append(

@@ -17,7 +17,7 @@ import shutil
 from pathlib import Path
 
 from reftraj._io import atomic_write_text
-from reftraj.bench.suite.reporting import _KIND, continued_by, write_report
+from reftraj.bench.suite.reporting import _KIND, continued_by, left_to_do, write_report
 from reftraj.bench.suite.runner import _done_ids, _is_run, read_rows
 
 __all__ = ["CLAIMS_MARK", "SUITE_ORDER", "newest_run", "write_results"]
@@ -98,7 +98,8 @@ def write_results(root: str | Path, dest: str | Path) -> Path:
             continue
         head = json.loads((folder / "run.json").read_text())
         cfg = head["config"]
-        n_done, n_all = len(_done_ids(folder)), len(head.get("cells", []))
+        done = _done_ids(folder)
+        n_done, n_all = len(done), len(head.get("cells", []))
         label = "**quick**" if cfg.get("quick") else "full"
         state = "finished" if n_done == n_all else f"{n_done} of {n_all} cells finished"
         m = head.get("machine", {})
@@ -118,7 +119,9 @@ def write_results(root: str | Path, dest: str | Path) -> Path:
             f"`{head.get('command')}` (commit {str(head.get('commit'))[:10]}"
             f"{', with local changes' if head.get('local_changes') else ''}, {head.get('date')})"
             f"{continued_by(head)}; "
-            f"{m.get('cores')} cores ({m.get('processor')}).\n\n{body}\n"
+            f"{m.get('cores')} cores ({m.get('processor')}).\n\n"
+            + (f"{left[0].upper()}{left[1:]}.\n\n" if (left := left_to_do(head, done)) else "")
+            + f"{body}\n"
         )
     parts.append(claims)
     atomic_write_text(dest, "\n".join(parts))
