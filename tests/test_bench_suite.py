@@ -601,7 +601,7 @@ def test_rl_is_paired_with_the_pid_of_its_own_seed(tmp_path: Path) -> None:
             row("rl", "velocity", 0, 0.2), row("rrt-pid", "velocity", 0, 0.1),
             row("rrt-pid-unlimited", "velocity", 0, 0.25)]  # fmt: skip
     text = _KIND["methods"](rows, tmp_path)
-    paired = text[text.index("seed by seed"):]
+    paired = text[text.index("seed by seed") :]
     acc = [ln for ln in paired.splitlines() if ln.startswith("| bookshelf-1 | acceleration")]
     vel = [ln for ln in paired.splitlines() if ln.startswith("| bookshelf-1 | velocity")]
     # 3 pairs: faster on 0, slower on 1, only the PID on 2; median of 0.75 and 1.25
@@ -612,8 +612,12 @@ def test_rl_is_paired_with_the_pid_of_its_own_seed(tmp_path: Path) -> None:
 def test_left_to_do_names_the_unfinished_cells_by_group_task_and_seed() -> None:
     from reftraj.bench.suite.reporting import left_to_do
 
-    keys = [f"method={m},plant=acceleration,seed={sd},task={t}"
-            for m in ("pid", "rl") for t in ("bookshelf-1", "bookshelf-2") for sd in range(3)]
+    keys = [
+        f"method={m},plant=acceleration,seed={sd},task={t}"
+        for m in ("pid", "rl")
+        for t in ("bookshelf-1", "bookshelf-2")
+        for sd in range(3)
+    ]
     cells = [f"c{i}" for i in range(len(keys))]  # fmt: skip
     head = {"cells": cells, "keys": keys}
     done = {c for c, k in zip(cells, keys, strict=True) if "pid" in k or "seed=0" in k}

@@ -36,7 +36,7 @@ import numpy as np
 
 from reftraj._io import atomic_write_text
 from reftraj.bench.suite.config import KINDS
-from reftraj.bench.suite.runner import read_rows
+from reftraj.bench.suite.runner import _done_ids, read_rows
 
 __all__ = ["PAPER_TABLE1", "PAPER_TABLE2", "cell_commits", "left_to_do", "stats", "write_report"]
 
@@ -290,9 +290,11 @@ def _learning(rows: list[dict[str, Any]], folder: Path) -> str:
 
 
 def _learning_speed(curve: list[dict[str, Any]]) -> str:
-    """How fast each variant learns: per seed, the mean over all its evaluations of the return
-    without the reference terms (the area under its learning curve over the run's length; the
-    evaluations are equally spaced) and the env step of its first verified greedy evaluation.
+    """How fast each variant learns, per seed then over seeds.
+
+    Per seed: the mean over all its evaluations of the return without the reference terms (the
+    area under its learning curve over the run's length; the evaluations are equally spaced)
+    and the env step of its first verified greedy evaluation.
     """
     out = [
         "\n## Learning speed (per seed, then mean ± std and median over seeds)\n\n"
@@ -542,7 +544,8 @@ def write_report(folder: str | Path) -> Path:
     head = json.loads((folder / "run.json").read_text())
     cfg = head["config"]
     rows = read_rows(folder)
-    done = len(list((folder / "cells").glob("*.json")))
+    done_ids = _done_ids(folder)
+    done = len(done_ids)
     failed = sorted((folder / "failed").glob("*.json")) if (folder / "failed").is_dir() else []
     lines = [f"# Suite {head['suite']}: {head.get('description', '')}\n"]
     if cfg.get("quick"):
@@ -563,7 +566,7 @@ def write_report(folder: str | Path) -> Path:
         f"- cells finished: {done} of {len(head.get('cells', []))}"
         + (f"; {len(failed)} failed (see failed/)" if failed else ""),
     ]
-    left = left_to_do(head, {p.stem for p in (folder / "cells").glob("*.json")})
+    left = left_to_do(head, done_ids)
     if left:
         lines.append(f"- {left}")
     commits = cell_commits(folder)

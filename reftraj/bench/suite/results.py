@@ -4,8 +4,8 @@
 a run folder under ``bench/<suite>/`` (:func:`newest_run`: a full run before a quick one, a
 finished one before an unfinished one, then the newest),
 writes its tables (:mod:`.reporting`; the plots of an unfinished run are drawn from its finished
-cells first) under a heading that says whether it is a quick run or a
-full one, how many cells finished, the command, the commit, the machine and the date, copies its
+cells first) under a heading that says whether it is a quick run or a full one, how many cells
+finished (and which are left), the command, the commit, the machine and the date, copies its
 plots to ``benchmarks/results/suites/`` and keeps the hand-written judgement of the paper's
 claims (the part of the page from :data:`CLAIMS_MARK` on) as it was.
 """
