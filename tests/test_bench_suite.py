@@ -630,6 +630,9 @@ def test_left_to_do_names_the_unfinished_cells_by_group_task_and_seed() -> None:
     # a grid without a task key (fig6's variants on one task would have one; perf has none)
     head = {"cells": ["a", "b"], "keys": ["measure=collision,seed=0", "measure=ruckig,seed=0"]}
     assert left_to_do(head, {"a"}) == "not finished yet (1 cell): measure=ruckig: seed 0"
+    # a list value's commas stay in the value (table2's cases)
+    head = {"cells": ["a"], "keys": ["case=[100,100,10],seed=0"]}
+    assert left_to_do(head, set()) == "not finished yet (1 cell): case=[100,100,10]: seed 0"
 
 
 def test_learning_speed_is_the_mean_return_and_the_first_verified_step(tmp_path: Path) -> None:

@@ -18,6 +18,7 @@ import hashlib
 import itertools
 import json
 import random
+import re
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -28,7 +29,7 @@ import numpy as np
 from reftraj.bench.suite.config import SuiteConfig
 from reftraj.errors import ConfigError
 
-__all__ = ["TIMING_COLUMNS", "Cell", "CellOutput", "expand", "run_cell"]
+__all__ = ["TIMING_COLUMNS", "Cell", "CellOutput", "expand", "parse_key", "run_cell"]
 
 #: Columns that measure time on the machine or how the run went (they differ between runs;
 #: every other column of a cell's rows is the same for the same key).
@@ -109,6 +110,19 @@ class CellOutput:
 
 def _text(v: Any) -> str:
     return json.dumps(v, separators=(",", ":")) if isinstance(v, list | dict) else str(v)
+
+
+#: a comma that starts the next ``name=`` of a key (a list value's own commas do not)
+_KEY_SEP = re.compile(r",(?=[A-Za-z_][A-Za-z0-9_]*=)")
+
+
+def parse_key(key: str) -> dict[str, str]:
+    """A :attr:`Cell.key` back as parameter -> value text.
+
+    ``case=[100,100,10],seed=0`` gives ``{"case": "[100,100,10]", "seed": "0"}``: a list
+    value's own commas stay in it.
+    """
+    return dict(item.split("=", 1) for item in _KEY_SEP.split(key) if "=" in item)
 
 
 def _applies(kind: str, p: dict[str, Any]) -> bool:

@@ -35,6 +35,7 @@ from typing import Any
 import numpy as np
 
 from reftraj._io import atomic_write_text
+from reftraj.bench.suite.cells import parse_key
 from reftraj.bench.suite.config import KINDS
 from reftraj.bench.suite.runner import _done_ids, read_rows
 
@@ -303,7 +304,9 @@ def _learning_speed(curve: list[dict[str, Any]]) -> str:
         "|---|---|---|---|---|"
     ]
     for (task, var), g in _groups(curve, ("task", "variant")).items():
-        areas, firsts, seeds = [], [], _groups(g, ("seed",))
+        seeds = _groups(g, ("seed",))
+        areas: list[float] = []
+        firsts: list[float] = []
         for sg in seeds.values():
             sg = sorted(sg, key=lambda r: float(r["step"]))
             vals = [v for v in (_num(r.get("return_no_reference")) for r in sg) if v is not None]
@@ -519,7 +522,7 @@ def left_to_do(head: dict[str, Any], done: set[str]) -> str:
     for cell, key in zip(head.get("cells", []), head.get("keys", []), strict=False):
         if cell in done:
             continue
-        params = dict(item.split("=", 1) for item in str(key).split(",") if "=" in item)
+        params = parse_key(str(key))
         task, seed = params.pop("task", ""), params.pop("seed", "")
         rest = ", ".join(f"{k}={v}" for k, v in params.items()) or "cells"
         groups.setdefault(rest, {}).setdefault(task, []).append(seed)

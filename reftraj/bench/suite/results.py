@@ -114,13 +114,14 @@ def write_results(root: str | Path, dest: str | Path) -> Path:
         body = body.replace("\n## ", "\n### ")
         if body.startswith("## "):
             body = "#" + body
+        left = left_to_do(head, done)
         parts.append(
             f"## {suite}: {head.get('description', '')} ({label}, {state})\n\n"
             f"`{head.get('command')}` (commit {str(head.get('commit'))[:10]}"
             f"{', with local changes' if head.get('local_changes') else ''}, {head.get('date')})"
             f"{continued_by(head)}; "
             f"{m.get('cores')} cores ({m.get('processor')}).\n\n"
-            + (f"{left[0].upper()}{left[1:]}.\n\n" if (left := left_to_do(head, done)) else "")
+            + (f"{left[0].upper()}{left[1:]}.\n\n" if left else "")
             + f"{body}\n"
         )
     parts.append(claims)
