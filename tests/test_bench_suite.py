@@ -5,6 +5,7 @@ resumed to the same numbers as an uninterrupted one, and the same numbers on Ray
 from __future__ import annotations
 
 import csv
+import importlib.metadata
 import importlib.util
 import json
 import math
@@ -189,6 +190,15 @@ def _check_perf(rows: list[dict[str, Any]]) -> None:
         assert _finite_positive(r["ours"])
         if r["reference"] is not None:
             assert _finite_positive(r["reference"]) and _finite_positive(r["ratio"])
+    # each installed peer is measured, and named with its version
+    measured = {r["reference_name"] for r in rows if r["reference"] is not None}
+    for module, dist, label in (
+        ("ompl", "ompl", "OMPL"),
+        ("stable_baselines3", "stable-baselines3", "Stable-Baselines3"),
+    ):
+        if importlib.util.find_spec(module) is not None:
+            named = f"{label} {importlib.metadata.version(dist)} "
+            assert any(n.startswith(named) for n in measured), (label, measured)
 
 
 def _check_profiles(rows: list[dict[str, Any]]) -> None:

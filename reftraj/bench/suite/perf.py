@@ -10,7 +10,9 @@ and ``benchmarks/perf_learner.py`` (loaded from the source checkout):
   ``pinocchio.computeCollisions``, on free and on random configurations;
 * ``env_step``: ``ReachEnv.step`` against the collision check alone;
 * ``planning``: RRT-Connect + shortcutting (``plan_reference``) against pyroboplan's
-  RRT-Connect on the same problem (where installed; OMPL's with our checker where installed);
+  RRT-Connect on the same problem (where installed), and our RRT-Connect alone against OMPL's
+  with our checker (its solve time; where installed); the references' names carry their
+  installed versions;
 * ``ruckig``: Ruckig time-parameterization, blend against stop;
 * ``td3_update``: our TD3 gradient step against the naive autograd step and Stable-Baselines3's
   TD3 ``train`` step (same network sizes and batch, where installed);
@@ -85,7 +87,7 @@ def _collision(s: dict[str, Any]) -> list[dict[str, Any]]:
             f"in_collision ({k})",
             "us",
             t[f"{k}_ours"],
-            "pinocchio.computeCollisions",
+            f"{_lib('pinocchio', 'pin')} computeCollisions",
             t[f"{k}_raw"],
         )
         for k in ("free", "random")
@@ -108,32 +110,54 @@ def _planning(s: dict[str, Any]) -> list[dict[str, Any]]:
 
     task = make_task("bookshelf-2")
     n = max(int(s["plans"]), 1)
-    ours = []
+    total, rrt = [], []
     for k in range(n):
         t0 = time.perf_counter()
-        plan_reference(task, np.random.default_rng(k))
-        ours.append((time.perf_counter() - t0) * 1e3)
-    mine = statistics.median(ours)
+        ref = plan_reference(task, np.random.default_rng(k))
+        total.append((time.perf_counter() - t0) * 1e3)
+        rrt.append(ref.planning_time * 1e3)
     rows = []
-    ref = _pyroboplan_ms(task, n)
-    rows.append(_row("RRT-Connect + shortcut", "ms", mine, "pyroboplan RRT-Connect", ref))
-    if importlib.util.find_spec("ompl") is not None:
-        cmp = _bench_module("ompl_compare")
-        times = []
-        for _ in range(n):
-            t0 = time.perf_counter()
-            cmp.plan_ompl(task.checker, task.start, task.goal, 5.0)
-            times.append((time.perf_counter() - t0) * 1e3)
-        rows.append(
-            _row(
-                "RRT-Connect + shortcut",
-                "ms",
-                mine,
-                "OMPL RRT-Connect, our checker",
-                statistics.median(times),
-            )
-        )
+    ref_ms = _pyroboplan_ms(task, n)
+    name = f"{_lib('pyroboplan', 'pyroboplan')} RRT-Connect"
+    rows.append(_row("RRT-Connect + shortcut", "ms", statistics.median(total), name, ref_ms))
+    ompl_ms = _ompl_ms(task, n)
+    if ompl_ms is not None:
+        # planner against planner: our RRT-Connect alone (no shortcutting) against OMPL's
+        # solve time (getLastPlanComputationTime: without building its space and planner)
+        name = f"{_lib('OMPL', 'ompl')} RRT-Connect, our checker (solve)"
+        rows.append(_row("RRT-Connect (no shortcut)", "ms", statistics.median(rrt), name, ompl_ms))
     return rows
+
+
+def _lib(label: str, dist: str) -> str:
+    """``label`` and the installed version of the distribution ``dist`` (a reference's name)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return f"{label} {version(dist)}"
+    except PackageNotFoundError:
+        return label
+
+
+def _ompl_ms(task: Any, n: int) -> float | None:
+    """Median solve time [ms] of OMPL's RRT-Connect with our checker on ``task``; None if missing.
+
+    The same checker as state validity checker and motion validator, the same step
+    (``benchmarks/ompl_compare.py``); OMPL's log is set to warnings and its RNG seeded.
+    """
+    if importlib.util.find_spec("ompl") is None:
+        return None
+    from ompl import util as ou
+
+    ou.setLogLevel(ou.LOG_WARN)
+    ou.RNG.setSeed(1)
+    cmp = _bench_module("ompl_compare")
+    times = []
+    for _ in range(n):
+        path, solve = cmp.plan_ompl_timed(task.checker, task.start, task.goal, 5.0)
+        if path is not None:
+            times.append(solve * 1e3)
+    return statistics.median(times) if times else None
 
 
 def _pyroboplan_ms(task: Any, n: int) -> float | None:
@@ -185,7 +209,7 @@ def _td3_update(s: dict[str, Any]) -> list[dict[str, Any]]:
                 "TD3 gradient step (plain)",
                 "ms",
                 med["ours"],
-                "Stable-Baselines3 TD3.train",
+                f"{_lib('Stable-Baselines3', 'stable-baselines3')} TD3.train",
                 med["sb3"],
             )
         )
@@ -250,7 +274,7 @@ def _training(s: dict[str, Any]) -> list[dict[str, Any]]:
     return [
         _row(
             "training throughput (BookShelf 1)", "env steps/s", t["steps_per_s"],
-            "Stable-Baselines3 TD3.learn", ref, faster_low=False,
+            f"{_lib('Stable-Baselines3', 'stable-baselines3')} TD3.learn", ref, faster_low=False,
         )
     ]  # fmt: skip
 
