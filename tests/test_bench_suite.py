@@ -379,14 +379,25 @@ def test_a_resumed_run_takes_the_codes_expansion_of_its_grid(
 # ---------------------------------------------------------------------------- executors
 @pytest.mark.skipif(importlib.util.find_spec("ray") is None, reason="ray is not installed")
 def test_ray_gives_the_local_numbers(
-    tmp_path: Path, tiny_pool_numbers: list[dict[str, Any]]
+    tmp_path: Path, tiny_pool_numbers: list[dict[str, Any]], monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    os.environ.setdefault("PYTHONPATH", str(ROOT))
+    if "PYTHONPATH" not in os.environ:  # the Ray workers import reftraj from this checkout
+        monkeypatch.setenv("PYTHONPATH", str(ROOT))
     # one Ray worker (a process apart from this one): starting fewer is most of the saving
     ray = run_suite(_write(tmp_path, TINY), out=tmp_path / "ray", executor="ray", workers=1,
                     report=False)  # fmt: skip
     assert ray.complete and not ray.failed and ray.ran == len(tiny_pool_numbers)
     assert _numbers(read_rows(ray.folder)) == tiny_pool_numbers
+
+
+def test_ray_executor_without_ray_says_how_to_install_it(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setitem(sys.modules, "ray", None)  # import ray raises ImportError
+    with pytest.raises(ConfigError, match=r"pip install 'reftraj\[ray\]'") as err:
+        run_suite(_write(tmp_path, TINY), out=tmp_path / "bench", executor="ray", workers=1)
+    assert err.value.input == "executor"
+    assert not list((tmp_path / "bench").rglob("cells/*.json"))  # no cell was written
 
 
 def test_bad_executor_is_refused(tmp_path: Path) -> None:
