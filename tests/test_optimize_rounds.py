@@ -83,6 +83,20 @@ def test_panda_bookshelf_2_verifies() -> None:
     assert res.time == pytest.approx(task.rest_time_bound(0.0035))
 
 
+def test_a_deep_miss_no_faster_than_the_start_does_not_end_it(tasks: dict[str, Task]) -> None:
+    """bookshelf-6, RRT seed 4 (about 17 CPU seconds): round 1 converges through a board at
+    2.275 s, slower than its verified 1.827 s start. The next round starts again from the warm
+    start, a solve round 1 does not bound: ``share_best`` lets it run, and round 3 is verified
+    at 0.350 s (5.2x faster). Before, the start ended after round 1 and the start was kept."""
+    task = tasks["bookshelf-6"]
+    init = ruckig_start(task, 4)
+    res = optimize(task, init, known_best=lambda: math.inf)
+    assert res.initial_verified and res.initial_time is not None
+    assert res.verified and res.time is not None and res.rounds >= 2
+    assert res.time < 0.5 * res.initial_time
+    assert "start ended" not in res.status
+
+
 def test_large_solves_get_an_iteration_budget_not_a_time_limit() -> None:
     cfg = OptimizeConfig()
     assert cfg.iteration_cap(3000) == cfg.max_iter  # the paper tasks' sizes: unchanged

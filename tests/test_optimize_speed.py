@@ -86,40 +86,44 @@ def test_share_best_must_be_a_bool() -> None:
 def test_a_round_no_faster_than_a_verified_time_ends_the_start(tasks: dict[str, Task]) -> None:
     """BookShelf 3, RRT seed 1: round 1 is not verified, round 2 is (at the obstacle-free bound).
 
-    Another start that verified the bound already leaves nothing to gain: round 1 ends the
-    start (no round at all with ``direct``); without sharing (or with nothing verified
-    elsewhere) it goes on to round 2.
+    Another start that verified the bound already leaves nothing to gain: no round at all with
+    ``direct``. Without it, round 1's miss is deep (a board cut through), so round 2 starts
+    again from the warm start, a different solve that round 1 does not bound: the start goes
+    on, and verifies the bound. Counted as shallow (``restart_depth`` 1 m: round 2 would go on
+    from round 1's solution, only adding constraints), round 1 no faster than the known time
+    ends the start. Without sharing it goes on as well.
     """
     task = tasks["bookshelf-3"]
     init = ruckig_start(task, 1)
     bound = task.rest_time_bound(0.0035)
     skipped = optimize(task, init, known_best=lambda: bound)
     assert skipped.rounds == 0 and skipped.status.startswith("skipped")
-    ended = optimize(task, init, NLP, known_best=lambda: bound)
-    assert ended.rounds == 1 and not ended.verified
-    assert ended.time is not None and ended.time >= bound - 1e-9
-    assert "start ended: round 1 not verified" in ended.status
+    shallow = optimize(task, init, replace(NLP, restart_depth=1.0), known_best=lambda: bound)
+    assert shallow.rounds == 1 and not shallow.verified
+    assert shallow.time is not None and shallow.time >= bound - 1e-9
+    assert "start ended: round 1 not verified" in shallow.status
+    deep = optimize(task, init, NLP, known_best=lambda: bound)
     on = optimize(task, init, known_best=lambda: math.inf)
     off = optimize(
         task, init, OptimizeConfig(share_best=False, direct=False), known_best=lambda: bound
     )
-    for res in (on, off):
+    for res in (deep, on, off):
         assert res.rounds == 2 and res.verified
         assert res.time == pytest.approx(bound)
 
 
 def test_shared_best_keeps_the_fastest_time(tasks: dict[str, Task]) -> None:
-    """BookShelf 2, seeds 0 and 1: seed 1 ends after its first round (seed 0 verified the
-    bound before), with the same optimum as when every start runs its rounds."""
+    """BookShelf 2, seeds 0 and 1, misses counted as shallow (``restart_depth`` 1 m): seed 1
+    ends after its first round (seed 0 verified the bound before), with the same optimum as
+    when every start runs its rounds."""
     task = tasks["bookshelf-2"]
-    shared = optimal_motion(task, seeds=(0, 1), config=NLP)
-    alone = optimal_motion(
-        task, seeds=(0, 1), config=OptimizeConfig(share_best=False, direct=False)
-    )
+    nlp = replace(NLP, restart_depth=1.0)
+    shared = optimal_motion(task, seeds=(0, 1), config=nlp)
+    alone = optimal_motion(task, seeds=(0, 1), config=replace(nlp, share_best=False))
     assert shared.time is not None and shared.time == alone.time
     assert shared.time == pytest.approx(task.rest_time_bound(0.0035))
     assert sum(s.rounds for s in shared.starts) < sum(s.rounds for s in alone.starts)
-    assert shared.starts[0].verified
+    assert shared.starts[0].verified and "start ended" in shared.starts[1].status
 
 
 def test_the_best_time_is_shared_across_processes() -> None:

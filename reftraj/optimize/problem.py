@@ -112,9 +112,11 @@ class OptimizeConfig:
             Default 0.02 m.
         share_best: end a start after a round whose motion is not verified and not faster
             than the fastest motion already verified (by any start of :func:`optimal_motion`,
-            in any of its processes, or an initial motion): its later rounds only add
-            constraints to the same problem from the same warm start. Default True (False:
-            every start runs its rounds, as before).
+            in any of its processes, or an initial motion), when the next round would go on
+            from that round's solution (a miss within ``restart_depth``) and so only add
+            constraints there. After a deeper miss the next round starts again from the warm
+            start, a solve the round does not bound, and runs. Default True (False: every
+            start runs its rounds, as before).
         chain_rule: give IPOPT the constraints' Jacobian and the Lagrangian's Hessian with
             their distance parts by the chain rule through the evaluation points'
             configurations (the same matrices, built in a fraction of the time). Default True

@@ -414,9 +414,14 @@ def optimize(
         depth = -min(float(np.min(c1, initial=np.inf)), c_grid)
         if v.ok or depth <= _APART:
             break
-        # later rounds add constraints to the same problem: they are not expected to be
-        # faster than this one, so one no faster than a verified motion ends the start
-        if cfg.share_best and rounds < cfg.rounds + cfg.extra_rounds:
+        # a next round that goes on from this solution only adds constraints there: it is not
+        # expected to be faster, so one no faster than a verified motion ends the start. After
+        # a deep miss the next round starts again from the warm start with the pairs found, a
+        # different solve of a nonconvex problem whose optimum this round does not bound
+        # (bookshelf-6, RRT seed 4: round 1 at 2.275 s, through a board; round 3 verified at
+        # 0.350 s, from a 1.827 s start)
+        deep = depth > cfg.restart_depth
+        if cfg.share_best and not deep and rounds < cfg.rounds + cfg.extra_rounds:
             floor = min(
                 t_init if v0.ok else math.inf, math.inf if known_best is None else known_best()
             )
@@ -446,7 +451,7 @@ def optimize(
         # at its CPU or iteration limit); a deeper one starts again from the warm start with
         # the pairs found (going on from a deep iterate after a limit stop was measured on
         # ur5-bookshelf-1: 1.2 s at the stop, 2.1 s and unverified after one more round)
-        start = new if depth <= cfg.restart_depth else guess
+        start = guess if deep else new
     elapsed, cpu = time.perf_counter() - t0, time.process_time() - c0
     if best is not None:
         return StartResult(
