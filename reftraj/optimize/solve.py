@@ -17,8 +17,9 @@ motions; the result is the fastest verified motion among the optimized ones *and
 motions themselves, so it is never slower than a verified motion it started from. With
 ``share_best`` (the default) the starts share the fastest time verified so far (across the
 processes with ``jobs``): a start whose round is not verified and no faster ends there instead of
-running more rounds, and once a motion at the lower bound is verified the remaining starts are
-skipped (``config.direct``).
+running more rounds, when the next round would go on from that round's solution (a shallow
+miss; after a deep one the next round starts again from the warm start, and runs); and once a
+motion at the lower bound is verified the remaining starts are skipped (``config.direct``).
 """
 
 from __future__ import annotations
