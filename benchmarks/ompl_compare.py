@@ -39,6 +39,19 @@ if TYPE_CHECKING:
 TASKS = available_tasks()
 
 
+def quiet_seeded(seed: int = 1) -> None:
+    """OMPL's log set to warnings and its RNG seeded (before its first plan in the process:
+    later, OMPL logs an error and keeps its seed).
+
+    Raises:
+        ImportError: the ``ompl`` package is not installed.
+    """
+    from ompl import util as ou
+
+    ou.setLogLevel(ou.LOG_WARN)
+    ou.RNG.setSeed(seed)
+
+
 def plan_ompl(
     checker: CollisionChecker,
     start: ArrayLike,
@@ -190,10 +203,7 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     ompl = not args.no_ompl
     if ompl:
-        from ompl import util as ou
-
-        ou.setLogLevel(ou.LOG_WARN)
-        ou.RNG.setSeed(1)
+        quiet_seeded()
     print(
         "| task | ours plan med / p95 [ms] | shortcut med [ms] | ours total med / p95 [ms] "
         "| length raw -> short [rad] | waypoints raw -> short | fails "

@@ -147,11 +147,8 @@ def _ompl_ms(task: Any, n: int) -> float | None:
     """
     if importlib.util.find_spec("ompl") is None:
         return None
-    from ompl import util as ou
-
-    ou.setLogLevel(ou.LOG_WARN)
-    ou.RNG.setSeed(1)
     cmp = _bench_module("ompl_compare")
+    cmp.quiet_seeded()
     times = []
     for _ in range(n):
         path, solve = cmp.plan_ompl_timed(task.checker, task.start, task.goal, 5.0)
